@@ -1,0 +1,4 @@
+//! The `gisd` command-line tool.
+fn main() {
+    eprintln!("gisd {}", env!("CARGO_PKG_VERSION"));
+}

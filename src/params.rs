@@ -1,0 +1,77 @@
+//! Analysis parameters: the stages' own option structs composed, and the presets.
+//!
+//! Lengths inside the stage options are in units of ε (`scale`), so one set of defaults
+//! works at every model size; `scale` itself is in model units.
+
+use crate::curvature::CurvatureOptions;
+use crate::error::{ensure_arg, Result};
+use crate::surface::SamplingOptions;
+
+/// Parameter presets (the C `gisd_preset`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preset {
+    /// Extrinsic crease features, lengths and geodesic distances ignored, coarse angles and
+    /// curvature sign: finds instances that differ by general smooth deformations.
+    Generalized = 0,
+    /// Extrinsic crease features with strict tolerances on all criteria: rigid and
+    /// near-isometric instances.
+    Isometric = 1,
+    /// Gaussian-curvature peak features with strict tolerances: purely intrinsic.
+    Intrinsic = 2,
+}
+
+/// All parameters of an analysis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    /// The preset these parameters started from.
+    pub preset: Preset,
+    /// ε in model units; 0 chooses it from the input's sample spacing
+    /// (see [`crate::surface::auto_scale`]).
+    pub scale: f64,
+    /// Master seed of every random choice (Poisson sampling, matching trials).
+    pub seed: u64,
+    /// Worker threads; 0 uses all cores. Results do not depend on it.
+    pub threads: usize,
+    /// Sampling, resampling and topology graph.
+    pub sampling: SamplingOptions,
+    /// MLS curvature.
+    pub curvature: CurvatureOptions,
+}
+
+impl Params {
+    /// The defaults of `preset`.
+    pub fn preset(preset: Preset) -> Self {
+        Params {
+            preset,
+            scale: 0.0,
+            seed: 0,
+            threads: 0,
+            sampling: SamplingOptions::default(),
+            curvature: CurvatureOptions::default(),
+        }
+    }
+
+    /// Checks every field; the message names the first offending one.
+    pub fn validate(&self) -> Result<()> {
+        ensure_arg(self.scale.is_finite() && self.scale >= 0.0, || {
+            format!(
+                "scale must be finite and >= 0 (0 = automatic), got {}",
+                self.scale
+            )
+        })?;
+        ensure_arg(self.threads <= 1024, || {
+            format!(
+                "threads must be at most 1024 (0 = all cores), got {}",
+                self.threads
+            )
+        })?;
+        self.sampling.validate()?;
+        self.curvature.validate()
+    }
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params::preset(Preset::Generalized)
+    }
+}

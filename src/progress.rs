@@ -1,0 +1,197 @@
+//! Progress reporting and cancellation for long stages.
+//!
+//! A [`Progress`] wraps an optional callback `(stage, fraction) -> keep_going`. Stages call
+//! [`Progress::report`] from the calling thread only (never from rayon workers), so a host's
+//! callback (MeshLab's, a GUI's) is always invoked on the thread that started the work.
+//! Fractions reported within one stage are monotone and the stage ends with 1.0.
+//!
+//! A sink also carries the analysis's rayon pool: parallel work goes through
+//! [`Progress::install`] (or [`par_map`], which runs chunks in the pool and reports between
+//! them), so `Params::threads` is honoured while the callback stays on the caller's thread.
+//! Results are the same for any thread count because each element is computed on its own.
+
+use std::cell::Cell;
+use std::rc::Rc;
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+
+/// The pipeline's stages, in order. The numeric values are those of the C `gisd_stage`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Stage {
+    /// Sampling, normals, resampling and the topology graph.
+    Samples = 0,
+    /// MLS curvature per sample and per caller vertex.
+    Curvature = 1,
+    /// Feature lines / peaks and the annotated feature graph.
+    Features = 2,
+    /// Randomized graph matching (discrete symmetries).
+    Matching = 3,
+    /// Deformable alignment and region growing (dense symmetries).
+    Symmetries = 4,
+}
+
+impl Stage {
+    /// All stages in pipeline order.
+    pub const ALL: [Stage; 5] = [
+        Stage::Samples,
+        Stage::Curvature,
+        Stage::Features,
+        Stage::Matching,
+        Stage::Symmetries,
+    ];
+
+    /// Lower-case name, as used in JSON timings and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Samples => "sampling",
+            Stage::Curvature => "curvature",
+            Stage::Features => "features",
+            Stage::Matching => "matching",
+            Stage::Symmetries => "deformation",
+        }
+    }
+}
+
+/// The callback type: receives the stage and a fraction in [0, 1]; returns `false` to cancel.
+pub type ProgressFn<'a> = dyn FnMut(Stage, f64) -> bool + 'a;
+
+/// Progress sink for one stage, mapping the stage's own [0, 1] onto a sub-range of the
+/// callback's range (see [`Progress::sub`]).
+pub struct Progress<'a, 'b> {
+    callback: Option<&'a mut ProgressFn<'b>>,
+    stage: Stage,
+    lo: f64,
+    hi: f64,
+    /// Last value reported, shared with sub-sinks so the stage's values stay monotone.
+    last: Rc<Cell<f64>>,
+    /// Pool for parallel work; `None` = rayon's global pool.
+    pool: Option<Arc<rayon::ThreadPool>>,
+}
+
+impl<'a, 'b> Progress<'a, 'b> {
+    /// A sink that reports nothing and never cancels.
+    pub fn none() -> Progress<'static, 'static> {
+        Progress {
+            callback: None,
+            stage: Stage::Samples,
+            lo: 0.0,
+            hi: 1.0,
+            last: Rc::new(Cell::new(0.0)),
+            pool: None,
+        }
+    }
+
+    /// A sink reporting `stage` through `callback` over the full range [0, 1], running
+    /// parallel work in `pool` (rayon's global pool when `None`).
+    pub fn new(
+        callback: Option<&'a mut ProgressFn<'b>>,
+        stage: Stage,
+        pool: Option<Arc<rayon::ThreadPool>>,
+    ) -> Self {
+        Progress {
+            callback,
+            stage,
+            lo: 0.0,
+            hi: 1.0,
+            last: Rc::new(Cell::new(0.0)),
+            pool,
+        }
+    }
+
+    /// The stage this sink reports.
+    pub fn stage(&self) -> Stage {
+        self.stage
+    }
+
+    /// Reports `fraction` (of this sink's range) and returns `Err(Cancelled)` when the
+    /// callback asks to stop. Values are clamped and never go backwards.
+    pub fn report(&mut self, fraction: f64) -> Result<()> {
+        let f = if fraction.is_finite() {
+            fraction.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let value = (self.lo + (self.hi - self.lo) * f).max(self.last.get());
+        self.last.set(value);
+        if let Some(cb) = self.callback.as_mut() {
+            if !cb(self.stage, value) {
+                return Err(Error::Cancelled);
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs `op` in this analysis's thread pool (any rayon call inside uses that pool).
+    pub fn install<R: Send>(&self, op: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(pool) => pool.install(op),
+            None => op(),
+        }
+    }
+
+    /// A sink for a sub-step covering [a, b] of this sink's range; reborrows the callback.
+    pub fn sub<'c>(&'c mut self, a: f64, b: f64) -> Progress<'c, 'b> {
+        let span = self.hi - self.lo;
+        Progress {
+            callback: self.callback.as_deref_mut(),
+            stage: self.stage,
+            lo: self.lo + span * a.clamp(0.0, 1.0),
+            hi: self.lo + span * b.clamp(0.0, 1.0),
+            last: Rc::clone(&self.last),
+            pool: self.pool.clone(),
+        }
+    }
+}
+
+/// Computes `f(i)` for every `i` in `0..n` in parallel, in chunks, reporting progress (and
+/// checking for cancellation) between chunks on the calling thread. The output is in index
+/// order and independent of the number of threads.
+pub fn par_map<T, F>(n: usize, progress: &mut Progress, f: F) -> Result<Vec<T>>
+where
+    T: Send,
+    F: Fn(usize) -> T + Sync,
+{
+    // About a hundred reports over the whole range, but never chunks so small that
+    // scheduling dominates.
+    let chunk = (n / 100).max(2048);
+    let mut out = Vec::with_capacity(n);
+    let mut start = 0;
+    progress.report(0.0)?;
+    while start < n {
+        let end = (start + chunk).min(n);
+        progress.install(|| out.par_extend((start..end).into_par_iter().map(&f)));
+        start = end;
+        progress.report(start as f64 / n as f64)?;
+    }
+    progress.report(1.0)?;
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sub_ranges_are_monotone_and_cancel() {
+        let mut seen = Vec::new();
+        let mut cb = |_s: Stage, f: f64| {
+            seen.push(f);
+            f < 0.9
+        };
+        let mut p = Progress::new(Some(&mut cb), Stage::Curvature, None);
+        p.sub(0.0, 0.5).report(1.0).unwrap();
+        p.report(0.2).unwrap(); // would go backwards: clamped to 0.5
+        assert_eq!(p.sub(0.5, 1.0).report(1.0), Err(Error::Cancelled));
+        assert_eq!(seen, vec![0.5, 0.5, 1.0]);
+    }
+
+    #[test]
+    fn par_map_keeps_order() {
+        let mut p = Progress::none();
+        let v = par_map(10_000, &mut p, |i| i * 2).unwrap();
+        assert!(v.iter().enumerate().all(|(i, &x)| x == 2 * i));
+    }
+}
