@@ -1,0 +1,467 @@
+//! `gisd_stage`, `gisd_progress_fn` and `gisd_analysis`: running the pipeline and reading
+//! its results.
+
+use std::ffi::{c_int, c_void};
+use std::sync::{Arc, OnceLock};
+
+use nalgebra::{Point3, Vector3};
+
+use super::curvature::gisd_curvature;
+use super::params::{gisd_params, read_params};
+use super::status::gisd_status;
+use super::surface::gisd_surface;
+use super::{free_handle, handle_mut, handle_ref, into_handle, Handle, Out};
+use crate::curvature::Curvature;
+use crate::error::{Error, Result};
+use crate::pipeline::Analysis;
+use crate::progress::{ProgressFn, Stage};
+
+/// The pipeline's stages, in order; `gisd_analysis_run` runs every stage up to the one
+/// given.
+#[allow(non_camel_case_types)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum gisd_stage {
+    /// Sampling (Poisson disk for meshes), normals, resampling and the topology graph.
+    Samples = 0,
+    /// MLS curvature per sample and per caller vertex.
+    Curvature = 1,
+    /// Feature lines / peaks and the feature graph (not in this version).
+    Features = 2,
+    /// Graph matching: discrete symmetries (not in this version).
+    Matching = 3,
+    /// Deformable alignment and region growing: dense symmetries (not in this version).
+    Symmetries = 4,
+}
+
+/// The C value of a `gisd_stage` argument, received as a plain integer so that a value
+/// outside the enumeration is reported instead of being undefined behaviour. Declared as
+/// `gisd_stage` in the header.
+pub type RawStage = c_int;
+
+impl From<Stage> for gisd_stage {
+    fn from(s: Stage) -> Self {
+        match s {
+            Stage::Samples => gisd_stage::Samples,
+            Stage::Curvature => gisd_stage::Curvature,
+            Stage::Features => gisd_stage::Features,
+            Stage::Matching => gisd_stage::Matching,
+            Stage::Symmetries => gisd_stage::Symmetries,
+        }
+    }
+}
+
+/// The library's stage for a C value, or `InvalidArgument`.
+fn stage_from_raw(raw: RawStage) -> Result<Stage> {
+    Stage::ALL
+        .into_iter()
+        .find(|&s| gisd_stage::from(s) as RawStage == raw)
+        .ok_or_else(|| {
+            Error::InvalidArgument(format!(
+                "unknown gisd_stage {raw} (expected GISD_STAGE_SAMPLES .. GISD_STAGE_SYMMETRIES)"
+            ))
+        })
+}
+
+/// Progress callback of `gisd_analysis_run`: receives the stage being run, the fraction of
+/// it done (in [0, 1], non-decreasing within a stage, 1.0 when the stage ends) and the
+/// caller's `user_data`. Returning non-zero cancels the run, which then returns
+/// `GISD_STATUS_CANCELLED`.
+///
+/// It is called on the thread that called `gisd_analysis_run`, never concurrently; it must
+/// not unwind (C++ exceptions, longjmp) through gisd and must not call gisd functions on the
+/// analysis being run.
+#[allow(non_camel_case_types)]
+pub type gisd_progress_fn =
+    Option<unsafe extern "C" fn(stage: gisd_stage, fraction: f64, user_data: *mut c_void) -> c_int>;
+
+/// One analysis of one surface with one parameter set: owns the results of the stages run
+/// so far. Opaque; created by `gisd_analysis_new`, freed by `gisd_analysis_free`.
+#[allow(non_camel_case_types)]
+#[repr(C, align(8))]
+pub struct gisd_analysis {
+    tag: u64,
+    analysis: Analysis,
+    /// C copies of the curvature results, made on first access and kept until freed.
+    sample_curvature: OnceLock<Vec<gisd_curvature>>,
+    vertex_curvature: OnceLock<Vec<gisd_curvature>>,
+}
+
+// SAFETY: `#[repr(C)]` with the `u64` tag first, set to `TAG` on construction.
+unsafe impl Handle for gisd_analysis {
+    const NAME: &'static str = "gisd_analysis";
+    const TAG: u64 = u64::from_be_bytes(*b"gisdANLS");
+}
+
+// Concurrent reads of one analysis from several threads are documented as safe.
+const _: () = {
+    const fn shareable<T: Send + Sync>() {}
+    shareable::<gisd_analysis>();
+};
+
+// Sample positions and normals are handed out as arrays of 3 doubles pointing straight into
+// the library's vectors: nalgebra's points and vectors are `#[repr(C)]` over `[f64; 3]`.
+const _: () = {
+    assert!(size_of::<Point3<f64>>() == 3 * size_of::<f64>());
+    assert!(align_of::<Point3<f64>>() == align_of::<f64>());
+    assert!(size_of::<Vector3<f64>>() == 3 * size_of::<f64>());
+    assert!(align_of::<Vector3<f64>>() == align_of::<f64>());
+};
+
+/// Creates an analysis of `surface` with `params`; no stage runs yet.
+///
+/// - `params`: NULL for the generalized defaults, or a struct filled by
+///   `gisd_params_default` (only its first `params->struct_size` bytes are read; the rest
+///   take the defaults of `params->preset`). It is copied.
+/// - `out`: receives the new analysis (NULL on failure); the caller owns it and frees it
+///   with `gisd_analysis_free`.
+///
+/// The analysis shares the surface's data, so the surface may be freed before the
+/// analysis. ε is fixed here (explicit, or chosen from the input when `scale` is 0); read it
+/// with `gisd_analysis_scale`.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `surface` or `out`, an invalid handle,
+/// a `struct_size` that is not a multiple of the struct's alignment between
+/// `offsetof(gisd_params, scale)` and `sizeof(gisd_params)`, an unknown preset, or a field
+/// out of range (the message names it); `GISD_STATUS_INVALID_GEOMETRY` when no scale can be
+/// chosen automatically.
+///
+/// Thread safety: `surface` may be used by other threads for reading (including other
+/// `gisd_analysis_new` calls) at the same time.
+///
+/// # Safety
+/// `surface` must be NULL or a live surface; `params` NULL or `params->struct_size`
+/// readable bytes; `out` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_new(
+    surface: *const gisd_surface,
+    params: *const gisd_params,
+    out: *mut *mut gisd_analysis,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_new", {
+        // SAFETY: `out` is NULL or writable (contract above).
+        let out = unsafe { Out::new(out, "out", std::ptr::null_mut())? };
+        // SAFETY: `surface` is NULL or a live surface, only read here (contract above).
+        let surface = unsafe { handle_ref(surface, "surface")? };
+        // SAFETY: `params` is NULL or holds `struct_size` readable bytes (contract above).
+        let params = unsafe { read_params(params)? };
+        let analysis = Analysis::new(Arc::clone(&surface.input), params)?;
+        out.set(into_handle(gisd_analysis {
+            tag: <gisd_analysis as Handle>::TAG,
+            analysis,
+            sample_curvature: OnceLock::new(),
+            vertex_curvature: OnceLock::new(),
+        }));
+        Ok(())
+    })
+}
+
+/// Runs every stage up to and including `until` that has not run yet; stages already run
+/// are reused, so calling it again with a later stage continues the analysis.
+///
+/// - `progress_or_null`: NULL, or a callback receiving progress (see `gisd_progress_fn`);
+///   a non-zero return cancels.
+/// - `user_data`: passed unchanged to the callback.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `analysis`, an invalid handle, an unknown
+/// `until`, or a stage this version does not implement (currently every stage after
+/// `GISD_STAGE_CURVATURE`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
+/// input cannot be analysed at this scale; `GISD_STATUS_CANCELLED` when the callback
+/// cancelled. After an error or a cancellation, the stages completed before it are kept and
+/// the analysis may be run again or freed.
+///
+/// Thread safety: exclusive: no other call may use this analysis (not even for reading)
+/// until this one returns. Distinct analyses may run on different threads at once. The
+/// work is parallelised internally over `params.threads` threads; the callback is always
+/// invoked on the calling thread.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `progress_or_null` NULL or a function
+/// callable with `user_data` as described in `gisd_progress_fn`.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_run(
+    analysis: *mut gisd_analysis,
+    until: RawStage,
+    progress_or_null: gisd_progress_fn,
+    user_data: *mut c_void,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_run", {
+        // SAFETY: `analysis` is NULL or a live analysis used by no one else during the run
+        // (contract above).
+        let a = unsafe { handle_mut(analysis, "analysis")? };
+        let until = stage_from_raw(until)?;
+        let mut bridge = progress_or_null.map(|callback| {
+            move |stage: Stage, fraction: f64| {
+                // SAFETY: the caller guarantees `callback` may be called with `user_data`
+                // on this thread and does not unwind.
+                unsafe { callback(stage.into(), fraction, user_data) == 0 }
+            }
+        });
+        a.analysis
+            .run(until, bridge.as_mut().map(|b| b as &mut ProgressFn))
+    })
+}
+
+/// Frees an analysis and every array it returned. NULL is a no-op.
+///
+/// Thread safety: no other call may use this analysis during or after this call. Freeing
+/// twice is a bug; gisd reports it through the last error message when it can detect it
+/// (best effort).
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis used by no one else.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_free(analysis: *mut gisd_analysis) {
+    ffi_boundary!("gisd_analysis_free", default = (), {
+        // SAFETY: NULL or a live analysis used by no one else (contract above).
+        unsafe { free_handle(analysis, "analysis") }
+    })
+}
+
+/// `f` of a live analysis, or `fallback` for NULL (silently) or an invalid handle (with a
+/// last error message).
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis not being run or freed.
+unsafe fn read<T>(
+    analysis: *const gisd_analysis,
+    function: &'static str,
+    fallback: T,
+    f: impl FnOnce(&Analysis) -> T,
+) -> T {
+    if analysis.is_null() {
+        return fallback;
+    }
+    ffi_boundary!(function, default = fallback, {
+        // SAFETY: a live analysis, not being run or freed (contract above).
+        let a = unsafe { handle_ref(analysis, "analysis")? };
+        Ok(f(&a.analysis))
+    })
+}
+
+/// ε, the analysis scale, in model units (as given in the parameters, or chosen
+/// automatically); 0 for NULL or an invalid handle (a valid analysis always has ε > 0).
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_scale(analysis: *const gisd_analysis) -> f64 {
+    // SAFETY: NULL or a live analysis (contract above).
+    unsafe { read(analysis, "gisd_analysis_scale", 0.0, Analysis::scale) }
+}
+
+/// Number of samples; 0 before `GISD_STAGE_SAMPLES` has run, for NULL, or for an invalid
+/// handle.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_sample_count(analysis: *const gisd_analysis) -> usize {
+    // SAFETY: NULL or a live analysis (contract above).
+    unsafe {
+        read(analysis, "gisd_analysis_sample_count", 0, |a| {
+            a.samples().map_or(0, |s| s.positions.len())
+        })
+    }
+}
+
+/// Runs an array accessor: checks the output pointers (set to NULL / 0 first) and the
+/// handle, then stores the address and length (in records) of the slice `get` returns. A
+/// record `E` is handed to C as `T` (`E` is `T`, or an array of `T` per the layout asserts
+/// above).
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis not being run or freed; `data` and `count`
+/// NULL or writable.
+unsafe fn array<T, E>(
+    analysis: *const gisd_analysis,
+    data: *mut *const T,
+    data_arg: &str,
+    count: *mut usize,
+    get: impl FnOnce(&gisd_analysis) -> Result<&[E]>,
+) -> Result<()> {
+    // SAFETY: NULL or writable (contract above).
+    let data = unsafe { Out::new(data, data_arg, std::ptr::null())? };
+    // SAFETY: NULL or writable (contract above).
+    let count = unsafe { Out::new(count, "count", 0)? };
+    // SAFETY: NULL or a live analysis, only read here (contract above).
+    let values = get(unsafe { handle_ref(analysis, "analysis")? })?;
+    data.set(values.as_ptr().cast());
+    count.set(values.len());
+    Ok(())
+}
+
+/// The samples: positions (`*xyz`, `*count` × 3 doubles, model units) and unit outward
+/// normals (`*normals`, `*count` × 3 doubles).
+///
+/// Ownership and lifetime: the arrays belong to the analysis and stay valid and unchanged
+/// until it is freed. On failure the outputs are set to NULL and 0.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument or an invalid handle;
+/// `GISD_STATUS_NOT_READY` before `GISD_STAGE_SAMPLES` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `xyz`, `normals` and `count` NULL or
+/// writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_samples(
+    analysis: *const gisd_analysis,
+    xyz: *mut *const f64,
+    normals: *mut *const f64,
+    count: *mut usize,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_samples", {
+        // SAFETY: NULL or writable (contract above).
+        let normals = unsafe { Out::new(normals, "normals", std::ptr::null())? };
+        // SAFETY: forwarded contract.
+        unsafe {
+            array(analysis, xyz, "xyz", count, |a| {
+                let s = a.analysis.samples()?;
+                normals.set(s.normals.as_ptr().cast());
+                Ok(&s.positions)
+            })
+        }
+    })
+}
+
+/// For each caller vertex (mesh vertex or point, in input order), the index of its nearest
+/// sample: `*count` (= the surface's vertex count) `uint32_t` values < the sample count.
+///
+/// Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+/// until it is freed. On failure the outputs are set to NULL and 0.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument or an invalid handle;
+/// `GISD_STATUS_NOT_READY` before `GISD_STAGE_SAMPLES` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `map` and `count` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_vertex_to_sample(
+    analysis: *const gisd_analysis,
+    map: *mut *const u32,
+    count: *mut usize,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_vertex_to_sample", {
+        // SAFETY: forwarded contract.
+        unsafe {
+            array(analysis, map, "map", count, |a| {
+                Ok(&a.analysis.samples()?.vertex_to_sample)
+            })
+        }
+    })
+}
+
+/// The C copy of `values`, made on first use and cached in `cache`.
+fn cached<'a>(
+    cache: &'a OnceLock<Vec<gisd_curvature>>,
+    values: &[Curvature],
+) -> &'a [gisd_curvature] {
+    cache.get_or_init(|| values.iter().map(gisd_curvature::from).collect())
+}
+
+/// Curvature at each caller vertex (in input order), fitted at the vertex position itself:
+/// `*count` (= the surface's vertex count) records. Conventions: see `gisd_curvature`.
+///
+/// Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+/// until it is freed. On failure the outputs are set to NULL and 0.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument or an invalid handle;
+/// `GISD_STATUS_NOT_READY` before `GISD_STAGE_CURVATURE` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `out` and `count` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_vertex_curvature(
+    analysis: *const gisd_analysis,
+    out: *mut *const gisd_curvature,
+    count: *mut usize,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_vertex_curvature", {
+        // SAFETY: forwarded contract.
+        unsafe {
+            array(analysis, out, "out", count, |a| {
+                let c = a.analysis.curvature()?;
+                Ok(cached(&a.vertex_curvature, &c.vertices))
+            })
+        }
+    })
+}
+
+/// Curvature at each sample (in sample order, see `gisd_analysis_samples`): `*count`
+/// (= the sample count) records. Conventions: see `gisd_curvature`.
+///
+/// Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+/// until it is freed. On failure the outputs are set to NULL and 0.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument or an invalid handle;
+/// `GISD_STATUS_NOT_READY` before `GISD_STAGE_CURVATURE` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `out` and `count` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_sample_curvature(
+    analysis: *const gisd_analysis,
+    out: *mut *const gisd_curvature,
+    count: *mut usize,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_sample_curvature", {
+        // SAFETY: forwarded contract.
+        unsafe {
+            array(analysis, out, "out", count, |a| {
+                let c = a.analysis.curvature()?;
+                Ok(cached(&a.sample_curvature, &c.samples))
+            })
+        }
+    })
+}
+
+/// Wall-clock time `stage` took when it ran, in milliseconds (`*milliseconds`, 0 on
+/// failure).
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle or an
+/// unknown stage; `GISD_STATUS_NOT_READY` when `stage` has not run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `milliseconds` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_stage_time(
+    analysis: *const gisd_analysis,
+    stage: RawStage,
+    milliseconds: *mut f64,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_stage_time", {
+        // SAFETY: NULL or writable (contract above).
+        let milliseconds = unsafe { Out::new(milliseconds, "milliseconds", 0.0)? };
+        // SAFETY: NULL or a live analysis, only read here (contract above).
+        let a = unsafe { handle_ref(analysis, "analysis")? };
+        let stage = stage_from_raw(stage)?;
+        let time = a
+            .analysis
+            .timings()
+            .get(&stage)
+            .ok_or_else(|| Error::NotReady(format!("stage '{}' has not run", stage.name())))?;
+        milliseconds.set(time.as_secs_f64() * 1e3);
+        Ok(())
+    })
+}

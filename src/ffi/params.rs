@@ -1,0 +1,213 @@
+//! `gisd_preset` and `gisd_params`: the analysis parameters as a versioned plain C struct.
+
+use std::ffi::c_int;
+use std::mem::offset_of;
+
+use super::status::gisd_status;
+use super::Out;
+use crate::curvature::CurvatureOptions;
+use crate::error::{ensure_arg, Error, Result};
+use crate::params::{Params, Preset};
+use crate::surface::SamplingOptions;
+
+/// Parameter presets, the starting point of `gisd_params_default`.
+#[allow(non_camel_case_types)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum gisd_preset {
+    /// Extrinsic crease features; lengths and geodesic distances ignored, coarse angles and
+    /// curvature sign: finds parts that differ by general smooth deformations.
+    Generalized = 0,
+    /// Extrinsic crease features with strict tolerances: rigid and near-isometric parts.
+    Isometric = 1,
+    /// Gaussian-curvature peak features with strict tolerances: purely intrinsic.
+    Intrinsic = 2,
+}
+
+/// The C value of a `gisd_preset`, received as a plain integer so that a value outside the
+/// enumeration is reported instead of being undefined behaviour. Declared as `gisd_preset`
+/// in the header.
+pub type RawPreset = c_int;
+
+impl gisd_preset {
+    /// The library's preset for a C value, or `InvalidArgument`.
+    fn from_raw(raw: RawPreset) -> Result<Preset> {
+        [Preset::Generalized, Preset::Isometric, Preset::Intrinsic]
+            .into_iter()
+            .find(|&p| p as RawPreset == raw)
+            .ok_or_else(|| {
+                Error::InvalidArgument(format!(
+                    "unknown gisd_preset {raw} (expected GISD_PRESET_GENERALIZED, \
+                     GISD_PRESET_ISOMETRIC or GISD_PRESET_INTRINSIC)"
+                ))
+            })
+    }
+}
+
+/// Analysis parameters. Fill with `gisd_params_default`, then change fields.
+///
+/// Versioning: `struct_size` is the size of the struct the caller compiled against
+/// (`sizeof(gisd_params)`, written by `gisd_params_default`). gisd reads only that many
+/// bytes; fields a caller built against an older header does not know take the defaults of
+/// its `preset`. Fields are only ever appended.
+///
+/// Lengths marked "in ε" are multiples of the analysis scale `scale`; the defaults below
+/// are those of every preset unless stated.
+#[allow(non_camel_case_types)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct gisd_params {
+    /// `sizeof(gisd_params)` as seen by the caller; a multiple of the struct's alignment,
+    /// at least the offset of `scale`.
+    pub struct_size: usize,
+    /// The preset the other fields' defaults come from.
+    pub preset: RawPreset,
+    /// ε, the feature scale, in model units; 0 = automatic: `auto_scale_factor` times the
+    /// input's typical point spacing. Default 0.
+    pub scale: f64,
+    /// Seed of every random choice (sampling, matching); equal seeds give equal results.
+    /// Default 0.
+    pub seed: u64,
+    /// Worker threads; 0 = all cores. Results do not depend on it. Default 0.
+    pub threads: u32,
+    /// Poisson-disk spacing used to sample meshes, in ε. Default 0.5.
+    pub sample_spacing: f64,
+    /// Resampling: samples closer than this to a kept one are dropped, in ε. Default 0.25.
+    pub min_spacing: f64,
+    /// Neighbours per sample in the topology graph. Default 12.
+    pub topology_k: u32,
+    /// Topology-graph edges longer than this are dropped, in ε. Default 3.
+    pub topology_max_edge: f64,
+    /// Neighbours used for the normals of point clouds given without normals. Default 12.
+    pub normal_k: u32,
+    /// Automatic ε = this factor times the input's typical spacing. Default 2.
+    pub auto_scale_factor: f64,
+    /// Curvature fit: neighbours farther than this from the fit centre are ignored, in ε.
+    /// Default 2.
+    pub mls_support: f64,
+    /// Curvature fit: size of the Gaussian weight window, in ε. Default 1.
+    /// (Reserved: not read by this build.)
+    pub gaussian_window: f64,
+    /// Curvature fit: fewer neighbours than this inside the support is an error of the
+    /// point's fit. Default 6. (Reserved: not read by this build.)
+    pub min_neighbours: u32,
+}
+
+/// Smallest `struct_size` accepted: `struct_size` and `preset`, padded to the alignment.
+const MIN_STRUCT_SIZE: usize = offset_of!(gisd_params, scale);
+
+/// Default of the reserved field `gaussian_window`, in ε (the paper's window of size ε).
+const DEFAULT_GAUSSIAN_WINDOW: f64 = 1.0;
+/// Default of the reserved field `min_neighbours` (six unknowns of the quadratic fit).
+const DEFAULT_MIN_NEIGHBOURS: u32 = 6;
+
+/// A count parameter as a C `uint32_t` (defaults are small; larger values saturate, which
+/// validation then rejects).
+fn to_u32(n: usize) -> u32 {
+    u32::try_from(n).unwrap_or(u32::MAX)
+}
+
+impl gisd_params {
+    /// The C view of `p`.
+    fn from_params(p: &Params) -> Self {
+        let s = &p.sampling;
+        gisd_params {
+            struct_size: size_of::<gisd_params>(),
+            preset: p.preset as RawPreset,
+            scale: p.scale,
+            seed: p.seed,
+            threads: to_u32(p.threads),
+            sample_spacing: s.mesh_spacing,
+            min_spacing: s.min_spacing,
+            topology_k: to_u32(s.topology_k),
+            topology_max_edge: s.topology_max_edge,
+            normal_k: to_u32(s.normal_k),
+            auto_scale_factor: s.auto_scale_factor,
+            mls_support: p.curvature.support,
+            gaussian_window: DEFAULT_GAUSSIAN_WINDOW,
+            min_neighbours: DEFAULT_MIN_NEIGHBOURS,
+        }
+    }
+
+    /// The library's parameters (not yet validated: `Analysis::new` does that).
+    fn to_params(self) -> Result<Params> {
+        Ok(Params {
+            preset: gisd_preset::from_raw(self.preset)?,
+            scale: self.scale,
+            seed: self.seed,
+            threads: self.threads as usize,
+            sampling: SamplingOptions {
+                mesh_spacing: self.sample_spacing,
+                min_spacing: self.min_spacing,
+                topology_k: self.topology_k as usize,
+                topology_max_edge: self.topology_max_edge,
+                normal_k: self.normal_k as usize,
+                auto_scale_factor: self.auto_scale_factor,
+            },
+            curvature: CurvatureOptions {
+                support: self.mls_support,
+            },
+        })
+    }
+}
+
+/// Reads the caller's parameters: NULL gives the generalized defaults; otherwise the first
+/// `struct_size` bytes are taken from the caller and the rest from the preset's defaults.
+///
+/// # Safety
+/// `p` must be NULL or point to `p->struct_size` readable bytes.
+pub(crate) unsafe fn read_params(p: *const gisd_params) -> Result<Params> {
+    if p.is_null() {
+        return Ok(Params::default());
+    }
+    ensure_arg(p.is_aligned(), || "`params` is misaligned".to_string())?;
+    // SAFETY: `p` is non-NULL and aligned; its first field, `struct_size`, is present in
+    // every version of the struct and valid for any bit pattern.
+    let size = unsafe { (&raw const (*p).struct_size).read() };
+    ensure_arg(
+        (MIN_STRUCT_SIZE..=size_of::<gisd_params>()).contains(&size)
+            && size % align_of::<gisd_params>() == 0,
+        || {
+            format!(
+                "params->struct_size is {size}: expected sizeof(gisd_params) = {} (fill the \
+                 struct with gisd_params_default; a larger size means a newer gisd.h than \
+                 this library)",
+                size_of::<gisd_params>()
+            )
+        },
+    )?;
+    // SAFETY: `size >= MIN_STRUCT_SIZE`, so `preset` lies inside the caller's bytes; it is
+    // a plain integer, valid for any bit pattern.
+    let preset = gisd_preset::from_raw(unsafe { (&raw const (*p).preset).read() })?;
+    let mut params = gisd_params::from_params(&Params::preset(preset));
+    // SAFETY: the caller provides `size` readable bytes, `size <= size_of::<gisd_params>()`
+    // fits the destination, every field is a plain number valid for any bit pattern, and
+    // the two structs do not overlap.
+    unsafe {
+        std::ptr::copy_nonoverlapping(p.cast::<u8>(), (&raw mut params).cast::<u8>(), size);
+    }
+    params.to_params()
+}
+
+/// Writes the defaults of `preset` into every field of `*out`, including
+/// `struct_size = sizeof(gisd_params)`.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `out` or an unknown `preset`.
+///
+/// Thread safety: may be called from any thread.
+///
+/// # Safety
+/// `out` must be NULL or point to a writable `gisd_params` of this header's size.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_params_default(
+    preset: RawPreset,
+    out: *mut gisd_params,
+) -> gisd_status {
+    ffi_boundary!("gisd_params_default", {
+        let preset = gisd_preset::from_raw(preset)?;
+        let params = gisd_params::from_params(&Params::preset(preset));
+        // SAFETY: `out` is NULL or a writable `gisd_params` (contract above).
+        unsafe { Out::new(out, "out", params)? };
+        Ok(())
+    })
+}

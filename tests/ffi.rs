@@ -1,0 +1,794 @@
+//! The C ABI called the way a C host calls it: every entry point with bad arguments (each
+//! gives its documented status and a message), the panic boundary, the thread-local last
+//! error, parameter versioning, progress and cancellation, and an end-to-end run on an
+//! icosphere.
+
+use std::ffi::{c_int, c_void, CStr};
+use std::ptr::{null, null_mut};
+
+use gisd::ffi::analysis::*;
+use gisd::ffi::curvature::gisd_curvature;
+use gisd::ffi::gisd_version;
+use gisd::ffi::params::*;
+use gisd::ffi::status::*;
+use gisd::ffi::surface::*;
+
+fn last_error() -> String {
+    // SAFETY: gisd returns a valid NUL-terminated string, read before the next gisd call.
+    unsafe { CStr::from_ptr(gisd_last_error_message()) }
+        .to_str()
+        .expect("messages are UTF-8")
+        .to_owned()
+}
+
+/// Checks `status` and that the message is empty exactly on success and, on failure,
+/// mentions `needle`.
+#[track_caller]
+fn check(status: gisd_status, expected: gisd_status, needle: &str) {
+    let message = last_error();
+    assert_eq!(status, expected, "message: {message}");
+    if expected == gisd_status::Ok {
+        assert_eq!(message, "");
+    } else {
+        assert!(
+            message.contains(needle),
+            "message {message:?} should mention {needle:?}"
+        );
+    }
+}
+
+/// An icosahedron subdivided `levels` times, projected onto the sphere of radius `r`;
+/// counter-clockwise seen from outside.
+fn icosphere(levels: usize, r: f64) -> (Vec<f64>, Vec<u32>) {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v: Vec<[f64; 3]> = vec![
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ];
+    let mut f: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut midpoints = std::collections::HashMap::new();
+        let mut mid = |a: u32, b: u32, v: &mut Vec<[f64; 3]>| {
+            *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                let (p, q) = (v[a as usize], v[b as usize]);
+                v.push([
+                    (p[0] + q[0]) / 2.0,
+                    (p[1] + q[1]) / 2.0,
+                    (p[2] + q[2]) / 2.0,
+                ]);
+                (v.len() - 1) as u32
+            })
+        };
+        let mut next = Vec::with_capacity(4 * f.len());
+        for &[a, b, c] in &f {
+            let (ab, bc, ca) = (mid(a, b, &mut v), mid(b, c, &mut v), mid(c, a, &mut v));
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        f = next;
+    }
+    let xyz = v
+        .iter()
+        .flat_map(|p| {
+            let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+            p.map(|c| c * r / n)
+        })
+        .collect();
+    (xyz, f.into_iter().flatten().collect())
+}
+
+fn mesh(xyz: &[f64], triangles: &[u32]) -> (gisd_status, *mut gisd_surface) {
+    let mut s = null_mut();
+    // SAFETY: valid arrays of the stated lengths and a writable out-pointer.
+    let status = unsafe {
+        gisd_surface_from_mesh(
+            xyz.as_ptr(),
+            xyz.len() / 3,
+            triangles.as_ptr(),
+            triangles.len() / 3,
+            &mut s,
+        )
+    };
+    (status, s)
+}
+
+fn points(xyz: &[f64]) -> (gisd_status, *mut gisd_surface) {
+    let mut s = null_mut();
+    // SAFETY: a valid array of the stated length and a writable out-pointer.
+    let status = unsafe { gisd_surface_from_points(xyz.as_ptr(), null(), xyz.len() / 3, &mut s) };
+    (status, s)
+}
+
+/// A valid surface for tests of the later entry points.
+fn sphere_surface() -> *mut gisd_surface {
+    let (xyz, tri) = icosphere(3, 1.0);
+    let (status, s) = mesh(&xyz, &tri);
+    check(status, gisd_status::Ok, "");
+    s
+}
+
+fn new_analysis(
+    s: *const gisd_surface,
+    params: *const gisd_params,
+) -> (gisd_status, *mut gisd_analysis) {
+    let mut a = null_mut();
+    // SAFETY: a live surface (or a deliberately bad one where tested), params NULL or valid.
+    let status = unsafe { gisd_analysis_new(s, params, &mut a) };
+    (status, a)
+}
+
+fn run(a: *mut gisd_analysis, until: gisd_stage) -> gisd_status {
+    // SAFETY: a live analysis, no callback.
+    unsafe { gisd_analysis_run(a, until as c_int, None, null_mut()) }
+}
+
+fn defaults(preset: gisd_preset) -> gisd_params {
+    let mut p = std::mem::MaybeUninit::<gisd_params>::uninit();
+    // SAFETY: a writable gisd_params; gisd_params_default writes every field.
+    unsafe {
+        check(
+            gisd_params_default(preset as c_int, p.as_mut_ptr()),
+            gisd_status::Ok,
+            "",
+        );
+        p.assume_init()
+    }
+}
+
+#[test]
+fn version_and_status_names() {
+    // SAFETY: static NUL-terminated strings.
+    let name = |s: c_int| {
+        unsafe { CStr::from_ptr(gisd_status_name(s)) }
+            .to_str()
+            .unwrap()
+    };
+    let version = unsafe { CStr::from_ptr(gisd_version()) };
+    assert_eq!(version.to_str().unwrap(), env!("CARGO_PKG_VERSION"));
+    assert_eq!(name(gisd_status::Ok as c_int), "GISD_STATUS_OK");
+    assert_eq!(
+        name(gisd_status::InvalidGeometry as c_int),
+        "GISD_STATUS_INVALID_GEOMETRY"
+    );
+    assert_eq!(
+        name(gisd_status::NotReady as c_int),
+        "GISD_STATUS_NOT_READY"
+    );
+    assert_eq!(name(7), "GISD_STATUS_UNKNOWN");
+    assert_eq!(name(-1), "GISD_STATUS_UNKNOWN");
+}
+
+#[test]
+fn panics_become_internal_errors() {
+    check(
+        gisd_selftest_panic(),
+        gisd_status::Internal,
+        "deliberate panic",
+    );
+    assert!(last_error().starts_with("gisd_selftest_panic: internal error"));
+    // The library keeps working after a caught panic.
+    let mut p = std::mem::MaybeUninit::<gisd_params>::uninit();
+    // SAFETY: a writable gisd_params.
+    let status = unsafe { gisd_params_default(0, p.as_mut_ptr()) };
+    check(status, gisd_status::Ok, "");
+}
+
+#[test]
+fn last_error_is_thread_local() {
+    check(
+        gisd_selftest_panic(),
+        gisd_status::Internal,
+        "deliberate panic",
+    );
+    let other = std::thread::spawn(last_error).join().unwrap();
+    assert_eq!(other, "");
+    assert!(
+        last_error().contains("deliberate panic"),
+        "this thread keeps its message"
+    );
+}
+
+#[test]
+fn surface_from_points_rejects_bad_arguments() {
+    let xyz = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    let mut s = null_mut();
+    // SAFETY: each call passes valid memory where it claims to, NULL where tested.
+    unsafe {
+        check(
+            gisd_surface_from_points(null(), null(), 4, &mut s),
+            gisd_status::InvalidArgument,
+            "`xyz` is NULL",
+        );
+        check(
+            gisd_surface_from_points(xyz.as_ptr(), null(), 4, null_mut()),
+            gisd_status::InvalidArgument,
+            "`out` is NULL",
+        );
+        // Misaligned array.
+        let odd = xyz.as_ptr().cast::<u8>().add(1).cast::<f64>();
+        check(
+            gisd_surface_from_points(odd, null(), 1, &mut s),
+            gisd_status::InvalidArgument,
+            "misaligned",
+        );
+        // Counts beyond the u32 indices are refused before anything is read.
+        let huge = u32::MAX as usize + 1;
+        check(
+            gisd_surface_from_points(xyz.as_ptr(), null(), huge, &mut s),
+            gisd_status::InvalidArgument,
+            "n_points",
+        );
+        check(
+            gisd_surface_from_points(xyz.as_ptr(), null(), usize::MAX / 2, &mut s),
+            gisd_status::InvalidArgument,
+            "n_points",
+        );
+    }
+    assert!(s.is_null(), "out is NULL after a failure");
+}
+
+#[test]
+fn surface_from_points_rejects_bad_geometry() {
+    let tetra = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    let (status, s) = points(&tetra);
+    check(status, gisd_status::Ok, "");
+    // SAFETY: a live surface, freed once.
+    unsafe {
+        assert_eq!(gisd_surface_vertex_count(s), 4);
+        assert_eq!(gisd_surface_triangle_count(s), 0);
+        gisd_surface_free(s);
+    }
+    check(points(&[]).0, gisd_status::InvalidGeometry, "");
+    check(points(&tetra[..9]).0, gisd_status::InvalidGeometry, "");
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let mut xyz = tetra;
+        xyz[4] = bad;
+        check(points(&xyz).0, gisd_status::InvalidGeometry, "");
+    }
+    let coincident = [0.5; 3 * 8];
+    check(points(&coincident).0, gisd_status::InvalidGeometry, "");
+    let collinear: Vec<f64> = (0..8)
+        .flat_map(|i| [i as f64, 2.0 * i as f64, -(i as f64)])
+        .collect();
+    check(points(&collinear).0, gisd_status::InvalidGeometry, "");
+    // Given normals: zero or non-finite ones are invalid geometry.
+    let mut s = null_mut();
+    for bad in [0.0, f64::NAN] {
+        let normals = [0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, bad, bad, bad];
+        // SAFETY: valid arrays of 4 points.
+        let status =
+            unsafe { gisd_surface_from_points(tetra.as_ptr(), normals.as_ptr(), 4, &mut s) };
+        check(status, gisd_status::InvalidGeometry, "");
+    }
+}
+
+#[test]
+fn surface_from_mesh_rejects_bad_input() {
+    let (xyz, tri) = icosphere(1, 1.0);
+    let n = xyz.len() / 3;
+    let mut s = null_mut();
+    // SAFETY: each call passes valid memory where it claims to, NULL where tested.
+    unsafe {
+        check(
+            gisd_surface_from_mesh(null(), n, tri.as_ptr(), tri.len() / 3, &mut s),
+            gisd_status::InvalidArgument,
+            "`xyz` is NULL",
+        );
+        check(
+            gisd_surface_from_mesh(xyz.as_ptr(), n, null(), tri.len() / 3, &mut s),
+            gisd_status::InvalidArgument,
+            "`triangles` is NULL",
+        );
+        check(
+            gisd_surface_from_mesh(xyz.as_ptr(), n, tri.as_ptr(), tri.len() / 3, null_mut()),
+            gisd_status::InvalidArgument,
+            "`out` is NULL",
+        );
+        // n_triangles * 3 overflows: refused before anything is read.
+        check(
+            gisd_surface_from_mesh(xyz.as_ptr(), n, tri.as_ptr(), usize::MAX / 2, &mut s),
+            gisd_status::InvalidArgument,
+            "overflows",
+        );
+        check(
+            gisd_surface_from_mesh(xyz.as_ptr(), u32::MAX as usize + 1, tri.as_ptr(), 1, &mut s),
+            gisd_status::InvalidArgument,
+            "n_vertices",
+        );
+        // No triangles at all.
+        check(
+            gisd_surface_from_mesh(xyz.as_ptr(), n, tri.as_ptr(), 0, &mut s),
+            gisd_status::InvalidGeometry,
+            "",
+        );
+    }
+    assert!(s.is_null());
+    let mut out_of_range = tri.clone();
+    out_of_range[7] = n as u32;
+    check(
+        mesh(&xyz, &out_of_range).0,
+        gisd_status::InvalidGeometry,
+        "",
+    );
+    let mut nan = xyz.clone();
+    nan[5] = f64::NAN;
+    check(mesh(&nan, &tri).0, gisd_status::InvalidGeometry, "");
+    // Zero area: every triangle degenerate (one repeated vertex).
+    let degenerate: Vec<u32> = tri.chunks(3).flat_map(|t| [t[0], t[1], t[0]]).collect();
+    check(mesh(&xyz, &degenerate).0, gisd_status::InvalidGeometry, "");
+    // Zero area: a flat strip of collinear vertices.
+    let line: Vec<f64> = (0..6).flat_map(|i| [i as f64, 0.0, 0.0]).collect();
+    check(
+        mesh(&line, &[0, 1, 2, 2, 3, 4, 3, 4, 5]).0,
+        gisd_status::InvalidGeometry,
+        "",
+    );
+}
+
+#[test]
+fn null_and_foreign_handles() {
+    // SAFETY: NULL is accepted everywhere; the foreign handle is a live object of the
+    // other handle type, whose tag is at the same offset.
+    unsafe {
+        gisd_surface_free(null_mut());
+        gisd_analysis_free(null_mut());
+        assert_eq!(gisd_surface_vertex_count(null()), 0);
+        assert_eq!(gisd_surface_triangle_count(null()), 0);
+        assert_eq!(gisd_analysis_sample_count(null()), 0);
+        assert_eq!(gisd_analysis_scale(null()), 0.0);
+        check(
+            run(null_mut(), gisd_stage::Samples),
+            gisd_status::InvalidArgument,
+            "`analysis` is NULL",
+        );
+        check(
+            new_analysis(null(), null()).0,
+            gisd_status::InvalidArgument,
+            "`surface` is NULL",
+        );
+
+        let s = sphere_surface();
+        check(
+            gisd_analysis_new(s, null(), null_mut()),
+            gisd_status::InvalidArgument,
+            "`out` is NULL",
+        );
+        let foreign = s.cast::<gisd_analysis>();
+        check(
+            run(foreign, gisd_stage::Samples),
+            gisd_status::InvalidArgument,
+            "not a live gisd_analysis",
+        );
+        assert_eq!(gisd_analysis_sample_count(foreign), 0);
+        assert!(last_error().contains("not a live gisd_analysis"));
+        gisd_analysis_free(foreign);
+        assert!(
+            last_error().contains("not a live gisd_analysis"),
+            "nothing freed"
+        );
+        assert_eq!(gisd_surface_vertex_count(s), 642, "the surface survives");
+        gisd_surface_free(s);
+    }
+}
+
+#[test]
+fn params_defaults_and_versioning() {
+    let p = defaults(gisd_preset::Isometric);
+    assert_eq!(p.struct_size, size_of::<gisd_params>());
+    assert_eq!(p.preset, gisd_preset::Isometric as c_int);
+    assert_eq!(p.scale, 0.0, "automatic scale by default");
+    let mut out = p;
+    // SAFETY: writable params; NULL where tested.
+    unsafe {
+        check(
+            gisd_params_default(3, &mut out),
+            gisd_status::InvalidArgument,
+            "unknown gisd_preset 3",
+        );
+        check(
+            gisd_params_default(0, null_mut()),
+            gisd_status::InvalidArgument,
+            "`out` is NULL",
+        );
+    }
+
+    let s = sphere_surface();
+    let accepts = |p: &gisd_params| {
+        let (status, a) = new_analysis(s, p);
+        // SAFETY: a live analysis or NULL.
+        unsafe { gisd_analysis_free(a) };
+        status
+    };
+    // An older caller's struct: only the fields up to `threads`, the rest unknown to it
+    // (filled with garbage here: gisd must not read them).
+    let mut old = defaults(gisd_preset::Generalized);
+    old.struct_size = std::mem::offset_of!(gisd_params, sample_spacing);
+    old.sample_spacing = -1.0;
+    old.mls_support = f64::NAN;
+    check(accepts(&old), gisd_status::Ok, "");
+    // The same fields inside the declared size are read and validated.
+    old.struct_size = size_of::<gisd_params>();
+    check(accepts(&old), gisd_status::InvalidArgument, "");
+    for size in [0, 1, 8, 13, size_of::<gisd_params>() + 8, usize::MAX] {
+        let mut p = defaults(gisd_preset::Generalized);
+        p.struct_size = size;
+        check(accepts(&p), gisd_status::InvalidArgument, "struct_size");
+    }
+    let mut p = defaults(gisd_preset::Generalized);
+    p.preset = 42;
+    check(
+        accepts(&p),
+        gisd_status::InvalidArgument,
+        "unknown gisd_preset 42",
+    );
+    for scale in [-1.0, f64::NAN, f64::INFINITY] {
+        let mut p = defaults(gisd_preset::Generalized);
+        p.scale = scale;
+        check(accepts(&p), gisd_status::InvalidArgument, "scale");
+    }
+    // SAFETY: a live surface, freed once.
+    unsafe { gisd_surface_free(s) };
+}
+
+#[test]
+fn results_before_their_stage_are_not_ready() {
+    let s = sphere_surface();
+    let (status, a) = new_analysis(s, null());
+    check(status, gisd_status::Ok, "");
+    // SAFETY: the surface may be freed before the analysis (documented).
+    unsafe { gisd_surface_free(s) };
+    let mut xyz = null();
+    let mut normals = null();
+    let mut map = null();
+    let mut curv: *const gisd_curvature = null();
+    let mut count = 99;
+    let mut ms = -1.0;
+    // SAFETY: a live analysis and writable outputs (NULL where tested).
+    unsafe {
+        assert!(gisd_analysis_scale(a) > 0.0);
+        assert_eq!(gisd_analysis_sample_count(a), 0);
+        check(
+            gisd_analysis_samples(a, &mut xyz, &mut normals, &mut count),
+            gisd_status::NotReady,
+            "sampling",
+        );
+        assert!(
+            xyz.is_null() && normals.is_null() && count == 0,
+            "outputs cleared"
+        );
+        check(
+            gisd_analysis_vertex_to_sample(a, &mut map, &mut count),
+            gisd_status::NotReady,
+            "sampling",
+        );
+        check(
+            gisd_analysis_vertex_curvature(a, &mut curv, &mut count),
+            gisd_status::NotReady,
+            "curvature",
+        );
+        check(
+            gisd_analysis_sample_curvature(a, &mut curv, &mut count),
+            gisd_status::NotReady,
+            "curvature",
+        );
+        check(
+            gisd_analysis_stage_time(a, 0, &mut ms),
+            gisd_status::NotReady,
+            "sampling",
+        );
+        assert_eq!(ms, 0.0);
+        check(
+            gisd_analysis_stage_time(a, 9, &mut ms),
+            gisd_status::InvalidArgument,
+            "unknown gisd_stage 9",
+        );
+        check(
+            gisd_analysis_samples(a, null_mut(), &mut normals, &mut count),
+            gisd_status::InvalidArgument,
+            "`xyz` is NULL",
+        );
+        check(
+            gisd_analysis_samples(a, &mut xyz, &mut normals, null_mut()),
+            gisd_status::InvalidArgument,
+            "`count` is NULL",
+        );
+        check(
+            gisd_analysis_vertex_curvature(null(), &mut curv, &mut count),
+            gisd_status::InvalidArgument,
+            "`analysis` is NULL",
+        );
+        check(
+            gisd_analysis_stage_time(a, 0, null_mut()),
+            gisd_status::InvalidArgument,
+            "`milliseconds` is NULL",
+        );
+
+        // Stages not implemented yet: a clear status, nothing run.
+        check(
+            run(a, gisd_stage::Symmetries),
+            gisd_status::InvalidArgument,
+            "not available",
+        );
+        check(
+            gisd_analysis_run(a, 17, None, null_mut()),
+            gisd_status::InvalidArgument,
+            "unknown gisd_stage 17",
+        );
+        assert_eq!(gisd_analysis_sample_count(a), 0);
+        gisd_analysis_free(a);
+    }
+}
+
+/// Records every progress report; cancels at the first report of `cancel_at` when set.
+struct Recorder {
+    reports: Vec<(gisd_stage, f64)>,
+    cancel_at: Option<gisd_stage>,
+}
+
+unsafe extern "C" fn record(stage: gisd_stage, fraction: f64, user_data: *mut c_void) -> c_int {
+    // SAFETY: `user_data` is the `Recorder` passed to `gisd_analysis_run` by the test.
+    let r = unsafe { &mut *user_data.cast::<Recorder>() };
+    r.reports.push((stage, fraction));
+    c_int::from(r.cancel_at == Some(stage))
+}
+
+fn run_recorded(
+    a: *mut gisd_analysis,
+    until: gisd_stage,
+    cancel_at: Option<gisd_stage>,
+) -> (gisd_status, Recorder) {
+    let mut r = Recorder {
+        reports: Vec::new(),
+        cancel_at,
+    };
+    // SAFETY: a live analysis; `record` receives the recorder, alive during the call.
+    let status = unsafe { gisd_analysis_run(a, until as c_int, Some(record), (&raw mut r).cast()) };
+    (status, r)
+}
+
+#[test]
+fn progress_is_monotone_and_cancellation_is_clean() {
+    let s = sphere_surface();
+    let (status, a) = new_analysis(s, null());
+    check(status, gisd_status::Ok, "");
+
+    let (status, r) = run_recorded(a, gisd_stage::Curvature, Some(gisd_stage::Curvature));
+    check(status, gisd_status::Cancelled, "cancelled");
+    assert_eq!(r.reports.last().map(|r| r.0), Some(gisd_stage::Curvature));
+    // SAFETY: live analysis and writable outputs.
+    unsafe {
+        assert!(
+            gisd_analysis_sample_count(a) > 0,
+            "the completed stage is kept"
+        );
+        let mut curv = null();
+        let mut count = 0;
+        check(
+            gisd_analysis_vertex_curvature(a, &mut curv, &mut count),
+            gisd_status::NotReady,
+            "curvature",
+        );
+    }
+
+    // Run again to the end: only the cancelled stage runs, monotone, ending at 1.0.
+    let (status, r) = run_recorded(a, gisd_stage::Curvature, None);
+    check(status, gisd_status::Ok, "");
+    assert!(
+        r.reports
+            .iter()
+            .all(|&(stage, _)| stage == gisd_stage::Curvature),
+        "sampling is reused"
+    );
+    let fractions: Vec<f64> = r.reports.iter().map(|r| r.1).collect();
+    assert!(
+        fractions.iter().all(|f| (0.0..=1.0).contains(f)),
+        "{fractions:?}"
+    );
+    assert!(fractions.windows(2).all(|w| w[0] <= w[1]), "{fractions:?}");
+    assert_eq!(fractions.last(), Some(&1.0));
+
+    // A fresh analysis reports both stages, each monotone and ending at 1.0.
+    let (_, b) = new_analysis(s, null());
+    let (status, r) = run_recorded(b, gisd_stage::Curvature, None);
+    check(status, gisd_status::Ok, "");
+    for stage in [gisd_stage::Samples, gisd_stage::Curvature] {
+        let f: Vec<f64> = r
+            .reports
+            .iter()
+            .filter(|r| r.0 == stage)
+            .map(|r| r.1)
+            .collect();
+        assert!(
+            !f.is_empty() && f.windows(2).all(|w| w[0] <= w[1]),
+            "{stage:?}: {f:?}"
+        );
+        assert_eq!(f.last(), Some(&1.0), "{stage:?}");
+    }
+    // SAFETY: live handles, each freed once.
+    unsafe {
+        gisd_analysis_free(a);
+        gisd_analysis_free(b);
+        gisd_surface_free(s);
+    }
+}
+
+#[test]
+fn icosphere_end_to_end() {
+    let (xyz, tri) = icosphere(4, 1.0);
+    let n_vertices = xyz.len() / 3;
+    let (status, s) = mesh(&xyz, &tri);
+    check(status, gisd_status::Ok, "");
+    let mut params = defaults(gisd_preset::Generalized);
+    params.seed = 7;
+    let (status, a) = new_analysis(s, &params);
+    check(status, gisd_status::Ok, "");
+    // SAFETY: the analysis keeps the surface's data.
+    unsafe { gisd_surface_free(s) };
+    check(run(a, gisd_stage::Samples), gisd_status::Ok, "");
+
+    // SAFETY: a live analysis; the arrays gisd returns hold `count` records and stay valid
+    // until the analysis is freed.
+    unsafe {
+        let n = gisd_analysis_sample_count(a);
+        assert!(n > 0);
+        let (mut p, mut nrm, mut count) = (null(), null(), 0);
+        check(
+            gisd_analysis_samples(a, &mut p, &mut nrm, &mut count),
+            gisd_status::Ok,
+            "",
+        );
+        assert_eq!(count, n);
+        let p = std::slice::from_raw_parts(p, 3 * n);
+        let nrm = std::slice::from_raw_parts(nrm, 3 * n);
+        for (q, m) in p.chunks(3).zip(nrm.chunks(3)) {
+            let r = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+            // Samples lie on the flat triangles, inside the sphere by at most the chord
+            // sagitta of the level-4 icosphere (edge ≈ 0.077: sagitta < 1e-3).
+            assert!((0.998..=1.0 + 1e-12).contains(&r), "sample radius {r}");
+            // Outward unit normal: face normals of such a fine mesh are within ~4° of radial.
+            let dot = (q[0] * m[0] + q[1] * m[1] + q[2] * m[2]) / r;
+            assert!(dot > 0.99, "normal·radial = {dot}");
+        }
+
+        let (mut map, mut count) = (null(), 0);
+        check(
+            gisd_analysis_vertex_to_sample(a, &mut map, &mut count),
+            gisd_status::Ok,
+            "",
+        );
+        assert_eq!(count, n_vertices);
+        let map = std::slice::from_raw_parts(map, count);
+        // Every vertex maps to its nearest sample (brute force).
+        for (v, &m) in map.iter().enumerate() {
+            assert!((m as usize) < n);
+            let d2 = |i: usize| {
+                (0..3)
+                    .map(|k| (p[3 * i + k] - xyz[3 * v + k]).powi(2))
+                    .sum::<f64>()
+            };
+            let best = (0..n).map(d2).fold(f64::INFINITY, f64::min);
+            assert!(d2(m as usize) <= best + 1e-12, "vertex {v}");
+        }
+
+        let mut ms = -1.0;
+        check(gisd_analysis_stage_time(a, 0, &mut ms), gisd_status::Ok, "");
+        assert!(ms >= 0.0);
+
+        check(run(a, gisd_stage::Curvature), gisd_status::Ok, "");
+        let (mut curv, mut count) = (null(), 0);
+        check(
+            gisd_analysis_vertex_curvature(a, &mut curv, &mut count),
+            gisd_status::Ok,
+            "",
+        );
+        assert_eq!(count, n_vertices);
+        let vertex = std::slice::from_raw_parts(curv, count);
+        // The cached array is handed out again, unchanged.
+        let mut again = null();
+        check(
+            gisd_analysis_vertex_curvature(a, &mut again, &mut count),
+            gisd_status::Ok,
+            "",
+        );
+        assert_eq!(again, curv);
+        let mean =
+            |f: &dyn Fn(&gisd_curvature) -> f64| vertex.iter().map(f).sum::<f64>() / count as f64;
+        // Unit sphere: k1 = k2 = 1, K = 1. The mesh's facets (sagitta < 1e-3) and the
+        // sampling noise allow a few percent per vertex; the mean is tighter.
+        assert!(
+            (mean(&|c| c.k1) - 1.0).abs() < 0.02,
+            "mean k1 {}",
+            mean(&|c| c.k1)
+        );
+        assert!(
+            (mean(&|c| c.k2) - 1.0).abs() < 0.02,
+            "mean k2 {}",
+            mean(&|c| c.k2)
+        );
+        for (v, c) in vertex.iter().enumerate() {
+            assert!(
+                (c.k1 - 1.0).abs() < 0.1 && (c.k2 - 1.0).abs() < 0.1,
+                "vertex {v}: {c:?}"
+            );
+            assert!(c.k1.abs() >= c.k2.abs());
+            let radial = &xyz[3 * v..3 * v + 3];
+            let dot: f64 = (0..3).map(|k| c.normal[k] * radial[k]).sum();
+            assert!(dot > 0.99, "vertex {v}: normal·radial = {dot}");
+        }
+
+        let (mut curv, mut count) = (null(), 0);
+        check(
+            gisd_analysis_sample_curvature(a, &mut curv, &mut count),
+            gisd_status::Ok,
+            "",
+        );
+        assert_eq!(count, n);
+        gisd_analysis_free(a);
+    }
+}
+
+#[test]
+fn one_analysis_is_readable_from_many_threads() {
+    let s = sphere_surface();
+    let (_, a) = new_analysis(s, null());
+    check(run(a, gisd_stage::Curvature), gisd_status::Ok, "");
+    /// A handle shared for reading, which the header documents as safe.
+    #[derive(Clone, Copy)]
+    struct Shared(*const gisd_analysis);
+    // SAFETY: concurrent reads of one analysis are documented as safe.
+    unsafe impl Send for Shared {}
+    let shared = Shared(a);
+    let readers: Vec<_> = (0..4)
+        .map(|_| {
+            std::thread::spawn(move || {
+                let shared = shared;
+                let (mut curv, mut count) = (null(), 0);
+                // SAFETY: a live analysis, only read while the threads run.
+                let status =
+                    unsafe { gisd_analysis_sample_curvature(shared.0, &mut curv, &mut count) };
+                check(status, gisd_status::Ok, "");
+                curv as usize
+            })
+        })
+        .collect();
+    let first_reads: Vec<usize> = readers.into_iter().map(|t| t.join().unwrap()).collect();
+    assert!(
+        first_reads.windows(2).all(|w| w[0] == w[1]),
+        "one cached array"
+    );
+    // SAFETY: live handles, freed once, after the readers joined.
+    unsafe {
+        gisd_analysis_free(a);
+        gisd_surface_free(s);
+    }
+}

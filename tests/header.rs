@@ -1,0 +1,233 @@
+//! The committed C header `include/gisd.h` is what cbindgen generates from `src/ffi/`, it
+//! compiles on its own as strict C99 and as C++17, its layouts agree with Rust's, and the
+//! shared library exports every function it declares.
+//!
+//! Regenerate the header after changing the C API:
+//! `GISD_UPDATE_HEADER=1 cargo test --release --test header`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use gisd::ffi::curvature::gisd_curvature;
+use gisd::ffi::params::gisd_params;
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// The version macros, from Cargo.toml, so they can never drift from the library.
+fn version_macros() -> String {
+    format!(
+        "/** Version of this header (from Cargo.toml); compare with gisd_version() at run \
+         time. */\n\
+         #define GISD_VERSION_MAJOR {}\n\
+         #define GISD_VERSION_MINOR {}\n\
+         #define GISD_VERSION_PATCH {}\n\
+         #define GISD_VERSION_STRING \"{}\"",
+        env!("CARGO_PKG_VERSION_MAJOR"),
+        env!("CARGO_PKG_VERSION_MINOR"),
+        env!("CARGO_PKG_VERSION_PATCH"),
+        env!("CARGO_PKG_VERSION"),
+    )
+}
+
+/// The header as cbindgen generates it now.
+fn generate() -> String {
+    let mut config = cbindgen::Config::from_file(Path::new(ROOT).join("cbindgen.toml"))
+        .expect("cbindgen.toml parses");
+    config.after_includes = Some(version_macros());
+    let bindings = cbindgen::Builder::new()
+        .with_config(config)
+        .with_src(Path::new(ROOT).join("src/ffi/mod.rs"))
+        .generate()
+        .expect("cbindgen generates the header");
+    let mut out = Vec::new();
+    bindings.write(&mut out);
+    String::from_utf8(out).expect("the header is UTF-8")
+}
+
+fn header_path() -> PathBuf {
+    Path::new(ROOT).join("include/gisd.h")
+}
+
+#[test]
+fn committed_header_is_generated() {
+    let generated = generate();
+    if std::env::var_os("GISD_UPDATE_HEADER").is_some_and(|v| v == "1") {
+        std::fs::write(header_path(), &generated).expect("write include/gisd.h");
+        return;
+    }
+    let committed = std::fs::read_to_string(header_path()).unwrap_or_default();
+    assert!(
+        committed == generated,
+        "include/gisd.h is stale: run `GISD_UPDATE_HEADER=1 cargo test --release --test \
+         header` and commit the result"
+    );
+}
+
+#[test]
+fn header_declares_the_version_of_cargo_toml() {
+    let header = std::fs::read_to_string(header_path()).expect("read include/gisd.h");
+    let major = format!(
+        "#define GISD_VERSION_MAJOR {}\n",
+        env!("CARGO_PKG_VERSION_MAJOR")
+    );
+    let string = format!(
+        "#define GISD_VERSION_STRING \"{}\"\n",
+        env!("CARGO_PKG_VERSION")
+    );
+    assert!(header.contains(&major) && header.contains(&string));
+}
+
+/// Names of the functions the committed header declares.
+fn declared_functions() -> Vec<String> {
+    let header = std::fs::read_to_string(header_path()).expect("read include/gisd.h");
+    let mut names = Vec::new();
+    for line in header.lines() {
+        let code = line.trim_start();
+        if code.starts_with('*') || code.starts_with("/*") || code.starts_with("typedef") {
+            continue;
+        }
+        let Some(open) = code.find('(') else { continue };
+        let name = code[..open].rsplit([' ', '*']).next().unwrap_or("");
+        if name.starts_with("gisd_") {
+            names.push(name.to_string());
+        }
+    }
+    names
+}
+
+/// The shared library built next to this test binary (`target/<profile>/deps`).
+fn shared_library() -> PathBuf {
+    let exe = std::env::current_exe().expect("test binary path");
+    exe.parent().expect("deps directory").join("libgisd.so")
+}
+
+/// Runs `cmd`; `None` when the program is not installed.
+fn run(cmd: &mut Command) -> Option<std::process::Output> {
+    match cmd.output() {
+        Ok(out) => Some(out),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => panic!("cannot run {cmd:?}: {e}"),
+    }
+}
+
+#[test]
+fn shared_library_exports_every_declared_function() {
+    let functions = declared_functions();
+    assert!(functions.len() >= 20, "parsed only {functions:?}");
+    let lib = shared_library();
+    if !lib.exists() {
+        println!("skipped: {} not built", lib.display());
+        return;
+    }
+    let Some(out) = run(Command::new("nm").args(["-D", "--defined-only"]).arg(&lib)) else {
+        println!("skipped: nm is not installed");
+        return;
+    };
+    assert!(out.status.success(), "nm failed: {out:?}");
+    let symbols = String::from_utf8_lossy(&out.stdout);
+    let exported: Vec<&str> = symbols
+        .lines()
+        .filter_map(|l| l.split_whitespace().nth(2))
+        .collect();
+    for f in &functions {
+        assert!(
+            exported.contains(&f.as_str()),
+            "{f} is not exported by {}",
+            lib.display()
+        );
+    }
+}
+
+/// A C program using the header: checks the version macros against `gisd_version()` and
+/// prints the struct layouts for comparison with Rust's.
+const PROGRAM: &str = r#"
+#include "gisd.h"
+#include "gisd.h" /* the include guard holds */
+#include <stdio.h>
+#include <string.h>
+
+static int on_progress(gisd_stage stage, double fraction, void *user_data) {
+    (void)stage; (void)fraction; (void)user_data;
+    return 0;
+}
+
+int main(void) {
+    gisd_progress_fn progress = on_progress;
+    gisd_params params;
+    gisd_status status = gisd_params_default(GISD_PRESET_GENERALIZED, &params);
+    (void)progress;
+    if (status != GISD_STATUS_OK || params.struct_size != sizeof(gisd_params)) return 1;
+    if (strcmp(gisd_version(), GISD_VERSION_STRING) != 0) return 2;
+    printf("%u %u %u %u\n", (unsigned)sizeof(gisd_params), (unsigned)sizeof(gisd_curvature),
+           (unsigned)offsetof(gisd_params, min_neighbours), (unsigned)sizeof(gisd_status));
+    return 0;
+}
+"#;
+
+/// Compiles [`PROGRAM`] with `compiler` and `flags`, links it against the shared library
+/// when it is built, runs it and checks what it prints; `false` when the compiler is missing.
+fn compile_and_run(compiler: &str, flags: &[&str], source_name: &str) -> bool {
+    let dir = std::env::temp_dir().join(format!("gisd-header-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let source = dir.join(source_name);
+    std::fs::write(&source, PROGRAM).expect("write test program");
+    let exe = dir.join(format!("{source_name}.out"));
+    let lib = shared_library();
+    let mut cmd = Command::new(compiler);
+    cmd.args(flags)
+        .arg("-I")
+        .arg(Path::new(ROOT).join("include"))
+        .arg(&source);
+    if lib.exists() {
+        let lib_dir = lib.parent().expect("library directory");
+        cmd.arg("-o").arg(&exe).arg("-L").arg(lib_dir).arg("-lgisd");
+        cmd.arg(format!("-Wl,-rpath,{}", lib_dir.display()));
+    } else {
+        println!("{} not built: compiling only", lib.display());
+        cmd.arg("-fsyntax-only");
+    }
+    let Some(out) = run(&mut cmd) else {
+        println!("skipped: {compiler} is not installed");
+        return false;
+    };
+    assert!(
+        out.status.success(),
+        "{compiler} {flags:?} rejects gisd.h:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    if lib.exists() {
+        let out = run(&mut Command::new(&exe)).expect("run the test program");
+        assert!(out.status.success(), "test program failed: {out:?}");
+        let expected = format!(
+            "{} {} {} {}\n",
+            size_of::<gisd_params>(),
+            size_of::<gisd_curvature>(),
+            std::mem::offset_of!(gisd_params, min_neighbours),
+            size_of::<gisd::ffi::status::gisd_status>()
+        );
+        assert_eq!(
+            String::from_utf8_lossy(&out.stdout),
+            expected,
+            "C and Rust layouts"
+        );
+    }
+    true
+}
+
+#[test]
+fn header_compiles_as_strict_c99() {
+    compile_and_run(
+        "cc",
+        &["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"],
+        "t.c",
+    );
+}
+
+#[test]
+fn header_compiles_as_cpp17() {
+    compile_and_run(
+        "c++",
+        &["-std=c++17", "-Wall", "-Wextra", "-Werror", "-pedantic"],
+        "t.cpp",
+    );
+}
