@@ -423,11 +423,11 @@ fn params_defaults_and_versioning() {
     }
 
     let s = sphere_surface();
-    let accepts = |p: &gisd_params| {
+    let accepts = |p: &gisd_params, expected: gisd_status, needle: &str| {
         let (status, a) = new_analysis(s, p);
+        check(status, expected, needle);
         // SAFETY: a live analysis or NULL.
         unsafe { gisd_analysis_free(a) };
-        status
     };
     // An older caller's struct: only the fields up to `threads`, the rest unknown to it
     // (filled with garbage here: gisd must not read them).
@@ -435,26 +435,22 @@ fn params_defaults_and_versioning() {
     old.struct_size = std::mem::offset_of!(gisd_params, sample_spacing);
     old.sample_spacing = -1.0;
     old.mls_support = f64::NAN;
-    check(accepts(&old), gisd_status::Ok, "");
+    accepts(&old, gisd_status::Ok, "");
     // The same fields inside the declared size are read and validated.
     old.struct_size = size_of::<gisd_params>();
-    check(accepts(&old), gisd_status::InvalidArgument, "");
+    accepts(&old, gisd_status::InvalidArgument, "");
     for size in [0, 1, 8, 13, size_of::<gisd_params>() + 8, usize::MAX] {
         let mut p = defaults(gisd_preset::Generalized);
         p.struct_size = size;
-        check(accepts(&p), gisd_status::InvalidArgument, "struct_size");
+        accepts(&p, gisd_status::InvalidArgument, "struct_size");
     }
     let mut p = defaults(gisd_preset::Generalized);
     p.preset = 42;
-    check(
-        accepts(&p),
-        gisd_status::InvalidArgument,
-        "unknown gisd_preset 42",
-    );
+    accepts(&p, gisd_status::InvalidArgument, "unknown gisd_preset 42");
     for scale in [-1.0, f64::NAN, f64::INFINITY] {
         let mut p = defaults(gisd_preset::Generalized);
         p.scale = scale;
-        check(accepts(&p), gisd_status::InvalidArgument, "scale");
+        accepts(&p, gisd_status::InvalidArgument, "scale");
     }
     // SAFETY: a live surface, freed once.
     unsafe { gisd_surface_free(s) };
@@ -618,7 +614,8 @@ fn progress_is_monotone_and_cancellation_is_clean() {
     assert_eq!(fractions.last(), Some(&1.0));
 
     // A fresh analysis reports both stages, each monotone and ending at 1.0.
-    let (_, b) = new_analysis(s, null());
+    let (status, b) = new_analysis(s, null());
+    check(status, gisd_status::Ok, "");
     let (status, r) = run_recorded(b, gisd_stage::Curvature, None);
     check(status, gisd_status::Ok, "");
     for stage in [gisd_stage::Samples, gisd_stage::Curvature] {
@@ -760,7 +757,8 @@ fn icosphere_end_to_end() {
 #[test]
 fn one_analysis_is_readable_from_many_threads() {
     let s = sphere_surface();
-    let (_, a) = new_analysis(s, null());
+    let (status, a) = new_analysis(s, null());
+    check(status, gisd_status::Ok, "");
     check(run(a, gisd_stage::Curvature), gisd_status::Ok, "");
     /// A handle shared for reading, which the header documents as safe.
     #[derive(Clone, Copy)]

@@ -7,7 +7,7 @@
 //! `gisd_progress_fn`, `gisd_analysis`), [`curvature`] (`gisd_curvature`).
 //!
 //! Conventions shared by every entry point:
-//! - the body runs inside [`ffi_boundary!`]: no panic crosses the boundary (it becomes
+//! - the body runs inside `ffi_boundary!`: no panic crosses the boundary (it becomes
 //!   `GISD_STATUS_INTERNAL` with the panic message), and the thread's last error message is
 //!   set ("" on success);
 //! - NULL or misaligned pointers, unknown enumerator values and overflowing counts are
