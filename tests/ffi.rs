@@ -641,7 +641,7 @@ fn progress_is_monotone_and_cancellation_is_clean() {
 
 #[test]
 fn icosphere_end_to_end() {
-    let (xyz, tri) = icosphere(4, 1.0);
+    let (xyz, tri) = icosphere(5, 1.0);
     let n_vertices = xyz.len() / 3;
     let (status, s) = mesh(&xyz, &tri);
     check(status, gisd_status::Ok, "");
@@ -669,9 +669,9 @@ fn icosphere_end_to_end() {
         let nrm = std::slice::from_raw_parts(nrm, 3 * n);
         for (q, m) in p.chunks(3).zip(nrm.chunks(3)) {
             let r = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
-            // Samples lie on the flat triangles, inside the sphere by at most the chord
-            // sagitta of the level-4 icosphere (edge ≈ 0.077: sagitta < 1e-3).
-            assert!((0.998..=1.0 + 1e-12).contains(&r), "sample radius {r}");
+            // Samples lie on the flat triangles, inside the sphere by at most the sagitta
+            // of the level-5 icosphere's faces (edge ≈ 0.038: sagitta < 3e-4).
+            assert!((0.9995..=1.0 + 1e-12).contains(&r), "sample radius {r}");
             // Outward unit normal: face normals of such a fine mesh are within ~4° of radial.
             let dot = (q[0] * m[0] + q[1] * m[1] + q[2] * m[2]) / r;
             assert!(dot > 0.99, "normal·radial = {dot}");
@@ -720,21 +720,21 @@ fn icosphere_end_to_end() {
         assert_eq!(again, curv);
         let mean =
             |f: &dyn Fn(&gisd_curvature) -> f64| vertex.iter().map(f).sum::<f64>() / count as f64;
-        // Unit sphere: k1 = k2 = 1, K = 1. The mesh's facets (sagitta < 1e-3) and the
-        // sampling noise allow a few percent per vertex; the mean is tighter.
+        let (k1, k2) = (mean(&|c| c.k1), mean(&|c| c.k2));
+        let (h, k) = (mean(&|c| (c.k1 + c.k2) / 2.0), mean(&|c| c.gaussian));
+        // Unit sphere: k1 = k2 = 1, K = 1. A quadratic fit over a window of size ε is biased
+        // by about (ε/R)² (ε ≈ 0.076 here: ~0.5% measured on the mean curvature); sorting by
+        // magnitude pushes the sampling noise into k1 > k2, so each mean gets 1.5%.
+        assert!((h - 1.0).abs() < 0.01, "mean (k1 + k2) / 2 = {h}");
         assert!(
-            (mean(&|c| c.k1) - 1.0).abs() < 0.02,
-            "mean k1 {}",
-            mean(&|c| c.k1)
+            (k1 - 1.0).abs() < 0.015 && (k2 - 1.0).abs() < 0.015,
+            "means {k1}, {k2}"
         );
-        assert!(
-            (mean(&|c| c.k2) - 1.0).abs() < 0.02,
-            "mean k2 {}",
-            mean(&|c| c.k2)
-        );
+        assert!((k - 1.0).abs() < 0.02, "mean K = {k}");
         for (v, c) in vertex.iter().enumerate() {
+            // Per vertex the Poisson sampling adds noise (at most ~3% measured): 6%.
             assert!(
-                (c.k1 - 1.0).abs() < 0.1 && (c.k2 - 1.0).abs() < 0.1,
+                (c.k1 - 1.0).abs() < 0.06 && (c.k2 - 1.0).abs() < 0.06,
                 "vertex {v}: {c:?}"
             );
             assert!(c.k1.abs() >= c.k2.abs());
@@ -788,5 +788,93 @@ fn one_analysis_is_readable_from_many_threads() {
     unsafe {
         gisd_analysis_free(a);
         gisd_surface_free(s);
+    }
+}
+
+/// The samples of an analysis, copied out.
+fn copy_samples(a: *const gisd_analysis) -> Vec<f64> {
+    let (mut xyz, mut normals, mut count) = (null(), null(), 0);
+    // SAFETY: a live analysis; the arrays hold `3 * count` doubles while it lives.
+    unsafe {
+        check(
+            gisd_analysis_samples(a, &mut xyz, &mut normals, &mut count),
+            gisd_status::Ok,
+            "",
+        );
+        let mut out = std::slice::from_raw_parts(xyz, 3 * count).to_vec();
+        out.extend_from_slice(std::slice::from_raw_parts(normals, 3 * count));
+        out
+    }
+}
+
+#[test]
+fn concurrent_analyses_match_a_sequential_one() {
+    /// A surface shared by the threads, which only read it (documented as safe).
+    #[derive(Clone, Copy)]
+    struct Shared(*const gisd_surface);
+    // SAFETY: concurrent reads of one surface are documented as safe.
+    unsafe impl Send for Shared {}
+    let s = sphere_surface();
+    let analyse = move |surface: Shared, threads: u32| {
+        let mut params = defaults(gisd_preset::Generalized);
+        params.threads = threads;
+        let (status, a) = new_analysis(surface.0, &params);
+        check(status, gisd_status::Ok, "");
+        check(run(a, gisd_stage::Samples), gisd_status::Ok, "");
+        let samples = copy_samples(a);
+        // SAFETY: a live analysis, freed once.
+        unsafe { gisd_analysis_free(a) };
+        samples
+    };
+    let sequential = analyse(Shared(s), 1);
+    let shared = Shared(s);
+    let workers: Vec<_> = [1, 2, 0, 2]
+        .into_iter()
+        .map(|threads| std::thread::spawn(move || analyse(shared, threads)))
+        .collect();
+    for w in workers {
+        // Bit-identical: same seed, any thread count, any concurrency.
+        assert!(w.join().unwrap() == sequential);
+    }
+    // SAFETY: a live surface, freed once after the workers joined.
+    unsafe { gisd_surface_free(s) };
+}
+
+#[test]
+fn point_cloud_end_to_end() {
+    let (xyz, _) = icosphere(5, 1.0);
+    // The exact normals of the unit sphere are the positions themselves.
+    for normals in [null(), xyz.as_ptr()] {
+        let mut s = null_mut();
+        // SAFETY: arrays of `xyz.len() / 3` points; a writable out-pointer.
+        let status =
+            unsafe { gisd_surface_from_points(xyz.as_ptr(), normals, xyz.len() / 3, &mut s) };
+        check(status, gisd_status::Ok, "");
+        let (status, a) = new_analysis(s, null());
+        check(status, gisd_status::Ok, "");
+        check(run(a, gisd_stage::Curvature), gisd_status::Ok, "");
+        let (mut curv, mut count) = (null(), 0);
+        // SAFETY: live handles; the array holds `count` records while the analysis lives.
+        unsafe {
+            check(
+                gisd_analysis_vertex_curvature(a, &mut curv, &mut count),
+                gisd_status::Ok,
+                "",
+            );
+            assert_eq!(count, xyz.len() / 3);
+            let vertex = std::slice::from_raw_parts(curv, count);
+            let h = vertex.iter().map(|c| (c.k1 + c.k2) / 2.0).sum::<f64>() / count as f64;
+            // As for the mesh: the (ε/R)² bias of the quadratic fit, with ε ≈ 0.08.
+            assert!((h - 1.0).abs() < 0.01, "mean curvature {h}");
+            for (v, c) in vertex.iter().enumerate() {
+                let dot: f64 = (0..3).map(|k| c.normal[k] * xyz[3 * v + k]).sum();
+                assert!(
+                    dot > 0.99,
+                    "vertex {v}: estimated normals point outward, {dot}"
+                );
+            }
+            gisd_analysis_free(a);
+            gisd_surface_free(s);
+        }
     }
 }
