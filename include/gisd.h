@@ -223,9 +223,14 @@ typedef int (*gisd_progress_fn)(enum gisd_stage stage, double fraction, void *us
 /**
  * Curvature at one point (a sample or a caller vertex).
  *
- * Sign convention: curvatures are positive where the surface bends away from its normal,
- * so a sphere of radius R with outward normals has k1 = k2 = +1/R (a concave dimple is
- * negative). Principal curvatures are sorted by magnitude: |k1| >= |k2|.
+ * Conventions:
+ * - sign: curvature is positive where the surface bends away from its normal, so a sphere
+ *   of radius R with outward normals has k1 = k2 = +1/R, and a valley (a concave crease
+ *   seen from its normal side) has k1 < 0;
+ * - order: |k1| >= |k2|; `dir1`, `dir2`, `normal` form a right-handed orthonormal frame
+ *   (`dir1` × `dir2` = `normal`); the sign of `dir1` is arbitrary;
+ * - a point whose neighbourhood is too sparse or degenerate for a fit gets k1 = k2 = 0,
+ *   crease 0, gaussian 0 and the input normal; no value is ever NaN.
  */
 typedef struct gisd_curvature {
   /**
@@ -249,13 +254,15 @@ typedef struct gisd_curvature {
    */
   double normal[3];
   /**
-   * Crease measure |k1| · d²k1/dt1² with curvatures in units of 1/ε (dimensionless):
-   * large and positive on ridges and valleys, near 0 on smooth or flat parts.
+   * Crease measure −k1 · ∂²k1/∂t1² · ε⁴ (dimensionless; t1 the arc length along `dir1`):
+   * positive where |k1| has a maximum across a line — on ridges and valleys alike —,
+   * about 0 on planes, spheres and cylinders, negative between creases.
    */
   double crease;
   /**
-   * Gaussian curvature from the unbiased second pass (≈ 0 along straight creases),
-   * 1/model units².
+   * Gaussian curvature, 1/model units², from a second, unweighted fit over a square
+   * window aligned with `dir1`, `dir2` (paper §4.2): ≈ 0 along straight creases, where it
+   * differs from k1 · k2 on purpose.
    */
   double gaussian;
 } gisd_curvature;
