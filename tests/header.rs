@@ -165,9 +165,9 @@ int main(void) {
 "#;
 
 /// Compiles [`PROGRAM`] with `compiler` and `flags`, links it against the shared library
-/// when it is built, runs it and checks what it prints; `false` when the compiler is missing.
-fn compile_and_run(compiler: &str, flags: &[&str], source_name: &str) -> bool {
-    let dir = std::env::temp_dir().join(format!("gisd-header-{}", std::process::id()));
+/// when it is built, runs it and checks what it prints; skipped when the compiler is missing.
+fn compile_and_run(compiler: &str, flags: &[&str], source_name: &str) {
+    let dir = std::env::temp_dir().join(format!("gisd-{}-{source_name}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let source = dir.join(source_name);
     std::fs::write(&source, PROGRAM).expect("write test program");
@@ -188,7 +188,7 @@ fn compile_and_run(compiler: &str, flags: &[&str], source_name: &str) -> bool {
     }
     let Some(out) = run(&mut cmd) else {
         println!("skipped: {compiler} is not installed");
-        return false;
+        return;
     };
     assert!(
         out.status.success(),
@@ -211,7 +211,7 @@ fn compile_and_run(compiler: &str, flags: &[&str], source_name: &str) -> bool {
             "C and Rust layouts"
         );
     }
-    true
+    std::fs::remove_dir_all(&dir).expect("remove the temp dir");
 }
 
 #[test]
