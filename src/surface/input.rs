@@ -1,34 +1,84 @@
 //! The caller's surface, validated and copied.
+//!
+//! Validation rules (each failure names the first offending element):
+//! - more than `u32::MAX - 1` vertices → `InvalidArgument` (indices are `u32`);
+//! - fewer than 4 vertices, a NaN/Inf coordinate → `InvalidGeometry`;
+//! - all points coincident or on one line → `InvalidGeometry`. The test is a PCA of the
+//!   points: the second-largest standard deviation must exceed `1e-9` × the bounding-box
+//!   diagonal, so rounding noise on a line does not pass as a surface. Coplanar input (a
+//!   flat patch) is valid;
+//! - meshes: no triangles, an index out of range, or zero total area → `InvalidGeometry`.
+//!   Individual zero-area triangles (repeated or collinear corners) are accepted and simply
+//!   receive no samples;
+//! - point normals: wrong count → `InvalidArgument`; a zero, NaN or Inf normal →
+//!   `InvalidGeometry`. Normals are stored normalised.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Matrix3, Point3, Vector3};
 
-use crate::error::Result;
+use crate::error::{ensure_arg, ensure_geometry, Result};
+
+/// Relative tolerance of the degeneracy tests (collinear points, zero area), in units of the
+/// bounding-box diagonal.
+const DEGENERATE_TOLERANCE: f64 = 1e-9;
 
 /// A point cloud (optionally with normals) or a triangle mesh, as given by the caller.
 #[derive(Debug, Clone)]
 pub struct SurfaceInput {
     /// Caller vertex positions.
     pub positions: Vec<Point3<f64>>,
-    /// Caller normals (point clouds only; used as given after normalisation).
+    /// Caller normals (point clouds only; unit length, used as given).
     pub normals: Option<Vec<Vector3<f64>>>,
     /// Triangles, counter-clockwise = outward; empty for a point cloud.
     pub triangles: Vec<[u32; 3]>,
 }
 
 impl SurfaceInput {
-    /// A point cloud. Fails on NaN/Inf, fewer than 4 points, or degenerate extent.
+    /// A point cloud. Fails on NaN/Inf, fewer than 4 points, coincident or collinear points,
+    /// or normals of the wrong count or zero length (see the module docs).
     pub fn from_points(
         positions: Vec<Point3<f64>>,
         normals: Option<Vec<Vector3<f64>>>,
     ) -> Result<Self> {
-        let _ = (positions, normals);
-        todo!()
+        validate_positions(&positions)?;
+        let normals = match normals {
+            Some(n) => Some(normalised(n, positions.len())?),
+            None => None,
+        };
+        Ok(SurfaceInput {
+            positions,
+            normals,
+            triangles: Vec::new(),
+        })
     }
 
-    /// A triangle mesh. Fails on NaN/Inf, indices out of range, or zero total area.
+    /// A triangle mesh. Fails on NaN/Inf, fewer than 4 vertices, degenerate extent, no
+    /// triangles, indices out of range, or zero total area (see the module docs).
     pub fn from_mesh(positions: Vec<Point3<f64>>, triangles: Vec<[u32; 3]>) -> Result<Self> {
-        let _ = (positions, triangles);
-        todo!()
+        validate_positions(&positions)?;
+        ensure_geometry(!triangles.is_empty(), || {
+            "a mesh needs at least one triangle".into()
+        })?;
+        let n = positions.len();
+        if let Some((t, tri)) = triangles
+            .iter()
+            .enumerate()
+            .find(|(_, tri)| tri.iter().any(|&v| v as usize >= n))
+        {
+            return Err(crate::Error::InvalidGeometry(format!(
+                "triangle {t} has vertex indices {tri:?}, but there are only {n} vertices"
+            )));
+        }
+        let input = SurfaceInput {
+            positions,
+            normals: None,
+            triangles,
+        };
+        let area = input.area();
+        let diagonal = input.diagonal();
+        ensure_geometry(area > DEGENERATE_TOLERANCE * diagonal * diagonal, || {
+            format!("the mesh has zero total area ({area:e})")
+        })?;
+        Ok(input)
     }
 
     /// Number of caller vertices.
@@ -36,8 +86,122 @@ impl SurfaceInput {
         self.positions.len()
     }
 
+    /// Number of triangles (0 for a point cloud).
+    pub fn triangle_count(&self) -> usize {
+        self.triangles.len()
+    }
+
     /// True for a triangle mesh.
     pub fn is_mesh(&self) -> bool {
         !self.triangles.is_empty()
     }
+
+    /// Axis-aligned bounding box `(min, max)` of the vertices.
+    pub fn bounding_box(&self) -> (Point3<f64>, Point3<f64>) {
+        bounding_box(&self.positions)
+    }
+
+    /// Length of the bounding-box diagonal, model units.
+    pub fn diagonal(&self) -> f64 {
+        let (lo, hi) = self.bounding_box();
+        (hi - lo).norm()
+    }
+
+    /// The corners of triangle `t`.
+    pub fn triangle_corners(&self, t: usize) -> [Point3<f64>; 3] {
+        self.triangles[t].map(|v| self.positions[v as usize])
+    }
+
+    /// Area of triangle `t`, model units².
+    pub fn triangle_area(&self, t: usize) -> f64 {
+        let [a, b, c] = self.triangle_corners(t);
+        0.5 * (b - a).cross(&(c - a)).norm()
+    }
+
+    /// Total triangle area, model units² (0 for a point cloud).
+    pub fn area(&self) -> f64 {
+        (0..self.triangles.len())
+            .map(|t| self.triangle_area(t))
+            .sum()
+    }
+}
+
+/// Axis-aligned bounding box `(min, max)`; `points` must not be empty.
+pub(crate) fn bounding_box(points: &[Point3<f64>]) -> (Point3<f64>, Point3<f64>) {
+    let mut lo = points[0];
+    let mut hi = points[0];
+    for p in points {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    (lo, hi)
+}
+
+fn validate_positions(positions: &[Point3<f64>]) -> Result<()> {
+    ensure_arg(positions.len() < u32::MAX as usize, || {
+        format!(
+            "{} vertices exceed the limit of {}",
+            positions.len(),
+            u32::MAX - 1
+        )
+    })?;
+    ensure_geometry(positions.len() >= 4, || {
+        format!(
+            "a surface needs at least 4 vertices, got {}",
+            positions.len()
+        )
+    })?;
+    if let Some(i) = positions
+        .iter()
+        .position(|p| !p.iter().all(|c| c.is_finite()))
+    {
+        return Err(crate::Error::InvalidGeometry(format!(
+            "vertex {i} has a non-finite coordinate {:?}",
+            positions[i].coords.as_slice()
+        )));
+    }
+    let (lo, hi) = bounding_box(positions);
+    let diagonal = (hi - lo).norm();
+    // Coincident: no extent at all, or only rounding noise around a far-away point.
+    let magnitude = lo.coords.abs().max().max(hi.coords.abs().max());
+    ensure_geometry(diagonal > 1e-12 * magnitude && diagonal > 0.0, || {
+        "all vertices are coincident".into()
+    })?;
+    ensure_geometry(
+        second_deviation(positions) > DEGENERATE_TOLERANCE * diagonal,
+        || "all vertices lie on one line".into(),
+    )
+}
+
+/// The second-largest standard deviation of the points along their principal axes.
+fn second_deviation(points: &[Point3<f64>]) -> f64 {
+    let n = points.len() as f64;
+    let centroid = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
+    let cov = points.iter().fold(Matrix3::zeros(), |s, p| {
+        let d = p.coords - centroid;
+        s + d * d.transpose()
+    }) / n;
+    let mut ev: Vec<f64> = cov.symmetric_eigenvalues().iter().copied().collect();
+    ev.sort_by(|a, b| b.total_cmp(a));
+    ev[1].max(0.0).sqrt()
+}
+
+fn normalised(normals: Vec<Vector3<f64>>, expected: usize) -> Result<Vec<Vector3<f64>>> {
+    ensure_arg(normals.len() == expected, || {
+        format!(
+            "got {} normals for {expected} points; give one normal per point",
+            normals.len()
+        )
+    })?;
+    normals
+        .into_iter()
+        .enumerate()
+        .map(|(i, n)| {
+            let len = n.norm();
+            ensure_geometry(len.is_finite() && len > 0.0, || {
+                format!("normal {i} is zero or not finite: {:?}", n.as_slice())
+            })?;
+            Ok(n / len)
+        })
+        .collect()
 }

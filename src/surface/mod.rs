@@ -2,18 +2,50 @@
 //! Preprocessing").
 //!
 //! [`SurfaceInput`] holds the caller's validated, copied data. [`sample`] turns it into a
-//! [`SampledSurface`] at scale ε: Poisson-disk samples for meshes, the points themselves for
-//! point clouds (with PCA normals when none are given), resampled so that no two samples are
-//! closer than `min_spacing`·ε, plus the topology graph used by every later stage.
+//! [`SampledSurface`] at scale ε:
+//!
+//! - **Meshes** are sampled by uniform Poisson-disk sampling (see [`poisson`]) at radius
+//!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. Each sample takes
+//!   the unit face normal of its triangle (counter-clockwise = outward). Face normals are
+//!   exact on the piecewise-flat surface being sampled and do not blur sharp creases, which
+//!   the crease detector must see. About [`expected_sample_count`]`(area, r)` samples result.
+//! - **Point clouds**: the samples are the points, resampled greedily in input order so that
+//!   no two are closer than `min_spacing`·ε (paper: 0.25 ε). Given normals are used as given
+//!   (normalised); otherwise PCA normals over `normal_k` neighbours are oriented
+//!   consistently along a minimum spanning tree of the topology graph (see [`normals`]).
+//! - Samples are stored in Morton order for cache locality. Every caller vertex maps to its
+//!   nearest sample ([`SampledSurface::vertex_to_sample`]), so per-sample results can be
+//!   handed back per vertex.
+//! - The [`TopologyGraph`] joins each sample to its `topology_k` nearest neighbours, edges
+//!   longer than `topology_max_edge`·ε dropped, symmetrised by union. Geodesic distances are
+//!   computed over it by Dijkstra ([`Dijkstra`], [`geodesic_distances`],
+//!   [`geodesic_voronoi`]).
+//!
+//! **Automatic scale** ([`auto_scale`]): ε = `auto_scale_factor` × the input's typical
+//! spacing, where the typical spacing is the median edge length of a mesh (over at most
+//! 20 000 evenly strided triangles, zero-length edges ignored) or the median
+//! nearest-neighbour distance of a point cloud (over at most 20 000 evenly strided points,
+//! duplicates ignored). With the defaults (factor 2, mesh spacing 0.5) a mesh is sampled at
+//! about its own vertex spacing.
 
+mod geodesic;
+mod grid;
 mod input;
+mod normals;
+pub mod poisson;
+mod resample;
+mod topology;
 
+pub use geodesic::{geodesic_distances, geodesic_voronoi, Dijkstra};
 pub use input::SurfaceInput;
+pub use poisson::expected_sample_count;
+pub use topology::TopologyGraph;
 
 use nalgebra::{Point3, Vector3};
 
-use crate::error::Result;
-use crate::progress::Progress;
+use crate::error::{ensure_arg, Result};
+use crate::progress::{par_map, Progress};
+use crate::spatial::{morton_order, PointIndex};
 
 /// Options of the sampling stage. Lengths are in units of ε.
 #[derive(Debug, Clone, PartialEq)]
@@ -47,9 +79,26 @@ impl Default for SamplingOptions {
 }
 
 impl SamplingOptions {
-    /// Checks every field.
+    /// Checks every field; the message names the first offending one.
     pub fn validate(&self) -> Result<()> {
-        todo!()
+        let positive = |name: &str, v: f64, max: f64| {
+            ensure_arg(v.is_finite() && v > 0.0 && v <= max, || {
+                format!("sampling.{name} must be finite, > 0 and <= {max}, got {v}")
+            })
+        };
+        positive("mesh_spacing", self.mesh_spacing, 100.0)?;
+        positive("min_spacing", self.min_spacing, 100.0)?;
+        positive("topology_max_edge", self.topology_max_edge, 1000.0)?;
+        positive("auto_scale_factor", self.auto_scale_factor, 1000.0)?;
+        ensure_arg((1..=64).contains(&self.topology_k), || {
+            format!(
+                "sampling.topology_k must be in 1..=64, got {}",
+                self.topology_k
+            )
+        })?;
+        ensure_arg((3..=64).contains(&self.normal_k), || {
+            format!("sampling.normal_k must be in 3..=64, got {}", self.normal_k)
+        })
     }
 }
 
@@ -58,27 +107,83 @@ impl SamplingOptions {
 pub struct SampledSurface {
     /// ε in model units.
     pub scale: f64,
-    /// Sample positions, model units.
+    /// Guaranteed minimum distance between two samples, model units (the Poisson radius for
+    /// meshes, `min_spacing`·ε for point clouds).
+    pub spacing: f64,
+    /// Sample positions, model units, in Morton order.
     pub positions: Vec<Point3<f64>>,
     /// Unit normals, one per sample, pointing outward.
     pub normals: Vec<Vector3<f64>>,
+    /// Where each sample came from: its triangle (meshes) or its input point (point clouds).
+    pub origin: Vec<u32>,
     /// For each caller vertex, the index of its nearest sample.
     pub vertex_to_sample: Vec<u32>,
     /// k-nearest-neighbour graph over the samples.
     pub topology: TopologyGraph,
 }
 
-/// Symmetric k-nearest-neighbour graph over the samples (compressed sparse rows).
-#[derive(Debug, Clone, Default)]
-pub struct TopologyGraph {}
+impl SampledSurface {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
 
-/// ε chosen automatically: `opts.auto_scale_factor` × the input's typical spacing.
-pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
-    let _ = (input, opts);
-    todo!()
+    /// True when there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
 }
 
-/// Samples `input` at scale `scale` (model units, > 0).
+/// Largest number of triangles or points [`auto_scale`] looks at.
+const AUTO_SCALE_SUBSAMPLE: usize = 20_000;
+
+/// ε chosen automatically: `opts.auto_scale_factor` × the input's typical spacing (median
+/// edge length of a mesh, median nearest-neighbour distance of a point cloud; see the module
+/// docs). Returns 0 when every measured spacing is zero.
+pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
+    let stride = |n: usize| n.div_ceil(AUTO_SCALE_SUBSAMPLE).max(1);
+    let mut spacings: Vec<f64> = if input.is_mesh() {
+        let tris = &input.triangles;
+        tris.iter()
+            .step_by(stride(tris.len()))
+            .flat_map(|t| {
+                let p = t.map(|v| input.positions[v as usize]);
+                [
+                    (p[1] - p[0]).norm(),
+                    (p[2] - p[1]).norm(),
+                    (p[0] - p[2]).norm(),
+                ]
+            })
+            .collect()
+    } else {
+        let pts = &input.positions;
+        let index = PointIndex::new(pts);
+        pts.iter()
+            .step_by(stride(pts.len()))
+            .filter_map(|p| {
+                index
+                    .nearest_k(p, 8)
+                    .into_iter()
+                    .map(|nb| nb.distance)
+                    .find(|&d| d > 0.0)
+            })
+            .collect()
+    };
+    spacings.retain(|&d| d > 0.0);
+    if spacings.is_empty() {
+        return 0.0;
+    }
+    let mid = spacings.len() / 2;
+    let (_, median, _) = spacings.select_nth_unstable_by(mid, f64::total_cmp);
+    opts.auto_scale_factor * *median
+}
+
+/// Samples `input` at scale `scale` (ε, model units, > 0) with random seed `seed` (meshes
+/// only; point clouds are processed deterministically). Reports `progress` for
+/// `Stage::Samples`, ending with 1.0.
+///
+/// Errors: `InvalidArgument` for bad options or scale, or a scale so small that the mesh
+/// would need more than 10⁹ samples; `Cancelled` when the progress callback asks to stop.
 pub fn sample(
     input: &SurfaceInput,
     scale: f64,
@@ -86,6 +191,70 @@ pub fn sample(
     opts: &SamplingOptions,
     progress: &mut Progress,
 ) -> Result<SampledSurface> {
-    let _ = (input, scale, seed, opts, progress);
-    todo!()
+    opts.validate()?;
+    ensure_arg(scale.is_finite() && scale > 0.0, || {
+        format!("scale must be finite and > 0, got {scale}")
+    })?;
+    let (spacing, positions, normals, origin) = if input.is_mesh() {
+        let radius = opts.mesh_spacing.max(opts.min_spacing) * scale;
+        let s = poisson::sample_mesh(input, radius, seed, &mut progress.sub(0.0, 0.6))?;
+        (radius, s.positions, Some(s.normals), s.triangles)
+    } else {
+        let spacing = opts.min_spacing * scale;
+        let kept = resample::thin(&input.positions, spacing, &mut progress.sub(0.0, 0.2))?;
+        let positions = kept.iter().map(|&i| input.positions[i as usize]).collect();
+        let normals = input
+            .normals
+            .as_ref()
+            .map(|n| kept.iter().map(|&i| n[i as usize]).collect());
+        (spacing, positions, normals, kept)
+    };
+    ensure_arg(positions.len() >= 4, || {
+        format!(
+            "the scale {scale} is too large for this surface: it leaves {} samples (at least 4 \
+             are needed); decrease the scale",
+            positions.len()
+        )
+    })?;
+    let order = morton_order(&positions);
+    let positions: Vec<Point3<f64>> = order.iter().map(|&i| positions[i as usize]).collect();
+    let origin: Vec<u32> = order.iter().map(|&i| origin[i as usize]).collect();
+    let normals: Option<Vec<Vector3<f64>>> =
+        normals.map(|n| order.iter().map(|&i| n[i as usize]).collect());
+    let index = PointIndex::new(&positions);
+    progress.sub(0.0, 0.62).report(1.0)?;
+
+    let vertex_to_sample = par_map(input.vertex_count(), &mut progress.sub(0.62, 0.7), |v| {
+        index.nearest(&input.positions[v]).map_or(0, |nb| nb.index)
+    })?;
+    let topology = TopologyGraph::build(
+        &positions,
+        &index,
+        opts.topology_k,
+        opts.topology_max_edge * scale,
+        &mut progress.sub(0.7, 0.9),
+    )?;
+    let normals = match normals {
+        Some(n) => n,
+        None => {
+            let mut n = normals::pca_normals(
+                &positions,
+                &index,
+                opts.normal_k,
+                &mut progress.sub(0.9, 0.96),
+            )?;
+            normals::orient(&positions, &mut n, &topology, &mut progress.sub(0.96, 1.0))?;
+            n
+        }
+    };
+    progress.report(1.0)?;
+    Ok(SampledSurface {
+        scale,
+        spacing,
+        positions,
+        normals,
+        origin,
+        vertex_to_sample,
+        topology,
+    })
 }

@@ -1,0 +1,176 @@
+//! The topology graph (paper §4.1): each sample joined to its k nearest neighbours, edges
+//! longer than a limit dropped (robustness to outliers), symmetrised by union.
+
+use nalgebra::Point3;
+use rayon::prelude::*;
+
+use crate::error::Result;
+use crate::progress::Progress;
+use crate::spatial::PointIndex;
+
+/// Marks an empty slot of a k-nearest-neighbour row.
+const NONE: u32 = u32::MAX;
+/// Samples queried between two progress reports.
+const BLOCK: usize = 1 << 15;
+
+/// Symmetric k-nearest-neighbour graph over the samples, in compressed sparse rows.
+///
+/// Vertex `i`'s neighbours are sorted by index. An edge `i–j` exists when `j` is among the
+/// k nearest samples of `i` or `i` among those of `j`, and `|p_i − p_j|` ≤ the edge limit.
+/// Edge lengths are Euclidean, model units, stored as `f32` (relative error 6e-8, far below
+/// any geodesic tolerance) to halve the graph's memory on large inputs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TopologyGraph {
+    /// `offsets[i]..offsets[i + 1]` is the range of vertex `i` in `targets` / `lengths`.
+    offsets: Vec<usize>,
+    targets: Vec<u32>,
+    lengths: Vec<f32>,
+}
+
+impl TopologyGraph {
+    /// Builds the graph over `positions` (indexed by `index`, built from the same points):
+    /// `k` nearest neighbours per point, edges longer than `max_edge` (model units) dropped.
+    pub fn build(
+        positions: &[Point3<f64>],
+        index: &PointIndex,
+        k: usize,
+        max_edge: f64,
+        progress: &mut Progress,
+    ) -> Result<Self> {
+        let n = positions.len();
+        let mut rows = vec![NONE; n * k];
+        let mut done = 0;
+        progress.report(0.0)?;
+        for block in rows.chunks_mut(BLOCK * k.max(1)) {
+            let first = done;
+            progress.install(|| {
+                block.par_chunks_mut(k).enumerate().for_each(|(j, row)| {
+                    let i = first + j;
+                    let near = index.nearest_k(&positions[i], k + 1);
+                    let kept = near
+                        .iter()
+                        .filter(|nb| nb.index as usize != i && nb.distance <= max_edge);
+                    for (slot, nb) in row.iter_mut().zip(kept) {
+                        *slot = nb.index;
+                    }
+                })
+            });
+            done += block.len() / k;
+            progress.report(0.8 * done as f64 / n as f64)?;
+        }
+        let graph = progress.install(|| Self::symmetrise(positions, &rows, k));
+        progress.report(1.0)?;
+        Ok(graph)
+    }
+
+    /// The union of the directed k-NN rows, as sorted CSR with edge lengths.
+    fn symmetrise(positions: &[Point3<f64>], rows: &[u32], k: usize) -> Self {
+        let n = positions.len();
+        let row = |i: usize| {
+            rows[i * k..(i + 1) * k]
+                .iter()
+                .copied()
+                .filter(|&j| j != NONE)
+        };
+        // An edge i→j also appears as j→i unless i is already in j's row.
+        let reverse_missing = |i: usize, j: u32| !row(j as usize).any(|x| x as usize == i);
+        let mut degree = vec![0usize; n];
+        for i in 0..n {
+            for j in row(i) {
+                degree[i] += 1;
+                if reverse_missing(i, j) {
+                    degree[j as usize] += 1;
+                }
+            }
+        }
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0);
+        for d in &degree {
+            offsets.push(offsets.last().copied().unwrap_or(0) + d);
+        }
+        let mut cursor = offsets[..n].to_vec();
+        let mut targets = vec![0u32; offsets[n]];
+        for i in 0..n {
+            for j in row(i) {
+                targets[cursor[i]] = j;
+                cursor[i] += 1;
+                if reverse_missing(i, j) {
+                    targets[cursor[j as usize]] = i as u32;
+                    cursor[j as usize] += 1;
+                }
+            }
+        }
+        let mut slices = Vec::with_capacity(n);
+        let mut rest = targets.as_mut_slice();
+        for d in &degree {
+            let (head, tail) = rest.split_at_mut(*d);
+            slices.push(head);
+            rest = tail;
+        }
+        slices.par_iter_mut().for_each(|s| s.sort_unstable());
+        let lengths = (0..n)
+            .into_par_iter()
+            .flat_map_iter(|i| {
+                let t = &targets[offsets[i]..offsets[i + 1]];
+                t.iter()
+                    .map(move |&j| (positions[i] - positions[j as usize]).norm() as f32)
+            })
+            .collect();
+        TopologyGraph {
+            offsets,
+            targets,
+            lengths,
+        }
+    }
+
+    /// Number of vertices (samples).
+    pub fn vertex_count(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// Number of undirected edges.
+    pub fn edge_count(&self) -> usize {
+        self.targets.len() / 2
+    }
+
+    /// Number of neighbours of vertex `i`.
+    pub fn degree(&self, i: u32) -> usize {
+        let i = i as usize;
+        self.offsets[i + 1] - self.offsets[i]
+    }
+
+    /// The neighbours of vertex `i` with the edge lengths (model units), by ascending index.
+    pub fn neighbours(&self, i: u32) -> impl ExactSizeIterator<Item = (u32, f64)> + '_ {
+        let range = self.offsets[i as usize]..self.offsets[i as usize + 1];
+        self.targets[range.clone()]
+            .iter()
+            .zip(&self.lengths[range])
+            .map(|(&j, &l)| (j, f64::from(l)))
+    }
+
+    /// Connected components: `(count, label per vertex)`, labels numbered in order of each
+    /// component's smallest vertex.
+    pub fn components(&self) -> (usize, Vec<u32>) {
+        let n = self.vertex_count();
+        let mut label = vec![NONE; n];
+        let mut count = 0u32;
+        let mut stack = Vec::new();
+        for start in 0..n {
+            if label[start] != NONE {
+                continue;
+            }
+            label[start] = count;
+            stack.push(start as u32);
+            while let Some(v) = stack.pop() {
+                for (w, _) in self.neighbours(v) {
+                    if label[w as usize] == NONE {
+                        label[w as usize] = count;
+                        stack.push(w);
+                    }
+                }
+            }
+            count += 1;
+        }
+        (count as usize, label)
+    }
+}

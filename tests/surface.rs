@@ -1,0 +1,647 @@
+//! Tests of the surface stage: input validation, Poisson-disk sampling, resampling,
+//! normals, the topology graph and geodesics.
+
+#[path = "common/surface_shapes.rs"]
+mod surface_shapes;
+
+use gisd::progress::Progress;
+use gisd::spatial::PointIndex;
+use gisd::surface::{self, SamplingOptions, SurfaceInput};
+use surface_shapes::{cuboid, grid, icosphere, Mesh};
+
+use std::sync::Arc;
+
+use gisd::surface::{
+    expected_sample_count, geodesic_distances, geodesic_voronoi, Dijkstra, SampledSurface,
+    TopologyGraph,
+};
+use gisd::{Error, Stage};
+use nalgebra::{Point3, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use surface_shapes::{sphere_points, torus_points, torus_tube_centre};
+
+fn mesh_input(m: &Mesh) -> SurfaceInput {
+    SurfaceInput::from_mesh(m.positions.clone(), m.triangles.clone()).unwrap()
+}
+
+fn sample_at(input: &SurfaceInput, scale: f64, seed: u64) -> SampledSurface {
+    surface::sample(
+        input,
+        scale,
+        seed,
+        &SamplingOptions::default(),
+        &mut Progress::none(),
+    )
+    .unwrap()
+}
+
+/// Scale that makes the default Poisson radius (0.5 ε) equal to `radius`.
+fn scale_for_radius(radius: f64) -> f64 {
+    radius / SamplingOptions::default().mesh_spacing
+}
+
+fn nearest_other_distance(points: &[Point3<f64>]) -> f64 {
+    let index = PointIndex::new(points);
+    points
+        .iter()
+        .map(|p| index.nearest_k(p, 2)[1].distance)
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn is_geometry(r: Result<SurfaceInput, Error>, needle: &str) {
+    match r {
+        Err(Error::InvalidGeometry(m)) => assert!(m.contains(needle), "message {m:?}"),
+        other => panic!("expected InvalidGeometry containing {needle:?}, got {other:?}"),
+    }
+}
+
+fn tetra() -> Vec<Point3<f64>> {
+    vec![
+        Point3::new(0.0, 0.0, 0.0),
+        Point3::new(1.0, 0.0, 0.0),
+        Point3::new(0.0, 1.0, 0.0),
+        Point3::new(0.0, 0.0, 1.0),
+    ]
+}
+
+#[test]
+fn invalid_points_are_rejected_with_their_variant() {
+    let mut p = tetra();
+    p[2].y = f64::NAN;
+    is_geometry(SurfaceInput::from_points(p, None), "vertex 2");
+    let mut p = tetra();
+    p[3].z = f64::INFINITY;
+    is_geometry(SurfaceInput::from_points(p, None), "vertex 3");
+    is_geometry(SurfaceInput::from_points(Vec::new(), None), "at least 4");
+    is_geometry(
+        SurfaceInput::from_points(tetra()[..3].to_vec(), None),
+        "at least 4",
+    );
+    let same = vec![Point3::new(1e6, 2.0, 3.0); 10];
+    is_geometry(SurfaceInput::from_points(same, None), "coincident");
+    // On a line up to rounding noise far below the tolerance (1e-9 of the diagonal).
+    let line: Vec<_> = (0..10)
+        .map(|i| Point3::new(i as f64, 2.0 * i as f64, 1e-14 * (i % 2) as f64))
+        .collect();
+    is_geometry(SurfaceInput::from_points(line, None), "line");
+    // Coplanar input is a valid (flat) surface.
+    let flat: Vec<_> = (0..16)
+        .map(|i| Point3::new((i % 4) as f64, (i / 4) as f64, 0.0))
+        .collect();
+    assert!(SurfaceInput::from_points(flat, None).is_ok());
+}
+
+#[test]
+fn invalid_normals_are_rejected_with_their_variant() {
+    let n = vec![Vector3::z(); 3];
+    assert!(matches!(
+        SurfaceInput::from_points(tetra(), Some(n)),
+        Err(Error::InvalidArgument(_))
+    ));
+    let mut n = vec![Vector3::z(); 4];
+    n[1] = Vector3::zeros();
+    is_geometry(SurfaceInput::from_points(tetra(), Some(n)), "normal 1");
+    let mut n = vec![Vector3::z(); 4];
+    n[3].x = f64::NAN;
+    is_geometry(SurfaceInput::from_points(tetra(), Some(n)), "normal 3");
+    let n = vec![Vector3::new(0.0, 0.0, 3.0); 4];
+    let input = SurfaceInput::from_points(tetra(), Some(n)).unwrap();
+    assert!(input
+        .normals
+        .unwrap()
+        .iter()
+        .all(|n| (n.norm() - 1.0).abs() < 1e-15));
+}
+
+#[test]
+fn invalid_meshes_are_rejected_with_their_variant() {
+    let tris = vec![[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]];
+    assert!(SurfaceInput::from_mesh(tetra(), tris.clone()).is_ok());
+    is_geometry(
+        SurfaceInput::from_mesh(tetra(), vec![[0, 1, 2], [0, 4, 3]]),
+        "triangle 1",
+    );
+    is_geometry(SurfaceInput::from_mesh(tetra(), Vec::new()), "triangle");
+    // Only degenerate triangles: zero total area.
+    is_geometry(
+        SurfaceInput::from_mesh(tetra(), vec![[0, 0, 1], [2, 3, 3]]),
+        "zero total area",
+    );
+    let mut p = tetra();
+    p[0].x = f64::NEG_INFINITY;
+    is_geometry(SurfaceInput::from_mesh(p, tris), "vertex 0");
+    // A zero-area triangle among good ones is accepted and receives no samples.
+    let mut m = grid(1.0, 4);
+    m.triangles.push([0, 0, 1]);
+    let degenerate = m.triangles.len() as u32 - 1;
+    let s = sample_at(&mesh_input(&m), scale_for_radius(0.05), 1);
+    assert!(!s.origin.contains(&degenerate));
+}
+
+#[test]
+fn invalid_options_and_scales_are_rejected() {
+    let input = mesh_input(&grid(1.0, 4));
+    let bad_options = [
+        (
+            "mesh_spacing",
+            SamplingOptions {
+                mesh_spacing: 0.0,
+                ..Default::default()
+            },
+        ),
+        (
+            "min_spacing",
+            SamplingOptions {
+                min_spacing: f64::NAN,
+                ..Default::default()
+            },
+        ),
+        (
+            "topology_k",
+            SamplingOptions {
+                topology_k: 0,
+                ..Default::default()
+            },
+        ),
+        (
+            "topology_max_edge",
+            SamplingOptions {
+                topology_max_edge: -1.0,
+                ..Default::default()
+            },
+        ),
+        (
+            "normal_k",
+            SamplingOptions {
+                normal_k: 2,
+                ..Default::default()
+            },
+        ),
+        (
+            "auto_scale_factor",
+            SamplingOptions {
+                auto_scale_factor: f64::INFINITY,
+                ..Default::default()
+            },
+        ),
+    ];
+    for (field, opts) in bad_options {
+        match opts.validate() {
+            Err(Error::InvalidArgument(m)) => assert!(m.contains(field), "{m}"),
+            other => panic!("{field}: {other:?}"),
+        }
+        let r = surface::sample(&input, 0.1, 0, &opts, &mut Progress::none());
+        assert!(matches!(r, Err(Error::InvalidArgument(_))));
+    }
+    assert!(SamplingOptions::default().validate().is_ok());
+    let opts = SamplingOptions::default();
+    for scale in [0.0, -1.0, f64::NAN, 1e-9, 100.0] {
+        let r = surface::sample(&input, scale, 0, &opts, &mut Progress::none());
+        assert!(
+            matches!(r, Err(Error::InvalidArgument(_))),
+            "scale {scale}: {r:?}"
+        );
+    }
+}
+
+/// Checks the Poisson-disk guarantees on `m` at radius `r`: spacing ≥ r, count within 10 %
+/// of the estimate, every vertex within 2r of a sample (near-maximal: a hole that large
+/// needs an empty candidate disc, probability e^(−6π) ≈ 1e-8), unit normals equal to
+/// `normal(p)`.
+fn check_poisson(m: &Mesh, r: f64, normal: impl Fn(&Point3<f64>) -> Vector3<f64>) {
+    let input = mesh_input(m);
+    let s = sample_at(&input, scale_for_radius(r), 7);
+    assert_eq!(s.spacing, r);
+    // Spacing is an exact guarantee; 1e-12 allows for rounding of the distance itself.
+    assert!(nearest_other_distance(&s.positions) >= r * (1.0 - 1e-12));
+    let expected = expected_sample_count(m.area(), r);
+    let n = s.positions.len() as f64;
+    assert!(
+        (n / expected - 1.0).abs() < 0.1,
+        "{n} samples, {expected} expected"
+    );
+    for (v, &si) in s.vertex_to_sample.iter().enumerate() {
+        assert!((input.positions[v] - s.positions[si as usize]).norm() < 2.0 * r);
+    }
+    for (p, n) in s.positions.iter().zip(&s.normals) {
+        // Face normals of a level-4 icosphere (edges ≈ 0.07 R) deviate from the radial
+        // direction by at most the corner-to-centre angle of a face, ≈ 3° (cos > 0.997).
+        assert!(n.dot(&normal(p)) > 0.997, "normal {n:?} at {p:?}");
+    }
+}
+
+#[test]
+fn poisson_sphere_spacing_count_and_normals() {
+    check_poisson(&icosphere(1.0, 4), 0.03, |p| p.coords.normalize());
+}
+
+#[test]
+fn poisson_plane_spacing_count_and_normals() {
+    check_poisson(&grid(2.0, 16), 0.03, |_| Vector3::z());
+}
+
+#[test]
+fn poisson_thin_box_spacing_count_and_normals() {
+    // 1 × 1 × 0.05: opposite faces 1.7 r apart, so spacing holds across the thin walls.
+    check_poisson(&cuboid(1.0, 1.0, 0.05), 0.03, |p| {
+        let d = Vector3::new(p.x - 0.5, p.y - 0.5, (p.z - 0.025) * 20.0);
+        let a = d.iamax();
+        Vector3::ith(a, d[a].signum())
+    });
+}
+
+#[test]
+fn vertex_to_sample_matches_brute_force() {
+    let m = icosphere(1.0, 3);
+    let input = mesh_input(&m);
+    let s = sample_at(&input, scale_for_radius(0.2), 3);
+    for (v, p) in input.positions.iter().enumerate() {
+        let best = s
+            .positions
+            .iter()
+            .map(|q| (p - q).norm())
+            .fold(f64::INFINITY, f64::min);
+        let got = (p - s.positions[s.vertex_to_sample[v] as usize]).norm();
+        assert!((got - best).abs() < 1e-12, "vertex {v}: {got} vs {best}");
+    }
+}
+
+#[test]
+fn pca_normals_of_a_sphere_point_cloud_point_outward() {
+    let c = Point3::new(0.3, -1.0, 2.0);
+    let points = sphere_points(20_000, 1.5, c, 11);
+    let input = SurfaceInput::from_points(points, None).unwrap();
+    let opts = SamplingOptions::default();
+    let s = sample_at(&input, surface::auto_scale(&input, &opts), 0);
+    let outward = s
+        .positions
+        .iter()
+        .zip(&s.normals)
+        .filter(|(p, n)| n.dot(&(*p - c)) > 0.0)
+        .count();
+    assert!(
+        outward as f64 > 0.995 * s.len() as f64,
+        "{outward} of {}",
+        s.len()
+    );
+    // PCA over 12 neighbours of a densely sampled sphere is within a few degrees.
+    let accurate = s
+        .positions
+        .iter()
+        .zip(&s.normals)
+        .filter(|(p, n)| n.dot(&(*p - c).normalize()) > 0.99)
+        .count();
+    assert!(accurate as f64 > 0.99 * s.len() as f64);
+}
+
+#[test]
+fn pca_normals_of_a_torus_point_cloud_point_outward() {
+    let (big, small) = (1.0, 0.35);
+    let points = torus_points(30_000, big, small, 5);
+    let input = SurfaceInput::from_points(points, None).unwrap();
+    let opts = SamplingOptions::default();
+    let s = sample_at(&input, surface::auto_scale(&input, &opts), 0);
+    let outward = s
+        .positions
+        .iter()
+        .zip(&s.normals)
+        .filter(|(p, n)| n.dot(&(*p - torus_tube_centre(p, big))) > 0.0)
+        .count();
+    assert!(
+        outward as f64 > 0.995 * s.len() as f64,
+        "{outward} of {}",
+        s.len()
+    );
+}
+
+#[test]
+fn given_normals_are_kept() {
+    let points = sphere_points(3000, 1.0, Point3::origin(), 2);
+    let normals: Vec<_> = points.iter().map(|p| p.coords * -2.0).collect();
+    let input = SurfaceInput::from_points(points, Some(normals)).unwrap();
+    let s = sample_at(&input, 0.1, 0);
+    for (k, &o) in s.origin.iter().enumerate() {
+        assert_eq!(s.positions[k], input.positions[o as usize]);
+        assert!((s.normals[k] + input.positions[o as usize].coords).norm() < 1e-12);
+    }
+}
+
+#[test]
+fn resampling_keeps_spacing_and_maps_dropped_points() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut points = sphere_points(4000, 1.0, Point3::origin(), 4);
+    // Near-duplicates, which resampling must drop.
+    for i in 0..2000 {
+        let jitter = Vector3::new(rng.random(), rng.random(), rng.random()) * 1e-3;
+        points.push(points[i] + jitter);
+    }
+    let input = SurfaceInput::from_points(points, None).unwrap();
+    let scale = 0.1;
+    let s = sample_at(&input, scale, 0);
+    let spacing = 0.25 * scale;
+    assert_eq!(s.spacing, spacing);
+    assert!(nearest_other_distance(&s.positions) >= spacing);
+    assert!(s.len() < 4000, "the near-duplicates were dropped");
+    for (v, &si) in s.vertex_to_sample.iter().enumerate() {
+        // Greedy thinning drops a point only when a kept point lies within the spacing.
+        assert!((input.positions[v] - s.positions[si as usize]).norm() < spacing);
+    }
+}
+
+#[test]
+fn topology_graph_is_symmetric_sorted_and_bounded() {
+    let input = mesh_input(&icosphere(1.0, 4));
+    let opts = SamplingOptions::default();
+    let scale = 0.06;
+    let s = sample_at(&input, scale, 1);
+    let g = &s.topology;
+    assert_eq!(g.vertex_count(), s.len());
+    let index = PointIndex::new(&s.positions);
+    let mut directed = 0;
+    for i in 0..g.vertex_count() as u32 {
+        let nb: Vec<_> = g.neighbours(i).collect();
+        directed += nb.len();
+        assert!(
+            nb.windows(2).all(|w| w[0].0 < w[1].0),
+            "sorted, no duplicates"
+        );
+        assert!(nb.len() >= opts.topology_k && nb.len() < g.vertex_count());
+        for &(j, l) in &nb {
+            assert_ne!(i, j);
+            assert!(l <= opts.topology_max_edge * scale * (1.0 + 1e-6));
+            let exact = (s.positions[i as usize] - s.positions[j as usize]).norm();
+            assert!((l - exact).abs() <= 1e-6 * exact, "f32 lengths");
+            let back = g.neighbours(j).find(|&(k, _)| k == i).expect("symmetric");
+            assert_eq!(back.1, l);
+        }
+        // Contains the sample's own k nearest neighbours.
+        for n in index.nearest_k(&s.positions[i as usize], opts.topology_k + 1) {
+            assert!(n.index == i || nb.iter().any(|&(j, _)| j == n.index));
+        }
+    }
+    assert_eq!(directed, 2 * g.edge_count());
+    assert_eq!(g.components().0, 1);
+}
+
+#[test]
+fn topology_graph_drops_long_edges_between_far_parts() {
+    let mut points = sphere_points(2000, 1.0, Point3::origin(), 1);
+    points.extend(sphere_points(2000, 1.0, Point3::new(5.0, 0.0, 0.0), 2));
+    let input = SurfaceInput::from_points(points, None).unwrap();
+    let s = sample_at(&input, 0.2, 0);
+    let (count, label) = s.topology.components();
+    assert_eq!(count, 2);
+    for (p, &l) in s.positions.iter().zip(&label) {
+        assert_eq!(
+            l,
+            label[0] ^ u32::from((p.x > 2.5) != (s.positions[0].x > 2.5))
+        );
+    }
+}
+
+/// All-pairs shortest paths by Floyd–Warshall over the vertices with `allowed`.
+fn floyd(g: &TopologyGraph, allowed: impl Fn(u32) -> bool) -> Vec<Vec<f64>> {
+    let n = g.vertex_count();
+    let mut d = vec![vec![f64::INFINITY; n]; n];
+    for (i, row) in d.iter_mut().enumerate() {
+        row[i] = 0.0;
+        for (j, l) in g.neighbours(i as u32) {
+            if allowed(i as u32) && allowed(j) {
+                row[j as usize] = l;
+            }
+        }
+    }
+    for k in 0..n {
+        for i in 0..n {
+            for j in 0..n {
+                let via = d[i][k] + d[k][j];
+                if via < d[i][j] {
+                    d[i][j] = via;
+                }
+            }
+        }
+    }
+    d
+}
+
+fn random_graph(n: usize, seed: u64) -> TopologyGraph {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let points: Vec<Point3<f64>> = (0..n)
+        .map(|_| Point3::new(rng.random(), rng.random(), rng.random::<f64>() * 0.2))
+        .collect();
+    let index = PointIndex::new(&points);
+    TopologyGraph::build(&points, &index, 6, 0.25, &mut Progress::none()).unwrap()
+}
+
+#[test]
+fn dijkstra_matches_floyd_warshall() {
+    let g = random_graph(250, 3);
+    let all = floyd(&g, |_| true);
+    // Distances are sums of the same f32-rounded edge lengths in a different order.
+    let tol = 1e-9;
+    let single = geodesic_distances(&g, 17);
+    for v in 0..g.vertex_count() {
+        assert!(single[v] == all[17][v] || (single[v] - all[17][v]).abs() < tol);
+    }
+    let sources = [4u32, 99, 180, 99];
+    let (dist, label) = geodesic_voronoi(&g, &sources);
+    for v in 0..g.vertex_count() {
+        let best = sources
+            .iter()
+            .map(|&s| all[s as usize][v])
+            .fold(f64::INFINITY, f64::min);
+        if best.is_infinite() {
+            assert!(dist[v].is_infinite() && label[v] == u32::MAX);
+            continue;
+        }
+        assert!((dist[v] - best).abs() < tol);
+        let own = all[sources[label[v] as usize] as usize][v];
+        assert!((own - best).abs() < tol, "label is a nearest source");
+        assert_ne!(label[v], 3, "duplicate source keeps its first index");
+    }
+    let mut d = Dijkstra::new(&g);
+    for (source, radius) in [(17u32, 0.3), (200, 0.15), (17, 0.05)] {
+        d.run(&[source], radius);
+        let mut expected: Vec<u32> = (0..g.vertex_count() as u32)
+            .filter(|&v| all[source as usize][v as usize] <= radius)
+            .collect();
+        let mut got = d.settled().to_vec();
+        got.sort_unstable();
+        expected.sort_unstable();
+        assert_eq!(got, expected, "bounded run from {source}, radius {radius}");
+        for &v in &got {
+            let path = d.path_to(v).unwrap();
+            assert_eq!((path[0], *path.last().unwrap()), (source, v));
+            let length: f64 = path
+                .windows(2)
+                .map(|w| g.neighbours(w[0]).find(|&(j, _)| j == w[1]).unwrap().1)
+                .sum();
+            assert!((length - d.distance(v).unwrap()).abs() < tol);
+        }
+        let outside =
+            (0..g.vertex_count() as u32).find(|&v| all[source as usize][v as usize] > radius);
+        if let Some(v) = outside {
+            assert_eq!(d.distance(v), None);
+            assert_eq!(d.path_to(v), None);
+        }
+    }
+    assert!((d.distance_between(3, 140, f64::INFINITY).unwrap() - all[3][140]).abs() < tol);
+    let allowed = |v: u32| !v.is_multiple_of(3);
+    let sub = floyd(&g, allowed);
+    d.run_filtered(&[1], f64::INFINITY, allowed);
+    for v in 0..g.vertex_count() as u32 {
+        match d.distance(v) {
+            Some(x) => assert!((x - sub[1][v as usize]).abs() < tol),
+            None => assert!(sub[1][v as usize].is_infinite()),
+        }
+    }
+}
+
+/// Ratio of graph to true geodesic distance, (min, max), over samples with true distance
+/// in [lo, hi] from the sample nearest `from`.
+fn geodesic_ratio(
+    s: &SampledSurface,
+    from: Point3<f64>,
+    lo: f64,
+    hi: f64,
+    truth: impl Fn(&Point3<f64>, &Point3<f64>) -> f64,
+) -> (f64, f64) {
+    let source = PointIndex::new(&s.positions).nearest(&from).unwrap().index;
+    let graph = geodesic_distances(&s.topology, source);
+    let a = s.positions[source as usize];
+    let mut range = (f64::INFINITY, 0.0f64);
+    for (p, &d) in s.positions.iter().zip(&graph) {
+        let t = truth(&a, p);
+        if (lo..=hi).contains(&t) {
+            range = (range.0.min(d / t), range.1.max(d / t));
+        }
+    }
+    range
+}
+
+#[test]
+fn geodesics_on_a_plane_approximate_euclidean_distance() {
+    let s = sample_at(&mesh_input(&grid(1.0, 8)), scale_for_radius(0.01), 2);
+    let (min, max) = geodesic_ratio(&s, Point3::new(0.5, 0.5, 0.0), 0.1, 0.45, |a, b| {
+        (a - b).norm()
+    });
+    // A graph path is never shorter than the straight line; its zig-zag through a 12-NN
+    // graph of Poisson samples adds a few percent in the worst direction.
+    assert!(min >= 1.0 - 1e-6, "{min}");
+    assert!(max < 1.05, "{max}");
+}
+
+#[test]
+fn geodesics_on_a_sphere_approximate_great_circles() {
+    let r = 2.0;
+    let s = sample_at(&mesh_input(&icosphere(r, 5)), scale_for_radius(0.04), 2);
+    let (min, max) = geodesic_ratio(&s, Point3::new(0.0, 0.0, r), 0.5, 5.5, |a, b| {
+        r * a.coords.angle(&b.coords)
+    });
+    // Chords are shorter than arcs by (edge/R)²/24 < 0.01 %; the zig-zag adds a few percent.
+    assert!(min > 0.99 && max < 1.05, "{min} {max}");
+}
+
+fn assert_identical(a: &SampledSurface, b: &SampledSurface) {
+    assert_eq!(a.positions, b.positions);
+    assert_eq!(a.normals, b.normals);
+    assert_eq!(a.origin, b.origin);
+    assert_eq!(a.vertex_to_sample, b.vertex_to_sample);
+    assert_eq!(a.topology, b.topology);
+}
+
+fn sample_with_threads(input: &SurfaceInput, scale: f64, threads: usize) -> SampledSurface {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let mut progress = Progress::new(None, Stage::Samples, Some(Arc::new(pool)));
+    surface::sample(input, scale, 5, &SamplingOptions::default(), &mut progress).unwrap()
+}
+
+#[test]
+fn sampling_is_deterministic_for_a_seed_and_any_thread_count() {
+    let mesh = mesh_input(&icosphere(1.0, 4));
+    let a = sample_at(&mesh, 0.05, 42);
+    assert_identical(&a, &sample_at(&mesh, 0.05, 42));
+    assert_ne!(a.positions, sample_at(&mesh, 0.05, 43).positions);
+    assert_identical(
+        &sample_with_threads(&mesh, 0.05, 1),
+        &sample_with_threads(&mesh, 0.05, 2),
+    );
+    let cloud = SurfaceInput::from_points(torus_points(20_000, 1.0, 0.3, 8), None).unwrap();
+    assert_identical(
+        &sample_with_threads(&cloud, 0.05, 1),
+        &sample_with_threads(&cloud, 0.05, 2),
+    );
+}
+
+#[test]
+fn progress_is_monotone_ends_at_one_and_cancels() {
+    let input = mesh_input(&icosphere(1.0, 4));
+    let opts = SamplingOptions::default();
+    let mut seen = Vec::new();
+    let mut cb = |stage: Stage, f: f64| {
+        assert_eq!(stage, Stage::Samples);
+        seen.push(f);
+        true
+    };
+    let mut progress = Progress::new(Some(&mut cb), Stage::Samples, None);
+    surface::sample(&input, 0.02, 0, &opts, &mut progress).unwrap();
+    assert!(seen.windows(2).all(|w| w[0] <= w[1]));
+    assert_eq!(seen.last(), Some(&1.0));
+    assert!(seen.len() > 10);
+    for stop_after in [1, 5, 20] {
+        let mut calls = 0;
+        let mut cb = |_: Stage, _: f64| {
+            calls += 1;
+            calls < stop_after
+        };
+        let mut progress = Progress::new(Some(&mut cb), Stage::Samples, None);
+        let r = surface::sample(&input, 0.02, 0, &opts, &mut progress);
+        assert!(matches!(r, Err(Error::Cancelled)));
+        assert_eq!(calls, stop_after, "no report after the cancel");
+    }
+}
+
+#[test]
+fn auto_scale_is_twice_the_typical_spacing() {
+    let m = grid(1.0, 10);
+    let opts = SamplingOptions::default();
+    // Median edge of the split quads: two sides 0.1 and one diagonal per triangle.
+    assert!((surface::auto_scale(&mesh_input(&m), &opts) - 0.2).abs() < 1e-12);
+    let cloud = SurfaceInput::from_points(m.positions.clone(), None).unwrap();
+    assert!((surface::auto_scale(&cloud, &opts) - 0.2).abs() < 1e-12);
+}
+
+/// Timing print for a mesh of about a million vertices (not an assertion; run with
+/// `cargo test --release --test surface -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn timing_million_vertex_mesh() {
+    let m = icosphere(1.0, 8); // 655 k vertices, 1.3 M triangles
+    let input = mesh_input(&m);
+    let opts = SamplingOptions::default();
+    let scale = surface::auto_scale(&input, &opts);
+    let start = std::time::Instant::now();
+    let mut marks = Vec::new();
+    let mut cb = |_s: gisd::Stage, f: f64| {
+        if marks.last().is_none_or(|&(g, _)| f >= g + 0.1) {
+            marks.push((f, start.elapsed()));
+        }
+        true
+    };
+    let mut progress = Progress::new(Some(&mut cb), gisd::Stage::Samples, None);
+    let s = surface::sample(&input, scale, 1, &opts, &mut progress).unwrap();
+    println!(
+        "{} vertices, {} triangles -> {} samples in {:?}",
+        input.vertex_count(),
+        input.triangle_count(),
+        s.positions.len(),
+        start.elapsed()
+    );
+    for (f, t) in marks {
+        println!("  {f:.2} at {t:?}");
+    }
+}
