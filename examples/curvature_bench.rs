@@ -23,9 +23,28 @@ fn scale_for(n: usize) -> f64 {
     1.6 * (4.0 * std::f64::consts::PI / n as f64).sqrt()
 }
 
-/// Best wall-clock time (ms) of `runs` runs of `estimate` on `threads` threads, and the
-/// mean |κ − 1| over both principal curvatures of the last run.
-fn time(p: &[Point3<f64>], n: &[Vector3<f64>], threads: usize, runs: usize) -> (f64, f64) {
+/// CPU time (user + system) of the whole process so far, in ms. On a machine shared with
+/// other jobs the wall-clock time includes waiting for a core; the CPU time does not.
+fn cpu_ms() -> f64 {
+    // SAFETY: getrusage only writes the struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let ms = |t: libc::timeval| t.tv_sec as f64 * 1e3 + t.tv_usec as f64 * 1e-3;
+    ms(u.ru_utime) + ms(u.ru_stime)
+}
+
+/// Timing of one configuration.
+struct Timing {
+    /// Best wall-clock time of the runs, ms.
+    wall: f64,
+    /// CPU time of the best run, ms.
+    cpu: f64,
+    /// Mean |κ − 1| over both principal curvatures.
+    error: f64,
+}
+
+/// Best of `runs` runs of `estimate` on `threads` threads.
+fn time(p: &[Point3<f64>], n: &[Vector3<f64>], threads: usize, runs: usize) -> Timing {
     let pool = Arc::new(
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -34,37 +53,51 @@ fn time(p: &[Point3<f64>], n: &[Vector3<f64>], threads: usize, runs: usize) -> (
     );
     let opts = CurvatureOptions::default();
     let eps = scale_for(p.len());
-    let mut best = f64::INFINITY;
-    let mut err = 0.0;
+    let mut best = Timing {
+        wall: f64::INFINITY,
+        cpu: 0.0,
+        error: 0.0,
+    };
     for _ in 0..runs {
         let mut progress = Progress::new(None, Stage::Curvature, Some(pool.clone()));
-        let start = Instant::now();
+        let (start, cpu) = (Instant::now(), cpu_ms());
         let c = estimate(p, n, eps, &opts, &mut progress).expect("estimate");
-        best = best.min(start.elapsed().as_secs_f64() * 1e3);
-        err = c
-            .iter()
-            .map(|c| (c.k1 - 1.0).abs() + (c.k2 - 1.0).abs())
-            .sum::<f64>()
-            / (2 * c.len()) as f64;
+        let wall = start.elapsed().as_secs_f64() * 1e3;
+        if wall < best.wall {
+            best = Timing {
+                wall,
+                cpu: cpu_ms() - cpu,
+                error: c
+                    .iter()
+                    .map(|c| (c.k1 - 1.0).abs() + (c.k2 - 1.0).abs())
+                    .sum::<f64>()
+                    / (2 * c.len()) as f64,
+            };
+        }
     }
-    (best, err)
+    best
 }
 
 fn main() {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("gisd curvature (estimate incl. crease and Gaussian passes), sphere R = 1, {all} threads available");
     println!(
-        "{:>9} {:>10} {:>12} {:>12} {:>9} {:>12}",
-        "points", "ms 1 thr", "ms all thr", "µs/pt 1 thr", "speed-up", "mean |Δκ|"
+        "{:>9} {:>10} {:>12} {:>12} {:>14} {:>9} {:>11}",
+        "points", "ms 1 thr", "ms all thr", "µs/pt 1 thr", "CPU µs/pt 1 t", "speed-up", "mean |Δκ|"
     );
     for (count, runs) in [(20_000, 5), (100_000, 3), (1_000_000, 1)] {
         let cloud = analytic::sphere(count, 1.0);
-        let (t1, err) = time(&cloud.positions, &cloud.normals, 1, runs);
-        let (ta, _) = time(&cloud.positions, &cloud.normals, all, runs);
+        let one = time(&cloud.positions, &cloud.normals, 1, runs);
+        let many = time(&cloud.positions, &cloud.normals, all, runs);
+        let per_point = |ms: f64| ms * 1e3 / count as f64;
         println!(
-            "{count:>9} {t1:>10.1} {ta:>12.1} {:>12.2} {:>9.2} {err:>12.2e}",
-            t1 * 1e3 / count as f64,
-            t1 / ta
+            "{count:>9} {:>10.1} {:>12.1} {:>12.2} {:>14.2} {:>9.2} {:>11.2e}",
+            one.wall,
+            many.wall,
+            per_point(one.wall),
+            per_point(one.cpu),
+            one.wall / many.wall,
+            one.error
         );
     }
     // The Fibonacci lattice is generated in scan order along z; shuffle it.
@@ -73,11 +106,13 @@ fn main() {
     order.shuffle(&mut ChaCha8Rng::seed_from_u64(7));
     let p: Vec<_> = order.iter().map(|&i| cloud.positions[i]).collect();
     let n: Vec<_> = order.iter().map(|&i| cloud.normals[i]).collect();
-    let (sorted, _) = time(&cloud.positions, &cloud.normals, all, 1);
-    let (random, _) = time(&p, &n, all, 1);
+    let sorted = time(&cloud.positions, &cloud.normals, 1, 1);
+    let random = time(&p, &n, 1, 1);
     println!(
-        "1M points, all threads: scan order {sorted:.1} ms, random order {random:.1} ms ({:.2} µs/pt vs {:.2})",
-        random * 1e3 / 1e6,
-        sorted * 1e3 / 1e6
+        "1M points, 1 thread: scan order {:.1} ms ({:.2} CPU µs/pt), random order {:.1} ms ({:.2} CPU µs/pt)",
+        sorted.wall,
+        sorted.cpu * 1e-3,
+        random.wall,
+        random.cpu * 1e-3
     );
 }

@@ -1,34 +1,26 @@
 //! The crease measure: ∂²κ1/∂t1² from a second weighted quadratic fit of the neighbours' κ1
 //! values (paper §4.1: more robust than a 4th-order surface fit), combined with κ1.
 
-use nalgebra::{Point3, Vector3};
-
 use super::fit::{Frame, QuadraticFit};
-use crate::spatial::Neighbour;
+use super::Neighbourhood;
 
-/// ∂²κ1/∂t1² at `centre` in scaled units (κ1 per ε, lengths in ε), from the scaled κ1
-/// values `k1_scaled` of the `neighbours` (indices into `positions`), fitted with the
-/// Gaussian weights of the surface fit in `frame` (t1 = first principal direction).
-/// `None` when fewer than `min_points` lie within the support or the fit is singular.
-#[allow(clippy::too_many_arguments)]
+/// ∂²κ1/∂t1² at the centre of `nb` in scaled units (κ1 per ε, lengths in ε), from the
+/// scaled κ1 values `k1_scaled` of its samples, fitted with the Gaussian weights of the
+/// surface fit over the support in `frame` (t1 = first principal direction). `None` when
+/// fewer than `min_points` lie within the support or the fit is singular.
 pub(crate) fn k1_second_derivative(
-    neighbours: &[Neighbour],
-    positions: &[Point3<f64>],
+    nb: &Neighbourhood,
     k1_scaled: &[f64],
-    centre: &Point3<f64>,
     frame: &Frame,
-    inv_scale: f64,
     support_sq: f64,
     min_points: usize,
 ) -> Option<f64> {
     let mut fit = QuadraticFit::default();
-    for nb in neighbours {
-        let j = nb.index as usize;
-        let d: Vector3<f64> = (positions[j] - centre) * inv_scale;
+    for (&j, d) in nb.index.iter().zip(&nb.offset) {
         let r2 = d.norm_squared();
         if r2 <= support_sq {
-            let (u, v, _) = frame.coords(&d);
-            fit.add(u, v, k1_scaled[j], super::weight(r2));
+            let (u, v, _) = frame.coords(d);
+            fit.add(u, v, k1_scaled[j as usize], super::weight(r2));
         }
     }
     if fit.count() < min_points {

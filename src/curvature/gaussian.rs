@@ -6,29 +6,24 @@
 //! Gaussian curvature there. Over an axis-aligned square every row along the crease spans
 //! the same range across it, so a profile that is constant along t2 gets no t2² term.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Vector3;
 
 use super::fit::{gaussian_curvature, Frame, QuadraticFit};
-use crate::spatial::Neighbour;
 
-/// K = det(II)/det(I) at `centre` in scaled units (1/ε²) from the unweighted quadratic fit
-/// over the points with |u|, |v|, |h| ≤ `half_side` in `frame` (t1, t2 = principal
-/// directions, h along the normal; the bound on h keeps the opposite side of thin parts
-/// out). `None` when fewer than `min_points` fall in the window or the fit is singular.
-#[allow(clippy::too_many_arguments)]
+/// K = det(II)/det(I) in scaled units (1/ε²) from the unweighted quadratic fit over the
+/// `offsets` (scaled, from the fit centre) with |u|, |v|, |h| ≤ `half_side` in `frame`
+/// (t1, t2 = principal directions, h along the normal; the bound on h keeps the opposite
+/// side of thin parts out). `None` when fewer than `min_points` fall in the window or the
+/// fit is singular.
 pub(crate) fn square_window_gaussian(
-    neighbours: &[Neighbour],
-    positions: &[Point3<f64>],
-    centre: &Point3<f64>,
+    offsets: &[Vector3<f64>],
     frame: &Frame,
-    inv_scale: f64,
     half_side: f64,
     min_points: usize,
 ) -> Option<f64> {
     let mut fit = QuadraticFit::default();
-    for nb in neighbours {
-        let d: Vector3<f64> = (positions[nb.index as usize] - centre) * inv_scale;
-        let (u, v, h) = frame.coords(&d);
+    for d in offsets {
+        let (u, v, h) = frame.coords(d);
         if u.abs() <= half_side && v.abs() <= half_side && h.abs() <= half_side {
             fit.add(u, v, h, 1.0);
         }

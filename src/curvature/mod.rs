@@ -142,21 +142,25 @@ pub fn estimate(
     let samples = Samples::new(positions, normals)?;
     let n = samples.positions.len();
     let first = par_map(n, &mut progress.sub(0.0, 0.6), |k| {
-        with_neighbours(|nb| {
-            let p = &samples.positions[k];
-            samples.index.within_into(p, setup.radius, nb);
-            setup.local(nb, &samples.positions, p, &samples.normals[k])
+        with_neighbourhood(|nb| {
+            nb.gather(
+                &samples,
+                &samples.positions[k],
+                setup.radius,
+                setup.inv_scale,
+            );
+            setup.local(nb, &samples.normals[k])
         })
     })?;
-    let k1_scaled: Vec<f64> = first.iter().map(|l| l.curvature.k1 * scale).collect();
+    let k1_scaled: Vec<f64> = first.iter().map(|l| l.k1_scaled).collect();
     let crease = par_map(n, &mut progress.sub(0.6, 1.0), |k| {
         let Some(frame) = first[k].frame else {
             return 0.0;
         };
-        with_neighbours(|nb| {
+        with_neighbourhood(|nb| {
             let p = &samples.positions[k];
-            samples.index.within_into(p, setup.crease_radius, nb);
-            setup.crease(nb, &samples.positions, &k1_scaled, p, &frame, k1_scaled[k])
+            nb.gather(&samples, p, setup.crease_radius, setup.inv_scale);
+            setup.crease(nb, &k1_scaled, &frame, k1_scaled[k])
         })
     })?;
     let mut out = vec![Curvature::default(); n];
@@ -211,21 +215,13 @@ pub fn evaluate_at(
             .index
             .nearest(q)
             .expect("the sample index is not empty");
-        with_neighbours(|nb| {
-            samples.index.within_into(q, setup.radius, nb);
-            let normal = &samples.normals[nearest.index as usize];
-            let local = setup.local(nb, &samples.positions, q, normal);
+        with_neighbourhood(|nb| {
+            nb.gather(&samples, q, setup.radius, setup.inv_scale);
+            let local = setup.local(nb, &samples.normals[nearest.index as usize]);
             let crease = match local.frame {
                 // The neighbours found for the first pass include the crease fit's
                 // support; `crease` filters by distance itself.
-                Some(frame) => setup.crease(
-                    nb,
-                    &samples.positions,
-                    &k1_scaled,
-                    q,
-                    &frame,
-                    local.k1_scaled,
-                ),
+                Some(frame) => setup.crease(nb, &k1_scaled, &frame, local.k1_scaled),
                 None => 0.0,
             };
             Curvature {
@@ -247,14 +243,39 @@ fn weight(r2: f64) -> f64 {
     (-r2).exp()
 }
 
-thread_local! {
-    /// Per-thread neighbour buffer, reused across points.
-    static NEIGHBOURS: RefCell<Vec<Neighbour>> = const { RefCell::new(Vec::new()) };
+/// The samples around one fit centre, with their offsets from it in units of ε.
+#[derive(Default)]
+struct Neighbourhood {
+    /// Buffer of the neighbour query.
+    found: Vec<Neighbour>,
+    /// Sample indices (into the Morton-ordered arrays), ascending.
+    index: Vec<u32>,
+    /// `(sample − centre) / ε`, one per index.
+    offset: Vec<Vector3<f64>>,
 }
 
-/// Runs `f` with this thread's (cleared by `within_into`) neighbour buffer.
-fn with_neighbours<T>(f: impl FnOnce(&mut Vec<Neighbour>) -> T) -> T {
-    NEIGHBOURS.with(|cell| f(&mut cell.borrow_mut()))
+impl Neighbourhood {
+    /// Replaces the contents by the samples within `radius` (model units) of `centre`.
+    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64, inv_scale: f64) {
+        samples.index.within_into(centre, radius, &mut self.found);
+        self.index.clear();
+        self.offset.clear();
+        for nb in &self.found {
+            self.index.push(nb.index);
+            self.offset
+                .push((samples.positions[nb.index as usize] - centre) * inv_scale);
+        }
+    }
+}
+
+thread_local! {
+    /// Per-thread neighbourhood buffers, reused across points.
+    static NEIGHBOURHOOD: RefCell<Neighbourhood> = RefCell::default();
+}
+
+/// Runs `f` with this thread's neighbourhood buffers.
+fn with_neighbourhood<T>(f: impl FnOnce(&mut Neighbourhood) -> T) -> T {
+    NEIGHBOURHOOD.with(|cell| f(&mut cell.borrow_mut()))
 }
 
 /// Returns `InvalidGeometry` naming the first non-finite point.
@@ -356,21 +377,13 @@ impl Setup {
         })
     }
 
-    /// Weighted surface fit at `centre` in the frame of `normal` (unit), `None` when
-    /// under-determined.
-    fn surface_fit(
-        &self,
-        neighbours: &[Neighbour],
-        positions: &[Point3<f64>],
-        centre: &Point3<f64>,
-        frame: &Frame,
-    ) -> Option<Principal> {
+    /// Weighted surface fit in `frame`, `None` when under-determined.
+    fn surface_fit(&self, nb: &Neighbourhood, frame: &Frame) -> Option<Principal> {
         let mut fit = QuadraticFit::default();
-        for nb in neighbours {
-            let d: Vector3<f64> = (positions[nb.index as usize] - centre) * self.inv_scale;
+        for d in &nb.offset {
             let r2 = d.norm_squared();
             if r2 <= self.support_sq {
-                let (u, v, h) = frame.coords(&d);
+                let (u, v, h) = frame.coords(d);
                 fit.add(u, v, h, weight(r2));
             }
         }
@@ -380,16 +393,11 @@ impl Setup {
         fit.solve().map(|c| fit::principal(&c, frame))
     }
 
-    /// First pass at `centre`: surface fit and square-window Gaussian curvature.
-    fn local(
-        &self,
-        neighbours: &[Neighbour],
-        positions: &[Point3<f64>],
-        centre: &Point3<f64>,
-        normal: &Vector3<f64>,
-    ) -> Local {
+    /// First pass at the centre of `nb` with input normal `normal` (unit): surface fit
+    /// and square-window Gaussian curvature.
+    fn local(&self, nb: &Neighbourhood, normal: &Vector3<f64>) -> Local {
         let frame = Frame::around(*normal);
-        let Some(p) = self.surface_fit(neighbours, positions, centre, &frame) else {
+        let Some(p) = self.surface_fit(nb, &frame) else {
             return Local {
                 curvature: Curvature {
                     dir1: frame.t1,
@@ -403,11 +411,8 @@ impl Setup {
         };
         let principal = p.frame();
         let gaussian = gaussian::square_window_gaussian(
-            neighbours,
-            positions,
-            centre,
+            &nb.offset,
             &principal,
-            self.inv_scale,
             self.gaussian_window,
             self.min_neighbours,
         )
@@ -428,27 +433,10 @@ impl Setup {
         }
     }
 
-    /// Crease measure at `centre` (principal `frame`, own scaled κ1 `k1`) from the scaled κ1
-    /// values of the neighbours; 0 when that fit is under-determined.
-    fn crease(
-        &self,
-        neighbours: &[Neighbour],
-        positions: &[Point3<f64>],
-        k1_scaled: &[f64],
-        centre: &Point3<f64>,
-        frame: &Frame,
-        k1: f64,
-    ) -> f64 {
-        crease::k1_second_derivative(
-            neighbours,
-            positions,
-            k1_scaled,
-            centre,
-            frame,
-            self.inv_scale,
-            self.support_sq,
-            self.min_neighbours,
-        )
-        .map_or(0.0, |d2| crease::crease_measure(k1, d2))
+    /// Crease measure at the centre of `nb` (principal `frame`, own scaled κ1 `k1`) from
+    /// the scaled κ1 values of the samples; 0 when that fit is under-determined.
+    fn crease(&self, nb: &Neighbourhood, k1_scaled: &[f64], frame: &Frame, k1: f64) -> f64 {
+        crease::k1_second_derivative(nb, k1_scaled, frame, self.support_sq, self.min_neighbours)
+            .map_or(0.0, |d2| crease::crease_measure(k1, d2))
     }
 }
