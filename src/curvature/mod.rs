@@ -27,7 +27,11 @@
 //! - **Gaussian curvature:** `gaussian` comes from a second, unweighted quadratic fit over a
 //!   square window of half side `gaussian_window`·ε aligned with `dir1`, `dir2` (paper
 //!   §4.2), which removes the phantom curvature a radial window gives along straight
-//!   creases; it differs from `k1·k2` there on purpose.
+//!   creases; it differs from `k1·k2` there on purpose. Measured on an extruded crease:
+//!   on a regular grid mean |κ1κ2| is 3e-3·κ1² and mean |K| 1e-16·κ1²; on a jittered grid
+//!   the unweighted window is the noisier of the two (2.4e-2 vs 0.8e-2 of κ1²), and the
+//!   noise falls as the window grows (1.5e-2 at w = 1.5), which is why the default w is
+//!   the largest that needs no wider neighbour query.
 //! - **Fallback:** a point with fewer than `min_neighbours` points in its support, or whose
 //!   fit is singular (e.g. all neighbours on a line), gets κ1 = κ2 = 0, crease 0, K 0, the
 //!   input normal and some orthonormal tangent pair. When only the square window is too
@@ -53,11 +57,11 @@ use fit::{Frame, Principal, QuadraticFit};
 /// Options of the curvature stage. Lengths are in units of ε.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CurvatureOptions {
-    /// Neighbours farther than this from the fit centre are ignored, in ε. Default 2
-    /// (the Gaussian weight there is e⁻⁴ ≈ 0.02).
+    /// Neighbours farther than this from the fit centre are ignored, in ε, in (0, 10].
+    /// Default 2 (the Gaussian weight there is e⁻⁴ ≈ 0.02).
     pub support: f64,
-    /// Half side of the unweighted square window of the Gaussian-curvature pass, in ε.
-    /// Default 1.15, the largest whose window (a cube of half side w, inside the ball of
+    /// Half side of the unweighted square window of the Gaussian-curvature pass, in ε, in
+    /// (0, 10]. Default 1.15, the largest whose window (a cube of half side w, inside the ball of
     /// radius √3·w) fits in the default support, so no larger neighbour query is needed.
     pub gaussian_window: f64,
     /// Points with fewer neighbours in their support (themselves included) get the fallback
