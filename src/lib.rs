@@ -15,10 +15,12 @@
 
 pub mod curvature;
 pub mod error;
+pub mod evaluation;
 pub mod output;
 pub mod params;
 pub mod pipeline;
 pub mod progress;
+pub mod scenes;
 pub mod spatial;
 pub mod surface;
 
