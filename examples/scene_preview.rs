@@ -40,7 +40,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(s) = args.get(3) {
         opts.seed = s.parse()?;
     }
+    let start = std::time::Instant::now();
     let scene = scenes::generate(name, &opts)?;
+    let generated = start.elapsed();
 
     let mut colour = vec![[128u8, 128, 128]; scene.positions.len()];
     for d in &scene.ground_truth.distractors {
@@ -85,8 +87,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     out.flush()?;
     eprintln!(
-        "{}: {} vertices, {} triangles, spacing {:.5}, groups {:?}",
+        "{}: generated in {:.2?}, {} vertices, {} triangles, spacing {:.5}, groups {:?}",
         scene.name,
+        generated,
         scene.positions.len(),
         scene.triangles.len(),
         scene.spacing,

@@ -57,21 +57,8 @@ impl Motif {
         }
     }
 
-    /// Distance from `p` to the nearest crease.
-    pub fn crease_distance(&self, p: V2) -> f64 {
-        self.segments
-            .iter()
-            .map(|[a, b]| {
-                let ab = b - a;
-                let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-                (p - a - ab * t).norm_squared()
-            })
-            .fold(f64::INFINITY, f64::min)
-            .sqrt()
-    }
-
     /// True when `p` lies inside the outline (non-zero winding rule).
-    pub fn inside(&self, p: V2) -> bool {
+    fn inside(&self, p: V2) -> bool {
         let n = self.fill.len();
         let mut winding = 0i32;
         for i in 0..n {
@@ -84,6 +71,128 @@ impl Motif {
             }
         }
         winding != 0
+    }
+}
+
+/// Squared distance from `p` to the segment `[a, b]`.
+fn segment_distance_squared(p: V2, [a, b]: [V2; 2]) -> f64 {
+    let ab = b - a;
+    let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+    (p - a - ab * t).norm_squared()
+}
+
+/// Inside/outside state of a bin of a [`MotifIndex`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Coverage {
+    Inside,
+    Outside,
+    /// An outline edge passes near the bin: test exactly.
+    Boundary,
+}
+
+/// Uniform bins over a motif answering "distance to the nearest crease, when below
+/// `cutoff`" and "inside the outline?" in constant time per query (instead of scanning
+/// every segment), so scenes of 2M vertices generate in a few seconds.
+#[derive(Debug, Clone)]
+pub(crate) struct MotifIndex {
+    lo: V2,
+    cell: f64,
+    dims: [usize; 2],
+    cutoff: f64,
+    /// Bin `b` holds the segments `items[start[b]..start[b + 1]]` (those within `cutoff`).
+    start: Vec<u32>,
+    items: Vec<u32>,
+    coverage: Vec<Coverage>,
+}
+
+impl MotifIndex {
+    /// Indexes `motif` for crease distances below `cutoff` (model units, > 0).
+    pub fn new(motif: &Motif, cutoff: f64) -> Self {
+        let cell = cutoff;
+        let (mut lo, mut hi) = (V2::repeat(f64::INFINITY), V2::repeat(f64::NEG_INFINITY));
+        for p in motif.segments.iter().flatten().chain(&motif.fill) {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        lo -= V2::repeat(2.0 * cutoff);
+        hi += V2::repeat(2.0 * cutoff);
+        let dims = [0, 1].map(|i| ((hi[i] - lo[i]) / cell).ceil() as usize + 1);
+        let bins = |a: V2, b: V2, pad: f64| {
+            let (l, h) = (a.inf(&b) - V2::repeat(pad), a.sup(&b) + V2::repeat(pad));
+            let r = move |i: usize| {
+                let k0 = ((l[i] - lo[i]) / cell).floor().max(0.0) as usize;
+                let k1 = (((h[i] - lo[i]) / cell).floor() as usize).min(dims[i] - 1);
+                k0..=k1
+            };
+            r(1).flat_map(move |y| r(0).map(move |x| y * dims[0] + x))
+        };
+        let mut pairs: Vec<(u32, u32)> = motif
+            .segments
+            .iter()
+            .enumerate()
+            .flat_map(|(k, [a, b])| bins(*a, *b, cutoff).map(move |bin| (bin as u32, k as u32)))
+            .collect();
+        pairs.sort_unstable();
+        let mut start = vec![0u32; dims[0] * dims[1] + 1];
+        for &(bin, _) in &pairs {
+            start[bin as usize + 1] += 1;
+        }
+        for b in 1..start.len() {
+            start[b] += start[b - 1];
+        }
+        let mut coverage = vec![Coverage::Outside; dims[0] * dims[1]];
+        let n = motif.fill.len();
+        for i in 0..n {
+            for bin in bins(motif.fill[i], motif.fill[(i + 1) % n], 0.0) {
+                coverage[bin] = Coverage::Boundary;
+            }
+        }
+        for (bin, c) in coverage.iter_mut().enumerate() {
+            if *c == Coverage::Outside {
+                let centre =
+                    lo + V2::new((bin % dims[0]) as f64 + 0.5, (bin / dims[0]) as f64 + 0.5) * cell;
+                if motif.inside(centre) {
+                    *c = Coverage::Inside;
+                }
+            }
+        }
+        MotifIndex {
+            lo,
+            cell,
+            dims,
+            cutoff,
+            start,
+            items: pairs.into_iter().map(|(_, k)| k).collect(),
+            coverage,
+        }
+    }
+
+    /// The bin of `p`, if `p` is inside the indexed area.
+    fn bin(&self, p: V2) -> Option<usize> {
+        let q = (p - self.lo) / self.cell;
+        let (x, y) = (q.x.floor(), q.y.floor());
+        (x >= 0.0 && y >= 0.0 && (x as usize) < self.dims[0] && (y as usize) < self.dims[1])
+            .then(|| y as usize * self.dims[0] + x as usize)
+    }
+
+    /// Distance from `p` to the nearest crease of `motif` when below the cutoff.
+    pub fn crease_distance(&self, motif: &Motif, p: V2) -> Option<f64> {
+        let bin = self.bin(p)?;
+        let items = &self.items[self.start[bin] as usize..self.start[bin + 1] as usize];
+        let d2 = items
+            .iter()
+            .map(|&k| segment_distance_squared(p, motif.segments[k as usize]))
+            .fold(f64::INFINITY, f64::min);
+        (d2 < self.cutoff * self.cutoff).then(|| d2.sqrt())
+    }
+
+    /// True when `p` lies inside the outline of `motif`.
+    pub fn inside(&self, motif: &Motif, p: V2) -> bool {
+        match self.bin(p).map(|b| self.coverage[b]) {
+            None | Some(Coverage::Outside) => false,
+            Some(Coverage::Inside) => true,
+            Some(Coverage::Boundary) => motif.inside(p),
+        }
     }
 }
 
@@ -340,5 +449,48 @@ impl Placement {
             local.y = -local.y;
         }
         Some(self.warp.as_ref().map_or(local, |w| w.invert(local)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn index_agrees_with_brute_force() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        for motif in [leaf(), star(), wheel(), gothic_window()] {
+            let cutoff = 0.018;
+            let index = MotifIndex::new(&motif, cutoff);
+            let r = motif.radius + 0.05;
+            for _ in 0..20_000 {
+                let p = V2::new(rng.random_range(-r..r), rng.random_range(-r..r));
+                let brute = motif
+                    .segments
+                    .iter()
+                    .map(|s| segment_distance_squared(p, *s))
+                    .fold(f64::INFINITY, f64::min)
+                    .sqrt();
+                let expected = (brute < cutoff).then_some(brute);
+                assert_eq!(index.crease_distance(&motif, p), expected, "{p}");
+                assert_eq!(index.inside(&motif, p), motif.inside(p), "{p}");
+            }
+        }
+    }
+
+    #[test]
+    fn warp_inverse_round_trips() {
+        let warp = Warp {
+            linear: Matrix2::new(1.25, 0.15, 0.0, 0.8),
+            bumps: vec![(V2::new(0.04, 0.02), V2::new(0.006, -0.008), 0.05)],
+        };
+        for k in 0..100 {
+            let a = k as f64 * 0.7;
+            let p = V2::new(a.cos(), a.sin()) * (0.002 * k as f64);
+            // Newton converges to the stopping tolerance (1e-14) on a near-affine map.
+            assert!((warp.invert(warp.apply(p)) - p).norm() < 1e-12);
+        }
     }
 }

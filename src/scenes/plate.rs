@@ -13,7 +13,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use super::motif::{Placement, V2};
+use super::motif::{MotifIndex, Placement, V2};
 use super::{GroundTruth, GroundTruthGroup, GroupKind, MotifPoint, Scene};
 
 /// Ridge half-width never drops below this many grid spacings, so that a coarse grid still
@@ -206,7 +206,15 @@ pub(crate) fn build(
     }
 
     let w = spec.ridge_width.max(MIN_RIDGE_WIDTH_IN_SPACINGS * spacing);
-    let nodes: Vec<Node> = plane.par_iter().map(|&p| emboss(spec, w, p)).collect();
+    let index: Vec<MotifIndex> = spec
+        .placements
+        .iter()
+        .map(|p| MotifIndex::new(&p.motif, RIDGE_SUPPORT * w))
+        .collect();
+    let nodes: Vec<Node> = plane
+        .par_iter()
+        .map(|&p| emboss(spec, &index, w, p))
+        .collect();
 
     let warped: Vec<V2> = match spec.warp {
         Some(f) => plane.par_iter().map(|&p| f(p)).collect(),
@@ -299,23 +307,25 @@ pub(crate) fn build(
     }
 }
 
-/// Ridge height and footprint membership of the plate point `p`.
-fn emboss(spec: &PlateSpec, w: f64, p: V2) -> Node {
+/// Ridge height and footprint membership of the plate point `p`; `index[k]` indexes the
+/// motif of placement `k` with cutoff 3w.
+fn emboss(spec: &PlateSpec, index: &[MotifIndex], w: f64, p: V2) -> Node {
     let mut node = Node {
         height: 0.0,
         footprint: None,
     };
-    for (k, placement) in spec.placements.iter().enumerate() {
+    for (k, (placement, index)) in spec.placements.iter().zip(index).enumerate() {
         let Some(uv) = placement.to_motif(p) else {
             continue;
         };
-        let d = placement.motif.crease_distance(uv);
-        if d < RIDGE_SUPPORT * w {
+        let motif = &placement.motif;
+        let d = index.crease_distance(motif, uv);
+        if let Some(d) = d {
             node.height = node
                 .height
                 .max(spec.ridge_height * (-(d / w) * (d / w)).exp());
         }
-        if node.footprint.is_none() && (d < RIDGE_SUPPORT * w || placement.motif.inside(uv)) {
+        if node.footprint.is_none() && (d.is_some() || index.inside(motif, uv)) {
             node.footprint = Some((k, uv));
         }
     }
@@ -383,16 +393,15 @@ fn vertex_normals(positions: &[Point3<f64>], triangles: &[[u32; 3]]) -> Vec<Vect
         .collect()
 }
 
-/// Diagonal of the axis-aligned bounding box.
-fn bbox_diagonal(positions: &[Point3<f64>]) -> f64 {
-    let (lo, hi) = positions.iter().fold(
+/// Corners of the axis-aligned bounding box.
+fn bbox(positions: &[Point3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
+    positions.iter().fold(
         (
             Vector3::repeat(f64::INFINITY),
             Vector3::repeat(f64::NEG_INFINITY),
         ),
         |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
-    );
-    (hi - lo).norm()
+    )
 }
 
 /// A standard normal deviate (Box–Muller).
@@ -405,7 +414,8 @@ fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
 /// Gaussian displacement along the normal (σ = [`NOISE_SIGMA`] × bbox diagonal); in meshes
 /// a fraction [`OUTLIER_FRACTION`] of the vertices is displaced much further.
 fn add_noise(positions: &mut [Point3<f64>], normals: &[Vector3<f64>], seed: u64) {
-    let sigma = NOISE_SIGMA * bbox_diagonal(positions);
+    let (lo, hi) = bbox(positions);
+    let sigma = NOISE_SIGMA * (hi - lo).norm();
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9015e);
     for (p, n) in positions.iter_mut().zip(normals) {
         let mut d = sigma * gaussian(&mut rng);
@@ -425,13 +435,7 @@ fn add_outlier_points(
     normals: &mut Vec<Vector3<f64>>,
     seed: u64,
 ) {
-    let (lo, hi) = positions.iter().fold(
-        (
-            Vector3::repeat(f64::INFINITY),
-            Vector3::repeat(f64::NEG_INFINITY),
-        ),
-        |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
-    );
+    let (lo, hi) = bbox(positions);
     let grow = (hi - lo) * 0.05;
     let (lo, hi) = (lo - grow, hi + grow);
     let count = (OUTLIER_FRACTION * positions.len() as f64).round() as usize;
