@@ -15,11 +15,13 @@
 
 pub mod curvature;
 pub mod error;
+pub mod evaluation;
 pub mod ffi;
 pub mod output;
 pub mod params;
 pub mod pipeline;
 pub mod progress;
+pub mod scenes;
 pub mod spatial;
 pub mod surface;
 
