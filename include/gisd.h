@@ -141,7 +141,8 @@ typedef struct gisd_surface gisd_surface;
  * its `preset`. Fields are only ever appended.
  *
  * Lengths marked "in ε" are multiples of the analysis scale `scale`; the defaults below
- * are those of every preset unless stated.
+ * are those of `GISD_PRESET_GENERALIZED` (other presets may differ; read them with
+ * `gisd_params_default`).
  */
 typedef struct gisd_params {
   /**
@@ -197,13 +198,13 @@ typedef struct gisd_params {
    */
   double mls_support;
   /**
-   * Curvature fit: size of the Gaussian weight window, in ε. Default 1.
-   * (Reserved: not read by this build.)
+   * Gaussian-curvature pass: half side of its unweighted square window, in ε.
+   * Default 1.15.
    */
   double gaussian_window;
   /**
-   * Curvature fit: fewer neighbours than this inside the support is an error of the
-   * point's fit. Default 6. (Reserved: not read by this build.)
+   * Curvature fit: a point with fewer neighbours in its support (itself included) gets
+   * the fallback result (zero curvature); at least 6. Default 8.
    */
   uint32_t min_neighbours;
 } gisd_params;

@@ -407,6 +407,39 @@ fn params_defaults_and_versioning() {
     assert_eq!(p.struct_size, size_of::<gisd_params>());
     assert_eq!(p.preset, gisd_preset::Isometric as c_int);
     assert_eq!(p.scale, 0.0, "automatic scale by default");
+    // Each C field carries its Rust option's default (catches swapped fields).
+    let rust = gisd::Params::preset(gisd::Preset::Isometric);
+    let (sampling, curvature) = (&rust.sampling, &rust.curvature);
+    assert_eq!(
+        (
+            p.sample_spacing,
+            p.min_spacing,
+            p.topology_max_edge,
+            p.auto_scale_factor
+        ),
+        (
+            sampling.mesh_spacing,
+            sampling.min_spacing,
+            sampling.topology_max_edge,
+            sampling.auto_scale_factor
+        )
+    );
+    assert_eq!(
+        (
+            p.topology_k as usize,
+            p.normal_k as usize,
+            p.min_neighbours as usize
+        ),
+        (
+            sampling.topology_k,
+            sampling.normal_k,
+            curvature.min_neighbours
+        )
+    );
+    assert_eq!(
+        (p.mls_support, p.gaussian_window),
+        (curvature.support, curvature.gaussian_window)
+    );
     let mut out = p;
     // SAFETY: writable params; NULL where tested.
     unsafe {
@@ -443,6 +476,25 @@ fn params_defaults_and_versioning() {
         let mut p = defaults(gisd_preset::Generalized);
         p.struct_size = size;
         accepts(&p, gisd_status::InvalidArgument, "struct_size");
+    }
+    // Every field reaches its option: an invalid value in each is rejected by name.
+    type Spoil = fn(&mut gisd_params);
+    let fields: [(Spoil, &str); 10] = [
+        (|p| p.threads = 5000, "threads"),
+        (|p| p.sample_spacing = 0.0, "mesh_spacing"),
+        (|p| p.min_spacing = -1.0, "min_spacing"),
+        (|p| p.topology_k = 0, "topology_k"),
+        (|p| p.topology_max_edge = f64::NAN, "topology_max_edge"),
+        (|p| p.normal_k = 1, "normal_k"),
+        (|p| p.auto_scale_factor = f64::INFINITY, "auto_scale_factor"),
+        (|p| p.mls_support = 0.0, "support"),
+        (|p| p.gaussian_window = -1.0, "gaussian_window"),
+        (|p| p.min_neighbours = 3, "min_neighbours"),
+    ];
+    for (spoil, name) in fields {
+        let mut p = defaults(gisd_preset::Generalized);
+        spoil(&mut p);
+        accepts(&p, gisd_status::InvalidArgument, name);
     }
     let mut p = defaults(gisd_preset::Generalized);
     p.preset = 42;

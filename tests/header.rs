@@ -231,3 +231,59 @@ fn header_compiles_as_cpp17() {
         "t.cpp",
     );
 }
+
+/// The defaults the header's comments state are those `gisd_params_default` writes.
+#[test]
+fn documented_defaults_are_the_real_ones() {
+    use gisd::ffi::params::{gisd_params_default, gisd_preset};
+    let mut p = std::mem::MaybeUninit::<gisd_params>::uninit();
+    // SAFETY: a writable gisd_params; gisd_params_default writes every field.
+    let p = unsafe {
+        gisd_params_default(gisd_preset::Generalized as i32, p.as_mut_ptr());
+        p.assume_init()
+    };
+    let actual = |field: &str| -> f64 {
+        match field {
+            "scale" => p.scale,
+            "seed" => p.seed as f64,
+            "threads" => p.threads.into(),
+            "sample_spacing" => p.sample_spacing,
+            "min_spacing" => p.min_spacing,
+            "topology_k" => p.topology_k.into(),
+            "topology_max_edge" => p.topology_max_edge,
+            "normal_k" => p.normal_k.into(),
+            "auto_scale_factor" => p.auto_scale_factor,
+            "mls_support" => p.mls_support,
+            "gaussian_window" => p.gaussian_window,
+            "min_neighbours" => p.min_neighbours.into(),
+            other => panic!("field {other} has a documented default but no check here"),
+        }
+    };
+    let header = std::fs::read_to_string(header_path()).expect("read include/gisd.h");
+    let start = header
+        .find("typedef struct gisd_params {")
+        .expect("gisd_params");
+    let end = start
+        + header[start..]
+            .find("} gisd_params;")
+            .expect("end of gisd_params");
+    let mut documented = None;
+    let mut checked = 0;
+    for line in header[start..end].lines().map(str::trim) {
+        if let Some(i) = line.find("Default ") {
+            let number: String = line[i + 8..]
+                .chars()
+                .take_while(|c| c.is_ascii_digit() || *c == '.')
+                .collect();
+            let number = number.trim_end_matches('.');
+            documented = Some(number.parse::<f64>().expect("a numeric default"));
+        } else if !line.starts_with('*') && !line.starts_with("/*") && line.ends_with(';') {
+            let field = line.trim_end_matches(';').rsplit(' ').next().unwrap();
+            if let Some(value) = documented.take() {
+                assert_eq!(actual(field), value, "documented default of {field}");
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 12, "every tunable field documents its default");
+}

@@ -52,7 +52,8 @@ impl gisd_preset {
 /// its `preset`. Fields are only ever appended.
 ///
 /// Lengths marked "in ε" are multiples of the analysis scale `scale`; the defaults below
-/// are those of every preset unless stated.
+/// are those of `GISD_PRESET_GENERALIZED` (other presets may differ; read them with
+/// `gisd_params_default`).
 #[allow(non_camel_case_types)]
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,21 +86,16 @@ pub struct gisd_params {
     /// Curvature fit: neighbours farther than this from the fit centre are ignored, in ε.
     /// Default 2.
     pub mls_support: f64,
-    /// Curvature fit: size of the Gaussian weight window, in ε. Default 1.
-    /// (Reserved: not read by this build.)
+    /// Gaussian-curvature pass: half side of its unweighted square window, in ε.
+    /// Default 1.15.
     pub gaussian_window: f64,
-    /// Curvature fit: fewer neighbours than this inside the support is an error of the
-    /// point's fit. Default 6. (Reserved: not read by this build.)
+    /// Curvature fit: a point with fewer neighbours in its support (itself included) gets
+    /// the fallback result (zero curvature); at least 6. Default 8.
     pub min_neighbours: u32,
 }
 
 /// Smallest `struct_size` accepted: `struct_size` and `preset`, padded to the alignment.
 const MIN_STRUCT_SIZE: usize = offset_of!(gisd_params, scale);
-
-/// Default of the reserved field `gaussian_window`, in ε (the paper's window of size ε).
-const DEFAULT_GAUSSIAN_WINDOW: f64 = 1.0;
-/// Default of the reserved field `min_neighbours` (six unknowns of the quadratic fit).
-const DEFAULT_MIN_NEIGHBOURS: u32 = 6;
 
 /// A count parameter as a C `uint32_t` (defaults are small; larger values saturate, which
 /// validation then rejects).
@@ -124,8 +120,8 @@ impl gisd_params {
             normal_k: to_u32(s.normal_k),
             auto_scale_factor: s.auto_scale_factor,
             mls_support: p.curvature.support,
-            gaussian_window: DEFAULT_GAUSSIAN_WINDOW,
-            min_neighbours: DEFAULT_MIN_NEIGHBOURS,
+            gaussian_window: p.curvature.gaussian_window,
+            min_neighbours: to_u32(p.curvature.min_neighbours),
         }
     }
 
@@ -146,6 +142,8 @@ impl gisd_params {
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,
+                gaussian_window: self.gaussian_window,
+                min_neighbours: self.min_neighbours as usize,
             },
         })
     }
