@@ -156,7 +156,8 @@ typedef struct gisd_params {
   gisd_preset preset;
   /**
    * ε, the feature scale, in model units; 0 = automatic: `auto_scale_factor` times the
-   * input's typical point spacing. Default 0.
+   * input's typical spacing (median edge length of a mesh, median nearest-neighbour
+   * distance of a point cloud). Default 0.
    */
   double scale;
   /**
@@ -325,8 +326,8 @@ enum gisd_status gisd_selftest_panic(void);
  * Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `xyz` or `out`, misaligned arrays,
  * more than `UINT32_MAX - 1` points;
  * `GISD_STATUS_INVALID_GEOMETRY` for fewer than 4 points, NaN/Inf coordinates or normals,
- * zero normals, all points coincident or on one line; `GISD_STATUS_OUT_OF_MEMORY` when the
- * copy cannot be allocated.
+ * zero normals, all points coincident or on one line (a flat patch is valid);
+ * `GISD_STATUS_OUT_OF_MEMORY` when the copy cannot be allocated.
  *
  * Thread safety: may be called from any thread; the arrays must not be written during
  * the call.
@@ -350,8 +351,9 @@ enum gisd_status gisd_surface_from_points(const double *xyz,
  *   `gisd_surface_free`.
  *
  * The mesh is sampled later (Poisson disk, at a spacing derived from ε) by
- * `gisd_analysis_run`; every vertex is linked to its nearest sample. Vertices used by no
- * triangle are allowed. The arrays are copied; the caller keeps ownership of them.
+ * `gisd_analysis_run`; every vertex is linked to its nearest sample. Individual zero-area
+ * triangles (repeated or collinear corners) are accepted and receive no samples. The
+ * arrays are copied; the caller keeps ownership of them.
  *
  * Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `xyz`, `triangles` or `out`, misaligned
  * arrays, more than `UINT32_MAX - 1` vertices, overflowing counts;

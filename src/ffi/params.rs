@@ -64,7 +64,8 @@ pub struct gisd_params {
     /// The preset the other fields' defaults come from.
     pub preset: RawPreset,
     /// ε, the feature scale, in model units; 0 = automatic: `auto_scale_factor` times the
-    /// input's typical point spacing. Default 0.
+    /// input's typical spacing (median edge length of a mesh, median nearest-neighbour
+    /// distance of a point cloud). Default 0.
     pub scale: f64,
     /// Seed of every random choice (sampling, matching); equal seeds give equal results.
     /// Default 0.

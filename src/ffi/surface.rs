@@ -58,8 +58,8 @@ fn emit(out: &Out<*mut gisd_surface>, input: SurfaceInput) {
 /// Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `xyz` or `out`, misaligned arrays,
 /// more than `UINT32_MAX - 1` points;
 /// `GISD_STATUS_INVALID_GEOMETRY` for fewer than 4 points, NaN/Inf coordinates or normals,
-/// zero normals, all points coincident or on one line; `GISD_STATUS_OUT_OF_MEMORY` when the
-/// copy cannot be allocated.
+/// zero normals, all points coincident or on one line (a flat patch is valid);
+/// `GISD_STATUS_OUT_OF_MEMORY` when the copy cannot be allocated.
 ///
 /// Thread safety: may be called from any thread; the arrays must not be written during
 /// the call.
@@ -102,8 +102,9 @@ pub unsafe extern "C" fn gisd_surface_from_points(
 ///   `gisd_surface_free`.
 ///
 /// The mesh is sampled later (Poisson disk, at a spacing derived from ε) by
-/// `gisd_analysis_run`; every vertex is linked to its nearest sample. Vertices used by no
-/// triangle are allowed. The arrays are copied; the caller keeps ownership of them.
+/// `gisd_analysis_run`; every vertex is linked to its nearest sample. Individual zero-area
+/// triangles (repeated or collinear corners) are accepted and receive no samples. The
+/// arrays are copied; the caller keeps ownership of them.
 ///
 /// Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `xyz`, `triangles` or `out`, misaligned
 /// arrays, more than `UINT32_MAX - 1` vertices, overflowing counts;
