@@ -181,7 +181,6 @@ fn compile_and_run(compiler: &str, flags: &[&str], source_name: &str) {
     if lib.exists() {
         let lib_dir = lib.parent().expect("library directory");
         cmd.arg("-o").arg(&exe).arg("-L").arg(lib_dir).arg("-lgisd");
-        cmd.arg(format!("-Wl,-rpath,{}", lib_dir.display()));
     } else {
         println!("{} not built: compiling only", lib.display());
         cmd.arg("-fsyntax-only");
@@ -196,7 +195,11 @@ fn compile_and_run(compiler: &str, flags: &[&str], source_name: &str) {
         String::from_utf8_lossy(&out.stderr)
     );
     if lib.exists() {
-        let out = run(&mut Command::new(&exe)).expect("run the test program");
+        // The loader's path is set explicitly: cargo's own LD_LIBRARY_PATH may list a
+        // stale libgisd.so (e.g. in target/<profile>/) first.
+        let lib_dir = lib.parent().expect("library directory");
+        let out =
+            run(Command::new(&exe).env("LD_LIBRARY_PATH", lib_dir)).expect("run the test program");
         assert!(out.status.success(), "test program failed: {out:?}");
         let expected = format!(
             "{} {} {} {}\n",
