@@ -14,8 +14,8 @@ pub(crate) struct Frame {
 }
 
 impl Frame {
-    /// A right-handed frame around the unit normal `n` (Duff et al.'s branchless basis;
-    /// deterministic, continuous except across `n.z = 0` with `n.x`, `n.y` fixed).
+    /// A right-handed frame around the unit normal `n` (the branchless orthonormal basis of
+    /// Duff et al. 2017: no division by a small number for any `n`).
     pub fn around(n: Vector3<f64>) -> Frame {
         let sign = 1.0f64.copysign(n.z);
         let a = -1.0 / (sign + n.z);
@@ -286,10 +286,9 @@ mod tests {
 
     #[test]
     fn tilted_graph_has_frame_independent_curvature() {
-        // h = −(u² + 4v²)/2 has κ = (1, 4) at the origin; a tilt (b, c) of the same patch
-        // changes the fundamental forms, which `principal` must account for: the graph
-        // h = b u + c v − (u² + 4v²)/2 has shape operator eigenvalues given by the classic
-        // formulas, checked here against a direct evaluation.
+        // h = −(u² + 4v²)/2 has κ = (4, 1) at the origin, κ1 along v. Adding a tilt b u + c v
+        // changes both fundamental forms: K must become det(II)/det(I) = 4/(1 + b² + c²)²,
+        // not the Hessian's 4.
         let frame = Frame::around(Vector3::z());
         let p = principal(&[0.0, 0.0, 0.0, -0.5, 0.0, -2.0], &frame);
         assert!((p.k1 - 4.0).abs() < 1e-12 && (p.k2 - 1.0).abs() < 1e-12);
