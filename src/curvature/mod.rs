@@ -51,7 +51,7 @@ use nalgebra::{Point3, Vector3};
 
 use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
-use crate::spatial::{morton_order, Neighbour, PointIndex};
+use crate::spatial::{morton_order, CellGrid, PointIndex};
 use fit::{Frame, Principal, QuadraticFit};
 
 /// Options of the curvature stage. Lengths are in units of ε.
@@ -143,7 +143,7 @@ pub fn estimate(
     progress: &mut Progress,
 ) -> Result<Vec<Curvature>> {
     let setup = Setup::new(scale, opts)?;
-    let samples = Samples::new(positions, normals)?;
+    let samples = Samples::new(positions, normals, &setup)?;
     let n = samples.positions.len();
     let first = par_map(n, &mut progress.sub(0.0, 0.6), |k| {
         with_neighbourhood(|nb| {
@@ -206,19 +206,17 @@ pub fn evaluate_at(
     ensure_geometry(!positions.is_empty(), || {
         "curvature queries need at least one sample".to_string()
     })?;
-    let samples = Samples::new(positions, normals)?;
+    let samples = Samples::new(positions, normals, &setup)?;
     let k1_scaled: Vec<f64> = samples
         .order
         .iter()
         .map(|&i| sample_curvature[i as usize].k1 * scale)
         .collect();
+    let index = PointIndex::new(&samples.positions);
     let order = morton_order(queries);
     let values = par_map(queries.len(), progress, |k| {
         let q = &queries[order[k] as usize];
-        let nearest = samples
-            .index
-            .nearest(q)
-            .expect("the sample index is not empty");
+        let nearest = index.nearest(q).expect("the sample index is not empty");
         with_neighbourhood(|nb| {
             nb.gather(&samples, q, setup.radius, setup.inv_scale);
             let local = setup.local(nb, &samples.normals[nearest.index as usize]);
@@ -250,8 +248,6 @@ fn weight(r2: f64) -> f64 {
 /// The samples around one fit centre, with their offsets from it in units of ε.
 #[derive(Default)]
 struct Neighbourhood {
-    /// Buffer of the neighbour query.
-    found: Vec<Neighbour>,
     /// Sample indices (into the Morton-ordered arrays), ascending.
     index: Vec<u32>,
     /// `(sample − centre) / ε`, one per index.
@@ -261,14 +257,13 @@ struct Neighbourhood {
 impl Neighbourhood {
     /// Replaces the contents by the samples within `radius` (model units) of `centre`.
     fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64, inv_scale: f64) {
-        samples.index.within_into(centre, radius, &mut self.found);
         self.index.clear();
         self.offset.clear();
-        for nb in &self.found {
-            self.index.push(nb.index);
+        samples.grid.for_each_within(centre, radius, |i, _| {
+            self.index.push(i);
             self.offset
-                .push((samples.positions[nb.index as usize] - centre) * inv_scale);
-        }
+                .push((samples.positions[i as usize] - centre) * inv_scale);
+        });
     }
 }
 
@@ -293,17 +288,18 @@ fn ensure_finite(points: &[Point3<f64>], what: &str) -> Result<()> {
     }
 }
 
-/// The samples in Morton order (unit normals) and a k-d tree over them.
+/// The samples in Morton order (unit normals) and a cell grid over them.
 struct Samples {
     /// `order[k]` = input index of the k-th sample in Morton order.
     order: Vec<u32>,
     positions: Vec<Point3<f64>>,
     normals: Vec<Vector3<f64>>,
-    index: PointIndex,
+    /// Cells of the first pass's query radius.
+    grid: CellGrid,
 }
 
 impl Samples {
-    fn new(positions: &[Point3<f64>], normals: &[Vector3<f64>]) -> Result<Samples> {
+    fn new(positions: &[Point3<f64>], normals: &[Vector3<f64>], setup: &Setup) -> Result<Samples> {
         ensure_arg(normals.len() == positions.len(), || {
             format!(
                 "{} normals given for {} sample positions",
@@ -330,12 +326,12 @@ impl Samples {
             .iter()
             .map(|&i| normals[i as usize].normalize())
             .collect();
-        let index = PointIndex::new(&positions);
+        let grid = CellGrid::new(&positions, setup.radius);
         Ok(Samples {
             order,
             positions,
             normals,
-            index,
+            grid,
         })
     }
 }
