@@ -65,7 +65,7 @@ fn every_scene_is_consistent() {
             let regions = group.instances.iter().chain(&gt.distractors);
             for (k, region) in regions.enumerate() {
                 assert!(
-                    region.len() > 100,
+                    region.len() > 20,
                     "{name}: region {k} has {} vertices",
                     region.len()
                 );
@@ -77,6 +77,25 @@ fn every_scene_is_consistent() {
                     assert_eq!(owner[v as usize], usize::MAX, "{name}: vertex {v} twice");
                     owner[v as usize] = k;
                 }
+            }
+        }
+        // Footprints lie inside the plate: no region touches the mesh border.
+        if !s.is_point_cloud() {
+            let border: Vec<u32> = edge_uses(&s.triangles)
+                .iter()
+                .filter(|(_, &(a, b))| a + b == 1)
+                .flat_map(|(&(a, b), _)| [a, b])
+                .collect();
+            let regions: Vec<&Vec<u32>> = gt.groups[0]
+                .instances
+                .iter()
+                .chain(&gt.distractors)
+                .collect();
+            for v in border {
+                assert!(
+                    regions.iter().all(|r| r.binary_search(&v).is_err()),
+                    "{name}: border vertex {v} in a footprint"
+                );
             }
         }
         // Landmarks: same count in every instance, each inside its instance.

@@ -41,9 +41,9 @@ fn relief_warps() -> [Warp; 3] {
 pub(crate) fn relief(kind: GroupKind) -> PlateSpec {
     let warps = relief_warps();
     let leaves = [
-        ([0.20, 0.42], deg(15.0), false),
+        ([0.23, 0.42], deg(15.0), false),
         ([0.50, 0.16], deg(-15.0), true),
-        ([0.82, 0.41], deg(200.0), false),
+        ([0.79, 0.41], deg(200.0), false),
     ];
     let mut placements: Vec<Placement> = leaves
         .iter()
@@ -149,15 +149,17 @@ pub(crate) fn windows(kind: GroupKind) -> PlateSpec {
     }
 }
 
-/// Cells of the grid scene (columns × rows), 0.3 × 0.3 each.
+/// Cells of the grid scene (columns × rows).
 const GRID_CELLS: [usize; 2] = [7, 5];
+/// Side of a grid-scene cell: the leaf with its footprint (0.32 long) fits any rotation.
+const GRID_CELL: f64 = 0.34;
 /// Cells of the grid scene that hold the distractors (star, wheel) instead of a leaf.
 const GRID_DISTRACTOR_CELLS: [usize; 2] = [9, 25];
 
-/// `grid`: a flat 2.1 × 1.5 plate with 33 leaves (rotated by multiples of the golden angle,
+/// `grid`: a flat 2.38 × 1.7 plate with 33 leaves (rotated by multiples of the golden angle,
 /// every third one mirrored) and two distractors, for scaling benchmarks.
 pub(crate) fn grid() -> PlateSpec {
-    let cell = 0.3;
+    let cell = GRID_CELL;
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     let mut placements = Vec::new();
     let mut leaves = Vec::new();

@@ -3,9 +3,11 @@
 //!
 //! Every scene is a plate: a regular grid (vertex `i` = grid node `i`, row-major along x)
 //! with crease motifs embossed as ridges of height 0.01 and profile `exp(−(d/w)²)`,
-//! `w = max(0.006, 1.2 h)` for grid spacing `h`. Units are model units (think metres); the
-//! geometry and the ground truth are the same material regions at every vertex count
-//! (exactly so while `h ≤ 0.005`, i.e. from about 25k vertices for the relief). Meshes are a
+//! `w = 0.006`, cut off at `3w`. Units are model units (think metres). The geometry does not
+//! depend on the vertex count, only its sampling does, so the ground truth is the same
+//! material region at every size; a ridge is resolved while the grid spacing `h` is below
+//! about `w` (relief and windows from 20k vertices, the grid scene from about 120k; coarser
+//! grids alias the ridges into jagged one-node lines). Meshes are a
 //! single open sheet (topologically a disc, counter-clockwise triangles, normals pointing
 //! to the embossed side); they are *not* closed, so no rim creases compete with the motifs.
 //!
@@ -23,9 +25,9 @@
 //!   the mirror image of a left one). Kind isometric.
 //! - `windows-general`: the façade stretched and sheared non-uniformly in its plane, then
 //!   rolled onto a cylinder of radius 1.4. Kind general.
-//! - `grid`: a flat 2.1 × 1.5 plate with 33 leaves (every third mirrored) and 2 distractors,
+//! - `grid`: a flat 2.38 × 1.7 plate with 33 leaves (every third mirrored) and 2 distractors,
 //!   for scaling benchmarks. Kind rigid. Its motifs are as large as the relief's, so it needs
-//!   about 5× the vertices for the same resolution.
+//!   about 6.7× the vertices for the same resolution.
 //!
 //! Variants, by suffix on any base name:
 //! - `-noisy`: displacement along the normal, Gaussian with σ = 0.1% of the bounding-box

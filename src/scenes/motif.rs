@@ -219,13 +219,14 @@ fn arc(c: V2, r: f64, a0: f64, a1: f64) -> Vec<V2> {
     )
 }
 
-/// A leaf, 0.24 long (blade 0.2, stem 0.04) and 0.13 wide: outline, midrib, stem and three
-/// veins that alternate sides (left, right, left), so the leaf has no mirror symmetry of its
-/// own. Junctions along the midrib are 0.05 apart; every crease branch is ≥ 0.04 long.
+/// A leaf, 0.285 long (blade 0.24, stem 0.045) and 0.155 wide: outline, midrib, stem and
+/// three veins at 45° that alternate sides (left, right, left), so the leaf has no mirror
+/// symmetry of its own. Junctions are ≥ 0.045 apart along every crease (midrib pieces 0.06,
+/// 0.05, 0.05, 0.08; veins 0.098, 0.075, 0.047).
 pub(crate) fn leaf() -> Motif {
-    const HALF_LENGTH: f64 = 0.1;
-    const HALF_WIDTH: f64 = 0.062;
-    const STEM: f64 = 0.04;
+    const HALF_LENGTH: f64 = 0.12;
+    const HALF_WIDTH: f64 = 0.072;
+    const STEM: f64 = 0.045;
     // Half-width of the blade at u; widest behind the middle, pointed at both ends.
     let b = |u: f64| {
         let t = u / HALF_LENGTH;
@@ -236,7 +237,7 @@ pub(crate) fn leaf() -> Motif {
             let u = -HALF_LENGTH + 2.0 * HALF_LENGTH * t;
             V2::new(u, b(u))
         },
-        0.3,
+        0.35,
     );
     let lower: Vec<V2> = upper.iter().map(|p| V2::new(p.x, -p.y)).collect();
     let base = V2::new(-HALF_LENGTH, 0.0);
@@ -244,11 +245,11 @@ pub(crate) fn leaf() -> Motif {
     let stem_end = V2::new(-HALF_LENGTH - STEM, 0.0);
     let mut strokes = vec![upper.clone(), lower.clone(), line(stem_end, tip)];
     let mut landmarks = vec![base, tip, stem_end, V2::new(-0.02, b(-0.02))];
-    for (u0, side) in [(-0.055, 1.0), (-0.005, -1.0), (0.045, 1.0)] {
+    for (u0, side) in [(-0.06, 1.0), (-0.01, -1.0), (0.04, 1.0)] {
         let root = V2::new(u0, 0.0);
         let dir = V2::new(1.0, side).normalize();
         // Bisection for where the vein (at 45° towards the tip) meets the outline.
-        let (mut lo, mut hi) = (0.0, 0.2);
+        let (mut lo, mut hi) = (0.0, 0.25);
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
             let p = root + dir * mid;
@@ -476,6 +477,24 @@ mod tests {
                 let expected = (brute < cutoff).then_some(brute);
                 assert_eq!(index.crease_distance(&motif, p), expected, "{p}");
                 assert_eq!(index.inside(&motif, p), motif.inside(p), "{p}");
+            }
+        }
+    }
+
+    #[test]
+    fn leaf_junctions_are_well_separated() {
+        // Landmarks: base, tip, stem end, widest point, then (root, end, midpoint) per vein.
+        let marks = leaf().landmarks;
+        let junctions = [0, 1, 2, 4, 5, 7, 8, 10, 11].map(|k| marks[k]);
+        for (i, a) in junctions.iter().enumerate() {
+            for b in &junctions[i + 1..] {
+                // The straight distance bounds the distance along the creases from below.
+                assert!(
+                    (a - b).norm() >= 0.045 - 1e-12,
+                    "{:?} {:?}",
+                    a.as_slice(),
+                    b.as_slice()
+                );
             }
         }
     }

@@ -16,9 +16,6 @@ use rayon::prelude::*;
 use super::motif::{MotifIndex, Placement, V2};
 use super::{GroundTruth, GroundTruthGroup, GroupKind, MotifPoint, Scene};
 
-/// Ridge half-width never drops below this many grid spacings, so that a coarse grid still
-/// resolves the crease profile (only matters below ~25k vertices for 1 × 0.6 plates).
-const MIN_RIDGE_WIDTH_IN_SPACINGS: f64 = 1.2;
 /// The ridge profile `exp(−(d/w)²)` is cut off (and the footprint ends) at `d = 3w`.
 const RIDGE_SUPPORT: f64 = 3.0;
 /// Point-cloud variants jitter each node in the plate plane by up to this many spacings
@@ -205,7 +202,7 @@ pub(crate) fn build(
         }
     }
 
-    let w = spec.ridge_width.max(MIN_RIDGE_WIDTH_IN_SPACINGS * spacing);
+    let w = spec.ridge_width;
     let index: Vec<MotifIndex> = spec
         .placements
         .iter()
