@@ -440,3 +440,28 @@ fn point_cloud_ground_truth_matches_the_mesh() {
         .fold(0.0, f64::max);
     assert!(moved < 0.3 * flat.spacing, "jitter {moved}");
 }
+
+#[test]
+fn motif_coordinates_give_dense_correspondence() {
+    let s = scene("relief-rigid");
+    let uv = |v: u32| s.motif_uv[v as usize].unwrap().uv;
+    let instances = &s.ground_truth.groups[0].instances;
+    let h = s.spacing;
+    for inst in &instances[1..] {
+        for &v in inst.iter().step_by(17) {
+            let m = uv(v);
+            let (u, d) = instances[0]
+                .iter()
+                .map(|&u| (u, (uv(u)[0] - m[0]).hypot(uv(u)[1] - m[1])))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap();
+            // Rigid instances: motif coordinates are an isometric image of the grid, so the
+            // nearest one is within half a cell diagonal (footprint borders aside: 1 h).
+            assert!(d <= 1.0 * h, "vertex {v}: nearest motif point {d} away");
+            // The same material point has the same relief height, up to the steepest ridge
+            // slope (≈ 1.43) times that offset.
+            let dz = (s.positions[v as usize].z - s.positions[u as usize].z).abs();
+            assert!(dz <= 1.5 * d + 1e-12, "vertex {v}: heights differ by {dz}");
+        }
+    }
+}

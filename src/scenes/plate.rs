@@ -104,10 +104,12 @@ impl Part {
         }
     }
 
-    fn contains(self, placement: usize, uv: V2) -> bool {
+    /// Whether a footprint point of this part's placement with motif coordinates `uv`
+    /// belongs to the part.
+    fn contains(self, uv: V2) -> bool {
         match self {
-            Part::Whole(p) => p == placement,
-            Part::Half(p, left) => p == placement && (uv.x < 0.0) == left,
+            Part::Whole(_) => true,
+            Part::Half(_, left) => (uv.x < 0.0) == left,
         }
     }
 
@@ -187,54 +189,91 @@ pub(crate) fn build(
     let nx = ((vertices as f64 * lx / ly).sqrt().round() as usize).max(2);
     let ny = ((vertices as f64 / nx as f64).round() as usize).max(2);
     let spacing = lx / (nx - 1) as f64;
-    let (hx, hy) = (spacing, ly / (ny - 1) as f64);
+    let plane = grid_nodes(spec.size, [nx, ny], variant.points.then_some(seed));
 
-    let mut plane: Vec<V2> = (0..nx * ny)
-        .map(|i| V2::new((i % nx) as f64 * hx, (i / nx) as f64 * hy))
-        .collect();
-    if variant.points {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6a17);
-        for p in &mut plane {
-            let j = V2::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
-            *p = (*p + j * (POINT_JITTER * spacing))
-                .inf(&V2::new(lx, ly))
-                .sup(&V2::zeros());
-        }
-    }
-
-    let w = spec.ridge_width;
     let index: Vec<MotifIndex> = spec
         .placements
         .iter()
-        .map(|p| MotifIndex::new(&p.motif, RIDGE_SUPPORT * w))
+        .map(|p| MotifIndex::new(&p.motif, RIDGE_SUPPORT * spec.ridge_width))
         .collect();
-    let nodes: Vec<Node> = plane
-        .par_iter()
-        .map(|&p| emboss(spec, &index, w, p))
-        .collect();
+    let nodes: Vec<Node> = plane.par_iter().map(|&p| emboss(spec, &index, p)).collect();
 
-    let warped: Vec<V2> = match spec.warp {
-        Some(f) => plane.par_iter().map(|&p| f(p)).collect(),
-        None => plane.clone(),
-    };
-    let positions = bend_plate(spec.bend, &warped, &nodes);
     let triangles = grid_triangles(nx, ny);
-    let mut scene_positions = positions;
-    let mut normals = vertex_normals(&scene_positions, &triangles);
-
+    let mut positions = deform(spec, &plane, &nodes);
+    let mut normals = vertex_normals(&positions, &triangles);
     if variant.noisy {
-        add_noise(&mut scene_positions, &normals, seed);
-        normals = vertex_normals(&scene_positions, &triangles);
+        add_noise(&mut positions, &normals, seed);
+        normals = vertex_normals(&positions, &triangles);
     }
     if variant.points && variant.noisy {
-        add_outlier_points(&mut scene_positions, &mut normals, seed);
+        add_outlier_points(&mut positions, &mut normals, seed);
     }
+    let mut truth = annotate(spec, &nodes);
+    truth.motif_uv.resize(positions.len(), None);
 
-    let motif_of = |i: usize| nodes[i].footprint;
-    let instances = |part: Part| -> Vec<u32> {
-        (0..nodes.len())
-            .filter(|&i| motif_of(i).is_some_and(|(p, uv)| part.contains(p, uv)))
-            .map(|i| i as u32)
+    Scene {
+        name: name.to_string(),
+        positions,
+        normals,
+        triangles: if variant.points {
+            Vec::new()
+        } else {
+            triangles
+        },
+        spacing,
+        ground_truth: truth.ground_truth,
+        landmarks: truth.landmarks,
+        motif_uv: truth.motif_uv,
+    }
+}
+
+/// Plate coordinates of the `dims[0] × dims[1]` grid nodes over `size`, row-major; with a
+/// seed, each node is jittered by up to [`POINT_JITTER`] spacings per axis (clamped to the
+/// plate).
+fn grid_nodes(size: [f64; 2], dims: [usize; 2], jitter_seed: Option<u64>) -> Vec<V2> {
+    let [nx, ny] = dims;
+    let h = V2::new(size[0] / (nx - 1) as f64, size[1] / (ny - 1) as f64);
+    let mut plane: Vec<V2> = (0..nx * ny)
+        .map(|i| V2::new((i % nx) as f64 * h.x, (i / nx) as f64 * h.y))
+        .collect();
+    if let Some(seed) = jitter_seed {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6a17);
+        let max = V2::from(size);
+        for p in &mut plane {
+            let j = V2::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+            *p = (*p + j.component_mul(&h) * POINT_JITTER)
+                .inf(&max)
+                .sup(&V2::zeros());
+        }
+    }
+    plane
+}
+
+/// What a scene knows about its vertices: see the [`Scene`] fields of the same names.
+struct Annotations {
+    ground_truth: GroundTruth,
+    landmarks: Vec<Vec<Vec<u32>>>,
+    motif_uv: Vec<Option<MotifPoint>>,
+}
+
+/// Ground truth, landmarks and dense motif coordinates from the nodes' footprints.
+fn annotate(spec: &PlateSpec, nodes: &[Node]) -> Annotations {
+    let mut by_placement: Vec<Vec<u32>> = vec![Vec::new(); spec.placements.len()];
+    for (i, node) in nodes.iter().enumerate() {
+        if let Some((p, _)) = node.footprint {
+            by_placement[p].push(i as u32);
+        }
+    }
+    let uv = |i: u32| {
+        nodes[i as usize]
+            .footprint
+            .map_or(V2::zeros(), |(_, uv)| uv)
+    };
+    let vertices = |part: Part| -> Vec<u32> {
+        by_placement[part.placement()]
+            .iter()
+            .copied()
+            .filter(|&i| part.contains(uv(i)))
             .collect()
     };
     let groups: Vec<GroundTruthGroup> = spec
@@ -243,58 +282,52 @@ pub(crate) fn build(
         .map(|g| GroundTruthGroup {
             name: g.name.to_string(),
             kind: g.kind,
-            instances: g.parts.iter().map(|&part| instances(part)).collect(),
+            instances: g.parts.iter().map(|&part| vertices(part)).collect(),
         })
         .collect();
     let distractors = spec
         .distractors
         .iter()
-        .map(|&p| instances(Part::Whole(p)))
+        .map(|&p| vertices(Part::Whole(p)))
         .collect();
 
-    let landmarks = spec
-        .groups
-        .iter()
-        .zip(&groups)
-        .map(|(g, gt)| {
-            g.parts
-                .iter()
-                .zip(&gt.instances)
-                .map(|(&part, verts)| {
-                    let marks = part.landmarks(&spec.placements[part.placement()].motif.landmarks);
-                    marks
-                        .iter()
-                        .map(|m| nearest_in_motif(verts, &nodes, *m))
-                        .collect()
-                })
-                .collect()
-        })
-        .collect();
-
-    let mut motif_uv: Vec<Option<MotifPoint>> = (0..nodes.len())
-        .map(|i| {
-            let (p, uv) = motif_of(i)?;
-            let parts = &spec.groups.first()?.parts;
-            let k = parts.iter().position(|part| part.contains(p, uv))?;
-            Some(MotifPoint {
-                group: 0,
-                instance: k as u32,
-                uv: [uv.x, uv.y],
+    let landmarks =
+        spec.groups
+            .iter()
+            .zip(&groups)
+            .map(|(g, gt)| {
+                g.parts
+                    .iter()
+                    .zip(&gt.instances)
+                    .map(|(&part, verts)| {
+                        let motif = &spec.placements[part.placement()].motif;
+                        part.landmarks(&motif.landmarks)
+                            .iter()
+                            .filter_map(|&m| {
+                                verts.iter().copied().min_by(|&a, &b| {
+                                    (uv(a) - m).norm().total_cmp(&(uv(b) - m).norm())
+                                })
+                            })
+                            .collect()
+                    })
+                    .collect()
             })
-        })
-        .collect();
-    motif_uv.resize(scene_positions.len(), None);
+            .collect();
 
-    Scene {
-        name: name.to_string(),
-        positions: scene_positions,
-        normals,
-        triangles: if variant.points {
-            Vec::new()
-        } else {
-            triangles
-        },
-        spacing,
+    let mut motif_uv = vec![None; nodes.len()];
+    if let Some(group) = groups.first() {
+        for (k, verts) in group.instances.iter().enumerate() {
+            for &i in verts {
+                let m = uv(i);
+                motif_uv[i as usize] = Some(MotifPoint {
+                    group: 0,
+                    instance: k as u32,
+                    uv: [m.x, m.y],
+                });
+            }
+        }
+    }
+    Annotations {
         ground_truth: GroundTruth {
             groups,
             distractors,
@@ -306,7 +339,8 @@ pub(crate) fn build(
 
 /// Ridge height and footprint membership of the plate point `p`; `index[k]` indexes the
 /// motif of placement `k` with cutoff 3w.
-fn emboss(spec: &PlateSpec, index: &[MotifIndex], w: f64, p: V2) -> Node {
+fn emboss(spec: &PlateSpec, index: &[MotifIndex], p: V2) -> Node {
+    let w = spec.ridge_width;
     let mut node = Node {
         height: 0.0,
         footprint: None,
@@ -329,9 +363,15 @@ fn emboss(spec: &PlateSpec, index: &[MotifIndex], w: f64, p: V2) -> Node {
     node
 }
 
-/// Maps plate points (after the in-plane warp) through the bend and displaces each by its
-/// ridge height along the bent plate's normal.
-fn bend_plate(bend: Bend, plane: &[V2], nodes: &[Node]) -> Vec<Point3<f64>> {
+/// Positions of the embossed nodes: each plate point goes through the in-plane warp and
+/// the bend, then moves by its ridge height along the bent plate's normal.
+fn deform(spec: &PlateSpec, plane: &[V2], nodes: &[Node]) -> Vec<Point3<f64>> {
+    let warped: Vec<V2> = match spec.warp {
+        Some(f) => plane.par_iter().map(|&p| f(p)).collect(),
+        None => plane.to_vec(),
+    };
+    let plane = &warped;
+    let bend = spec.bend;
     let curve = match bend {
         Bend::Flat => None,
         _ => {
@@ -448,20 +488,4 @@ fn add_outlier_points(
         };
         normals.push(n);
     }
-}
-
-/// The vertex of `candidates` whose motif coordinates are nearest to `m`.
-fn nearest_in_motif(candidates: &[u32], nodes: &[Node], m: V2) -> u32 {
-    candidates
-        .iter()
-        .copied()
-        .min_by(|&a, &b| {
-            let d = |i: u32| {
-                nodes[i as usize]
-                    .footprint
-                    .map_or(f64::INFINITY, |(_, uv)| (uv - m).norm())
-            };
-            d(a).total_cmp(&d(b))
-        })
-        .unwrap_or(u32::MAX)
 }
