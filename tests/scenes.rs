@@ -465,3 +465,44 @@ fn motif_coordinates_give_dense_correspondence() {
         }
     }
 }
+
+/// Euclidean distances between all landmark pairs of instance `i` of group `g`.
+fn landmark_distances(s: &Scene, g: usize, i: usize) -> Vec<f64> {
+    let marks = &s.landmarks[g][i];
+    let p = |v: u32| s.positions[v as usize];
+    let mut out = Vec::new();
+    for (k, &a) in marks.iter().enumerate() {
+        out.extend(marks[k + 1..].iter().map(|&b| (p(a) - p(b)).norm()));
+    }
+    out
+}
+
+#[test]
+fn flat_windows_are_congruent_and_general_windows_are_not() {
+    let folded = scene("windows-folded");
+    let tol = 2.5 * folded.spacing; // nearest-vertex landmarks, as for the leaves
+    let w0 = landmark_distances(&folded, 0, 0);
+    for i in 1..3 {
+        for (a, b) in w0.iter().zip(landmark_distances(&folded, 0, i)) {
+            assert!((a - b).abs() < tol, "flat window {i}: {b} vs {a}");
+        }
+    }
+    let general = scene("windows-general");
+    let (first, last) = (
+        landmark_distances(&general, 0, 0),
+        landmark_distances(&general, 0, 3),
+    );
+    let mut rel: Vec<f64> = first
+        .iter()
+        .zip(&last)
+        .map(|(a, b)| (a - b).abs() / a)
+        .collect();
+    rel.sort_by(f64::total_cmp);
+    // The stretch along x grows from 0.94 to 1.22 and the vertical scale falls from 1.08 to
+    // 0.87 between the first and the last window.
+    assert!(
+        rel[rel.len() / 2] > 0.1,
+        "median change {}",
+        rel[rel.len() / 2]
+    );
+}
