@@ -58,7 +58,8 @@ struct BentCurve {
 }
 
 impl BentCurve {
-    /// Steps of the arc-length table; the trapezoid error (≈ φ'' ds²) is below 10⁻¹⁰.
+    /// Steps of the arc-length table: the trapezoid rule and the linear interpolation err
+    /// by O(ds²) ≈ 10⁻⁸ model units, far below any grid spacing.
     const STEPS: usize = 1 << 15;
 
     fn new(bend: Bend, s0: f64, s1: f64) -> Self {
