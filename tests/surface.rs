@@ -498,49 +498,58 @@ fn dijkstra_matches_floyd_warshall() {
     }
 }
 
-/// Ratio of graph to true geodesic distance, (min, max), over samples with true distance
-/// in [lo, hi] from the sample nearest `from`.
+/// Ratio of graph to true geodesic distance (mean, max) over samples with true distance in
+/// [lo, hi] from the sample nearest `from`.
 fn geodesic_ratio(
     s: &SampledSurface,
     from: Point3<f64>,
     lo: f64,
     hi: f64,
     truth: impl Fn(&Point3<f64>, &Point3<f64>) -> f64,
-) -> (f64, f64) {
+) -> (f64, f64, f64) {
     let source = PointIndex::new(&s.positions).nearest(&from).unwrap().index;
     let graph = geodesic_distances(&s.topology, source);
     let a = s.positions[source as usize];
-    let mut range = (f64::INFINITY, 0.0f64);
-    for (p, &d) in s.positions.iter().zip(&graph) {
-        let t = truth(&a, p);
-        if (lo..=hi).contains(&t) {
-            range = (range.0.min(d / t), range.1.max(d / t));
-        }
-    }
-    range
+    let ratios: Vec<f64> = s
+        .positions
+        .iter()
+        .zip(&graph)
+        .filter_map(|(p, &d)| {
+            let t = truth(&a, p);
+            (lo..=hi).contains(&t).then(|| d / t)
+        })
+        .collect();
+    let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+    let min = ratios.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = ratios.iter().copied().fold(0.0, f64::max);
+    println!("graph / true distance: min {min:.4}, mean {mean:.4}, max {max:.4}");
+    (min, mean, max)
 }
 
 #[test]
 fn geodesics_on_a_plane_approximate_euclidean_distance() {
     let s = sample_at(&mesh_input(&grid(1.0, 8)), scale_for_radius(0.01), 2);
-    let (min, max) = geodesic_ratio(&s, Point3::new(0.5, 0.5, 0.0), 0.1, 0.45, |a, b| {
+    let (min, mean, max) = geodesic_ratio(&s, Point3::new(0.5, 0.5, 0.0), 0.2, 0.45, |a, b| {
         (a - b).norm()
     });
-    // A graph path is never shorter than the straight line; its zig-zag through a 12-NN
-    // graph of Poisson samples adds a few percent in the worst direction.
+    // A graph path is never shorter than the straight line. Its zig-zag through a 12-NN
+    // graph of Poisson samples (20–45 spacings away) adds about 1.5 % on average and about
+    // 3 % in the worst direction (measured); the bounds leave room for other seeds.
     assert!(min >= 1.0 - 1e-6, "{min}");
-    assert!(max < 1.05, "{max}");
+    assert!(mean < 1.03 && max < 1.05, "{mean} {max}");
 }
 
 #[test]
 fn geodesics_on_a_sphere_approximate_great_circles() {
     let r = 2.0;
     let s = sample_at(&mesh_input(&icosphere(r, 5)), scale_for_radius(0.04), 2);
-    let (min, max) = geodesic_ratio(&s, Point3::new(0.0, 0.0, r), 0.5, 5.5, |a, b| {
+    let (min, mean, max) = geodesic_ratio(&s, Point3::new(0.0, 0.0, r), 0.8, 5.5, |a, b| {
         r * a.coords.angle(&b.coords)
     });
-    // Chords are shorter than arcs by (edge/R)²/24 < 0.01 %; the zig-zag adds a few percent.
-    assert!(min > 0.99 && max < 1.05, "{min} {max}");
+    // Chords are shorter than arcs by (edge/R)²/24 < 0.01 %, so as on the plane the graph's
+    // zig-zag dominates: about 1.5 % on average, about 3 % at most (measured).
+    assert!(min > 0.99, "{min}");
+    assert!(mean < 1.03 && max < 1.05, "{mean} {max}");
 }
 
 fn assert_identical(a: &SampledSurface, b: &SampledSurface) {
@@ -620,15 +629,21 @@ fn auto_scale_is_twice_the_typical_spacing() {
 #[test]
 #[ignore]
 fn timing_million_vertex_mesh() {
-    let m = icosphere(1.0, 8); // 655 k vertices, 1.3 M triangles
+    let m = icosphere(1.0, 9); // 2.6 M vertices, 5.2 M triangles
     let input = mesh_input(&m);
     let opts = SamplingOptions::default();
-    let scale = surface::auto_scale(&input, &opts);
+    // About two million samples.
+    let scale = scale_for_radius((m.area() / (2.0e6 * surface::poisson::SAMPLE_AREA)).sqrt());
     let start = std::time::Instant::now();
     let mut marks = Vec::new();
+    let mut last = start.elapsed();
+    let mut longest_gap = std::time::Duration::ZERO;
     let mut cb = |_s: gisd::Stage, f: f64| {
+        let now = start.elapsed();
+        longest_gap = longest_gap.max(now - last);
+        last = now;
         if marks.last().is_none_or(|&(g, _)| f >= g + 0.1) {
-            marks.push((f, start.elapsed()));
+            marks.push((f, now));
         }
         true
     };
@@ -644,4 +659,5 @@ fn timing_million_vertex_mesh() {
     for (f, t) in marks {
         println!("  {f:.2} at {t:?}");
     }
+    println!("  longest time between two progress reports: {longest_gap:?}");
 }

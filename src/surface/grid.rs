@@ -181,3 +181,37 @@ impl Hasher for CellHasher {
         self.0
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn conflicts_match_brute_force() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut point = || Point3::new(rng.random(), rng.random(), rng.random::<f64>() * 0.3);
+        let spacing = 0.07;
+        let lo = Point3::origin();
+        let hi = Point3::new(1.0, 1.0, 0.3);
+        let mut grid = SpacingGrid::new(lo, hi, spacing, 0).unwrap();
+        let mut stored: Vec<Point3<f64>> = Vec::new();
+        for _ in 0..3000 {
+            let p = point();
+            let brute = stored.iter().any(|q| (q - p).norm() < spacing);
+            assert_eq!(grid.conflicts(&p), brute, "at {p:?}");
+            // Insert regardless of conflicts, so cells hold several points.
+            grid.insert(p);
+            stored.push(p);
+        }
+        assert_eq!(grid.into_points(), stored);
+    }
+
+    #[test]
+    fn absurd_spacing_is_rejected() {
+        let hi = Point3::new(1.0, 1.0, 1.0);
+        assert!(SpacingGrid::new(Point3::origin(), hi, 1e-9, 0).is_err());
+        assert!(SpacingGrid::new(Point3::origin(), hi, 1e-3, 0).is_ok());
+    }
+}

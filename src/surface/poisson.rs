@@ -5,12 +5,15 @@
 //! per r² each (systematic sampling along the triangles' running area sum with a random
 //! offset per round, then a uniform point in the chosen triangle). A candidate is accepted when no accepted
 //! sample is closer than `r` (Euclidean, so the spacing also holds across sharp edges and
-//! thin parts). Within a round the candidates are tested phase by phase, as in Wei's parallel
-//! Poisson-disk sampling (SIGGRAPH 2008): grid cells of edge `r` are split into 8 phases by
-//! the parity of their coordinates, the phases are taken in a random order, and inside a
-//! phase cell by cell with the candidates of one cell in random order. Cells of one phase
-//! cannot conflict, so this order is statistically the same as a random order, while the
-//! spatially sorted processing keeps the hash grid's working set small. Time and memory are
+//! thin parts). Within a round the candidates are tested in the phase order of Wei's
+//! parallel Poisson-disk sampling (SIGGRAPH 2008), applied on two levels: grid cells of edge
+//! `r` are split into 8 phases by the parity of their coordinates, and so are tiles of
+//! [`TILE`]³ cells. Tile phases are taken in a random order; inside a phase tile by tile,
+//! inside a tile the cell phases in a random order, inside a cell phase cell by cell, and the
+//! candidates of one cell in random order. Cells (tiles) of one phase are at least `r` apart
+//! and cannot conflict, so the order among them does not matter and the outcome is that of a
+//! random order up to the phase ranks; meanwhile a tile's working set stays in cache.
+//! Time and memory are
 //! O(samples + triangles); a fixed seed gives identical samples on every machine.
 //!
 //! The result is close to a maximal Poisson-disk set; its density, measured on spheres,
@@ -20,11 +23,12 @@ use nalgebra::{Point3, Vector3};
 use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use super::grid::SpacingGrid;
 use super::SurfaceInput;
 use crate::error::{ensure_arg, Result};
-use crate::progress::Progress;
+use crate::progress::{par_map, Progress};
 
 /// Candidates per r² of surface area in one round.
 const ROUND_DENSITY: f64 = 1.0;
@@ -37,6 +41,8 @@ const ROUNDS: usize = 6;
 pub const SAMPLE_AREA: f64 = 1.78;
 /// Upper bound on the number of samples a single call may produce.
 const MAX_SAMPLES: f64 = 1.0e9;
+/// Tile edge in cells (a power of two).
+const TILE: u64 = 32;
 /// Candidates tested between two progress reports.
 const REPORT_EVERY: usize = 1 << 16;
 
@@ -58,14 +64,19 @@ pub(crate) struct MeshSamples {
 
 /// A candidate point with its processing order.
 struct Candidate {
-    /// Rank of the cell's phase in this round.
-    phase: u8,
-    /// Cell key (spatial order within the phase).
-    cell: u64,
+    /// Tile phase rank (top bits) and tile key.
+    tile: u64,
+    /// Cell phase rank (top bits) and the cell's key inside its tile.
+    cell: u32,
     /// Random tie-breaker: the order of candidates within one cell.
     tie: u32,
     triangle: u32,
     position: Point3<f64>,
+}
+
+/// The parity class (0..8) of integer coordinates.
+fn parity(c: [u64; 3]) -> usize {
+    ((c[0] & 1) | ((c[1] & 1) << 1) | ((c[2] & 1) << 2)) as usize
 }
 
 /// Samples `input` (a mesh) so that no two samples are closer than `radius`.
@@ -98,15 +109,21 @@ pub(crate) fn sample_mesh(
             round as f64 / ROUNDS as f64,
             (round + 1) as f64 / ROUNDS as f64,
         );
-        let mut phase_rank: [u8; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
-        phase_rank.shuffle(&mut rng);
+        let mut tile_rank: [u64; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
+        tile_rank.shuffle(&mut rng);
+        let mut cell_rank: [u32; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
+        cell_rank.shuffle(&mut rng);
         candidates.clear();
         // Systematic sampling along the running area sum: candidate `k` of this round sits
         // at area offset `(k + u) / ρ`, so triangle `t` receives ⌊a_t·ρ⌋ or ⌈a_t·ρ⌉ of them
         // (exactly a_t·ρ in expectation) without a random draw per triangle.
         let mut next = rng.random::<f64>();
         let mut cumulative = 0.0;
+        candidates.reserve((total_area * density * 1.01) as usize + 16);
         for (t, &area) in areas.iter().enumerate() {
+            if t % REPORT_EVERY == 0 {
+                step.report(0.2 * t as f64 / areas.len() as f64)?;
+            }
             cumulative += area * density;
             if next >= cumulative {
                 continue;
@@ -116,25 +133,39 @@ pub(crate) fn sample_mesh(
                 next += 1.0;
                 let position = uniform_in_triangle(&a, &b, &c, rng.random(), rng.random());
                 let cell = grid.cell(&position);
-                let parity = (cell[0] & 1) | ((cell[1] & 1) << 1) | ((cell[2] & 1) << 2);
+                let tile = cell.map(|c| c / TILE);
+                let local = cell.map(|c| (c % TILE) as u32);
                 candidates.push(Candidate {
-                    phase: phase_rank[parity as usize],
-                    cell: SpacingGrid::key(cell),
+                    tile: (tile_rank[parity(tile)] << 60) | SpacingGrid::key(tile),
+                    cell: (cell_rank[parity(cell)] << 15)
+                        | (local[0] << 10)
+                        | (local[1] << 5)
+                        | local[2],
                     tie: rng.random(),
                     triangle: t as u32,
                     position,
                 });
             }
         }
-        candidates.sort_unstable_by_key(|c| (c.phase, c.cell, c.tie));
-        step.report(0.1)?;
+        // Candidates already in conflict with earlier rounds' samples can never be accepted
+        // (the sample set only grows): drop them in parallel before the sequential pass.
+        if round > 0 {
+            let alive = par_map(candidates.len(), &mut step.sub(0.2, 0.4), |i| {
+                !grid.conflicts(&candidates[i].position)
+            })?;
+            let mut flags = alive.into_iter();
+            candidates.retain(|_| flags.next() == Some(true));
+        }
+        step.report(0.4)?;
+        step.install(|| candidates.par_sort_unstable_by_key(|c| (c.tile, c.cell, c.tie)));
+        step.report(0.45)?;
         for (i, c) in candidates.iter().enumerate() {
             if !grid.conflicts(&c.position) {
                 grid.insert(c.position);
                 triangles.push(c.triangle);
             }
             if i % REPORT_EVERY == REPORT_EVERY - 1 {
-                step.report(0.1 + 0.9 * i as f64 / candidates.len() as f64)?;
+                step.report(0.45 + 0.55 * i as f64 / candidates.len() as f64)?;
             }
         }
         step.report(1.0)?;

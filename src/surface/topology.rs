@@ -56,15 +56,18 @@ impl TopologyGraph {
                 })
             });
             done += block.len() / k;
-            progress.report(0.8 * done as f64 / n as f64)?;
+            progress.report(0.6 * done as f64 / n as f64)?;
         }
-        let graph = progress.install(|| Self::symmetrise(positions, &rows, k));
-        progress.report(1.0)?;
-        Ok(graph)
+        Self::symmetrise(positions, &rows, k, &mut progress.sub(0.6, 1.0))
     }
 
     /// The union of the directed k-NN rows, as sorted CSR with edge lengths.
-    fn symmetrise(positions: &[Point3<f64>], rows: &[u32], k: usize) -> Self {
+    fn symmetrise(
+        positions: &[Point3<f64>],
+        rows: &[u32],
+        k: usize,
+        progress: &mut Progress,
+    ) -> Result<Self> {
         let n = positions.len();
         let row = |i: usize| {
             rows[i * k..(i + 1) * k]
@@ -76,6 +79,9 @@ impl TopologyGraph {
         let reverse_missing = |i: usize, j: u32| !row(j as usize).any(|x| x as usize == i);
         let mut degree = vec![0usize; n];
         for i in 0..n {
+            if i % BLOCK == 0 {
+                progress.report(0.4 * i as f64 / n as f64)?;
+            }
             for j in row(i) {
                 degree[i] += 1;
                 if reverse_missing(i, j) {
@@ -91,6 +97,9 @@ impl TopologyGraph {
         let mut cursor = offsets[..n].to_vec();
         let mut targets = vec![0u32; offsets[n]];
         for i in 0..n {
+            if i % BLOCK == 0 {
+                progress.report(0.4 + 0.4 * i as f64 / n as f64)?;
+            }
             for j in row(i) {
                 targets[cursor[i]] = j;
                 cursor[i] += 1;
@@ -107,20 +116,24 @@ impl TopologyGraph {
             slices.push(head);
             rest = tail;
         }
-        slices.par_iter_mut().for_each(|s| s.sort_unstable());
-        let lengths = (0..n)
-            .into_par_iter()
-            .flat_map_iter(|i| {
-                let t = &targets[offsets[i]..offsets[i + 1]];
-                t.iter()
-                    .map(move |&j| (positions[i] - positions[j as usize]).norm() as f32)
-            })
-            .collect();
-        TopologyGraph {
+        progress.install(|| slices.par_iter_mut().for_each(|s| s.sort_unstable()));
+        progress.report(0.9)?;
+        let lengths = progress.install(|| {
+            (0..n)
+                .into_par_iter()
+                .flat_map_iter(|i| {
+                    let t = &targets[offsets[i]..offsets[i + 1]];
+                    t.iter()
+                        .map(move |&j| (positions[i] - positions[j as usize]).norm() as f32)
+                })
+                .collect()
+        });
+        progress.report(1.0)?;
+        Ok(TopologyGraph {
             offsets,
             targets,
             lengths,
-        }
+        })
     }
 
     /// Number of vertices (samples).
