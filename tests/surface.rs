@@ -142,51 +142,18 @@ fn invalid_meshes_are_rejected_with_their_variant() {
 #[test]
 fn invalid_options_and_scales_are_rejected() {
     let input = mesh_input(&grid(1.0, 4));
-    let bad_options = [
-        (
-            "mesh_spacing",
-            SamplingOptions {
-                mesh_spacing: 0.0,
-                ..Default::default()
-            },
-        ),
-        (
-            "min_spacing",
-            SamplingOptions {
-                min_spacing: f64::NAN,
-                ..Default::default()
-            },
-        ),
-        (
-            "topology_k",
-            SamplingOptions {
-                topology_k: 0,
-                ..Default::default()
-            },
-        ),
-        (
-            "topology_max_edge",
-            SamplingOptions {
-                topology_max_edge: -1.0,
-                ..Default::default()
-            },
-        ),
-        (
-            "normal_k",
-            SamplingOptions {
-                normal_k: 2,
-                ..Default::default()
-            },
-        ),
-        (
-            "auto_scale_factor",
-            SamplingOptions {
-                auto_scale_factor: f64::INFINITY,
-                ..Default::default()
-            },
-        ),
+    type Spoil = fn(&mut SamplingOptions);
+    let bad_options: [(&str, Spoil); 6] = [
+        ("mesh_spacing", |o| o.mesh_spacing = 0.0),
+        ("min_spacing", |o| o.min_spacing = f64::NAN),
+        ("topology_k", |o| o.topology_k = 0),
+        ("topology_max_edge", |o| o.topology_max_edge = -1.0),
+        ("normal_k", |o| o.normal_k = 2),
+        ("auto_scale_factor", |o| o.auto_scale_factor = f64::INFINITY),
     ];
-    for (field, opts) in bad_options {
+    for (field, spoil) in bad_options {
+        let mut opts = SamplingOptions::default();
+        spoil(&mut opts);
         match opts.validate() {
             Err(Error::InvalidArgument(m)) => assert!(m.contains(field), "{m}"),
             other => panic!("{field}: {other:?}"),
@@ -217,6 +184,7 @@ fn check_poisson(m: &Mesh, r: f64, normal: impl Fn(&Point3<f64>) -> Vector3<f64>
     assert!(nearest_other_distance(&s.positions) >= r * (1.0 - 1e-12));
     let expected = expected_sample_count(m.area(), r);
     let n = s.positions.len() as f64;
+    println!("{n} samples, area / (n r²) = {:.3}", m.area() / (n * r * r));
     assert!(
         (n / expected - 1.0).abs() < 0.1,
         "{n} samples, {expected} expected"

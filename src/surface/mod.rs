@@ -12,7 +12,8 @@
 //! - **Point clouds**: the samples are the points, resampled greedily in input order so that
 //!   no two are closer than `min_spacing`·ε (paper: 0.25 ε). Given normals are used as given
 //!   (normalised); otherwise PCA normals over `normal_k` neighbours are oriented
-//!   consistently along a minimum spanning tree of the topology graph (see [`normals`]).
+//!   consistently along a minimum spanning tree of the topology graph (Hoppe et al. 1992:
+//!   weights `1 − |nᵢ·nⱼ|`, each component's root pointing away from its centroid).
 //! - Samples are stored in Morton order for cache locality. Every caller vertex maps to its
 //!   nearest sample ([`SampledSurface::vertex_to_sample`]), so per-sample results can be
 //!   handed back per vertex.
@@ -181,6 +182,11 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
 /// Samples `input` at scale `scale` (ε, model units, > 0) with random seed `seed` (meshes
 /// only; point clouds are processed deterministically). Reports `progress` for
 /// `Stage::Samples`, ending with 1.0.
+///
+/// Expected count: a mesh of area `A` gives about
+/// [`expected_sample_count`]`(A, r)` = `A / (1.78 r²)` samples at the Poisson radius
+/// `r = max(mesh_spacing, min_spacing)·ε` (within a few percent); a point cloud gives at
+/// most its point count.
 ///
 /// Errors: `InvalidArgument` for bad options or scale, or a scale so small that the mesh
 /// would need more than 10⁹ samples; `Cancelled` when the progress callback asks to stop.

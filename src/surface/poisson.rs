@@ -1,20 +1,24 @@
 //! Uniform Poisson-disk sampling of a triangle mesh (dart throwing with blue-noise
 //! acceptance).
 //!
-//! Candidates are drawn area-weighted in [`ROUNDS`] rounds of [`ROUND_DENSITY`] candidates
-//! per r² each (systematic sampling along the triangles' running area sum with a random
-//! offset per round, then a uniform point in the chosen triangle). A candidate is accepted when no accepted
-//! sample is closer than `r` (Euclidean, so the spacing also holds across sharp edges and
-//! thin parts). Within a round the candidates are tested in the phase order of Wei's
-//! parallel Poisson-disk sampling (SIGGRAPH 2008), applied on two levels: grid cells of edge
-//! `r` are split into 8 phases by the parity of their coordinates, and so are tiles of
-//! [`TILE`]³ cells. Tile phases are taken in a random order; inside a phase tile by tile,
-//! inside a tile the cell phases in a random order, inside a cell phase cell by cell, and the
-//! candidates of one cell in random order. Cells (tiles) of one phase are at least `r` apart
-//! and cannot conflict, so the order among them does not matter and the outcome is that of a
-//! random order up to the phase ranks; meanwhile a tile's working set stays in cache.
-//! Time and memory are
-//! O(samples + triangles); a fixed seed gives identical samples on every machine.
+//! Candidates are drawn area-weighted in 6 rounds of one candidate per r² each
+//! (systematic sampling along the triangles' running area sum with a random offset per
+//! round, then a uniform point in the chosen triangle). A candidate is accepted when no
+//! accepted sample is closer than `r` (Euclidean, so the spacing also holds across sharp
+//! edges and thin parts).
+//!
+//! Within a round the candidates are tested in the phase order of Wei's parallel
+//! Poisson-disk sampling (SIGGRAPH 2008), applied on two levels: grid cells of edge `r` are
+//! split into 8 phases by the parity of their coordinates, and so are tiles of 32³ cells.
+//! Tile phases are taken in a random order; inside a phase tile by tile, inside a tile the
+//! cell phases in a random order, inside a cell phase cell by cell, and the candidates of
+//! one cell in random order. Cells (tiles) of one phase are at least `r` apart and cannot
+//! conflict, so the order among them does not matter and the outcome is that of a random
+//! order up to the phase ranks, while a tile's working set stays in cache. Candidates that
+//! already conflict with an earlier round's samples are dropped in parallel first.
+//!
+//! Time and memory are O(samples + triangles); a fixed seed gives identical samples on
+//! every machine and for any thread count.
 //!
 //! The result is close to a maximal Poisson-disk set; its density, measured on spheres,
 //! planes and thin boxes, is given by [`expected_sample_count`].
@@ -35,9 +39,10 @@ const ROUND_DENSITY: f64 = 1.0;
 /// Number of candidate rounds (total candidate density `ROUNDS × ROUND_DENSITY` per r²).
 const ROUNDS: usize = 6;
 /// Measured area per sample in units of r²: a sampling of area `A` at radius `r` yields
-/// about `A / (SAMPLE_AREA · r²)` samples. Measured 1.77 on an icosphere and a plane patch
-/// and 1.80 on a thin box (the `poisson_*` tests in `tests/surface.rs` check ±10 %); a
-/// maximal random packing would reach 1.44.
+/// about `A / (SAMPLE_AREA · r²)` samples. Measured: 1.77 on an icosphere, 1.74 on a plane
+/// patch (denser along its border), 1.81 on a thin box (spacing across its edges); the
+/// `poisson_*` tests in `tests/surface.rs` check ±10 %. A maximal random packing would
+/// reach 1.44.
 pub const SAMPLE_AREA: f64 = 1.78;
 /// Upper bound on the number of samples a single call may produce.
 const MAX_SAMPLES: f64 = 1.0e9;
