@@ -188,8 +188,9 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
 /// `r = max(mesh_spacing, min_spacing)·ε` (within a few percent); a point cloud gives at
 /// most its point count.
 ///
-/// Errors: `InvalidArgument` for bad options or scale, or a scale so small that the mesh
-/// would need more than 10⁹ samples; `Cancelled` when the progress callback asks to stop.
+/// Errors: `InvalidArgument` for bad options or scale, a scale so small that the mesh
+/// would need more than 10⁹ samples, or so large that fewer than 4 samples remain;
+/// `Cancelled` when the progress callback asks to stop.
 pub fn sample(
     input: &SurfaceInput,
     scale: f64,

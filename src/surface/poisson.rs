@@ -162,7 +162,9 @@ pub(crate) fn sample_mesh(
             candidates.retain(|_| flags.next() == Some(true));
         }
         step.report(0.4)?;
-        step.install(|| candidates.par_sort_unstable_by_key(|c| (c.tile, c.cell, c.tie)));
+        // A stable sort: equal keys (a tie collision) keep their generation order, so the
+        // result cannot depend on how the sort is split across threads.
+        step.install(|| candidates.par_sort_by_key(|c| (c.tile, c.cell, c.tie)));
         step.report(0.45)?;
         for (i, c) in candidates.iter().enumerate() {
             if !grid.conflicts(&c.position) {

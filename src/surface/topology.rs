@@ -4,7 +4,7 @@
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-use crate::error::Result;
+use crate::error::{ensure_arg, Result};
 use crate::progress::Progress;
 use crate::spatial::PointIndex;
 
@@ -30,6 +30,7 @@ pub struct TopologyGraph {
 impl TopologyGraph {
     /// Builds the graph over `positions` (indexed by `index`, built from the same points):
     /// `k` nearest neighbours per point, edges longer than `max_edge` (model units) dropped.
+    /// Fails with `InvalidArgument` when `k` is 0, `Cancelled` when `progress` says so.
     pub fn build(
         positions: &[Point3<f64>],
         index: &PointIndex,
@@ -37,11 +38,14 @@ impl TopologyGraph {
         max_edge: f64,
         progress: &mut Progress,
     ) -> Result<Self> {
+        ensure_arg(k > 0, || {
+            "the topology graph needs k >= 1 neighbours".into()
+        })?;
         let n = positions.len();
         let mut rows = vec![NONE; n * k];
         let mut done = 0;
         progress.report(0.0)?;
-        for block in rows.chunks_mut(BLOCK * k.max(1)) {
+        for block in rows.chunks_mut(BLOCK * k) {
             let first = done;
             progress.install(|| {
                 block.par_chunks_mut(k).enumerate().for_each(|(j, row)| {
