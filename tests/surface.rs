@@ -605,10 +605,12 @@ fn timing_million_vertex_mesh() {
     let start = std::time::Instant::now();
     let mut marks = Vec::new();
     let mut last = start.elapsed();
-    let mut longest_gap = std::time::Duration::ZERO;
+    let mut longest_gap = (std::time::Duration::ZERO, 0.0);
     let mut cb = |_s: gisd::Stage, f: f64| {
         let now = start.elapsed();
-        longest_gap = longest_gap.max(now - last);
+        if now - last > longest_gap.0 {
+            longest_gap = (now - last, f);
+        }
         last = now;
         if marks.last().is_none_or(|&(g, _)| f >= g + 0.1) {
             marks.push((f, now));
@@ -627,5 +629,8 @@ fn timing_million_vertex_mesh() {
     for (f, t) in marks {
         println!("  {f:.2} at {t:?}");
     }
-    println!("  longest time between two progress reports: {longest_gap:?}");
+    println!(
+        "  longest time between two progress reports: {:?}, ending at {:.3}",
+        longest_gap.0, longest_gap.1
+    );
 }

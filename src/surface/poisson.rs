@@ -1,9 +1,10 @@
 //! Uniform Poisson-disk sampling of a triangle mesh (dart throwing with blue-noise
 //! acceptance).
 //!
-//! Candidates are drawn area-weighted in 6 rounds of one candidate per r² each
+//! Candidates are drawn area-weighted in 12 rounds of half a candidate per r² each
 //! (systematic sampling along the triangles' running area sum with a random offset per
-//! round, then a uniform point in the chosen triangle). A candidate is accepted when no
+//! round and block of triangles, then a uniform point in the chosen triangle; generated in
+//! parallel from one seeded random stream per round and block). A candidate is accepted when no
 //! accepted sample is closer than `r` (Euclidean, so the spacing also holds across sharp
 //! edges and thin parts).
 //!
@@ -35,9 +36,9 @@ use crate::error::{ensure_arg, Result};
 use crate::progress::{par_map, Progress};
 
 /// Candidates per r² of surface area in one round.
-const ROUND_DENSITY: f64 = 1.0;
+const ROUND_DENSITY: f64 = 0.5;
 /// Number of candidate rounds (total candidate density `ROUNDS × ROUND_DENSITY` per r²).
-const ROUNDS: usize = 6;
+const ROUNDS: usize = 12;
 /// Measured area per sample in units of r²: a sampling of area `A` at radius `r` yields
 /// about `A / (SAMPLE_AREA · r²)` samples. Measured: 1.77 on an icosphere, 1.74 on a plane
 /// patch (denser along its border), 1.81 on a thin box (spacing across its edges); the
@@ -48,6 +49,11 @@ pub const SAMPLE_AREA: f64 = 1.78;
 const MAX_SAMPLES: f64 = 1.0e9;
 /// Tile edge in cells (a power of two).
 const TILE: u64 = 32;
+/// Triangles per candidate-generation task (each with its own seeded random stream, so the
+/// candidates do not depend on the thread count).
+const CHUNK: usize = 4096;
+/// Generation tasks between two progress reports.
+const CHUNKS_PER_REPORT: usize = 64;
 /// Candidates tested between two progress reports.
 const REPORT_EVERY: usize = 1 << 16;
 
@@ -77,6 +83,57 @@ struct Candidate {
     tie: u32,
     triangle: u32,
     position: Point3<f64>,
+}
+
+/// The processing order of one round: a random rank for each tile phase and cell phase.
+struct Order {
+    tile_rank: [u64; 8],
+    cell_rank: [u32; 8],
+}
+
+/// The candidates of triangles `chunk·CHUNK ..` of one round. Systematic sampling along the
+/// chunk's running area sum: candidate `k` sits at area offset `(k + u) / ρ`, so triangle `t`
+/// receives ⌊a_t·ρ⌋ or ⌈a_t·ρ⌉ of them (exactly a_t·ρ in expectation) without a random
+/// draw per triangle.
+fn generate(
+    input: &SurfaceInput,
+    areas: &[f64],
+    chunk: usize,
+    density: f64,
+    grid: &SpacingGrid,
+    order: &Order,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Candidate> {
+    let start = chunk * CHUNK;
+    let end = (start + CHUNK).min(areas.len());
+    let mut out = Vec::new();
+    let mut next = rng.random::<f64>();
+    let mut cumulative = 0.0;
+    for (t, area) in areas.iter().enumerate().take(end).skip(start) {
+        cumulative += area * density;
+        if next >= cumulative {
+            continue;
+        }
+        let [a, b, c] = input.triangle_corners(t);
+        while next < cumulative {
+            next += 1.0;
+            let position = uniform_in_triangle(&a, &b, &c, rng.random(), rng.random());
+            let cell = grid.cell(&position);
+            let tile = cell.map(|c| c / TILE);
+            let local = cell.map(|c| (c % TILE) as u32);
+            out.push(Candidate {
+                tile: (order.tile_rank[parity(tile)] << 60) | SpacingGrid::key(tile),
+                cell: (order.cell_rank[parity(cell)] << 15)
+                    | (local[0] << 10)
+                    | (local[1] << 5)
+                    | local[2],
+                tie: rng.random(),
+                triangle: t as u32,
+                position,
+            });
+        }
+    }
+    out
 }
 
 /// The parity class (0..8) of integer coordinates.
@@ -119,38 +176,26 @@ pub(crate) fn sample_mesh(
         let mut cell_rank: [u32; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
         cell_rank.shuffle(&mut rng);
         candidates.clear();
-        // Systematic sampling along the running area sum: candidate `k` of this round sits
-        // at area offset `(k + u) / ρ`, so triangle `t` receives ⌊a_t·ρ⌋ or ⌈a_t·ρ⌉ of them
-        // (exactly a_t·ρ in expectation) without a random draw per triangle.
-        let mut next = rng.random::<f64>();
-        let mut cumulative = 0.0;
         candidates.reserve((total_area * density * 1.01) as usize + 16);
-        for (t, &area) in areas.iter().enumerate() {
-            if t % REPORT_EVERY == 0 {
-                step.report(0.2 * t as f64 / areas.len() as f64)?;
-            }
-            cumulative += area * density;
-            if next >= cumulative {
-                continue;
-            }
-            let [a, b, c] = input.triangle_corners(t);
-            while next < cumulative {
-                next += 1.0;
-                let position = uniform_in_triangle(&a, &b, &c, rng.random(), rng.random());
-                let cell = grid.cell(&position);
-                let tile = cell.map(|c| c / TILE);
-                let local = cell.map(|c| (c % TILE) as u32);
-                candidates.push(Candidate {
-                    tile: (tile_rank[parity(tile)] << 60) | SpacingGrid::key(tile),
-                    cell: (cell_rank[parity(cell)] << 15)
-                        | (local[0] << 10)
-                        | (local[1] << 5)
-                        | local[2],
-                    tie: rng.random(),
-                    triangle: t as u32,
-                    position,
-                });
-            }
+        let order = Order {
+            tile_rank,
+            cell_rank,
+        };
+        let chunks = areas.len().div_ceil(CHUNK);
+        for first in (0..chunks).step_by(CHUNKS_PER_REPORT) {
+            let last = (first + CHUNKS_PER_REPORT).min(chunks);
+            let block: Vec<Vec<Candidate>> = step.install(|| {
+                (first..last)
+                    .into_par_iter()
+                    .map(|chunk| {
+                        let stream = seed ^ ((round as u64) << 48) ^ ((chunk as u64 + 1) << 8);
+                        let mut rng = ChaCha8Rng::seed_from_u64(stream);
+                        generate(input, &areas, chunk, density, &grid, &order, &mut rng)
+                    })
+                    .collect()
+            });
+            candidates.extend(block.into_iter().flatten());
+            step.report(0.2 * last as f64 / chunks as f64)?;
         }
         // Candidates already in conflict with earlier rounds' samples can never be accepted
         // (the sample set only grows): drop them in parallel before the sequential pass.

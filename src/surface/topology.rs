@@ -113,26 +113,28 @@ impl TopologyGraph {
                 }
             }
         }
-        let mut slices = Vec::with_capacity(n);
-        let mut rest = targets.as_mut_slice();
+        // Sort each row and fill in its edge lengths, in parallel, block by block.
+        let mut lengths = vec![0f32; targets.len()];
+        let mut rows_out = Vec::with_capacity(n);
+        let (mut t_rest, mut l_rest) = (targets.as_mut_slice(), lengths.as_mut_slice());
         for d in &degree {
-            let (head, tail) = rest.split_at_mut(*d);
-            slices.push(head);
-            rest = tail;
+            let (t, t_tail) = t_rest.split_at_mut(*d);
+            let (l, l_tail) = l_rest.split_at_mut(*d);
+            rows_out.push((t, l));
+            (t_rest, l_rest) = (t_tail, l_tail);
         }
-        progress.install(|| slices.par_iter_mut().for_each(|s| s.sort_unstable()));
-        progress.report(0.9)?;
-        let lengths = progress.install(|| {
-            (0..n)
-                .into_par_iter()
-                .flat_map_iter(|i| {
-                    let t = &targets[offsets[i]..offsets[i + 1]];
-                    t.iter()
-                        .map(move |&j| (positions[i] - positions[j as usize]).norm() as f32)
+        for (b, block) in rows_out.chunks_mut(BLOCK).enumerate() {
+            progress.install(|| {
+                block.par_iter_mut().enumerate().for_each(|(r, (t, l))| {
+                    let i = b * BLOCK + r;
+                    t.sort_unstable();
+                    for (len, &j) in l.iter_mut().zip(t.iter()) {
+                        *len = (positions[i] - positions[j as usize]).norm() as f32;
+                    }
                 })
-                .collect()
-        });
-        progress.report(1.0)?;
+            });
+            progress.report(0.8 + 0.2 * ((b + 1) * BLOCK).min(n) as f64 / n as f64)?;
+        }
         Ok(TopologyGraph {
             offsets,
             targets,
