@@ -228,6 +228,7 @@ pub fn sample(
     let origin: Vec<u32> = order.iter().map(|&i| origin[i as usize]).collect();
     let normals: Option<Vec<Vector3<f64>>> =
         normals.map(|n| order.iter().map(|&i| n[i as usize]).collect());
+    progress.sub(0.0, 0.61).report(1.0)?;
     let index = PointIndex::new(&positions);
     progress.sub(0.0, 0.62).report(1.0)?;
 
