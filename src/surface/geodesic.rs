@@ -72,8 +72,9 @@ impl<'g> Dijkstra<'g> {
         }
     }
 
-    /// Runs from `sources` (distance 0 each) and settles every vertex within `max_distance`
-    /// (model units; `f64::INFINITY` for no bound). Duplicate sources keep the first index.
+    /// Runs from `sources` (distance 0 each; every one must be a vertex of the graph) and
+    /// settles every vertex within `max_distance` (model units; `f64::INFINITY` for no
+    /// bound). Duplicate sources keep the first index.
     pub fn run(&mut self, sources: &[u32], max_distance: f64) {
         self.run_filtered(sources, max_distance, |_| true);
     }
