@@ -4,7 +4,7 @@
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-use crate::error::Result;
+use crate::error::{ensure_arg, Result};
 use crate::progress::Progress;
 use crate::spatial::PointIndex;
 
@@ -30,6 +30,7 @@ pub struct TopologyGraph {
 impl TopologyGraph {
     /// Builds the graph over `positions` (indexed by `index`, built from the same points):
     /// `k` nearest neighbours per point, edges longer than `max_edge` (model units) dropped.
+    /// Fails with `InvalidArgument` when `k` is 0, `Cancelled` when `progress` says so.
     pub fn build(
         positions: &[Point3<f64>],
         index: &PointIndex,
@@ -37,11 +38,14 @@ impl TopologyGraph {
         max_edge: f64,
         progress: &mut Progress,
     ) -> Result<Self> {
+        ensure_arg(k > 0, || {
+            "the topology graph needs k >= 1 neighbours".into()
+        })?;
         let n = positions.len();
         let mut rows = vec![NONE; n * k];
         let mut done = 0;
         progress.report(0.0)?;
-        for block in rows.chunks_mut(BLOCK * k.max(1)) {
+        for block in rows.chunks_mut(BLOCK * k) {
             let first = done;
             progress.install(|| {
                 block.par_chunks_mut(k).enumerate().for_each(|(j, row)| {
@@ -56,15 +60,18 @@ impl TopologyGraph {
                 })
             });
             done += block.len() / k;
-            progress.report(0.8 * done as f64 / n as f64)?;
+            progress.report(0.6 * done as f64 / n as f64)?;
         }
-        let graph = progress.install(|| Self::symmetrise(positions, &rows, k));
-        progress.report(1.0)?;
-        Ok(graph)
+        Self::symmetrise(positions, &rows, k, &mut progress.sub(0.6, 1.0))
     }
 
     /// The union of the directed k-NN rows, as sorted CSR with edge lengths.
-    fn symmetrise(positions: &[Point3<f64>], rows: &[u32], k: usize) -> Self {
+    fn symmetrise(
+        positions: &[Point3<f64>],
+        rows: &[u32],
+        k: usize,
+        progress: &mut Progress,
+    ) -> Result<Self> {
         let n = positions.len();
         let row = |i: usize| {
             rows[i * k..(i + 1) * k]
@@ -76,6 +83,9 @@ impl TopologyGraph {
         let reverse_missing = |i: usize, j: u32| !row(j as usize).any(|x| x as usize == i);
         let mut degree = vec![0usize; n];
         for i in 0..n {
+            if i % BLOCK == 0 {
+                progress.report(0.4 * i as f64 / n as f64)?;
+            }
             for j in row(i) {
                 degree[i] += 1;
                 if reverse_missing(i, j) {
@@ -91,6 +101,9 @@ impl TopologyGraph {
         let mut cursor = offsets[..n].to_vec();
         let mut targets = vec![0u32; offsets[n]];
         for i in 0..n {
+            if i % BLOCK == 0 {
+                progress.report(0.4 + 0.4 * i as f64 / n as f64)?;
+            }
             for j in row(i) {
                 targets[cursor[i]] = j;
                 cursor[i] += 1;
@@ -100,27 +113,33 @@ impl TopologyGraph {
                 }
             }
         }
-        let mut slices = Vec::with_capacity(n);
-        let mut rest = targets.as_mut_slice();
+        // Sort each row and fill in its edge lengths, in parallel, block by block.
+        let mut lengths = vec![0f32; targets.len()];
+        let mut rows_out = Vec::with_capacity(n);
+        let (mut t_rest, mut l_rest) = (targets.as_mut_slice(), lengths.as_mut_slice());
         for d in &degree {
-            let (head, tail) = rest.split_at_mut(*d);
-            slices.push(head);
-            rest = tail;
+            let (t, t_tail) = t_rest.split_at_mut(*d);
+            let (l, l_tail) = l_rest.split_at_mut(*d);
+            rows_out.push((t, l));
+            (t_rest, l_rest) = (t_tail, l_tail);
         }
-        slices.par_iter_mut().for_each(|s| s.sort_unstable());
-        let lengths = (0..n)
-            .into_par_iter()
-            .flat_map_iter(|i| {
-                let t = &targets[offsets[i]..offsets[i + 1]];
-                t.iter()
-                    .map(move |&j| (positions[i] - positions[j as usize]).norm() as f32)
-            })
-            .collect();
-        TopologyGraph {
+        for (b, block) in rows_out.chunks_mut(BLOCK).enumerate() {
+            progress.install(|| {
+                block.par_iter_mut().enumerate().for_each(|(r, (t, l))| {
+                    let i = b * BLOCK + r;
+                    t.sort_unstable();
+                    for (len, &j) in l.iter_mut().zip(t.iter()) {
+                        *len = (positions[i] - positions[j as usize]).norm() as f32;
+                    }
+                })
+            });
+            progress.report(0.8 + 0.2 * ((b + 1) * BLOCK).min(n) as f64 / n as f64)?;
+        }
+        Ok(TopologyGraph {
             offsets,
             targets,
             lengths,
-        }
+        })
     }
 
     /// Number of vertices (samples).
