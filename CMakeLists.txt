@@ -1,0 +1,30 @@
+# gisd: the Rust library (built by cargo) exposed to CMake users, and its C++ tests.
+#
+#   cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+#   cmake --build build -j2
+#   ctest --test-dir build --output-on-failure
+#
+# Targets for consumers of this tree (add_subdirectory):
+#   gisd::gisd         the shared library target/release/libgisd.so + include/
+#   gisd::gisd_static  the static library target/release/libgisd.a + its system libraries
+cmake_minimum_required(VERSION 3.18)
+
+project(gisd LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(GISD_BUILD_TESTS "Build the C++ tests (needs OpenMesh, CGAL, Eigen3, GoogleTest)" ON)
+
+list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
+include(GisdRust)
+
+if(GISD_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(cpp_tests)
+endif()

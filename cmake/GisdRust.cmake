@@ -1,0 +1,51 @@
+# Builds the Rust crate with cargo and exposes it as imported targets.
+#
+# cargo runs on every build (a no-op of well under a second when nothing changed; cargo
+# itself tracks the Rust sources), always with the release profile, into the repository's
+# own target/ folder, so `cargo test --release` and this build share one set of artifacts.
+#
+# Defines:
+#   gisd_cargo         custom target running `cargo build --release --lib`
+#   gisd::gisd         imported shared library (libgisd.so) with include/ as its interface
+#   gisd::gisd_static  imported static library (libgisd.a) with the system libraries Rust's
+#                      standard library needs
+
+find_program(GISD_CARGO cargo
+  HINTS "$ENV{CARGO_HOME}/bin" "$ENV{HOME}/.cargo/bin"
+  DOC "cargo, the Rust build tool"
+  REQUIRED)
+
+set(GISD_CARGO_TARGET_DIR "${PROJECT_SOURCE_DIR}/target" CACHE PATH
+  "cargo's target folder (shared with plain cargo commands run in the repository)")
+set(GISD_RUST_LIBRARY_DIR "${GISD_CARGO_TARGET_DIR}/release")
+set(GISD_SHARED_LIBRARY "${GISD_RUST_LIBRARY_DIR}/${CMAKE_SHARED_LIBRARY_PREFIX}gisd${CMAKE_SHARED_LIBRARY_SUFFIX}")
+set(GISD_STATIC_LIBRARY "${GISD_RUST_LIBRARY_DIR}/${CMAKE_STATIC_LIBRARY_PREFIX}gisd${CMAKE_STATIC_LIBRARY_SUFFIX}")
+set(GISD_INCLUDE_DIR "${PROJECT_SOURCE_DIR}/include")
+
+add_custom_target(gisd_cargo ALL
+  COMMAND "${GISD_CARGO}" build --release --lib --target-dir "${GISD_CARGO_TARGET_DIR}"
+  WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}"
+  BYPRODUCTS "${GISD_SHARED_LIBRARY}" "${GISD_STATIC_LIBRARY}"
+  COMMENT "cargo build --release --lib"
+  USES_TERMINAL
+  VERBATIM)
+
+find_package(Threads REQUIRED)
+
+add_library(gisd::gisd SHARED IMPORTED GLOBAL)
+set_target_properties(gisd::gisd PROPERTIES
+  IMPORTED_LOCATION "${GISD_SHARED_LIBRARY}"
+  # cargo's cdylib carries no SONAME: link it as -lgisd so executables record
+  # "libgisd.so" (found through their build RPATH), not the absolute build path.
+  IMPORTED_NO_SONAME TRUE
+  INTERFACE_INCLUDE_DIRECTORIES "${GISD_INCLUDE_DIR}")
+add_dependencies(gisd::gisd gisd_cargo)
+
+add_library(gisd::gisd_static STATIC IMPORTED GLOBAL)
+set_target_properties(gisd::gisd_static PROPERTIES
+  IMPORTED_LOCATION "${GISD_STATIC_LIBRARY}"
+  INTERFACE_INCLUDE_DIRECTORIES "${GISD_INCLUDE_DIR}"
+  # What `rustc --print native-static-libs` lists for the standard library on Linux
+  # (libc and libgcc_s come with every C/C++ link anyway).
+  INTERFACE_LINK_LIBRARIES "Threads::Threads;${CMAKE_DL_LIBS};m")
+add_dependencies(gisd::gisd_static gisd_cargo)
