@@ -18,8 +18,9 @@ build="$repo/build"
 # (OpenMesh, CGAL with Eigen, GoogleTest) and binutils for `nm`.
 packages=(g++ make cmake binutils libopenmesh-dev libcgal-dev libeigen3-dev libgtest-dev)
 
+if [[ -t 1 ]]; then bold=$'\033[1m' plain=$'\033[0m'; else bold='' plain=''; fi
 section() {
-    printf '\n\033[1m==== %s\033[0m\n' "$*"
+    printf '\n%s==== %s%s\n' "$bold" "$*" "$plain"
 }
 section_start=$SECONDS
 finish_section() {
@@ -95,4 +96,4 @@ section "ctest"
 ctest --test-dir "$build" --output-on-failure -j "$jobs"
 finish_section
 
-printf '\n\033[1mAll tests passed.\033[0m\n'
+printf '\n%sAll tests passed.%s\n' "$bold" "$plain"
