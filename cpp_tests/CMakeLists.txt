@@ -28,7 +28,10 @@ set_tests_properties(fetch_cgal_data PROPERTIES FIXTURES_SETUP cgal_data)
 add_library(gisd_test_support STATIC test_support.cpp)
 target_link_libraries(gisd_test_support PUBLIC OpenMeshCore OpenMeshTools GTest::gtest)
 target_include_directories(gisd_test_support PUBLIC "${GISD_INCLUDE_DIR}")
-target_compile_options(gisd_test_support PUBLIC -Wall -Wextra -Werror)
+# GCC 12 reports a false "may be used uninitialized" inside OpenMesh 9's property
+# containers (OpenMesh::PropertyT<VectorT>::push_back) at -O2 and above.
+target_compile_options(gisd_test_support PUBLIC -Wall -Wextra -Werror
+  $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
 
 function(gisd_add_test name library)
   add_executable(${name} ${name}.cpp)
