@@ -55,3 +55,14 @@ add_test(NAME exported_symbols
     -D "LIBRARY=${GISD_SHARED_LIBRARY}"
     -D "NM=${CMAKE_NM}"
     -P "${CMAKE_CURRENT_SOURCE_DIR}/check_exports.cmake")
+
+# gisd's curvature against CGAL's jet fitting: the comparison test and the benchmark (run by
+# scripts/bench-curvature.sh, not registered with ctest).
+include(CGAL_Eigen3_support)
+add_library(gisd_curvature_support STATIC curvature_support.cpp)
+target_link_libraries(gisd_curvature_support PUBLIC gisd_test_support gisd::gisd CGAL::CGAL
+  CGAL::Eigen3_support)
+gisd_add_test(curvature_cgal_tests gisd::gisd)
+target_link_libraries(curvature_cgal_tests PRIVATE gisd_curvature_support)
+add_executable(gisd_bench_curvature bench_curvature.cpp)
+target_link_libraries(gisd_bench_curvature PRIVATE gisd_curvature_support)

@@ -1,0 +1,307 @@
+#include "curvature_support.hpp"
+
+#include <CGAL/Monge_via_jet_fitting.h>
+#include <CGAL/Orthogonal_k_neighbor_search.h>
+#include <CGAL/Search_traits_3.h>
+#include <CGAL/Simple_cartesian.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <stdexcept>
+#include <tuple>
+
+namespace gisd_test {
+
+namespace {
+
+using Kernel = CGAL::Simple_cartesian<double>;
+using Point3 = Kernel::Point_3;
+using KnnSearch = CGAL::Orthogonal_k_neighbor_search<CGAL::Search_traits_3<Kernel>>;
+using JetFitting = CGAL::Monge_via_jet_fitting<Kernel>;
+
+OpenMesh::Vec3d float_exact(const OpenMesh::Vec3d &p) {
+  return {double(float(p[0])), double(float(p[1])), double(float(p[2]))};
+}
+
+void require_ok(gisd_status status, const char *call) {
+  if (status != GISD_STATUS_OK) {
+    throw std::runtime_error(std::string(call) + ": " + gisd_status_name(status) + ": " +
+                             gisd_last_error_message());
+  }
+}
+
+// gisd's record in CGAL's k_max >= k_min convention (gisd orders by magnitude).
+Principal from_gisd(const gisd_curvature &c) {
+  const bool first_is_max = c.k1 >= c.k2;
+  const double *d = first_is_max ? c.dir1 : c.dir2;
+  return {std::max(c.k1, c.k2), std::min(c.k1, c.k2), {d[0], d[1], d[2]}};
+}
+
+// Runs the curvature stage of an analysis of `surface` and reads the vertex records.
+GisdResult run_gisd(SurfacePtr surface, double scale, std::uint32_t threads) {
+  gisd_params params{};
+  require_ok(gisd_params_default(GISD_PRESET_GENERALIZED, &params), "gisd_params_default");
+  params.scale = scale;
+  params.threads = threads;
+  gisd_analysis *raw = nullptr;
+  require_ok(gisd_analysis_new(surface.get(), &params, &raw), "gisd_analysis_new");
+  AnalysisPtr analysis(raw);
+  require_ok(gisd_analysis_run(analysis.get(), GISD_STAGE_CURVATURE, nullptr, nullptr),
+             "gisd_analysis_run");
+  GisdResult out;
+  out.scale = gisd_analysis_scale(analysis.get());
+  out.samples = gisd_analysis_sample_count(analysis.get());
+  require_ok(gisd_analysis_stage_time(analysis.get(), GISD_STAGE_CURVATURE, &out.milliseconds),
+             "gisd_analysis_stage_time");
+  const gisd_curvature *records = nullptr;
+  std::size_t count = 0;
+  require_ok(gisd_analysis_vertex_curvature(analysis.get(), &records, &count),
+             "gisd_analysis_vertex_curvature");
+  out.values.reserve(count);
+  for (std::size_t i = 0; i < count; ++i) out.values.push_back(from_gisd(records[i]));
+  return out;
+}
+
+// Clips every value to the [1 %, 99 %] percentile range of the series.
+void clip_to_percentiles(std::vector<double> &values) {
+  std::vector<double> sorted = values;
+  std::sort(sorted.begin(), sorted.end());
+  const auto at = [&](double q) {
+    return sorted[static_cast<std::size_t>(q * static_cast<double>(sorted.size() - 1))];
+  };
+  const double lo = at(0.01);
+  const double hi = at(0.99);
+  for (double &v : values) v = std::clamp(v, lo, hi);
+}
+
+}  // namespace
+
+AnalyticShape cube_sphere(int n) {
+  AnalyticShape shape;
+  shape.name = "sphere";
+  // Lattice points (i, j, k) in [0, n]³ on the cube's surface, shared between faces.
+  std::map<std::tuple<int, int, int>, Mesh::VertexHandle> vertices;
+  const auto vertex = [&](int i, int j, int k) -> Mesh::VertexHandle {
+    const auto key = std::make_tuple(i, j, k);
+    const auto found = vertices.find(key);
+    if (found != vertices.end()) return found->second;
+    // Equal-angle warp of the cube coordinates, then onto the sphere.
+    const auto warp = [n](int c) { return std::tan(M_PI / 4.0 * (2.0 * c / n - 1.0)); };
+    const OpenMesh::Vec3d p(warp(i), warp(j), warp(k));
+    const auto handle = shape.mesh.add_vertex(float_exact(p.normalized()));
+    vertices.emplace(key, handle);
+    return handle;
+  };
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int side = 0; side <= n; side += n) {
+      for (int a = 0; a < n; ++a) {
+        for (int b = 0; b < n; ++b) {
+          // Corner (a + da, b + db) of the face's cell, as a lattice point.
+          const auto corner = [&](int da, int db) {
+            std::array<int, 3> c{};
+            c[axis] = side;
+            c[(axis + 1) % 3] = a + da;
+            c[(axis + 2) % 3] = b + db;
+            return vertex(c[0], c[1], c[2]);
+          };
+          std::array<Mesh::VertexHandle, 4> quad = {corner(0, 0), corner(1, 0), corner(1, 1),
+                                                    corner(0, 1)};
+          // (axis+1, axis+2) is counter-clockwise seen from outside on the far side only.
+          if (side == 0) std::reverse(quad.begin(), quad.end());
+          shape.mesh.add_face(quad[0], quad[1], quad[2]);
+          shape.mesh.add_face(quad[0], quad[2], quad[3]);
+        }
+      }
+    }
+  }
+  shape.exact.resize(shape.mesh.n_vertices());
+  for (const auto v : shape.mesh.vertices()) {
+    // Any tangent is a principal direction of the sphere; dir_max is not compared.
+    shape.exact[v.idx()] = {1.0, 1.0, {0.0, 0.0, 0.0}};
+  }
+  shape.scored.assign(shape.mesh.n_vertices(), true);
+  return shape;
+}
+
+AnalyticShape cylinder(int nu, int nz) {
+  constexpr double kRadius = 0.5;
+  constexpr double kRimMargin = 0.25;
+  AnalyticShape shape;
+  shape.name = "cylinder";
+  std::vector<Mesh::VertexHandle> handles;
+  for (int j = 0; j < nz; ++j) {
+    const double z = -1.0 + 2.0 * j / (nz - 1);
+    for (int i = 0; i < nu; ++i) {
+      const double u = 2.0 * M_PI * i / nu;
+      const auto p = float_exact({kRadius * std::cos(u), kRadius * std::sin(u), z});
+      handles.push_back(shape.mesh.add_vertex(p));
+      shape.exact.push_back({1.0 / kRadius, 0.0, {-std::sin(u), std::cos(u), 0.0}});
+      shape.scored.push_back(std::abs(p[2]) <= 1.0 - kRimMargin);
+    }
+  }
+  // (∂p/∂u × ∂p/∂z) points outward.
+  const auto at = [&](int i, int j) { return handles[j * nu + i % nu]; };
+  for (int j = 0; j + 1 < nz; ++j) {
+    for (int i = 0; i < nu; ++i) {
+      shape.mesh.add_face(at(i, j), at(i + 1, j), at(i + 1, j + 1));
+      shape.mesh.add_face(at(i, j), at(i + 1, j + 1), at(i, j + 1));
+    }
+  }
+  return shape;
+}
+
+AnalyticShape torus_1_03(int nu, int nv) {
+  constexpr double kMajor = 1.0;
+  constexpr double kMinor = 0.3;
+  AnalyticShape shape;
+  shape.name = "torus";
+  shape.mesh = torus(kMajor, kMinor, nu, nv);
+  for (const auto v : shape.mesh.vertices()) {
+    const auto &p = shape.mesh.point(v);
+    const double rho = std::hypot(p[0], p[1]);
+    // Around the tube: 1/r; along the ring: cos v / ρ with cos v = (ρ − R) / r.
+    const double ring = (rho - kMajor) / kMinor / rho;
+    // The tube direction: the tube's circle through p lies in the plane of z and the
+    // radial direction; its tangent is (−sin v · radial, cos v).
+    const double cos_v = (rho - kMajor) / kMinor;
+    const double sin_v = p[2] / kMinor;
+    shape.exact.push_back(
+        {1.0 / kMinor, ring, {-sin_v * p[0] / rho, -sin_v * p[1] / rho, cos_v}});
+  }
+  shape.scored.assign(shape.mesh.n_vertices(), true);
+  return shape;
+}
+
+std::vector<std::array<double, 3>> vertex_normals(const Mesh &input) {
+  Mesh mesh = input;
+  mesh.request_face_normals();
+  mesh.request_vertex_normals();
+  mesh.update_normals();
+  std::vector<std::array<double, 3>> out;
+  out.reserve(mesh.n_vertices());
+  for (const auto v : mesh.vertices()) {
+    const auto &n = mesh.normal(v);
+    out.push_back({n[0], n[1], n[2]});
+  }
+  return out;
+}
+
+CgalResult cgal_jet_fitting(const std::vector<double> &xyz,
+                            const std::vector<std::array<double, 3>> &normals, unsigned k) {
+  const std::size_t n = xyz.size() / 3;
+  std::vector<Point3> points;
+  points.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) points.emplace_back(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
+
+  CgalResult out;
+  out.values.resize(n);
+  const auto start = std::chrono::steady_clock::now();
+  KnnSearch::Tree tree(points.begin(), points.end());
+  tree.build();
+  std::vector<Point3> neighbourhood;
+  neighbourhood.reserve(k);
+  double radius_sum = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    // The fit is made at the first point of the range: the point itself, then the k − 1
+    // others (the search's first result is the point itself, at distance 0).
+    neighbourhood.clear();
+    neighbourhood.push_back(points[i]);
+    KnnSearch search(tree, points[i], k);
+    bool skipped_self = false;
+    double farthest_sq = 0.0;
+    for (const auto &[p, distance_sq] : search) {
+      farthest_sq = std::max(farthest_sq, distance_sq);
+      if (!skipped_self && distance_sq == 0.0) {
+        skipped_self = true;
+        continue;
+      }
+      if (neighbourhood.size() < k) neighbourhood.push_back(p);
+    }
+    radius_sum += std::sqrt(farthest_sq);
+    JetFitting fitting;
+    auto form = fitting(neighbourhood.begin(), neighbourhood.end(), 2, 2);
+    // Oriented by the inward normal, CGAL's Monge coefficients take gisd's sign (+1/R on
+    // a sphere with outward normals).
+    const auto &nv = normals[i];
+    form.comply_wrt_given_normal(Kernel::Vector_3(-nv[0], -nv[1], -nv[2]));
+    const auto d = form.maximal_principal_direction();
+    out.values[i] = {form.principal_curvatures(0), form.principal_curvatures(1),
+                     {d.x(), d.y(), d.z()}};
+  }
+  out.milliseconds =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  out.mean_radius = radius_sum / static_cast<double>(n);
+  return out;
+}
+
+GisdResult gisd_mesh_curvature(const MeshArrays &mesh, double scale, std::uint32_t threads) {
+  gisd_surface *raw = nullptr;
+  require_ok(gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
+                                    mesh.triangle_count(), &raw),
+             "gisd_surface_from_mesh");
+  return run_gisd(SurfacePtr(raw), scale, threads);
+}
+
+GisdResult gisd_cloud_curvature(const std::vector<double> &xyz,
+                                const std::vector<std::array<double, 3>> &normals,
+                                double scale, std::uint32_t threads) {
+  gisd_surface *raw = nullptr;
+  require_ok(gisd_surface_from_points(xyz.data(), normals.front().data(), xyz.size() / 3, &raw),
+             "gisd_surface_from_points");
+  return run_gisd(SurfacePtr(raw), scale, threads);
+}
+
+MeanError mean_error(const AnalyticShape &shape, const std::vector<Principal> &values) {
+  MeanError sum;
+  std::size_t count = 0;
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    if (!shape.scored[i]) continue;
+    sum.k_max += std::abs(values[i].k_max - shape.exact[i].k_max);
+    sum.k_min += std::abs(values[i].k_min - shape.exact[i].k_min);
+    ++count;
+  }
+  return {sum.k_max / static_cast<double>(count), sum.k_min / static_cast<double>(count)};
+}
+
+double clipped_pearson(std::vector<double> a, std::vector<double> b) {
+  clip_to_percentiles(a);
+  clip_to_percentiles(b);
+  const double n = static_cast<double>(a.size());
+  double mean_a = 0.0, mean_b = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    mean_a += a[i] / n;
+    mean_b += b[i] / n;
+  }
+  double ab = 0.0, aa = 0.0, bb = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    ab += (a[i] - mean_a) * (b[i] - mean_b);
+    aa += (a[i] - mean_a) * (a[i] - mean_a);
+    bb += (b[i] - mean_b) * (b[i] - mean_b);
+  }
+  return ab / std::sqrt(aa * bb);
+}
+
+double median_direction_angle(const std::vector<Principal> &reference,
+                              const std::vector<Principal> &other) {
+  std::vector<double> anisotropy;
+  for (const auto &r : reference) anisotropy.push_back(r.k_max - r.k_min);
+  std::vector<double> sorted = anisotropy;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  const double threshold = sorted[sorted.size() / 2];
+  std::vector<double> angles;
+  for (std::size_t i = 0; i < reference.size(); ++i) {
+    if (anisotropy[i] < threshold) continue;
+    const auto &a = reference[i].dir_max;
+    const auto &b = other[i].dir_max;
+    const double dot = std::abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2]);
+    const double norms = std::sqrt((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) *
+                                   (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]));
+    angles.push_back(std::acos(std::min(1.0, dot / norms)) * 180.0 / M_PI);
+  }
+  std::nth_element(angles.begin(), angles.begin() + angles.size() / 2, angles.end());
+  return angles[angles.size() / 2];
+}
+
+}  // namespace gisd_test
