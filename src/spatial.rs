@@ -135,14 +135,20 @@ impl Hasher for CellKeyHasher {
 }
 
 /// Points bucketed in cubic cells of one size, for fixed-radius neighbour queries that
-/// allocate nothing. Points of a cell are stored contiguously; a query visits the cells
-/// overlapping its ball in a fixed order and each cell's points in index order, so the
-/// order of the neighbours (and any sum over them) is deterministic.
+/// allocate nothing. Points are sorted by cell (z, then y, then x) and stored contiguously,
+/// so the cells of one x-row of a query box form one run of points: a query looks up one
+/// row per (y, z) instead of every cell, and visits the rows in a fixed order and each row's
+/// points in cell then index order, so the order of the neighbours (and any sum over them)
+/// is deterministic.
 pub struct CellGrid {
     cell: f64,
     origin: Point3<f64>,
-    /// Cell key → range in `points`/`ids`.
-    cells: HashMap<u64, (u32, u32), BuildHasherDefault<CellKeyHasher>>,
+    /// Row key (y, z cell coordinates) → range of the row's cells in `cell_x`.
+    rows: HashMap<u64, (u32, u32), BuildHasherDefault<CellKeyHasher>>,
+    /// x cell coordinate of every non-empty cell, rows one after the other.
+    cell_x: Vec<u32>,
+    /// First point of every cell in `points`, plus a final `points.len()`.
+    cell_start: Vec<u32>,
     points: Vec<Point3<f64>>,
     ids: Vec<u32>,
 }
@@ -163,27 +169,41 @@ impl CellGrid {
         let mut grid = CellGrid {
             cell,
             origin,
-            cells: HashMap::default(),
+            rows: HashMap::default(),
+            cell_x: Vec::new(),
+            cell_start: Vec::new(),
             points: Vec::with_capacity(points.len()),
             ids: Vec::with_capacity(points.len()),
         };
-        let mut keyed: Vec<(u64, u32)> = points
+        // Sorting by (row key, x, index) groups rows, then cells, then keeps index order.
+        let mut keyed: Vec<(u64, u32, u32)> = points
             .iter()
             .enumerate()
-            .map(|(i, p)| (grid.key(grid.coords(p)), i as u32))
+            .map(|(i, p)| {
+                let c = grid.coords(p);
+                (row_key(c[1], c[2]), cell_part(c[0]), i as u32)
+            })
             .collect();
         keyed.sort_unstable();
-        let mut start = 0;
-        while start < keyed.len() {
-            let key = keyed[start].0;
-            let end = start + keyed[start..].iter().take_while(|(k, _)| *k == key).count();
-            grid.cells.insert(key, (start as u32, end as u32));
-            for &(_, i) in &keyed[start..end] {
-                grid.points.push(points[i as usize]);
-                grid.ids.push(i);
+        let mut row_start = 0;
+        for (k, &(row, x, i)) in keyed.iter().enumerate() {
+            let new_row = k == 0 || keyed[k - 1].0 != row;
+            if new_row && k > 0 {
+                grid.rows
+                    .insert(keyed[k - 1].0, (row_start, grid.cell_x.len() as u32));
+                row_start = grid.cell_x.len() as u32;
             }
-            start = end;
+            if new_row || keyed[k - 1].1 != x {
+                grid.cell_x.push(x);
+                grid.cell_start.push(k as u32);
+            }
+            grid.points.push(points[i as usize]);
+            grid.ids.push(i);
         }
+        if let Some(&(row, _, _)) = keyed.last() {
+            grid.rows.insert(row, (row_start, grid.cell_x.len() as u32));
+        }
+        grid.cell_start.push(keyed.len() as u32);
         grid
     }
 
@@ -197,12 +217,6 @@ impl CellGrid {
         ]
     }
 
-    /// Packs cell coordinates (each in −1..2²¹−1) into one key.
-    fn key(&self, c: [i64; 3]) -> u64 {
-        let part = |v: i64| ((v + 1) as u64) & 0x1f_ffff;
-        part(c[0]) | (part(c[1]) << 21) | (part(c[2]) << 42)
-    }
-
     /// Calls `visit(index, squared_distance)` for every point within `radius` (inclusive)
     /// of `q`, where `index` is the point's index in the slice the grid was built from.
     pub fn for_each_within(&self, q: &Point3<f64>, radius: f64, mut visit: impl FnMut(u32, f64)) {
@@ -212,22 +226,38 @@ impl CellGrid {
         let r2 = radius * radius;
         let lo = self.coords(&(q - Vector3::repeat(radius)));
         let hi = self.coords(&(q + Vector3::repeat(radius)));
+        let (x_lo, x_hi) = (cell_part(lo[0]), cell_part(hi[0]));
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
-                for x in lo[0]..=hi[0] {
-                    let Some(&(start, end)) = self.cells.get(&self.key([x, y, z])) else {
-                        continue;
-                    };
-                    for k in start as usize..end as usize {
-                        let d2 = (self.points[k] - q).norm_squared();
-                        if d2 <= r2 {
-                            visit(self.ids[k], d2);
-                        }
+                let Some(&(first, last)) = self.rows.get(&row_key(y, z)) else {
+                    continue;
+                };
+                let row = &self.cell_x[first as usize..last as usize];
+                let from = first as usize + row.partition_point(|&x| x < x_lo);
+                let to = first as usize + row.partition_point(|&x| x <= x_hi);
+                if from == to {
+                    continue;
+                }
+                let points = self.cell_start[from] as usize..self.cell_start[to] as usize;
+                for (p, &id) in self.points[points.clone()].iter().zip(&self.ids[points]) {
+                    let d2 = (p - q).norm_squared();
+                    if d2 <= r2 {
+                        visit(id, d2);
                     }
                 }
             }
         }
     }
+}
+
+/// One cell coordinate (in −1..2²¹−1) as the unsigned 21-bit part of a key.
+fn cell_part(v: i64) -> u32 {
+    ((v + 1) as u32) & 0x1f_ffff
+}
+
+/// Packs the y and z cell coordinates of a row of cells into one key.
+fn row_key(y: i64, z: i64) -> u64 {
+    u64::from(cell_part(y)) | (u64::from(cell_part(z)) << 21)
 }
 
 /// Spreads the lower 21 bits of `v` so that there are two zero bits between each.

@@ -6,21 +6,20 @@ use super::Neighbourhood;
 
 /// ∂²κ1/∂t1² at the centre of `nb` in scaled units (κ1 per ε, lengths in ε), from the
 /// scaled κ1 values `k1_scaled` of its samples, fitted with the Gaussian weights of the
-/// surface fit over the support in `frame` (t1 = first principal direction). `None` when
-/// fewer than `min_points` lie within the support or the fit is singular.
+/// surface fit (`nb.weight`, 0 outside the support) in `frame` (t1 = first principal
+/// direction). `None` when fewer than `min_points` lie within the support or the fit is
+/// singular.
 pub(crate) fn k1_second_derivative(
     nb: &Neighbourhood,
     k1_scaled: &[f64],
     frame: &Frame,
-    support_sq: f64,
     min_points: usize,
 ) -> Option<f64> {
     let mut fit = QuadraticFit::default();
-    for (&j, d) in nb.index.iter().zip(&nb.offset) {
-        let r2 = d.norm_squared();
-        if r2 <= support_sq {
+    for ((&j, d), &w) in nb.index.iter().zip(&nb.offset).zip(&nb.weight) {
+        if w > 0.0 {
             let (u, v, _) = frame.coords(d);
-            fit.add(u, v, k1_scaled[j as usize], super::weight(r2));
+            fit.add(u, v, k1_scaled[j as usize], w);
         }
     }
     if fit.count() < min_points {

@@ -147,12 +147,7 @@ pub fn estimate(
     let n = samples.positions.len();
     let first = par_map(n, &mut progress.sub(0.0, 0.6), |k| {
         with_neighbourhood(|nb| {
-            nb.gather(
-                &samples,
-                &samples.positions[k],
-                setup.radius,
-                setup.inv_scale,
-            );
+            nb.gather(&samples, &samples.positions[k], setup.radius, &setup);
             setup.local(nb, &samples.normals[k])
         })
     })?;
@@ -163,7 +158,7 @@ pub fn estimate(
         };
         with_neighbourhood(|nb| {
             let p = &samples.positions[k];
-            nb.gather(&samples, p, setup.crease_radius, setup.inv_scale);
+            nb.gather(&samples, p, setup.crease_radius, &setup);
             setup.crease(nb, &k1_scaled, &frame, k1_scaled[k])
         })
     })?;
@@ -180,7 +175,8 @@ pub fn estimate(
 /// Curvature at arbitrary `queries` (e.g. the caller's vertices, model units), each fitted
 /// at the query position itself from the samples around it, in the frame of the nearest
 /// sample's normal; `sample_curvature` are the samples' values from [`estimate`] (their κ1
-/// feed the crease measure's second fit). Returns one [`Curvature`] per query, in order.
+/// feed the crease measure's second fit; a query at a sample's position takes that sample's
+/// value). Returns one [`Curvature`] per query, in order.
 pub fn evaluate_at(
     positions: &[Point3<f64>],
     normals: &[Vector3<f64>],
@@ -217,12 +213,17 @@ pub fn evaluate_at(
     let values = par_map(queries.len(), progress, |k| {
         let q = &queries[order[k] as usize];
         let nearest = index.nearest(q).expect("the sample index is not empty");
+        if nearest.distance == 0.0 {
+            // A query on a sample (e.g. a point cloud's own points) repeats that sample's
+            // fit: same centre, neighbours and frame.
+            return sample_curvature[samples.order[nearest.index as usize] as usize];
+        }
         with_neighbourhood(|nb| {
-            nb.gather(&samples, q, setup.radius, setup.inv_scale);
+            nb.gather(&samples, q, setup.radius, &setup);
             let local = setup.local(nb, &samples.normals[nearest.index as usize]);
             let crease = match local.frame {
                 // The neighbours found for the first pass include the crease fit's
-                // support; `crease` filters by distance itself.
+                // support; `crease` keeps those of non-zero weight.
                 Some(frame) => setup.crease(nb, &k1_scaled, &frame, local.k1_scaled),
                 None => 0.0,
             };
@@ -252,17 +253,27 @@ struct Neighbourhood {
     index: Vec<u32>,
     /// `(sample − centre) / ε`, one per index.
     offset: Vec<Vector3<f64>>,
+    /// The fits' Gaussian weight of each offset; 0 outside the support (inside it the weight
+    /// is at least e⁻¹⁰⁰ > 0).
+    weight: Vec<f64>,
 }
 
 impl Neighbourhood {
     /// Replaces the contents by the samples within `radius` (model units) of `centre`.
-    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64, inv_scale: f64) {
+    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64, setup: &Setup) {
         self.index.clear();
         self.offset.clear();
+        self.weight.clear();
         samples.grid.for_each_within(centre, radius, |i, _| {
+            let d = (samples.positions[i as usize] - centre) * setup.inv_scale;
+            let r2 = d.norm_squared();
             self.index.push(i);
-            self.offset
-                .push((samples.positions[i as usize] - centre) * inv_scale);
+            self.offset.push(d);
+            self.weight.push(if r2 <= setup.support_sq {
+                weight(r2)
+            } else {
+                0.0
+            });
         });
     }
 }
@@ -380,11 +391,10 @@ impl Setup {
     /// Weighted surface fit in `frame`, `None` when under-determined.
     fn surface_fit(&self, nb: &Neighbourhood, frame: &Frame) -> Option<Principal> {
         let mut fit = QuadraticFit::default();
-        for d in &nb.offset {
-            let r2 = d.norm_squared();
-            if r2 <= self.support_sq {
+        for (d, &w) in nb.offset.iter().zip(&nb.weight) {
+            if w > 0.0 {
                 let (u, v, h) = frame.coords(d);
-                fit.add(u, v, h, weight(r2));
+                fit.add(u, v, h, w);
             }
         }
         if fit.count() < self.min_neighbours {
@@ -436,7 +446,7 @@ impl Setup {
     /// Crease measure at the centre of `nb` (principal `frame`, own scaled κ1 `k1`) from
     /// the scaled κ1 values of the samples; 0 when that fit is under-determined.
     fn crease(&self, nb: &Neighbourhood, k1_scaled: &[f64], frame: &Frame, k1: f64) -> f64 {
-        crease::k1_second_derivative(nb, k1_scaled, frame, self.support_sq, self.min_neighbours)
+        crease::k1_second_derivative(nb, k1_scaled, frame, self.min_neighbours)
             .map_or(0.0, |d2| crease::crease_measure(k1, d2))
     }
 }
