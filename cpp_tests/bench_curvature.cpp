@@ -2,6 +2,7 @@
 // and k-NN search included) against gisd's curvature stage (gisd_analysis_stage_time, ε =
 // r24/2 as in curvature_cgal_tests) on 1 thread and on all threads, on the same inputs in
 // one run. Prints one table row per input; mean errors only for the analytic shapes.
+// Inputs under 100k vertices are timed best of 3 (both estimators), larger ones once.
 //
 //   gisd_bench_curvature CGAL_DATA_DIR      (see scripts/bench-curvature.sh)
 #include "curvature_support.hpp"
@@ -81,11 +82,24 @@ bool same_values(const GisdResult &a, const GisdResult &b) {
                     });
 }
 
+// Inputs below this many vertices are timed best of kRepeats runs (each estimator alike),
+// which filters out most of the noise of a shared machine; larger ones run once.
+constexpr std::size_t kRepeatBelow = 100000;
+constexpr int kRepeats = 3;
+
 void run(const Input &in) {
-  const CgalResult cgal = cgal_jet_fitting(in.arrays.xyz, in.normals, kCgalNeighbours);
+  const int repeats = in.arrays.vertex_count() < kRepeatBelow ? kRepeats : 1;
+  CgalResult cgal = cgal_jet_fitting(in.arrays.xyz, in.normals, kCgalNeighbours);
   const double scale = cgal.mean_radius / 2.0;
-  const GisdResult one = run_gisd(in, scale, 1);
-  const GisdResult all = run_gisd(in, scale, 0);
+  GisdResult one = run_gisd(in, scale, 1);
+  GisdResult all = run_gisd(in, scale, 0);
+  for (int r = 1; r < repeats; ++r) {
+    cgal.milliseconds = std::min(
+        cgal.milliseconds,
+        cgal_jet_fitting(in.arrays.xyz, in.normals, kCgalNeighbours).milliseconds);
+    one.milliseconds = std::min(one.milliseconds, run_gisd(in, scale, 1).milliseconds);
+    all.milliseconds = std::min(all.milliseconds, run_gisd(in, scale, 0).milliseconds);
+  }
   const double n = static_cast<double>(in.arrays.vertex_count());
   std::printf("%-28s %8zu %9.0f %9.1f %9.1f %7.2f %7.2f %7.2f %6.2f %6.2f %5s", in.name.c_str(),
               in.arrays.vertex_count(), cgal.milliseconds, one.milliseconds, all.milliseconds,

@@ -11,6 +11,7 @@
 
 #include <cmath>
 #include <iostream>
+#include <ostream>
 
 using namespace gisd_test;
 
@@ -40,6 +41,9 @@ struct AnalyticCase {
   double mesh_bound_min;
 };
 
+// gtest prints parameters in ctest's test names: the name alone, not the struct's bytes.
+void PrintTo(const AnalyticCase &c, std::ostream *os) { *os << c.name; }
+
 class AnalyticMeshes : public ::testing::TestWithParam<AnalyticCase> {};
 
 // The same vertices (and OpenMesh's vertex normals) as a point cloud: gisd fits the very
@@ -66,9 +70,11 @@ TEST_P(AnalyticMeshes, OnTheSamePointsGisdIsAtLeastAsAccurateAsCgal) {
 // Through gisd_surface_from_mesh gisd fits its Poisson-disk samples of the flat triangles,
 // not the vertices: they lie up to h²κ/8 inside the true surface (h the edge length), a
 // systematic ripple of the triangulation that CGAL, fitting only vertices on the surface,
-// never sees. At the same support it makes gisd's error ~10× CGAL's (measured, k_max and
+// never sees. At the same support it makes gisd's error 2–15× CGAL's (measured, k_max and
 // k_min: sphere 1.63e-2, 1.56e-2; cylinder 1.76e-2, 1.93e-2; torus 3.80e-2, 3.32e-2; a
-// wider ε = r24 trades ripple for bias: sphere 6.6e-3, cylinder 1.2e-2, torus 9.6e-2). The
+// wider ε = r24 trades ripple for bias: k_max sphere 6.6e-3, cylinder 1.2e-2, torus
+// 9.6e-2), and it does not shrink under refinement at a fixed ε/h (1M-vertex sphere:
+// 1.56e-2, while CGAL's falls to 3.1e-4; see scripts/bench-curvature.sh). The
 // issue's "not larger than CGAL's" is NOT met on this path; the bounds below are the
 // measured errors plus 25 % (sampling is seeded, the margin covers other seeds), so a
 // regression of the mesh path still fails.
@@ -98,6 +104,8 @@ struct MeshCase {
   double min_pearson_max;
   double min_pearson_min;
 };
+
+void PrintTo(const MeshCase &c, std::ostream *os) { *os << c.name; }
 
 class CgalMeshes : public ::testing::TestWithParam<MeshCase> {};
 
