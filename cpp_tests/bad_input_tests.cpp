@@ -146,13 +146,15 @@ TEST(BadInput, NullPointers) {
 }
 
 TEST(BadInput, ZeroCounts) {
+  // The header documents empty input as geometry that cannot be analysed ("fewer than 4
+  // vertices", "no triangles").
   gisd_surface *out = nullptr;
   EXPECT_FAILS_WITH(gisd_surface_from_mesh(kTetraXyz.data(), 0, kTetraTriangles.data(), 4, &out),
-                    GISD_STATUS_INVALID_ARGUMENT);
+                    GISD_STATUS_INVALID_GEOMETRY);
   EXPECT_FAILS_WITH(gisd_surface_from_mesh(kTetraXyz.data(), 4, kTetraTriangles.data(), 0, &out),
-                    GISD_STATUS_INVALID_ARGUMENT);
+                    GISD_STATUS_INVALID_GEOMETRY);
   EXPECT_FAILS_WITH(gisd_surface_from_points(kTetraXyz.data(), nullptr, 0, &out),
-                    GISD_STATUS_INVALID_ARGUMENT);
+                    GISD_STATUS_INVALID_GEOMETRY);
 }
 
 TEST(BadInput, OverflowingSizes) {

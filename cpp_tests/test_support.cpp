@@ -13,10 +13,13 @@ namespace gisd_test {
 
 namespace {
 
-// Rounds to the nearest float: OpenMesh's OFF reader parses coordinates as float, so only
-// float-exact coordinates survive a file round trip unchanged.
-OpenMesh::Vec3d float_exact(const OpenMesh::Vec3d &p) {
-  return {double(float(p[0])), double(float(p[1])), double(float(p[2]))};
+// Rounds to the nearest floats: OpenMesh's OFF reader parses coordinates as float, so only
+// float-exact coordinates survive a file round trip unchanged. The floats are volatile
+// because GCC 12 at -O2 -DNDEBUG drops the double → float → double round trip of the first
+// two components here (its SLP vectoriser; -fno-tree-slp-vectorize also avoids it).
+OpenMesh::Vec3d float_exact(double x, double y, double z) {
+  const std::array<volatile float, 3> rounded = {float(x), float(y), float(z)};
+  return OpenMesh::Vec3d(rounded[0], rounded[1], rounded[2]);
 }
 
 }  // namespace
@@ -72,7 +75,8 @@ Mesh icosphere(int levels) {
   loop(levels);
   loop.detach();
   for (const auto v : mesh.vertices()) {
-    mesh.set_point(v, float_exact(mesh.point(v).normalized()));
+    const OpenMesh::Vec3d p = mesh.point(v) / mesh.point(v).norm();
+    mesh.set_point(v, float_exact(p[0], p[1], p[2]));
   }
   return mesh;
 }
@@ -85,8 +89,8 @@ Mesh torus(double major, double minor, int nu, int nv) {
     for (int j = 0; j < nv; ++j) {
       const double v = 2.0 * M_PI * j / nv;
       const double rho = major + minor * std::cos(v);
-      handles.push_back(mesh.add_vertex(float_exact(
-          {rho * std::cos(u), rho * std::sin(u), minor * std::sin(v)})));
+      handles.push_back(
+          mesh.add_vertex(float_exact(rho * std::cos(u), rho * std::sin(u), minor * std::sin(v))));
     }
   }
   // (∂p/∂u × ∂p/∂v) points outward, so (u, v)-ordered quads are counter-clockwise.
