@@ -5,7 +5,8 @@
 # own target/ folder, so `cargo test --release` and this build share one set of artifacts.
 #
 # Defines:
-#   gisd_cargo         custom target running `cargo build --release --lib`
+#   gisd_cargo         custom target running `cargo build --release --lib` (plus `--tests`
+#                      when GISD_BUILD_TESTS is on)
 #   gisd::gisd         imported shared library (libgisd.so) with include/ as its interface
 #   gisd::gisd_static  imported static library (libgisd.a) with the system libraries Rust's
 #                      standard library needs
@@ -22,11 +23,22 @@ set(GISD_SHARED_LIBRARY "${GISD_RUST_LIBRARY_DIR}/${CMAKE_SHARED_LIBRARY_PREFIX}
 set(GISD_STATIC_LIBRARY "${GISD_RUST_LIBRARY_DIR}/${CMAKE_STATIC_LIBRARY_PREFIX}gisd${CMAKE_STATIC_LIBRARY_SUFFIX}")
 set(GISD_INCLUDE_DIR "${PROJECT_SOURCE_DIR}/include")
 
+# With the tests on, the Rust tests are built too: that resolves the crate's features with
+# its dev-dependencies (cbindgen turns on more features of shared crates such as serde), the
+# same way `cargo test --release` does, so the two share one build of the library instead
+# of rebuilding it for each other. Without tests, consumers get the plain library build.
+set(GISD_CARGO_TARGETS --lib)
+if(GISD_BUILD_TESTS)
+  list(APPEND GISD_CARGO_TARGETS --tests)
+endif()
+list(JOIN GISD_CARGO_TARGETS " " _gisd_cargo_targets_text)
+
 add_custom_target(gisd_cargo ALL
-  COMMAND "${GISD_CARGO}" build --release --lib --target-dir "${GISD_CARGO_TARGET_DIR}"
+  COMMAND "${GISD_CARGO}" build --release ${GISD_CARGO_TARGETS}
+          --target-dir "${GISD_CARGO_TARGET_DIR}"
   WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}"
   BYPRODUCTS "${GISD_SHARED_LIBRARY}" "${GISD_STATIC_LIBRARY}"
-  COMMENT "cargo build --release --lib"
+  COMMENT "cargo build --release ${_gisd_cargo_targets_text}"
   USES_TERMINAL
   VERBATIM)
 
