@@ -15,6 +15,7 @@
 
 pub mod curvature;
 pub mod error;
+pub mod io;
 pub mod output;
 pub mod params;
 pub mod pipeline;
