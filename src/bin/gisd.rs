@@ -1,4 +1,205 @@
-//! The `gisd` command-line tool.
-fn main() {
-    eprintln!("gisd {}", env!("CARGO_PKG_VERSION"));
+//! The `gisd` command-line tool: argument parsing, printing and file formats around the
+//! library; every algorithm lives in the library.
+
+#[path = "gisd/curvature.rs"]
+mod curvature;
+#[path = "gisd/info.rs"]
+mod info;
+#[path = "gisd/progress.rs"]
+mod progress;
+
+use std::path::Path;
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use gisd::io::{FileError, MeshData};
+use gisd::surface::SurfaceInput;
+use gisd::{Analysis, Error, Params, Preset, Stage};
+
+const EXIT_CODES: &str = "\
+Exit codes:
+  0  success
+  1  internal error (a bug in gisd: please report it)
+  2  bad command-line arguments
+  3  a file could not be read or written
+  4  an input file is malformed, truncated or of an unsupported type
+  5  an invalid parameter value (e.g. a negative --scale)
+  6  the input geometry cannot be analysed (NaN coordinates, degenerate, too small)
+  7  out of memory
+  8  cancelled";
+
+/// Generalized intrinsic symmetry detection (Berner et al.) for meshes and point clouds.
+#[derive(Debug, Parser)]
+#[command(name = "gisd", version, after_help = EXIT_CODES)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Print size, bounding box, automatic scale ε and sample count of a mesh or point cloud.
+    Info(info::InfoArgs),
+    /// Estimate per-vertex curvature and write it as PLY properties or a CSV table.
+    Curvature(curvature::CurvatureArgs),
+}
+
+/// Options shared by every subcommand.
+#[derive(Debug, Args)]
+struct CommonArgs {
+    /// Analysis scale ε in model units [default: automatic, from the sample spacing]
+    #[arg(long, global = true, value_name = "ε", allow_negative_numbers = true)]
+    scale: Option<f64>,
+    /// Worker threads (0 = all cores); results do not depend on it
+    #[arg(long, global = true, default_value_t = 0, value_name = "N")]
+    threads: usize,
+    /// Seed of every random choice
+    #[arg(long, global = true, default_value_t = 0, value_name = "S")]
+    seed: u64,
+    /// Parameter preset
+    #[arg(long, global = true, value_enum, default_value_t = PresetArg::Generalized)]
+    preset: PresetArg,
+    /// No progress bars or status messages
+    #[arg(short, long, global = true)]
+    quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum PresetArg {
+    /// Extrinsic creases, tolerant of general smooth deformations
+    Generalized,
+    /// Extrinsic creases, strict: rigid and near-isometric instances
+    Isometric,
+    /// Gaussian-curvature peaks, strict: purely intrinsic
+    Intrinsic,
+}
+
+impl CommonArgs {
+    /// The library parameters these options select.
+    fn params(&self) -> Params {
+        let preset = match self.preset {
+            PresetArg::Generalized => Preset::Generalized,
+            PresetArg::Isometric => Preset::Isometric,
+            PresetArg::Intrinsic => Preset::Intrinsic,
+        };
+        Params {
+            scale: self.scale.unwrap_or(0.0),
+            seed: self.seed,
+            threads: self.threads,
+            ..Params::preset(preset)
+        }
+    }
+
+    /// Prints a status line on stderr unless `--quiet`.
+    fn status(&self, message: impl std::fmt::Display) {
+        if !self.quiet {
+            eprintln!("{message}");
+        }
+    }
+
+    /// Runs `analysis` up to `until`, with progress bars when stderr is a terminal.
+    fn run(&self, analysis: &mut Analysis, until: Stage) -> Result<(), CliError> {
+        progress::run(analysis, until, !self.quiet)?;
+        Ok(())
+    }
+}
+
+/// Everything that can make a command fail, classified for the exit code.
+#[derive(Debug)]
+enum CliError {
+    /// Bad command-line usage that clap could not catch.
+    Usage(String),
+    /// Reading or writing a file failed.
+    File(FileError),
+    /// The library refused or failed.
+    Gisd(Error),
+}
+
+impl From<FileError> for CliError {
+    fn from(e: FileError) -> Self {
+        CliError::File(e)
+    }
+}
+
+impl From<Error> for CliError {
+    fn from(e: Error) -> Self {
+        CliError::Gisd(e)
+    }
+}
+
+impl CliError {
+    /// The documented exit code of this error (see `EXIT_CODES`).
+    fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Usage(_) => 2,
+            CliError::File(FileError::Io { .. }) => 3,
+            CliError::File(FileError::Parse { .. } | FileError::UnsupportedFormat { .. }) => 4,
+            CliError::File(FileError::InvalidOutput { .. }) => 1,
+            CliError::Gisd(e) => match e {
+                Error::Internal(_) | Error::NotReady(_) => 1,
+                Error::InvalidArgument(_) => 5,
+                Error::InvalidGeometry(_) => 6,
+                Error::OutOfMemory(_) => 7,
+                Error::Cancelled => 8,
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for CliError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CliError::Usage(m) => f.write_str(m),
+            CliError::File(e) => e.fmt(f),
+            CliError::Gisd(e) => e.fmt(f),
+        }
+    }
+}
+
+/// A mesh file read and validated for the library.
+struct LoadedInput {
+    /// The validated surface (keeps the file's vertices and triangles).
+    surface: Arc<SurfaceInput>,
+    /// Axis-aligned bounding box `(min, max)`.
+    bounds: ([f64; 3], [f64; 3]),
+}
+
+/// Reads `path` and validates it as a library surface.
+fn load(path: &Path) -> Result<LoadedInput, CliError> {
+    let mesh: MeshData = gisd::io::read_mesh(path)?;
+    let bounds = mesh
+        .bounding_box()
+        .map(|(lo, hi)| (lo.coords.into(), hi.coords.into()))
+        .unwrap_or_default();
+    let surface = mesh.into_surface().map_err(|e| match e {
+        Error::InvalidGeometry(m) => Error::InvalidGeometry(format!("{}: {m}", path.display())),
+        other => other,
+    })?;
+    Ok(LoadedInput {
+        surface: Arc::new(surface),
+        bounds,
+    })
+}
+
+/// The lower-case extension of `path`, if any.
+fn extension(path: &Path) -> Option<String> {
+    Some(path.extension()?.to_str()?.to_ascii_lowercase())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Info(args) => info::run(args, &cli.common),
+        Command::Curvature(args) => curvature::run(args, &cli.common),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("gisd: error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
 }

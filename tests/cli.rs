@@ -1,0 +1,459 @@
+//! The `gisd` binary end to end: info, curvature (PLY and CSV), scene, demo, and the exit
+//! codes and messages of bad invocations.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use gisd::io::{read_mesh, write_ply, PlyOutput, CURVATURE_CSV_HEADER};
+use nalgebra::{Point3, Vector3};
+use ply_rs_bw::parser::Parser;
+use ply_rs_bw::ply::{DefaultElement, Property};
+
+/// A fresh scratch directory for one test.
+fn scratch(test: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("cli")
+        .join(test);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs `gisd` with `args` (never with a terminal, so no progress bars).
+fn gisd(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gisd"))
+        .args(args)
+        .output()
+        .expect("gisd runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Asserts `o` failed with exit code `code` and a `gisd: error:` message containing
+/// every string of `expect`.
+fn assert_fails(o: &Output, code: i32, expect: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(code), "stderr: {err}");
+    for e in expect {
+        assert!(err.contains(e), "'{err}' lacks '{e}'");
+    }
+}
+
+fn assert_ok(o: &Output) {
+    assert!(o.status.success(), "exit {:?}: {}", o.status, stderr(o));
+}
+
+/// The unit icosphere: the icosahedron with every triangle split into 4 `levels` times,
+/// vertices projected onto the sphere; counter-clockwise seen from outside.
+fn icosphere(levels: u32) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v: Vec<Vector3<f64>> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|p| Vector3::from(*p).normalize())
+    .collect();
+    let mut f: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut midpoint = HashMap::new();
+        let mut mid = |a: u32, b: u32, v: &mut Vec<Vector3<f64>>| {
+            *midpoint.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                v.push((v[a as usize] + v[b as usize]).normalize());
+                v.len() as u32 - 1
+            })
+        };
+        f = f
+            .iter()
+            .flat_map(|&[a, b, c]| {
+                let (ab, bc, ca) = (mid(a, b, &mut v), mid(b, c, &mut v), mid(c, a, &mut v));
+                [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+            })
+            .collect();
+    }
+    (v.into_iter().map(Point3::from).collect(), f)
+}
+
+/// Writes the level-4 icosphere (2562 vertices, 5120 triangles) as OFF.
+fn write_sphere_off(path: &Path) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
+    let (v, f) = icosphere(4);
+    let mut s = format!("OFF\n{} {} 0\n", v.len(), f.len());
+    for p in &v {
+        s += &format!("{} {} {}\n", p.x, p.y, p.z);
+    }
+    for t in &f {
+        s += &format!("3 {} {} {}\n", t[0], t[1], t[2]);
+    }
+    std::fs::write(path, s).unwrap();
+    (v, f)
+}
+
+fn parse_f64(s: &str) -> f64 {
+    s.parse().unwrap_or_else(|_| panic!("not a number: {s}"))
+}
+
+#[test]
+#[ignore = "needs the surface and curvature modules (issues 2, 3) merged from main"]
+fn info_reports_mesh_size_extent_scale_and_samples() {
+    let dir = scratch("info");
+    let path = dir.join("sphere.off");
+    let (v, f) = write_sphere_off(&path);
+    let file = path.to_str().unwrap();
+
+    let o = gisd(&["info", file]);
+    assert_ok(&o);
+    let text = stdout(&o);
+    for line in [
+        "kind       mesh",
+        "vertices   2562",
+        "triangles  5120",
+        "(automatic)",
+    ] {
+        assert!(text.contains(line), "{text} lacks {line}");
+    }
+
+    let json = |args: &[&str]| -> serde_json::Value {
+        let o = gisd(args);
+        assert_ok(&o);
+        serde_json::from_slice(&o.stdout).expect("--json prints JSON")
+    };
+    let auto = json(&["info", file, "--json"]);
+    assert_eq!(auto["vertices"], v.len());
+    assert_eq!(auto["triangles"], f.len());
+    assert_eq!(auto["kind"], "mesh");
+    assert_eq!(auto["scale_automatic"], true);
+    // The icosphere's extreme vertices lie on the unit sphere, close to the axes.
+    for i in 0..3 {
+        let hi = auto["bounding_box"]["max"][i].as_f64().unwrap();
+        let lo = auto["bounding_box"]["min"][i].as_f64().unwrap();
+        assert!(
+            (0.95..=1.0).contains(&hi) && (-1.0..=-0.95).contains(&lo),
+            "{auto}"
+        );
+    }
+    let diagonal = auto["diagonal"].as_f64().unwrap();
+    assert!((diagonal - 12f64.sqrt()).abs() < 0.1, "{diagonal}");
+    assert!(auto["scale"].as_f64().unwrap() > 0.0);
+
+    // An explicit ε is used as given; a coarser ε gives fewer samples.
+    let fine = json(&["info", file, "--json", "--scale", "0.1"]);
+    let coarse = json(&["info", "--scale", "0.2", file, "--json"]);
+    assert_eq!(fine["scale"], 0.1);
+    assert_eq!(fine["scale_automatic"], false);
+    let (n_fine, n_coarse) = (
+        fine["samples"].as_u64().unwrap(),
+        coarse["samples"].as_u64().unwrap(),
+    );
+    // Poisson-disk samples at spacing ∝ ε: about 4× fewer at 2× ε; "fewer by at least 2×"
+    // leaves room for the sampler's boundary effects.
+    assert!(
+        n_coarse > 0 && 2 * n_coarse < n_fine,
+        "{n_fine} vs {n_coarse}"
+    );
+}
+
+#[test]
+#[ignore = "needs the surface and curvature modules (issues 2, 3) merged from main"]
+fn info_on_a_point_cloud_with_normals() {
+    let dir = scratch("info_points");
+    let (v, _) = icosphere(3);
+    let normals: Vec<Vector3<f64>> = v.iter().map(|p| p.coords).collect();
+    let path = dir.join("points.ply");
+    let out = PlyOutput {
+        positions: &v,
+        normals: Some(&normals),
+        ..Default::default()
+    };
+    write_ply(&path, &out).unwrap();
+    let o = gisd(&["info", path.to_str().unwrap(), "--json"]);
+    assert_ok(&o);
+    let info: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(info["kind"], "points");
+    assert_eq!(info["vertices"], v.len());
+    assert_eq!(info["triangles"], 0);
+    assert!(info["samples"].as_u64().unwrap() > 0);
+}
+
+#[test]
+#[ignore = "needs the surface and curvature modules (issues 2, 3) merged from main"]
+fn curvature_csv_of_the_unit_sphere() {
+    let dir = scratch("curvature_csv");
+    let sphere = dir.join("sphere.off");
+    let (v, _) = write_sphere_off(&sphere);
+    let csv = dir.join("k.CSV");
+    let o = gisd(&[
+        "curvature",
+        sphere.to_str().unwrap(),
+        "-o",
+        csv.to_str().unwrap(),
+        "--threads",
+        "2",
+    ]);
+    assert_ok(&o);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(CURVATURE_CSV_HEADER));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(parse_f64).collect())
+        .collect();
+    assert_eq!(rows.len(), v.len(), "one row per input vertex");
+    let (mut err_k1, mut err_k2, mut err_gauss) = (0.0, 0.0, 0.0);
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(r.len(), 14);
+        assert_eq!(r[0], i as f64);
+        let (d1, d2, n) = (
+            Vector3::new(r[3], r[4], r[5]),
+            Vector3::new(r[6], r[7], r[8]),
+            Vector3::new(r[9], r[10], r[11]),
+        );
+        // Unit, mutually orthogonal frame; the normal points outward (along the position).
+        for (a, b) in [(d1, d2), (d1, n), (d2, n)] {
+            assert!(a.dot(&b).abs() < 1e-6, "row {i}: frame not orthogonal");
+        }
+        assert!((n.norm() - 1.0).abs() < 1e-6 && (d1.norm() - 1.0).abs() < 1e-6);
+        assert!(
+            n.dot(&v[i].coords) > 0.99,
+            "row {i}: normal {n:?} not outward"
+        );
+        err_k1 += (r[1] - 1.0).abs();
+        err_k2 += (r[2] - 1.0).abs();
+        err_gauss += (r[13] - 1.0).abs();
+    }
+    let n = rows.len() as f64;
+    // The unit sphere has κ1 = κ2 = K = 1. The curvature issue asks for a mean relative
+    // error ≤ 2% on clean analytic meshes; this 2562-vertex icosphere is coarse (edge ≈ 0.08)
+    // and its samples lie on flat triangles, so allow 3% here.
+    for (name, err) in [("k1", err_k1), ("k2", err_k2), ("gaussian", err_gauss)] {
+        assert!(err / n < 0.03, "mean |{name} − 1| = {}", err / n);
+    }
+}
+
+#[test]
+#[ignore = "needs the surface and curvature modules (issues 2, 3) merged from main"]
+fn curvature_ply_keeps_the_mesh_and_adds_properties() {
+    let dir = scratch("curvature_ply");
+    let sphere = dir.join("sphere.off");
+    let (v, f) = write_sphere_off(&sphere);
+    let ply = dir.join("k.ply");
+    let o = gisd(&[
+        "curvature",
+        sphere.to_str().unwrap(),
+        "-o",
+        ply.to_str().unwrap(),
+        "--quality",
+        "mean",
+    ]);
+    assert_ok(&o);
+    assert!(
+        stderr(&o).contains("wrote"),
+        "status message: {}",
+        stderr(&o)
+    );
+
+    let back = read_mesh(&ply).unwrap();
+    assert_eq!(back.triangles, f);
+    // Positions are written as float32.
+    for (a, b) in back.positions.iter().zip(&v) {
+        assert!((a - b).norm() < 1e-6);
+    }
+    let normals = back.normals.expect("fitted normals are written");
+    assert!(normals.iter().zip(&v).all(|(n, p)| n.dot(&p.coords) > 0.99));
+
+    let mut file = std::fs::File::open(&ply).unwrap();
+    let parsed = Parser::<DefaultElement>::new().read_ply(&mut file).unwrap();
+    let value = |e: &DefaultElement, name: &str| match e[name] {
+        Property::Float(x) => x as f64,
+        ref other => panic!("{name} is {other:?}"),
+    };
+    let vertices = &parsed.payload["vertex"];
+    assert_eq!(vertices.len(), v.len());
+    let mut mean_err = 0.0;
+    for e in vertices {
+        let (k1, k2) = (value(e, "k1"), value(e, "k2"));
+        // `quality` repeats the mean curvature (float32 arithmetic on float32 values).
+        assert!((value(e, "quality") - 0.5 * (k1 + k2)).abs() < 1e-6);
+        value(e, "gaussian");
+        value(e, "crease");
+        mean_err += (k1 - 1.0).abs();
+    }
+    // Same tolerance and reason as in the CSV test.
+    assert!(mean_err / (v.len() as f64) < 0.03);
+}
+
+#[test]
+#[ignore = "needs the scenes module (issue 4) merged from main"]
+fn scene_writes_a_mesh_and_its_ground_truth() {
+    let dir = scratch("scene");
+    let (ply, gt) = (dir.join("relief.ply"), dir.join("relief.gt.json"));
+    let o = gisd(&[
+        "scene",
+        "relief-rigid",
+        "-o",
+        ply.to_str().unwrap(),
+        "--gt",
+        gt.to_str().unwrap(),
+        "--vertices",
+        "20000",
+        "--seed",
+        "3",
+    ]);
+    assert_ok(&o);
+    let mesh = read_mesh(&ply).unwrap();
+    // The scene generator meets the requested count within 1%.
+    let n = mesh.positions.len();
+    assert!((19_800..=20_200).contains(&n), "{n} vertices");
+    assert!(!mesh.triangles.is_empty());
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&gt).unwrap()).unwrap();
+    let groups = truth["groups"].as_array().unwrap();
+    assert!(!groups.is_empty());
+    for instance in groups[0]["instances"].as_array().unwrap() {
+        let indices = instance.as_array().unwrap();
+        assert!(!indices.is_empty());
+        assert!(indices.iter().all(|i| (i.as_u64().unwrap() as usize) < n));
+    }
+}
+
+#[test]
+#[ignore = "needs the scenes module (issue 4) merged from main"]
+fn demo_runs_without_input_and_writes_its_ply() {
+    let dir = scratch("demo");
+    let o = gisd(&[
+        "demo",
+        "--out-dir",
+        dir.to_str().unwrap(),
+        "--vertices",
+        "20000",
+    ]);
+    assert_ok(&o);
+    let text = stdout(&o);
+    for word in [
+        "relief-rigid",
+        "samples",
+        "sampling",
+        "curvature",
+        "k1",
+        "wrote",
+    ] {
+        assert!(text.contains(word), "{text} lacks {word}");
+    }
+    let mesh = read_mesh(dir.join("demo-curvature.ply")).unwrap();
+    assert!((19_800..=20_200).contains(&mesh.positions.len()));
+}
+
+#[test]
+fn bad_invocations_exit_with_their_documented_codes() {
+    let dir = scratch("bad");
+    let sphere = dir.join("sphere.off");
+    write_sphere_off(&sphere);
+    let sphere = sphere.to_str().unwrap();
+    let out = dir.join("out.ply");
+    let out = out.to_str().unwrap();
+
+    // Usage errors (clap): code 2.
+    assert_eq!(gisd(&[]).status.code(), Some(2));
+    assert_eq!(gisd(&["frobnicate"]).status.code(), Some(2));
+    assert_eq!(gisd(&["curvature", sphere]).status.code(), Some(2));
+    assert_eq!(
+        gisd(&["info", sphere, "--threads", "many"]).status.code(),
+        Some(2)
+    );
+    assert_eq!(
+        gisd(&["scene", "no-such-scene", "-o", out, "--gt", "x.json"])
+            .status
+            .code(),
+        Some(2)
+    );
+    assert_fails(
+        &gisd(&["curvature", sphere, "-o", "k.txt"]),
+        2,
+        &["gisd: error:", "k.txt", ".ply or .csv"],
+    );
+
+    // Files that cannot be read: 3; malformed or unsupported: 4.
+    let missing = dir.join("missing.ply");
+    assert_fails(
+        &gisd(&["info", missing.to_str().unwrap()]),
+        3,
+        &["gisd: error:", "missing.ply"],
+    );
+    let truncated = dir.join("truncated.off");
+    std::fs::write(&truncated, "OFF\n3 1 0\n0 0 0\n1 0 0\n").unwrap();
+    assert_fails(
+        &gisd(&["info", truncated.to_str().unwrap()]),
+        4,
+        &["truncated.off", "line 5", "unexpected end of file"],
+    );
+    assert_fails(&gisd(&["info", "mesh.stl"]), 4, &["unsupported file type"]);
+}
+
+#[test]
+#[ignore = "needs the surface and curvature modules (issues 2, 3) merged from main"]
+fn invalid_parameters_geometry_and_outputs_exit_with_their_codes() {
+    let dir = scratch("bad_values");
+    let sphere = dir.join("sphere.off");
+    write_sphere_off(&sphere);
+    let unwritable = dir.join("no-such-dir").join("k.csv");
+    assert_fails(
+        &gisd(&[
+            "curvature",
+            sphere.to_str().unwrap(),
+            "-o",
+            unwritable.to_str().unwrap(),
+        ]),
+        3,
+        &["k.csv"],
+    );
+    assert_fails(
+        &gisd(&["info", sphere.to_str().unwrap(), "--scale", "-1"]),
+        5,
+        &["gisd: error: invalid argument", "scale"],
+    );
+    // Eight points on a line: no surface to analyse.
+    let line = dir.join("line.obj");
+    let text: String = (0..8).map(|i| format!("v {i} 0 0\n")).collect();
+    std::fs::write(&line, text).unwrap();
+    assert_fails(
+        &gisd(&["info", line.to_str().unwrap()]),
+        6,
+        &["gisd: error: invalid geometry", "line.obj"],
+    );
+}
