@@ -112,9 +112,10 @@ fn icosphere(levels: u32) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
     (v.into_iter().map(Point3::from).collect(), f)
 }
 
-/// Writes the level-4 icosphere (2562 vertices, 5120 triangles) as OFF.
-fn write_sphere_off(path: &Path) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
-    let (v, f) = icosphere(4);
+/// Writes the icosphere of `levels` subdivisions as OFF (level 4: 2562 vertices, 5120
+/// triangles, edges ≈ 0.08; level 5: 10242 vertices).
+fn write_sphere_off(path: &Path, levels: u32) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
+    let (v, f) = icosphere(levels);
     let mut s = format!("OFF\n{} {} 0\n", v.len(), f.len());
     for p in &v {
         s += &format!("{} {} {}\n", p.x, p.y, p.z);
@@ -135,7 +136,7 @@ fn parse_f64(s: &str) -> f64 {
 fn info_reports_mesh_size_extent_scale_and_samples() {
     let dir = scratch("info");
     let path = dir.join("sphere.off");
-    let (v, f) = write_sphere_off(&path);
+    let (v, f) = write_sphere_off(&path, 4);
     let file = path.to_str().unwrap();
 
     let o = gisd(&["info", file]);
@@ -217,7 +218,7 @@ fn info_on_a_point_cloud_with_normals() {
 fn curvature_csv_of_the_unit_sphere() {
     let dir = scratch("curvature_csv");
     let sphere = dir.join("sphere.off");
-    let (v, _) = write_sphere_off(&sphere);
+    let (v, _) = write_sphere_off(&sphere, 5);
     let csv = dir.join("k.CSV");
     let o = gisd(&[
         "curvature",
@@ -259,10 +260,14 @@ fn curvature_csv_of_the_unit_sphere() {
     }
     let n = rows.len() as f64;
     // The unit sphere has κ1 = κ2 = K = 1. The curvature issue asks for a mean relative
-    // error ≤ 2% on clean analytic meshes; this 2562-vertex icosphere is coarse (edge ≈ 0.08)
-    // and its samples lie on flat triangles, so allow 3% here.
-    for (name, err) in [("k1", err_k1), ("k2", err_k2), ("gaussian", err_gauss)] {
-        assert!(err / n < 0.03, "mean |{name} − 1| = {}", err / n);
+    // error ≤ 2% on clean analytic meshes; K (a product, from the noisier square-window
+    // second pass) gets the sum of two such errors, 3%.
+    for (name, err, tol) in [
+        ("k1", err_k1, 0.02),
+        ("k2", err_k2, 0.02),
+        ("gaussian", err_gauss, 0.03),
+    ] {
+        assert!(err / n < tol, "mean |{name} − 1| = {}", err / n);
     }
 }
 
@@ -271,7 +276,7 @@ fn curvature_csv_of_the_unit_sphere() {
 fn curvature_ply_keeps_the_mesh_and_adds_properties() {
     let dir = scratch("curvature_ply");
     let sphere = dir.join("sphere.off");
-    let (v, f) = write_sphere_off(&sphere);
+    let (v, f) = write_sphere_off(&sphere, 5);
     let ply = dir.join("k.ply");
     let o = gisd(&[
         "curvature",
@@ -315,7 +320,7 @@ fn curvature_ply_keeps_the_mesh_and_adds_properties() {
         mean_err += (k1 - 1.0).abs();
     }
     // Same tolerance and reason as in the CSV test.
-    assert!(mean_err / (v.len() as f64) < 0.03);
+    assert!(mean_err / (v.len() as f64) < 0.02);
 }
 
 #[test]
@@ -383,7 +388,7 @@ fn demo_runs_without_input_and_writes_its_ply() {
 fn bad_invocations_exit_with_their_documented_codes() {
     let dir = scratch("bad");
     let sphere = dir.join("sphere.off");
-    write_sphere_off(&sphere);
+    write_sphere_off(&sphere, 4);
     let sphere = sphere.to_str().unwrap();
     let out = dir.join("out.ply");
     let out = out.to_str().unwrap();
@@ -430,7 +435,7 @@ fn bad_invocations_exit_with_their_documented_codes() {
 fn invalid_parameters_geometry_and_outputs_exit_with_their_codes() {
     let dir = scratch("bad_values");
     let sphere = dir.join("sphere.off");
-    write_sphere_off(&sphere);
+    write_sphere_off(&sphere, 4);
     let unwritable = dir.join("no-such-dir").join("k.csv");
     assert_fails(
         &gisd(&[

@@ -23,7 +23,7 @@ pub struct CurvatureArgs {
     quality: Quality,
 }
 
-/// The per-vertex value written as PLY `quality`.
+/// A per-vertex curvature value (also: the one written as PLY `quality`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Quality {
     /// Principal curvature of largest magnitude
@@ -39,7 +39,23 @@ pub enum Quality {
 }
 
 impl Quality {
-    fn of(self, c: &Curvature) -> f64 {
+    /// The values written as PLY properties of their own, in this order.
+    pub const PROPERTIES: [Quality; 4] =
+        [Quality::K1, Quality::K2, Quality::Gaussian, Quality::Crease];
+
+    /// Property name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Quality::K1 => "k1",
+            Quality::K2 => "k2",
+            Quality::Gaussian => "gaussian",
+            Quality::Crease => "crease",
+            Quality::Mean => "mean",
+        }
+    }
+
+    /// The value at `c`.
+    pub fn of(self, c: &Curvature) -> f64 {
         match self {
             Quality::K1 => c.k1,
             Quality::K2 => c.k2,
@@ -87,16 +103,12 @@ pub fn write_curvature_ply(
     values: &[Curvature],
     quality: Quality,
 ) -> Result<(), CliError> {
-    let column = |f: &dyn Fn(&Curvature) -> f64| -> Vec<f32> {
-        values.iter().map(|c| f(c) as f32).collect()
-    };
-    let columns = [
-        ("k1", column(&|c| c.k1)),
-        ("k2", column(&|c| c.k2)),
-        ("gaussian", column(&|c| c.gaussian)),
-        ("crease", column(&|c| c.crease)),
-        ("quality", column(&|c| quality.of(c))),
-    ];
+    let column = |q: Quality| -> Vec<f32> { values.iter().map(|c| q.of(c) as f32).collect() };
+    let mut columns: Vec<(&str, Vec<f32>)> = Quality::PROPERTIES
+        .iter()
+        .map(|&q| (q.name(), column(q)))
+        .collect();
+    columns.push(("quality", column(quality)));
     let scalars: Vec<ScalarProperty> = columns
         .iter()
         .map(|(name, v)| ScalarProperty {
