@@ -132,7 +132,6 @@ fn parse_f64(s: &str) -> f64 {
 }
 
 #[test]
-#[ignore = "needs the surface and curvature modules (issues 2, 3) merged from main"]
 fn info_reports_mesh_size_extent_scale_and_samples() {
     let dir = scratch("info");
     let path = dir.join("sphere.off");
@@ -192,7 +191,6 @@ fn info_reports_mesh_size_extent_scale_and_samples() {
 }
 
 #[test]
-#[ignore = "needs the surface and curvature modules (issues 2, 3) merged from main"]
 fn info_on_a_point_cloud_with_normals() {
     let dir = scratch("info_points");
     let (v, _) = icosphere(3);
@@ -214,7 +212,6 @@ fn info_on_a_point_cloud_with_normals() {
 }
 
 #[test]
-#[ignore = "needs the surface and curvature modules (issues 2, 3) merged from main"]
 fn curvature_csv_of_the_unit_sphere() {
     let dir = scratch("curvature_csv");
     let sphere = dir.join("sphere.off");
@@ -272,7 +269,6 @@ fn curvature_csv_of_the_unit_sphere() {
 }
 
 #[test]
-#[ignore = "needs the surface and curvature modules (issues 2, 3) merged from main"]
 fn curvature_ply_keeps_the_mesh_and_adds_properties() {
     let dir = scratch("curvature_ply");
     let sphere = dir.join("sphere.off");
@@ -324,7 +320,6 @@ fn curvature_ply_keeps_the_mesh_and_adds_properties() {
 }
 
 #[test]
-#[ignore = "needs the scenes module (issue 4) merged from main"]
 fn scene_writes_a_mesh_and_its_ground_truth() {
     let dir = scratch("scene");
     let (ply, gt) = (dir.join("relief.ply"), dir.join("relief.gt.json"));
@@ -358,7 +353,6 @@ fn scene_writes_a_mesh_and_its_ground_truth() {
 }
 
 #[test]
-#[ignore = "needs the scenes module (issue 4) merged from main"]
 fn demo_runs_without_input_and_writes_its_ply() {
     let dir = scratch("demo");
     let o = gisd(&[
@@ -431,7 +425,6 @@ fn bad_invocations_exit_with_their_documented_codes() {
 }
 
 #[test]
-#[ignore = "needs the surface and curvature modules (issues 2, 3) merged from main"]
 fn invalid_parameters_geometry_and_outputs_exit_with_their_codes() {
     let dir = scratch("bad_values");
     let sphere = dir.join("sphere.off");

@@ -3,12 +3,16 @@
 
 #[path = "gisd/curvature.rs"]
 mod curvature;
+#[path = "gisd/demo.rs"]
+mod demo;
 #[path = "gisd/info.rs"]
 mod info;
 #[path = "gisd/progress.rs"]
 mod progress;
+#[path = "gisd/scene.rs"]
+mod scene;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 
@@ -45,6 +49,10 @@ enum Command {
     Info(info::InfoArgs),
     /// Estimate per-vertex curvature and write it as PLY properties or a CSV table.
     Curvature(curvature::CurvatureArgs),
+    /// Generate a synthetic test scene with its ground truth.
+    Scene(scene::SceneArgs),
+    /// Run the pipeline on an embedded scene (no input file needed) and print a summary.
+    Demo(demo::DemoArgs),
 }
 
 /// Options shared by every subcommand.
@@ -189,11 +197,18 @@ fn extension(path: &Path) -> Option<String> {
     Some(path.extension()?.to_str()?.to_ascii_lowercase())
 }
 
+/// `dir/name`, or `name` when `dir` is `None`.
+fn output_path(dir: Option<&Path>, name: &str) -> PathBuf {
+    dir.map_or_else(|| PathBuf::from(name), |d| d.join(name))
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Info(args) => info::run(args, &cli.common),
         Command::Curvature(args) => curvature::run(args, &cli.common),
+        Command::Scene(args) => scene::run(args, &cli.common),
+        Command::Demo(args) => demo::run(args, &cli.common),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
