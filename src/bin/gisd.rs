@@ -182,8 +182,10 @@ fn load(path: &Path) -> Result<LoadedInput, CliError> {
         .bounding_box()
         .map(|(lo, hi)| (lo.coords.into(), hi.coords.into()))
         .unwrap_or_default();
+    let named = |m: String| format!("{}: {m}", path.display());
     let surface = mesh.into_surface().map_err(|e| match e {
-        Error::InvalidGeometry(m) => Error::InvalidGeometry(format!("{}: {m}", path.display())),
+        Error::InvalidGeometry(m) => Error::InvalidGeometry(named(m)),
+        Error::InvalidArgument(m) => Error::InvalidArgument(named(m)),
         other => other,
     })?;
     Ok(LoadedInput {

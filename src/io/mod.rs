@@ -258,19 +258,22 @@ mod tests {
     #[test]
     fn label_colors_are_distinct_and_saturated() {
         let colors: Vec<[u8; 3]> = (0..64).map(label_color).collect();
+        let l1 = |a: &[u8; 3], b: &[u8; 3]| -> i32 {
+            a.iter()
+                .zip(b)
+                .map(|(&x, &y)| (x as i32 - y as i32).abs())
+                .sum()
+        };
         for (i, a) in colors.iter().enumerate() {
-            // Saturation 0.65, value 0.95: max channel ≈ 242, min ≈ 85.
+            // Saturation 0.65, value 0.95: the largest channel is 242, the smallest 85.
             let (max, min) = (*a.iter().max().unwrap(), *a.iter().min().unwrap());
-            assert!(max >= 240 && min <= 90, "label {i}: {a:?}");
-            for b in &colors[..i] {
-                let d: i32 = a
-                    .iter()
-                    .zip(b)
-                    .map(|(&x, &y)| (x as i32 - y as i32).abs())
-                    .sum();
-                // 64 hues on a wheel 6 × 157 channel-steps long: golden-ratio spacing keeps
-                // every pair at least a few steps apart.
-                assert!(d >= 4, "labels too close: {a:?} {b:?}");
+            assert!(max == 242 && min == 85, "label {i}: {a:?}");
+            for (j, b) in colors[..i].iter().enumerate() {
+                // Golden-ratio hues of n labels are at least about 1/(2.6 n) apart on the
+                // wheel (three-distance theorem), i.e. ≥ 0.05 for 8 labels and ≥ 0.006 for
+                // 64; one hue unit spans 6 × 157 channel steps. Bounds with some margin:
+                let bound = if i < 8 { 80 } else { 6 };
+                assert!(l1(a, b) >= bound, "labels {i} and {j}: {a:?} {b:?}");
             }
         }
     }

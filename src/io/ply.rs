@@ -1,5 +1,6 @@
-//! PLY: reading through `ply-rs-bw` (ASCII, binary little- and big-endian), writing our
-//! own minimal, fast encoder.
+//! PLY: reading through `ply-rs-bw` (ASCII, binary little- and big-endian); writing with
+//! a minimal encoder of our own that streams the caller's arrays (the crate's writer wants
+//! every value behind a per-element, per-property-name lookup).
 //!
 //! Reading takes the `vertex` element's `x y z` (any numeric type) and, when all three are
 //! present, its normals `nx ny nz`; faces come from the `face` element's `vertex_indices` (or
