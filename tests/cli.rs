@@ -216,17 +216,23 @@ fn curvature_csv_of_the_unit_sphere() {
     let dir = scratch("curvature_csv");
     let sphere = dir.join("sphere.off");
     let (v, _) = write_sphere_off(&sphere, 5);
-    let csv = dir.join("k.CSV");
-    let o = gisd(&[
-        "curvature",
-        sphere.to_str().unwrap(),
-        "-o",
-        csv.to_str().unwrap(),
-        "--threads",
-        "2",
-    ]);
-    assert_ok(&o);
-    let text = std::fs::read_to_string(&csv).unwrap();
+    let run = |threads: &str| {
+        let csv = dir.join(format!("k{threads}.CSV"));
+        let o = gisd(&[
+            "curvature",
+            sphere.to_str().unwrap(),
+            "-o",
+            csv.to_str().unwrap(),
+            "--threads",
+            threads,
+            "-q",
+        ]);
+        assert_ok(&o);
+        assert_eq!(stderr(&o), "", "--quiet prints nothing");
+        std::fs::read_to_string(&csv).unwrap()
+    };
+    let text = run("2");
+    assert_eq!(text, run("1"), "results do not depend on the thread count");
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some(CURVATURE_CSV_HEADER));
     let rows: Vec<Vec<f64>> = lines
@@ -266,6 +272,45 @@ fn curvature_csv_of_the_unit_sphere() {
     ] {
         assert!(err / n < tol, "mean |{name} − 1| = {}", err / n);
     }
+}
+
+#[test]
+fn curvature_of_a_point_cloud_with_normals_from_obj() {
+    let dir = scratch("curvature_points");
+    let (v, _) = icosphere(5);
+    // Points on the unit sphere, each followed by its outward normal.
+    let text: String = v
+        .iter()
+        .map(|p| format!("v {0} {1} {2}\nvn {0} {1} {2}\n", p.x, p.y, p.z))
+        .collect();
+    let obj = dir.join("points.obj");
+    std::fs::write(&obj, text).unwrap();
+    let csv = dir.join("k.csv");
+    let o = gisd(&[
+        "curvature",
+        obj.to_str().unwrap(),
+        "-o",
+        csv.to_str().unwrap(),
+    ]);
+    assert_ok(&o);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let k: Vec<(f64, f64)> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let r: Vec<f64> = l.split(',').map(parse_f64).collect();
+            (r[1], r[2])
+        })
+        .collect();
+    assert_eq!(k.len(), v.len(), "one row per point");
+    // The points lie exactly on the sphere and the given normals fix the sign: only the
+    // fit's own bias remains (measured ≈ 0.4% at the automatic ε), so 1%.
+    let mean_err = k
+        .iter()
+        .map(|(k1, k2)| (k1 - 1.0).abs() + (k2 - 1.0).abs())
+        .sum::<f64>()
+        / (2.0 * k.len() as f64);
+    assert!(mean_err < 0.01, "mean |κ − 1| = {mean_err}");
 }
 
 #[test]
