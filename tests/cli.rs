@@ -127,8 +127,16 @@ fn write_sphere_off(path: &Path, levels: u32) -> (Vec<Point3<f64>>, Vec<[u32; 3]
     (v, f)
 }
 
-fn parse_f64(s: &str) -> f64 {
-    s.parse().unwrap_or_else(|_| panic!("not a number: {s}"))
+/// The numbers of a CSV table after its header line.
+fn csv_rows(text: &str) -> Vec<Vec<f64>> {
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|s| s.parse().unwrap_or_else(|_| panic!("not a number: {s}")))
+                .collect()
+        })
+        .collect()
 }
 
 #[test]
@@ -233,11 +241,8 @@ fn curvature_csv_of_the_unit_sphere() {
     };
     let text = run("2");
     assert_eq!(text, run("1"), "results do not depend on the thread count");
-    let mut lines = text.lines();
-    assert_eq!(lines.next(), Some(CURVATURE_CSV_HEADER));
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(parse_f64).collect())
-        .collect();
+    assert_eq!(text.lines().next(), Some(CURVATURE_CSV_HEADER));
+    let rows = csv_rows(&text);
     assert_eq!(rows.len(), v.len(), "one row per input vertex");
     let (mut err_k1, mut err_k2, mut err_gauss) = (0.0, 0.0, 0.0);
     for (i, r) in rows.iter().enumerate() {
@@ -294,14 +299,7 @@ fn curvature_of_a_point_cloud_with_normals_from_obj() {
     ]);
     assert_ok(&o);
     let text = std::fs::read_to_string(&csv).unwrap();
-    let k: Vec<(f64, f64)> = text
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let r: Vec<f64> = l.split(',').map(parse_f64).collect();
-            (r[1], r[2])
-        })
-        .collect();
+    let k: Vec<(f64, f64)> = csv_rows(&text).iter().map(|r| (r[1], r[2])).collect();
     assert_eq!(k.len(), v.len(), "one row per point");
     // The points lie exactly on the sphere and the given normals fix the sign: only the
     // fit's own bias remains (measured ≈ 0.4% at the automatic ε), so 1%.
