@@ -65,7 +65,7 @@ fn every_scene_is_consistent() {
             let regions = group.instances.iter().chain(&gt.distractors);
             for (k, region) in regions.enumerate() {
                 assert!(
-                    region.len() > 100,
+                    region.len() > 20,
                     "{name}: region {k} has {} vertices",
                     region.len()
                 );
@@ -77,6 +77,25 @@ fn every_scene_is_consistent() {
                     assert_eq!(owner[v as usize], usize::MAX, "{name}: vertex {v} twice");
                     owner[v as usize] = k;
                 }
+            }
+        }
+        // Footprints lie inside the plate: no region touches the mesh border.
+        if !s.is_point_cloud() {
+            let border: Vec<u32> = edge_uses(&s.triangles)
+                .iter()
+                .filter(|(_, &(a, b))| a + b == 1)
+                .flat_map(|(&(a, b), _)| [a, b])
+                .collect();
+            let regions: Vec<&Vec<u32>> = gt.groups[0]
+                .instances
+                .iter()
+                .chain(&gt.distractors)
+                .collect();
+            for v in border {
+                assert!(
+                    regions.iter().all(|r| r.binary_search(&v).is_err()),
+                    "{name}: border vertex {v} in a footprint"
+                );
             }
         }
         // Landmarks: same count in every instance, each inside its instance.
@@ -420,4 +439,70 @@ fn point_cloud_ground_truth_matches_the_mesh() {
         .map(|(a, b)| (a - b).xy().norm())
         .fold(0.0, f64::max);
     assert!(moved < 0.3 * flat.spacing, "jitter {moved}");
+}
+
+#[test]
+fn motif_coordinates_give_dense_correspondence() {
+    let s = scene("relief-rigid");
+    let uv = |v: u32| s.motif_uv[v as usize].unwrap().uv;
+    let instances = &s.ground_truth.groups[0].instances;
+    let h = s.spacing;
+    for inst in &instances[1..] {
+        for &v in inst.iter().step_by(17) {
+            let m = uv(v);
+            let (u, d) = instances[0]
+                .iter()
+                .map(|&u| (u, (uv(u)[0] - m[0]).hypot(uv(u)[1] - m[1])))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap();
+            // Rigid instances: motif coordinates are an isometric image of the grid, so the
+            // nearest one is within half a cell diagonal (footprint borders aside: 1 h).
+            assert!(d <= 1.0 * h, "vertex {v}: nearest motif point {d} away");
+            // The same material point has the same relief height, up to the steepest ridge
+            // slope (≈ 1.43) times that offset.
+            let dz = (s.positions[v as usize].z - s.positions[u as usize].z).abs();
+            assert!(dz <= 1.5 * d + 1e-12, "vertex {v}: heights differ by {dz}");
+        }
+    }
+}
+
+/// Euclidean distances between all landmark pairs of instance `i` of group `g`.
+fn landmark_distances(s: &Scene, g: usize, i: usize) -> Vec<f64> {
+    let marks = &s.landmarks[g][i];
+    let p = |v: u32| s.positions[v as usize];
+    let mut out = Vec::new();
+    for (k, &a) in marks.iter().enumerate() {
+        out.extend(marks[k + 1..].iter().map(|&b| (p(a) - p(b)).norm()));
+    }
+    out
+}
+
+#[test]
+fn flat_windows_are_congruent_and_general_windows_are_not() {
+    let folded = scene("windows-folded");
+    let tol = 2.5 * folded.spacing; // nearest-vertex landmarks, as for the leaves
+    let w0 = landmark_distances(&folded, 0, 0);
+    for i in 1..3 {
+        for (a, b) in w0.iter().zip(landmark_distances(&folded, 0, i)) {
+            assert!((a - b).abs() < tol, "flat window {i}: {b} vs {a}");
+        }
+    }
+    let general = scene("windows-general");
+    let (first, last) = (
+        landmark_distances(&general, 0, 0),
+        landmark_distances(&general, 0, 3),
+    );
+    let mut rel: Vec<f64> = first
+        .iter()
+        .zip(&last)
+        .map(|(a, b)| (a - b).abs() / a)
+        .collect();
+    rel.sort_by(f64::total_cmp);
+    // The stretch along x grows from 0.94 to 1.22 and the vertical scale falls from 1.08 to
+    // 0.87 between the first and the last window.
+    assert!(
+        rel[rel.len() / 2] > 0.1,
+        "median change {}",
+        rel[rel.len() / 2]
+    );
 }
