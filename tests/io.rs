@@ -392,7 +392,17 @@ fn inconsistent_files_name_the_problem() {
         (
             MeshFormat::Ply,
             format!("{ply_header}0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n"),
-            "face 0: vertex index 3 out of range (3 vertices)",
+            "line 13: face 0: vertex index 3 out of range (3 vertices)",
+        ),
+        (
+            MeshFormat::Ply,
+            format!("{ply_header}0 0 0\n1 zz 0\n0 1 0\n3 0 1 2\n"),
+            "line 11: 'vertex' element 1 of 3: cannot read '1 zz 0'",
+        ),
+        (
+            MeshFormat::Ply,
+            ply_header.replace("uchar int", "uchar float") + "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+            "'vertex_indices' with declared type List(UChar, Float) is unsupported",
         ),
         (
             MeshFormat::Ply,

@@ -6,7 +6,8 @@
 //! present, its normals `nx ny nz`; faces come from the `face` element's `vertex_indices` (or
 //! `vertex_index`) list of any integer type, fan-triangulated. Other elements and
 //! properties are skipped. Elements are decoded one at a time straight into the output
-//! arrays, so errors name the element, and nothing is allocated per vertex.
+//! arrays, so errors name the element (and the line of an ASCII file), and nothing is
+//! allocated per vertex.
 //!
 //! Writing: [`write_ply`] emits positions, optional normals and RGB(A) colours, any number
 //! of named per-vertex scalar properties (MeshLab loads them as per-vertex attributes, and
@@ -27,7 +28,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, ParseError> {
     let mut reader = Reader::new(bytes);
     let header = Parser::<Ignored>::new()
         .read_header(&mut reader)
-        .map_err(|e| ParseError::new(format!("bad PLY header: {e}")))?;
+        .map_err(|e| ParseError::new(format!("bad PLY header: {}", one_line(&e))))?;
     let vertex_def = header
         .elements
         .get("vertex")
@@ -52,6 +53,7 @@ pub fn parse(bytes: &[u8]) -> Result<MeshData, ParseError> {
     let mut out = MeshData::default();
     let mut normals = Vec::new();
     let mut body = ElementReader {
+        line: reader.line().saturating_sub(1),
         reader,
         encoding: header.encoding,
         available: bytes.len(),
@@ -112,6 +114,8 @@ struct ElementReader<'a> {
     encoding: Encoding,
     /// Size of the whole input, bounding reservations.
     available: usize,
+    /// 1-based number of the last line read (ASCII only).
+    line: usize,
 }
 
 impl ElementReader<'_> {
@@ -124,8 +128,8 @@ impl ElementReader<'_> {
         capped_capacity(def.count, self.available, min_bytes)
     }
 
-    /// Reads every element of `def` as `E` and hands it to `f` with its index; `f`'s error
-    /// message is prefixed with the element name.
+    /// Reads every element of `def` as `E` and hands it to `f` with its index; errors name
+    /// the element and, in ASCII files, the line (also before `f`'s own messages).
     fn read_each<E: PropertyAccess>(
         &mut self,
         def: &ElementDef,
@@ -140,38 +144,77 @@ impl ElementReader<'_> {
         let parser = Parser::<E>::new();
         let mut line = String::new();
         for i in 0..def.count {
-            let at = |e: &dyn std::fmt::Display| {
-                ParseError::new(format!("'{}' element {i} of {}: {e}", def.name, def.count))
-            };
             let element = match self.encoding {
                 Encoding::Ascii => {
                     line.clear();
                     // Blank lines between elements are tolerated.
                     while line.trim().is_empty() {
                         line.clear();
+                        self.line += 1;
                         match self.reader.get_mut().read_line(&mut line) {
-                            Ok(0) => return Err(at(&"unexpected end of file")),
+                            Ok(0) => return Err(self.error(def, i, "unexpected end of file")),
                             Ok(_) => {}
-                            Err(e) => return Err(at(&e)),
+                            Err(e) => return Err(self.error(def, i, e)),
                         }
                     }
-                    parser.read_ascii_element(&line, def)
+                    parser.read_ascii_element(&line, def).map_err(|e| {
+                        match e.kind() {
+                            // Malformed numbers or too few values.
+                            std::io::ErrorKind::InvalidInput => {
+                                self.error(def, i, format!("cannot read '{}'", line.trim()))
+                            }
+                            _ => self.error(def, i, one_line(&e)),
+                        }
+                    })
                 }
-                Encoding::BinaryLittleEndian => {
-                    parser.read_little_endian_element(self.reader.get_mut(), def)
+                binary => {
+                    let reader = self.reader.get_mut();
+                    match binary {
+                        Encoding::BinaryBigEndian => parser.read_big_endian_element(reader, def),
+                        _ => parser.read_little_endian_element(reader, def),
+                    }
+                    .map_err(|e| match e.kind() {
+                        std::io::ErrorKind::UnexpectedEof => {
+                            self.error(def, i, "unexpected end of file")
+                        }
+                        _ => self.error(def, i, one_line(&e)),
+                    })
                 }
-                Encoding::BinaryBigEndian => {
-                    parser.read_big_endian_element(self.reader.get_mut(), def)
-                }
-            }
-            .map_err(|e| match e.kind() {
-                std::io::ErrorKind::UnexpectedEof => at(&"unexpected end of file"),
-                _ => at(&e),
-            })?;
-            f(i, element).map_err(ParseError::new)?;
+            }?;
+            f(i, element).map_err(|message| ParseError::new(self.location() + &message))?;
         }
         Ok(())
     }
+
+    /// `line N: ` for ASCII payloads, nothing for binary ones.
+    fn location(&self) -> String {
+        match self.encoding {
+            Encoding::Ascii => format!("line {}: ", self.line),
+            _ => String::new(),
+        }
+    }
+
+    /// An error about element `i` of `def`.
+    fn error(&self, def: &ElementDef, i: usize, what: impl std::fmt::Display) -> ParseError {
+        ParseError::new(format!(
+            "{}'{}' element {i} of {}: {what}",
+            self.location(),
+            def.name,
+            def.count
+        ))
+    }
+}
+
+/// A `ply-rs-bw` message on one line, without its parser-internal detail.
+fn one_line(e: &impl std::fmt::Display) -> String {
+    // The crate quotes whole lines, newline included: "String: 'text\n'".
+    let text = e.to_string().replace("\n'", "'");
+    let kept: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with("Error:"))
+        .collect();
+    kept.join(" ")
 }
 
 /// An element whose properties are all skipped.
