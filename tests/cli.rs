@@ -1,7 +1,9 @@
 //! The `gisd` binary end to end: info, curvature (PLY and CSV), scene, demo, and the exit
 //! codes and messages of bad invocations.
 
-use std::collections::HashMap;
+#[path = "common/surface_shapes.rs"]
+mod surface_shapes;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -50,66 +52,10 @@ fn assert_ok(o: &Output) {
     assert!(o.status.success(), "exit {:?}: {}", o.status, stderr(o));
 }
 
-/// The unit icosphere: the icosahedron with every triangle split into 4 `levels` times,
-/// vertices projected onto the sphere; counter-clockwise seen from outside.
+/// The unit icosphere of `levels` subdivisions.
 fn icosphere(levels: u32) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut v: Vec<Vector3<f64>> = [
-        [-1.0, t, 0.0],
-        [1.0, t, 0.0],
-        [-1.0, -t, 0.0],
-        [1.0, -t, 0.0],
-        [0.0, -1.0, t],
-        [0.0, 1.0, t],
-        [0.0, -1.0, -t],
-        [0.0, 1.0, -t],
-        [t, 0.0, -1.0],
-        [t, 0.0, 1.0],
-        [-t, 0.0, -1.0],
-        [-t, 0.0, 1.0],
-    ]
-    .iter()
-    .map(|p| Vector3::from(*p).normalize())
-    .collect();
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut midpoint = HashMap::new();
-        let mut mid = |a: u32, b: u32, v: &mut Vec<Vector3<f64>>| {
-            *midpoint.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                v.push((v[a as usize] + v[b as usize]).normalize());
-                v.len() as u32 - 1
-            })
-        };
-        f = f
-            .iter()
-            .flat_map(|&[a, b, c]| {
-                let (ab, bc, ca) = (mid(a, b, &mut v), mid(b, c, &mut v), mid(c, a, &mut v));
-                [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
-            })
-            .collect();
-    }
-    (v.into_iter().map(Point3::from).collect(), f)
+    let m = surface_shapes::icosphere(1.0, levels);
+    (m.positions, m.triangles)
 }
 
 /// Writes the icosphere of `levels` subdivisions as OFF (level 4: 2562 vertices, 5120
