@@ -474,19 +474,3 @@ fn file_errors_name_the_path() {
     let lib: gisd::Error = err.into();
     assert!(matches!(lib, gisd::Error::InvalidArgument(ref m) if m.contains("bad.off")));
 }
-
-#[test]
-fn bounding_box_ignores_non_finite_positions() {
-    let m = MeshData {
-        positions: vec![
-            Point3::new(1.0, -2.0, 3.0),
-            Point3::new(f64::NAN, 0.0, 0.0),
-            Point3::new(-1.0, 4.0, 0.5),
-        ],
-        ..Default::default()
-    };
-    let (lo, hi) = m.bounding_box().unwrap();
-    assert_eq!(lo, Point3::new(-1.0, -2.0, 0.5));
-    assert_eq!(hi, Point3::new(1.0, 4.0, 3.0));
-    assert_eq!(MeshData::default().bounding_box(), None);
-}

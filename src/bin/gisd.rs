@@ -17,7 +17,7 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use gisd::io::{FileError, MeshData};
+use gisd::io::FileError;
 use gisd::surface::SurfaceInput;
 use gisd::{Analysis, Error, Params, Preset, Stage};
 
@@ -167,31 +167,17 @@ impl std::fmt::Display for CliError {
     }
 }
 
-/// A mesh file read and validated for the library.
-struct LoadedInput {
-    /// The validated surface (keeps the file's vertices and triangles).
-    surface: Arc<SurfaceInput>,
-    /// Axis-aligned bounding box `(min, max)`.
-    bounds: ([f64; 3], [f64; 3]),
-}
-
 /// Reads `path` and validates it as a library surface.
-fn load(path: &Path) -> Result<LoadedInput, CliError> {
-    let mesh: MeshData = gisd::io::read_mesh(path)?;
-    let bounds = mesh
-        .bounding_box()
-        .map(|(lo, hi)| (lo.coords.into(), hi.coords.into()))
-        .unwrap_or_default();
+fn load(path: &Path) -> Result<Arc<SurfaceInput>, CliError> {
     let named = |m: String| format!("{}: {m}", path.display());
-    let surface = mesh.into_surface().map_err(|e| match e {
-        Error::InvalidGeometry(m) => Error::InvalidGeometry(named(m)),
-        Error::InvalidArgument(m) => Error::InvalidArgument(named(m)),
-        other => other,
-    })?;
-    Ok(LoadedInput {
-        surface: Arc::new(surface),
-        bounds,
-    })
+    let surface = gisd::io::read_mesh(path)?
+        .into_surface()
+        .map_err(|e| match e {
+            Error::InvalidGeometry(m) => Error::InvalidGeometry(named(m)),
+            Error::InvalidArgument(m) => Error::InvalidArgument(named(m)),
+            other => other,
+        })?;
+    Ok(Arc::new(surface))
 }
 
 /// The lower-case extension of `path`, if any.

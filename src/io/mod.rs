@@ -56,17 +56,6 @@ impl MeshData {
         self.triangles.is_empty()
     }
 
-    /// Axis-aligned bounding box `(min, max)` of the finite positions, `None` when there are
-    /// none.
-    pub fn bounding_box(&self) -> Option<(Point3<f64>, Point3<f64>)> {
-        let mut finite = self
-            .positions
-            .iter()
-            .filter(|p| p.iter().all(|c| c.is_finite()));
-        let first = *finite.next()?;
-        Some(finite.fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))))
-    }
-
     /// The library's validated surface: a triangle mesh when there are faces (the file's
     /// normals are then not used: mesh normals come from the faces), a point cloud (with
     /// the file's normals, if any) otherwise.

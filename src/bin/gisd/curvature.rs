@@ -77,8 +77,7 @@ pub fn run(args: &CurvatureArgs, common: &CommonArgs) -> Result<(), CliError> {
             )))
         }
     };
-    let input = load(&args.file)?;
-    let mut analysis = Analysis::new(input.surface, common.params())?;
+    let mut analysis = Analysis::new(load(&args.file)?, common.params())?;
     common.run(&mut analysis, Stage::Curvature)?;
     let values = &analysis.curvature()?.vertices;
     if csv {

@@ -44,21 +44,20 @@ struct BoundingBox {
 }
 
 pub fn run(args: &InfoArgs, common: &CommonArgs) -> Result<(), CliError> {
-    let input = load(&args.file)?;
-    let mut analysis = Analysis::new(input.surface.clone(), common.params())?;
+    let mut analysis = Analysis::new(load(&args.file)?, common.params())?;
     common.run(&mut analysis, Stage::Samples)?;
     let surface = analysis.input();
-    let (min, max) = input.bounds;
+    let (min, max) = surface.bounding_box();
     let info = Info {
         file: args.file.display().to_string(),
         kind: if surface.is_mesh() { "mesh" } else { "points" },
         vertices: surface.vertex_count(),
         triangles: surface.triangles.len(),
-        diagonal: (0..3)
-            .map(|i| (max[i] - min[i]).powi(2))
-            .sum::<f64>()
-            .sqrt(),
-        bounding_box: BoundingBox { min, max },
+        bounding_box: BoundingBox {
+            min: min.coords.into(),
+            max: max.coords.into(),
+        },
+        diagonal: surface.diagonal(),
         scale: analysis.scale(),
         scale_automatic: common.scale.is_none_or(|s| s == 0.0),
         samples: analysis.samples()?.positions.len(),
