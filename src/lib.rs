@@ -17,6 +17,7 @@ pub mod curvature;
 pub mod error;
 pub mod evaluation;
 pub mod ffi;
+pub mod io;
 pub mod output;
 pub mod params;
 pub mod pipeline;
