@@ -85,6 +85,17 @@ fn invalid_points_are_rejected_with_their_variant() {
         .map(|i| Point3::new(i as f64, 2.0 * i as f64, 1e-14 * (i % 2) as f64))
         .collect();
     is_geometry(SurfaceInput::from_points(line, None), "line");
+    // An oblique line far from the origin: its covariance's second eigenvalue carries
+    // rounding noise of ~1e-6 of the extent, which an eigenvalue test took for width.
+    let oblique: Vec<_> = (0..100)
+        .map(|i| Point3::new(1.0 + i as f64, 2.0 + 2.0 * i as f64, -0.5 * i as f64))
+        .collect();
+    is_geometry(SurfaceInput::from_points(oblique, None), "line");
+    // Barely off the line (1e-6 of the diagonal) is a valid, if thin, surface.
+    let thin: Vec<_> = (0..100)
+        .map(|i| Point3::new(i as f64, 2.0 * i as f64, 2e-4 * (i % 2) as f64))
+        .collect();
+    assert!(SurfaceInput::from_points(thin, None).is_ok());
     // Coplanar input is a valid (flat) surface.
     let flat: Vec<_> = (0..16)
         .map(|i| Point3::new((i % 4) as f64, (i / 4) as f64, 0.0))

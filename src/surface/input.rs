@@ -3,10 +3,10 @@
 //! Validation rules (each failure names the first offending element):
 //! - more than `u32::MAX - 1` vertices → `InvalidArgument` (indices are `u32`);
 //! - fewer than 4 vertices, a NaN/Inf coordinate → `InvalidGeometry`;
-//! - all points coincident or on one line → `InvalidGeometry`. The test is a PCA of the
-//!   points: the second-largest standard deviation must exceed `1e-9` × the bounding-box
-//!   diagonal, so rounding noise on a line does not pass as a surface. Coplanar input (a
-//!   flat patch) is valid;
+//! - all points coincident or on one line → `InvalidGeometry`. The test fits the principal
+//!   line of the points (PCA) and measures each point's distance from it: the largest must
+//!   exceed `1e-9` × the bounding-box diagonal, so rounding noise on a line does not pass as
+//!   a surface. Coplanar input (a flat patch) is valid;
 //! - meshes: no triangles, an index out of range, or zero total area → `InvalidGeometry`.
 //!   Individual zero-area triangles (repeated or collinear corners) are accepted and simply
 //!   receive no samples;
@@ -168,22 +168,31 @@ fn validate_positions(positions: &[Point3<f64>]) -> Result<()> {
         "all vertices are coincident".into()
     })?;
     ensure_geometry(
-        second_deviation(positions) > DEGENERATE_TOLERANCE * diagonal,
+        distance_from_principal_line(positions) > DEGENERATE_TOLERANCE * diagonal,
         || "all vertices lie on one line".into(),
     )
 }
 
-/// The second-largest standard deviation of the points along their principal axes.
-fn second_deviation(points: &[Point3<f64>]) -> f64 {
+/// The largest distance of a point from the principal line of all points (through their
+/// centroid along the covariance's dominant eigenvector). Unlike an eigenvalue, this
+/// distance carries no rounding noise of the order of the model size for collinear input.
+fn distance_from_principal_line(points: &[Point3<f64>]) -> f64 {
     let n = points.len() as f64;
     let centroid = points.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
     let cov = points.iter().fold(Matrix3::zeros(), |s, p| {
         let d = p.coords - centroid;
         s + d * d.transpose()
     }) / n;
-    let mut ev: Vec<f64> = cov.symmetric_eigenvalues().iter().copied().collect();
-    ev.sort_by(|a, b| b.total_cmp(a));
-    ev[1].max(0.0).sqrt()
+    let eigen = cov.symmetric_eigen();
+    let dominant = eigen.eigenvalues.imax();
+    let axis: Vector3<f64> = eigen.eigenvectors.column(dominant).into_owned();
+    points
+        .iter()
+        .map(|p| {
+            let d = p.coords - centroid;
+            (d - axis * d.dot(&axis)).norm()
+        })
+        .fold(0.0, f64::max)
 }
 
 fn normalised(normals: Vec<Vector3<f64>>, expected: usize) -> Result<Vec<Vector3<f64>>> {
