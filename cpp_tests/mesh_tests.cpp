@@ -24,6 +24,11 @@ constexpr double kMinSamplesPerArea = 0.35;
 // Covering radius of a maximal Poisson-disk set is r; half again allows for those gaps. A
 // vertex farther than this from every sample means a hole in the sampling.
 constexpr double kMaxVertexDistance = 1.5;
+// gisd's documented area-based estimate of the sample count (`poisson::SAMPLE_AREA` in
+// src/surface/poisson.rs): one sample per 1.78 r² of surface. Issue 2 asks for the count to
+// be within 10% of it on every mesh.
+constexpr double kAreaPerSample = 1.78;
+constexpr double kEstimateTolerance = 0.10;
 // Brute-force oracles look at every k-th point only, at most this many, to stay fast.
 constexpr std::size_t kOracleQueries = 2000;
 
@@ -109,6 +114,8 @@ void check_mesh(const MeshArrays &mesh) {
   const double area = surface_area(mesh);
   EXPECT_GE(double(s.count), kMinSamplesPerArea * area / (r * r)) << "r = " << r;
   EXPECT_LE(double(s.count), kMaxSamplesPerArea * area / (r * r)) << "r = " << r;
+  const double estimate = area / (kAreaPerSample * r * r);
+  EXPECT_NEAR(double(s.count), estimate, kEstimateTolerance * estimate) << "r = " << r;
 
   for (std::size_t i = 0; i < s.count; ++i) {
     // f64 normalisation leaves errors near 1e-16; 1e-9 only catches unnormalised normals.

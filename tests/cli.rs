@@ -444,3 +444,47 @@ fn invalid_parameters_geometry_and_outputs_exit_with_their_codes() {
         &["gisd: error: invalid geometry", "line.obj"],
     );
 }
+
+/// `gisd info --json` on CGAL's data set (issue 2: elephant, armadillo, fandisk and the point
+/// set building.ply): the sample count of each mesh is within 10% of the documented
+/// area-based estimate. `scripts/test.sh` fetches the data before `cargo test`; without it
+/// (a bare `cargo test`) the test says so and checks nothing.
+#[test]
+fn info_on_cgal_data() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/cgal");
+    if !data.join("meshes/elephant.off").exists() {
+        eprintln!(
+            "skipped: no CGAL data in {} (run scripts/fetch-cgal-data.sh)",
+            data.display()
+        );
+        return;
+    }
+    for file in [
+        "meshes/elephant.off",
+        "meshes/armadillo.off",
+        "meshes/fandisk.off",
+        "points_3/building.ply",
+    ] {
+        let path = data.join(file);
+        let o = gisd(&["info", "--json", path.to_str().unwrap()]);
+        assert_ok(&o);
+        let info: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        let samples = info["samples"].as_u64().unwrap() as f64;
+        let vertices = info["vertices"].as_u64().unwrap() as f64;
+        let scale = info["scale"].as_f64().unwrap();
+        assert!(scale > 0.0 && samples >= 4.0, "{file}: {info}");
+        if info["kind"] == "mesh" {
+            let m = read_mesh(&path).unwrap();
+            let surface = gisd::surface::SurfaceInput::from_mesh(m.positions, m.triangles).unwrap();
+            let r = gisd::surface::SamplingOptions::default().mesh_spacing * scale;
+            let estimate = gisd::surface::expected_sample_count(surface.area(), r);
+            assert!(
+                (samples - estimate).abs() <= 0.1 * estimate,
+                "{file}: {samples} samples, estimate {estimate:.0}"
+            );
+        } else {
+            // Points are resampled: never more samples than points.
+            assert!(samples <= vertices, "{file}: {info}");
+        }
+    }
+}
