@@ -44,6 +44,7 @@
 mod crease;
 mod fit;
 mod gaussian;
+mod project;
 
 use std::cell::RefCell;
 
@@ -53,6 +54,7 @@ use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
 use crate::spatial::{morton_order, Neighbour, PointIndex};
 use fit::{Frame, Principal, QuadraticFit};
+pub use project::MlsSurface;
 
 /// Options of the curvature stage. Lengths are in units of ε.
 #[derive(Debug, Clone, PartialEq)]

@@ -123,6 +123,46 @@ impl TopologyGraph {
         }
     }
 
+    /// The subgraph induced by `vertices` (ascending or not; duplicates not allowed), with
+    /// its vertices renumbered `0..vertices.len()` in the given order and edge lengths
+    /// recomputed from `positions` (one per entry of `vertices`, model units) — e.g. the
+    /// feature-line points after they have been moved.
+    pub fn subgraph(&self, vertices: &[u32], positions: &[Point3<f64>]) -> TopologyGraph {
+        assert_eq!(
+            vertices.len(),
+            positions.len(),
+            "one position per kept vertex"
+        );
+        let mut local = vec![NONE; self.vertex_count()];
+        for (k, &v) in vertices.iter().enumerate() {
+            local[v as usize] = k as u32;
+        }
+        let mut offsets = Vec::with_capacity(vertices.len() + 1);
+        offsets.push(0);
+        let mut targets = Vec::new();
+        let mut lengths = Vec::new();
+        for (k, &v) in vertices.iter().enumerate() {
+            let start = targets.len();
+            targets.extend(
+                self.neighbours(v)
+                    .map(|(w, _)| local[w as usize])
+                    .filter(|&w| w != NONE),
+            );
+            targets[start..].sort_unstable();
+            lengths.extend(
+                targets[start..]
+                    .iter()
+                    .map(|&w| (positions[k] - positions[w as usize]).norm() as f32),
+            );
+            offsets.push(targets.len());
+        }
+        TopologyGraph {
+            offsets,
+            targets,
+            lengths,
+        }
+    }
+
     /// Number of vertices (samples).
     pub fn vertex_count(&self) -> usize {
         self.offsets.len().saturating_sub(1)
@@ -172,5 +212,24 @@ impl TopologyGraph {
             count += 1;
         }
         (count as usize, label)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subgraph_keeps_induced_edges_with_new_lengths() {
+        // A path 0–1–2–3 on the x axis (k = 1 neighbours suffice for a path of unit steps).
+        let points: Vec<Point3<f64>> = (0..4).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
+        let index = PointIndex::new(&points);
+        let g = TopologyGraph::build(&points, &index, 2, 1.5, &mut Progress::none()).unwrap();
+        let moved = [Point3::new(3.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0)];
+        let s = g.subgraph(&[2, 1], &moved);
+        assert_eq!(s.vertex_count(), 2);
+        assert_eq!(s.edge_count(), 1);
+        let n: Vec<(u32, f64)> = s.neighbours(0).collect();
+        assert_eq!(n, vec![(1, 2.0)]);
     }
 }
