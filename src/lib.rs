@@ -16,6 +16,7 @@
 pub mod curvature;
 pub mod error;
 pub mod evaluation;
+pub mod features;
 pub mod output;
 pub mod params;
 pub mod pipeline;

@@ -25,15 +25,16 @@ impl MlsSurface<'_> {
     /// Projects `q` (model units) onto the quadratic MLS surface: a height function is
     /// fitted, with the Gaussian window `exp(−|x|²/ε²)` of [`super::estimate`] centred at
     /// `q`, in the tangent frame of `normal` (unit, an estimate of the surface normal near
-    /// `q`), and `q` is moved along `normal` onto the fitted graph. `buffer` is scratch space
-    /// reused between calls. Returns `None` when fewer than `min_neighbours` samples lie in
-    /// the support or the fit is singular.
+    /// `q`), and `q` is moved along `normal` onto the fitted graph. Returns the projected
+    /// point and the fitted surface's unit normal there (on the side of `normal`). `buffer`
+    /// is scratch space reused between calls. Returns `None` when fewer than
+    /// `min_neighbours` samples lie in the support or the fit is singular.
     pub fn project(
         &self,
         q: &Point3<f64>,
         normal: &Vector3<f64>,
         buffer: &mut Vec<Neighbour>,
-    ) -> Option<Point3<f64>> {
+    ) -> Option<(Point3<f64>, Vector3<f64>)> {
         let frame = Frame::around(*normal);
         self.index.within_into(q, self.support * self.scale, buffer);
         let inv = 1.0 / self.scale;
@@ -47,7 +48,8 @@ impl MlsSurface<'_> {
             return None;
         }
         let c = fit.solve()?;
-        Some(q + normal * (c[0] * self.scale))
+        let up = (frame.n - frame.t1 * c[1] - frame.t2 * c[2]).normalize();
+        Some((q + normal * (c[0] * self.scale), up))
     }
 }
 
@@ -81,8 +83,10 @@ mod tests {
         let mut buffer = Vec::new();
         for offset in [1.01, 0.99] {
             let q = Point3::from(dir * offset);
-            let p = mls.project(&q, &dir, &mut buffer).unwrap();
+            let (p, n) = mls.project(&q, &dir, &mut buffer).unwrap();
             assert!((p.coords.norm() - 1.0).abs() < 1e-3, "{}", p.coords.norm());
+            // The normal of a sphere is radial; the fit's slope error is O(ε²κ²) too.
+            assert!((n - p.coords.normalize()).norm() < 1e-3, "{n:?}");
         }
     }
 }

@@ -1,0 +1,139 @@
+//! Prints feature-graph statistics per scene, for tuning the feature options.
+//!
+//! ```text
+//! cargo run --release --example features_dump -- [VERTICES] [CREASE_THRESHOLD] [SCENE...]
+//! ```
+//!
+//! For each scene: sample count, ε, line points, vertex and edge counts by kind, the
+//! vertex-degree histogram, and for every ground-truth instance and distractor the feature
+//! vertices inside it (degree multiset) and its edges' lengths (model units, sorted), for
+//! the extrinsic and the intrinsic graph.
+
+use gisd::curvature::{self, CurvatureOptions};
+use gisd::features::{self, FeatureGraph, FeatureOptions, VertexKind};
+use gisd::progress::Progress;
+use gisd::scenes::{self, Scene, SceneOptions};
+use gisd::spatial::PointIndex;
+use gisd::surface::{self, SamplingOptions, SurfaceInput};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let vertices = args.first().map_or(Ok(40_000), |v| v.parse())?;
+    let mut opts = FeatureOptions::default();
+    if let Some(t) = args.get(1) {
+        opts.crease_threshold = t.parse()?;
+    }
+    let names: Vec<&str> = if args.len() > 2 {
+        args[2..].iter().map(String::as_str).collect()
+    } else {
+        vec![
+            "relief-rigid",
+            "relief-bent",
+            "relief-general",
+            "windows-folded",
+            "windows-general",
+        ]
+    };
+    for name in names {
+        let scene = scenes::generate(name, &SceneOptions { vertices, seed: 0 })?;
+        let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone())?;
+        let sampling = SamplingOptions::default();
+        let scale = surface::auto_scale(&input, &sampling);
+        let start = std::time::Instant::now();
+        let s = surface::sample(&input, scale, 0, &sampling, &mut Progress::none())?;
+        let k = curvature::estimate(
+            &s.positions,
+            &s.normals,
+            scale,
+            &CurvatureOptions::default(),
+            &mut Progress::none(),
+        )?;
+        let before = start.elapsed();
+        let t = std::time::Instant::now();
+        let ext = features::extrinsic(&s, &k, &opts, &mut Progress::none())?;
+        let t_ext = t.elapsed();
+        let t = std::time::Instant::now();
+        let int = features::intrinsic(&s, &k, &opts, &mut Progress::none())?;
+        let t_int = t.elapsed();
+        println!(
+            "== {name}: {} samples, eps {scale:.5}, sampling+curvature {:.2?}, extrinsic \
+             {t_ext:.2?}, intrinsic {t_int:.2?}",
+            s.len(),
+            before
+        );
+        report("extrinsic", &scene, &ext);
+        report("intrinsic", &scene, &int);
+    }
+    Ok(())
+}
+
+/// Prints the statistics of `graph` on `scene`.
+fn report(label: &str, scene: &Scene, graph: &FeatureGraph) {
+    let adjacency = graph.adjacency();
+    let count = |kind| graph.vertices.iter().filter(|v| v.kind == kind).count();
+    let mut histogram = [0usize; 8];
+    for v in 0..graph.vertices.len() {
+        histogram[adjacency.degree(v as u32).min(7)] += 1;
+    }
+    println!(
+        "  {label}: {} line points, {} vertices ({} crossings, {} dead ends, {} peaks), {} \
+         edges, degree histogram 0..7+ {:?}",
+        graph.line_points.len(),
+        graph.vertices.len(),
+        count(VertexKind::Crossing),
+        count(VertexKind::DeadEnd),
+        count(VertexKind::Peak),
+        graph.edges.len(),
+        histogram
+    );
+    // Region of every scene vertex: instance k of the first group, or distractor d.
+    let mut region = vec![None; scene.positions.len()];
+    let mut names = Vec::new();
+    if let Some(group) = scene.ground_truth.groups.first() {
+        for (k, inst) in group.instances.iter().enumerate() {
+            for &v in inst {
+                region[v as usize] = Some(names.len());
+            }
+            names.push(format!("{} {k}", group.name));
+        }
+    }
+    for (d, dis) in scene.ground_truth.distractors.iter().enumerate() {
+        for &v in dis {
+            region[v as usize] = Some(names.len());
+        }
+        names.push(format!("distractor {d}"));
+    }
+    let index = PointIndex::new(&scene.positions);
+    let vertex_region: Vec<Option<usize>> = graph
+        .vertices
+        .iter()
+        .map(|v| {
+            index
+                .nearest(&v.position)
+                .and_then(|nb| region[nb.index as usize])
+        })
+        .collect();
+    for (r, name) in names.iter().enumerate() {
+        let mut degrees: Vec<usize> = (0..graph.vertices.len())
+            .filter(|&v| vertex_region[v] == Some(r))
+            .map(|v| adjacency.degree(v as u32))
+            .collect();
+        degrees.sort_unstable();
+        let mut lengths: Vec<f64> = graph
+            .edges
+            .iter()
+            .filter(|e| {
+                vertex_region[e.from as usize] == Some(r) && vertex_region[e.to as usize] == Some(r)
+            })
+            .map(|e| e.length)
+            .collect();
+        lengths.sort_by(f64::total_cmp);
+        let lengths: Vec<String> = lengths.iter().map(|l| format!("{l:.3}")).collect();
+        println!(
+            "    {name}: {} vertices, degrees {degrees:?}, {} edges [{}]",
+            degrees.len(),
+            lengths.len(),
+            lengths.join(" ")
+        );
+    }
+}

@@ -1,0 +1,237 @@
+//! Gap closing (paper §4.1 "Additional edges"): a dead end near another line is extended
+//! along its tangent until it hits that line, which gets a new crossing there.
+
+use nalgebra::{Point3, Vector3};
+
+use super::annotate::{arc_lengths, Line};
+use super::VertexKind;
+use super::{annotate, Context, FeatureEdge, FeatureGraph, FeatureOptions, FeatureVertex};
+use crate::spatial::PointIndex;
+
+/// March step along a dead end's tangent, in units of the snapping distance.
+const STEP: f64 = 0.5;
+
+/// A dead end whose extension hits another edge.
+struct Hit {
+    /// The dead-end vertex.
+    vertex: u32,
+    /// The edge that was hit and the index of the hit polyline point.
+    edge: u32,
+    point: usize,
+    /// Positions and unit normals of the extension beyond the dead end, up to the hit.
+    march: Vec<(Point3<f64>, Vector3<f64>)>,
+}
+
+/// Closes gaps in `graph` in place (see the module docs); a no-op when
+/// `opts.gap_extension` is 0.
+pub(super) fn close(ctx: &Context, opts: &FeatureOptions, graph: &mut FeatureGraph) {
+    if opts.gap_extension <= 0.0 || graph.edges.is_empty() {
+        return;
+    }
+    let hits = find_hits(ctx, opts, graph);
+    if hits.is_empty() {
+        return;
+    }
+    let target = split_edges(ctx, opts, graph, &hits);
+    extend_dead_ends(ctx, opts, graph, &hits, &target);
+}
+
+/// For every dead end of degree 1, the first edge its tangent extension comes within the
+/// snapping distance of (its own edge excluded).
+fn find_hits(ctx: &Context, opts: &FeatureOptions, graph: &FeatureGraph) -> Vec<Hit> {
+    let mut owner = Vec::new();
+    let mut points = Vec::new();
+    for (e, edge) in graph.edges.iter().enumerate() {
+        for (k, p) in edge.polyline.iter().enumerate() {
+            owner.push((e as u32, k));
+            points.push(*p);
+        }
+    }
+    let index = PointIndex::new(&points);
+    let adjacency = graph.adjacency();
+    let snap = opts.crossing_merge * ctx.scale;
+    let step = STEP * snap;
+    let steps = (opts.gap_extension * ctx.scale / step).ceil() as usize;
+    let mut found = Vec::new();
+    let mut buffer = Vec::new();
+    for (v, vertex) in graph.vertices.iter().enumerate() {
+        let out = adjacency.out_edges(v as u32);
+        if vertex.kind != VertexKind::DeadEnd || out.len() != 1 {
+            continue;
+        }
+        let own = out[0];
+        let edge = &graph.edges[own.edge as usize];
+        let direction = -edge.tangents[if own.forward { 0 } else { 1 }];
+        let mut march = Vec::new();
+        let (mut x, mut normal) = (vertex.position, vertex.normal);
+        for _ in 0..steps {
+            let ahead = x + direction * step;
+            (x, normal) = ctx
+                .mls
+                .project(&ahead, &normal, &mut buffer)
+                .unwrap_or((ahead, normal));
+            let hit = index
+                .within(&x, snap)
+                .into_iter()
+                .find(|nb| owner[nb.index as usize].0 != own.edge);
+            if let Some(nb) = hit {
+                let (edge, point) = owner[nb.index as usize];
+                found.push(Hit {
+                    vertex: v as u32,
+                    edge,
+                    point,
+                    march,
+                });
+                break;
+            }
+            march.push((x, normal));
+        }
+    }
+    found
+}
+
+/// Splits every hit edge at its hit points by new crossings (or snaps a hit to the edge's
+/// end vertex within `sphere_radius`·ε of arc length). Returns the vertex each hit leads to.
+fn split_edges(
+    ctx: &Context,
+    opts: &FeatureOptions,
+    graph: &mut FeatureGraph,
+    hits: &[Hit],
+) -> Vec<u32> {
+    let snap_to_end = opts.sphere_radius * ctx.scale;
+    let mut target = vec![0u32; hits.len()];
+    let mut order: Vec<usize> = (0..hits.len()).collect();
+    order.sort_by_key(|&h| (hits[h].edge, hits[h].point, hits[h].vertex));
+    let mut start = 0;
+    while start < order.len() {
+        let e = hits[order[start]].edge as usize;
+        let end = order[start..]
+            .iter()
+            .position(|&h| hits[h].edge as usize != e)
+            .map_or(order.len(), |n| start + n);
+        let edge = graph.edges[e].clone();
+        let arc = arc_lengths(&edge.polyline);
+        let line = Line::of(&edge, false);
+        let total = arc[arc.len() - 1];
+        // Cut points along the edge: (polyline index, vertex), ascending.
+        let mut cuts: Vec<(usize, u32)> = vec![(0, edge.from)];
+        for &h in &order[start..end] {
+            let k = hits[h].point;
+            let v = if arc[k] <= snap_to_end {
+                edge.from
+            } else if total - arc[k] <= snap_to_end {
+                edge.to
+            } else if let Some(&(_, v)) = cuts.iter().find(|&&(c, _)| c == k) {
+                v
+            } else {
+                let sample = edge.path[k];
+                graph.vertices.push(FeatureVertex {
+                    position: edge.polyline[k],
+                    sample,
+                    kind: VertexKind::Crossing,
+                    sign: 0,
+                    normal: edge.normals[k],
+                    scale: ctx.scale,
+                });
+                let v = graph.vertices.len() as u32 - 1;
+                cuts.push((k, v));
+                v
+            };
+            target[h] = v;
+        }
+        cuts.push((edge.polyline.len() - 1, edge.to));
+        let pieces: Vec<FeatureEdge> = cuts
+            .windows(2)
+            .map(|w| {
+                let (a, b) = (w[0].0, w[1].0);
+                let piece = line.slice(a, b);
+                annotate::edge(ctx, opts, [w[0].1, w[1].1], piece, arc[b] - arc[a])
+            })
+            .collect();
+        let mut pieces = pieces.into_iter();
+        graph.edges[e] = pieces.next().expect("at least one piece");
+        graph.edges.extend(pieces);
+        start = end;
+    }
+    target
+}
+
+/// Continues each hit dead end's edge through its march to the hit's vertex and removes
+/// the dead end (unless that would close the edge onto itself).
+fn extend_dead_ends(
+    ctx: &Context,
+    opts: &FeatureOptions,
+    graph: &mut FeatureGraph,
+    hits: &[Hit],
+    target: &[u32],
+) {
+    let adjacency = graph.adjacency();
+    let mut removed = vec![false; graph.vertices.len()];
+    // Vertices another dead end was joined to: they must stay.
+    let mut kept = vec![false; graph.vertices.len()];
+    for (hit, &t) in hits.iter().zip(target) {
+        if kept[hit.vertex as usize] {
+            continue;
+        }
+        let out = adjacency.out_edges(hit.vertex);
+        let [own] = out else { continue };
+        let e = own.edge as usize;
+        let edge = &graph.edges[e];
+        // An earlier extension of the edge's other end may have turned it around.
+        let forward = edge.from == hit.vertex;
+        let other = if forward { edge.to } else { edge.from };
+        if other == t || t == hit.vertex || removed[t as usize] {
+            continue;
+        }
+        let end = graph.vertices[t as usize];
+        // The extension from the dead end to the hit vertex.
+        let mut tail = Line {
+            path: Vec::new(),
+            polyline: Vec::new(),
+            normals: Vec::new(),
+        };
+        for &(p, n) in &hit.march {
+            let sample = ctx.mls.index.nearest(&p).map_or(end.sample, |nb| nb.index);
+            tail.path.push(sample);
+            tail.polyline.push(p);
+            tail.normals.push(n);
+        }
+        tail.path.push(end.sample);
+        tail.polyline.push(end.position);
+        tail.normals.push(end.normal);
+        // The edge from `other` to the dead end, then on to the hit vertex.
+        let mut line = Line::of(edge, forward);
+        let mut length = edge.length;
+        let mut last = *line.polyline.last().expect("a line is not empty");
+        for p in &tail.polyline {
+            length += (p - last).norm();
+            last = *p;
+        }
+        line.extend(&tail, 0);
+        graph.edges[e] = annotate::edge(ctx, opts, [other, t], line, length);
+        removed[hit.vertex as usize] = true;
+        kept[t as usize] = true;
+    }
+    remove_vertices(graph, &removed);
+}
+
+/// Drops the `removed` vertices (which no edge uses any more) and renumbers the rest.
+pub(super) fn remove_vertices(graph: &mut FeatureGraph, removed: &[bool]) {
+    let mut new_index = vec![u32::MAX; removed.len()];
+    let mut next = 0u32;
+    for (v, &r) in removed.iter().enumerate() {
+        if !r {
+            new_index[v] = next;
+            next += 1;
+        }
+    }
+    let mut k = 0;
+    graph.vertices.retain(|_| {
+        k += 1;
+        !removed[k - 1]
+    });
+    for e in &mut graph.edges {
+        e.from = new_index[e.from as usize];
+        e.to = new_index[e.to as usize];
+    }
+}

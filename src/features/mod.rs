@@ -1,0 +1,444 @@
+//! Feature lines and the annotated feature graph (paper §4.1 "Classification" to
+//! "Additional edges", §4.2).
+//!
+//! **Extrinsic** ([`extrinsic`]), per scale:
+//! 1. *Classification:* samples whose scale-normalised crease measure
+//!    ([`Curvature::crease`], positive on ridges and valleys) exceeds `crease_threshold`
+//!    are line candidates.
+//! 2. *Shrinking:* each candidate moves to the centroid of the candidates within graph
+//!    distance `shrink_radius`·ε (over the topology graph restricted to candidates; the
+//!    neighbourhoods are found once), and is projected back onto the MLS surface
+//!    ([`MlsSurface::project`]); `shrink_iterations` times. The bands collapse onto their
+//!    centre lines; line ends recede by about `shrink_radius`/2·ε per iteration.
+//! 3. *Sphere-crossing test:* around each line point a sphere of radius `sphere_radius`·ε;
+//!    the line-graph edges leaving the part of the line graph inside the sphere that is
+//!    connected to the centre cross it, crossings within `crossing_merge`·ε of each other
+//!    count once: 1 = dead end, 2 = segment, ≥ 3 = crossing (0, a piece shorter than the
+//!    sphere, counts as segment). Only the centre's own connected piece is looked at, so a
+//!    nearby unrelated line does not turn a segment into a crossing.
+//! 4. *Vertices:* each connected component of dead-end points and of crossing points is one
+//!    vertex, placed at the component point farthest (in graph distance) from the rest of the
+//!    line: the line's end for a dead end, the junction for a crossing.
+//! 5. *Edges:* a multi-source Dijkstra from all vertices over the line graph (lengths between
+//!    the shrunk positions) gives graph-Voronoi regions; where two regions meet, their
+//!    vertices are joined by the shortest path through the meeting edge. Two vertices may be
+//!    joined more than once (e.g. the two arcs of a circle through two crossings) when the
+//!    meeting points are more than `sphere_radius`·ε apart.
+//! 6. *Additional edges:* a dead end is extended along its tangent by up to
+//!    `gap_extension`·ε; when the extension comes within `crossing_merge`·ε of another edge,
+//!    the dead end is removed, its edge continued to the hit point, and the hit edge split
+//!    there by a new crossing (or joined to the hit edge's end vertex when that is within
+//!    `sphere_radius`·ε).
+//!
+//! **Intrinsic** ([`intrinsic`]): samples whose scale-normalised Gaussian curvature |K|·ε²
+//! exceeds `gaussian_threshold` and is the largest within `peak_separation`·ε are peaks
+//! (sign +1 elliptic, −1 hyperbolic); each peak is joined to its `peak_neighbours` nearest
+//! peaks in geodesic (topology-graph Dijkstra) distance, by the Dijkstra path.
+//!
+//! **Annotation** (both): an edge's `length` is its Dijkstra length; its `curvature` the mean
+//! signed geodesic curvature of quadratic curve fits in the tangent plane at every polyline
+//! point (window ±`curve_window`·ε of arc length); its `tangents` the unit directions from
+//! each end to the polyline point `tangent_length`·ε along it, in the tangent plane of that
+//! end. **Sign of the geodesic curvature:** with `t` the travel direction from `from` to
+//! `to` and `n` the outward surface normal, positive means the edge turns towards `n × t`
+//! (left, counter-clockwise when seen from outside the surface); reversing the edge or
+//! mirroring the surface flips the sign.
+//!
+//! **Multi-resolution** (`scales`, multipliers of the surface's ε): at a multiplier ≠ 1 the
+//! curvature is re-estimated on the same samples at that scale (default
+//! [`CurvatureOptions`]), and all lengths of these options scale with it. The paper does not
+//! say how scales are combined; here the graphs are kept side by side as a disjoint union
+//! (no vertex or edge joins two scales), each vertex carrying its `scale`, so matching
+//! compares features of one scale with features of the same scale.
+//!
+//! Per-point work runs in parallel; the result does not depend on the thread count.
+
+mod annotate;
+mod gaps;
+mod graph;
+mod intrinsic;
+mod lines;
+
+use std::ops::Range;
+
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+
+use crate::curvature::{self, Curvature, CurvatureOptions, MlsSurface};
+use crate::error::{ensure_arg, Result};
+use crate::progress::Progress;
+use crate::surface::SampledSurface;
+
+/// Options of the feature stage. Lengths are in units of ε (the surface's scale times the
+/// current multiplier of `scales`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeatureOptions {
+    /// Samples with crease measure (dimensionless, [`Curvature::crease`]) above this are line
+    /// candidates, > 0. Default 0.02 (the scenes give the same graphs from 0.005 to 0.05).
+    pub crease_threshold: f64,
+    /// Shrinking neighbourhood: candidates within this graph distance, in ε, > 0.
+    /// Default 1.5.
+    pub shrink_radius: f64,
+    /// Shrinking iterations (0 = no shrinking), ≤ 100. Default 3.
+    pub shrink_iterations: usize,
+    /// Radius of the sphere-crossing test, in ε, > 0. Default 5 (paper).
+    pub sphere_radius: f64,
+    /// Sphere crossings closer than this count once; also the snapping distance of gap
+    /// closing, in ε, > 0. Default 1 (paper).
+    pub crossing_merge: f64,
+    /// Longest extension of a dead end along its tangent when closing gaps, in ε, ≥ 0
+    /// (0 = no gap closing). Default 4.
+    pub gap_extension: f64,
+    /// Arc length over which end tangents are taken (finite differences), in ε, > 0.
+    /// Default 3.
+    pub tangent_length: f64,
+    /// Half window (arc length) of the quadratic curve fits for geodesic curvature, in ε,
+    /// > 0. Default 2.
+    pub curve_window: f64,
+    /// Intrinsic peaks: scale-normalised |K|·ε² (dimensionless) must exceed this, > 0.
+    /// Default 0.01.
+    pub gaussian_threshold: f64,
+    /// Intrinsic peaks: non-maximum suppression radius, in ε, > 0. Default 3.
+    pub peak_separation: f64,
+    /// Intrinsic peaks are joined to this many nearest peaks (geodesic), 1..=64.
+    /// Default 8 (paper).
+    pub peak_neighbours: usize,
+    /// Multipliers of the surface's ε at which features are extracted, each in (0, 100],
+    /// at least one. Default `[1.0]`.
+    pub scales: Vec<f64>,
+}
+
+impl Default for FeatureOptions {
+    fn default() -> Self {
+        FeatureOptions {
+            crease_threshold: 0.02,
+            shrink_radius: 1.5,
+            shrink_iterations: 3,
+            sphere_radius: 5.0,
+            crossing_merge: 1.0,
+            gap_extension: 4.0,
+            tangent_length: 3.0,
+            curve_window: 2.0,
+            gaussian_threshold: 0.01,
+            peak_separation: 3.0,
+            peak_neighbours: 8,
+            scales: vec![1.0],
+        }
+    }
+}
+
+impl FeatureOptions {
+    /// Checks every field; the message names the first offending one.
+    pub fn validate(&self) -> Result<()> {
+        let check = |name: &str, v: f64, zero_ok: bool| {
+            ensure_arg(
+                v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0)) && v <= 1e3,
+                || {
+                    let lo = if zero_ok { ">= 0" } else { "> 0" };
+                    format!("features.{name} must be finite, {lo} and <= 1000, got {v}")
+                },
+            )
+        };
+        check("crease_threshold", self.crease_threshold, false)?;
+        check("shrink_radius", self.shrink_radius, false)?;
+        check("sphere_radius", self.sphere_radius, false)?;
+        check("crossing_merge", self.crossing_merge, false)?;
+        check("gap_extension", self.gap_extension, true)?;
+        check("tangent_length", self.tangent_length, false)?;
+        check("curve_window", self.curve_window, false)?;
+        check("gaussian_threshold", self.gaussian_threshold, false)?;
+        check("peak_separation", self.peak_separation, false)?;
+        ensure_arg(self.shrink_iterations <= 100, || {
+            format!(
+                "features.shrink_iterations must be <= 100, got {}",
+                self.shrink_iterations
+            )
+        })?;
+        ensure_arg((1..=64).contains(&self.peak_neighbours), || {
+            format!(
+                "features.peak_neighbours must be in 1..=64, got {}",
+                self.peak_neighbours
+            )
+        })?;
+        ensure_arg(!self.scales.is_empty(), || {
+            "features.scales must hold at least one multiplier".to_string()
+        })?;
+        for &s in &self.scales {
+            ensure_arg(s.is_finite() && s > 0.0 && s <= 100.0, || {
+                format!("features.scales entries must be in (0, 100], got {s}")
+            })?;
+        }
+        Ok(())
+    }
+}
+
+/// What a feature-graph vertex is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum VertexKind {
+    /// Where three or more crease lines meet.
+    Crossing,
+    /// Where a crease line ends.
+    DeadEnd,
+    /// A Gaussian-curvature peak (intrinsic graph).
+    Peak,
+}
+
+/// A vertex of the feature graph.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeatureVertex {
+    /// Position on the surface (a shrunk line point, or a peak sample), model units.
+    pub position: Point3<f64>,
+    /// Index of the sample the vertex sits at.
+    pub sample: u32,
+    /// Crossing, dead end or peak.
+    pub kind: VertexKind,
+    /// Peaks: +1 elliptic (K > 0), −1 hyperbolic (K < 0); 0 for crossings and dead ends.
+    pub sign: i8,
+    /// Unit outward surface normal there.
+    pub normal: Vector3<f64>,
+    /// ε (model units) of the scale the vertex was found at.
+    pub scale: f64,
+}
+
+/// An edge of the feature graph: a line on the surface between two vertices.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeatureEdge {
+    /// Index of the start vertex.
+    pub from: u32,
+    /// Index of the end vertex.
+    pub to: u32,
+    /// Length along the line (its Dijkstra length), model units.
+    pub length: f64,
+    /// Mean signed geodesic curvature, 1/model units; positive = turning left, towards
+    /// `n × t` for travel direction `t` (from → to) and outward normal `n`.
+    pub curvature: f64,
+    /// Unit tangents in the tangent planes of the ends: `[0]` at `from`, `[1]` at `to`,
+    /// both pointing into the edge.
+    pub tangents: [Vector3<f64>; 2],
+    /// Sample indices along the line, from `from` to `to` (both ends included).
+    pub path: Vec<u32>,
+    /// Positions along the line, from → to, model units (the shrunk line points of the
+    /// extrinsic graph, the samples of the intrinsic one).
+    pub polyline: Vec<Point3<f64>>,
+    /// Unit outward surface normal at every polyline point.
+    pub normals: Vec<Vector3<f64>>,
+}
+
+/// One end of an edge seen from a vertex: a directed edge leaving it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HalfEdge {
+    /// Index into [`FeatureGraph::edges`].
+    pub edge: u32,
+    /// The vertex at the other end.
+    pub to: u32,
+    /// True when the vertex is the edge's `from` (the edge is walked forwards).
+    pub forward: bool,
+}
+
+/// Out-edges of every vertex of a [`FeatureGraph`], in compressed rows.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Adjacency {
+    offsets: Vec<usize>,
+    half_edges: Vec<HalfEdge>,
+}
+
+impl Adjacency {
+    /// The directed edges leaving vertex `v`, by ascending edge index (an edge from `v` to
+    /// itself appears twice, once per direction).
+    pub fn out_edges(&self, v: u32) -> &[HalfEdge] {
+        &self.half_edges[self.offsets[v as usize]..self.offsets[v as usize + 1]]
+    }
+
+    /// Number of edge ends at vertex `v`.
+    pub fn degree(&self, v: u32) -> usize {
+        self.out_edges(v).len()
+    }
+}
+
+/// The annotated feature graph, plus the shrunk feature-line points it was built from.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FeatureGraph {
+    /// Crossings, dead ends or peaks.
+    pub vertices: Vec<FeatureVertex>,
+    /// Lines between them.
+    pub edges: Vec<FeatureEdge>,
+    /// Sample index of every feature-line point (extrinsic; empty for intrinsic graphs).
+    pub line_points: Vec<u32>,
+    /// Shrunk position of every feature-line point, model units (parallel to
+    /// `line_points`).
+    pub line_positions: Vec<Point3<f64>>,
+}
+
+impl FeatureGraph {
+    /// The out-edges of every vertex (computed on each call: keep it while using it).
+    pub fn adjacency(&self) -> Adjacency {
+        let n = self.vertices.len();
+        let mut offsets = vec![0usize; n + 1];
+        for e in &self.edges {
+            offsets[e.from as usize + 1] += 1;
+            offsets[e.to as usize + 1] += 1;
+        }
+        for i in 0..n {
+            offsets[i + 1] += offsets[i];
+        }
+        let mut cursor = offsets[..n].to_vec();
+        let mut half_edges = vec![
+            HalfEdge {
+                edge: 0,
+                to: 0,
+                forward: true
+            };
+            offsets[n]
+        ];
+        for (k, e) in self.edges.iter().enumerate() {
+            for (v, to, forward) in [(e.from, e.to, true), (e.to, e.from, false)] {
+                half_edges[cursor[v as usize]] = HalfEdge {
+                    edge: k as u32,
+                    to,
+                    forward,
+                };
+                cursor[v as usize] += 1;
+            }
+        }
+        Adjacency {
+            offsets,
+            half_edges,
+        }
+    }
+
+    /// Appends `other` (vertex indices shifted), for combining graphs side by side.
+    pub(crate) fn append(&mut self, mut other: FeatureGraph) {
+        let shift = self.vertices.len() as u32;
+        for e in &mut other.edges {
+            e.from += shift;
+            e.to += shift;
+        }
+        self.vertices.append(&mut other.vertices);
+        self.edges.append(&mut other.edges);
+        self.line_points.append(&mut other.line_points);
+        self.line_positions.append(&mut other.line_positions);
+    }
+}
+
+/// The extrinsic (crease-line) feature graph of `surface`, from its per-sample `curvature`
+/// (estimated at `surface.scale`, one per sample), at every scale of `opts.scales`.
+/// Reports `progress`, ending with 1.0.
+///
+/// Errors: `InvalidArgument` for bad options or a curvature array of the wrong length;
+/// `Cancelled` when the progress callback asks to stop.
+pub fn extrinsic(
+    surface: &SampledSurface,
+    curvature: &[Curvature],
+    opts: &FeatureOptions,
+    progress: &mut Progress,
+) -> Result<FeatureGraph> {
+    per_scale(surface, curvature, opts, progress, |ctx, p| {
+        graph::extrinsic(ctx, opts, p)
+    })
+}
+
+/// The intrinsic (Gaussian-curvature peak) feature graph of `surface`, from its per-sample
+/// `curvature` (estimated at `surface.scale`), at every scale of `opts.scales`. Reports
+/// `progress`, ending with 1.0. Errors as [`extrinsic`].
+pub fn intrinsic(
+    surface: &SampledSurface,
+    curvature: &[Curvature],
+    opts: &FeatureOptions,
+    progress: &mut Progress,
+) -> Result<FeatureGraph> {
+    per_scale(surface, curvature, opts, progress, |ctx, p| {
+        intrinsic::graph(ctx, opts, p)
+    })
+}
+
+/// What one scale's feature extraction works on.
+struct Context<'a> {
+    surface: &'a SampledSurface,
+    curvature: &'a [Curvature],
+    /// ε of this scale, model units.
+    scale: f64,
+    /// The MLS surface at this scale (for projections).
+    mls: MlsSurface<'a>,
+}
+
+/// Line points per parallel task (each task sets up one Dijkstra over the line graph).
+const POINT_CHUNK: usize = 4096;
+
+/// Runs `build` at every scale of `opts.scales` and concatenates the graphs.
+fn per_scale(
+    surface: &SampledSurface,
+    curvature: &[Curvature],
+    opts: &FeatureOptions,
+    progress: &mut Progress,
+    build: impl Fn(&Context, &mut Progress) -> Result<FeatureGraph>,
+) -> Result<FeatureGraph> {
+    opts.validate()?;
+    ensure_arg(curvature.len() == surface.len(), || {
+        format!(
+            "{} curvature values given for {} samples",
+            curvature.len(),
+            surface.len()
+        )
+    })?;
+    let index = crate::spatial::PointIndex::new(&surface.positions);
+    let curvature_opts = CurvatureOptions::default();
+    let mut out = FeatureGraph::default();
+    let count = opts.scales.len() as f64;
+    for (k, &multiplier) in opts.scales.iter().enumerate() {
+        let mut p = progress.sub(k as f64 / count, (k + 1) as f64 / count);
+        let scale = surface.scale * multiplier;
+        let rescaled;
+        let curvature = if multiplier == 1.0 {
+            curvature
+        } else {
+            rescaled = curvature::estimate(
+                &surface.positions,
+                &surface.normals,
+                scale,
+                &curvature_opts,
+                &mut p.sub(0.0, 0.5),
+            )?;
+            &rescaled
+        };
+        let ctx = Context {
+            surface,
+            curvature,
+            scale,
+            mls: MlsSurface {
+                positions: &surface.positions,
+                index: &index,
+                scale,
+                support: curvature_opts.support,
+                min_neighbours: curvature_opts.min_neighbours,
+            },
+        };
+        let lo = if multiplier == 1.0 { 0.0 } else { 0.5 };
+        out.append(build(&ctx, &mut p.sub(lo, 1.0))?);
+    }
+    progress.report(1.0)?;
+    Ok(out)
+}
+
+/// Computes `f` over `0..n` in parallel, in contiguous ranges of at most `chunk` items,
+/// one output per range (so per-task workspaces, like a Dijkstra over a large graph, are
+/// set up once per range). Reports progress between batches of ranges; the output is in
+/// range order and independent of the thread count.
+fn par_chunks<R, F>(n: usize, chunk: usize, progress: &mut Progress, f: F) -> Result<Vec<R>>
+where
+    R: Send,
+    F: Fn(Range<usize>) -> R + Sync,
+{
+    const BATCH: usize = 16;
+    let ranges: Vec<Range<usize>> = (0..n)
+        .step_by(chunk)
+        .map(|s| s..(s + chunk).min(n))
+        .collect();
+    let mut out = Vec::with_capacity(ranges.len());
+    progress.report(0.0)?;
+    for (b, batch) in ranges.chunks(BATCH).enumerate() {
+        progress.install(|| out.par_extend(batch.par_iter().map(|r| f(r.clone()))));
+        progress.report(((b + 1) * BATCH) as f64 / ranges.len() as f64)?;
+    }
+    progress.report(1.0)?;
+    Ok(out)
+}
