@@ -1,8 +1,11 @@
 //! Prints feature-graph statistics per scene, for tuning the feature options.
 //!
 //! ```text
-//! cargo run --release --example features_dump -- [VERTICES] [CREASE_THRESHOLD] [SCENE...]
+//! cargo run --release --example features_dump -- [VERTICES] [CREASE_THRESHOLD] [OPTION=VALUE...] [SCENE...]
 //! ```
+//!
+//! Options: `sphere` (sphere_radius), `shrink` (shrink_radius), `iterations`, `gap`
+//! (gap_extension), `gauss` (gaussian_threshold), `scale` (multiplier of the automatic ε).
 //!
 //! For each scene: sample count, ε, line points, vertex and edge counts by kind, the
 //! vertex-degree histogram, and for every ground-truth instance and distractor the feature
@@ -23,8 +26,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(t) = args.get(1) {
         opts.crease_threshold = t.parse()?;
     }
-    let names: Vec<&str> = if args.len() > 2 {
-        args[2..].iter().map(String::as_str).collect()
+    let mut scale_factor = 1.0;
+    let mut names: Vec<&str> = Vec::new();
+    for arg in args.iter().skip(2) {
+        match arg.split_once('=') {
+            Some(("sphere", v)) => opts.sphere_radius = v.parse()?,
+            Some(("shrink", v)) => opts.shrink_radius = v.parse()?,
+            Some(("iterations", v)) => opts.shrink_iterations = v.parse()?,
+            Some(("gap", v)) => opts.gap_extension = v.parse()?,
+            Some(("spur", v)) => opts.min_spur_length = v.parse()?,
+            Some(("gauss", v)) => opts.gaussian_threshold = v.parse()?,
+            Some(("scale", v)) => scale_factor = v.parse()?,
+            Some((k, _)) => return Err(format!("unknown option {k}").into()),
+            None => names.push(arg),
+        }
+    }
+    let names: Vec<&str> = if !names.is_empty() {
+        names
     } else {
         vec![
             "relief-rigid",
@@ -38,7 +56,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let scene = scenes::generate(name, &SceneOptions { vertices, seed: 0 })?;
         let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone())?;
         let sampling = SamplingOptions::default();
-        let scale = surface::auto_scale(&input, &sampling);
+        let scale = surface::auto_scale(&input, &sampling) * scale_factor;
         let start = std::time::Instant::now();
         let s = surface::sample(&input, scale, 0, &sampling, &mut Progress::none())?;
         let k = curvature::estimate(

@@ -78,6 +78,7 @@ fn lines_graph(
         line_positions: lines.positions,
     };
     gaps::close(ctx, opts, &mut graph);
+    prune_spurs(&mut graph, opts.min_spur_length * ctx.scale);
     dissolve_pass_through(ctx, opts, &mut graph);
     progress.report(1.0)?;
     Ok(graph)
@@ -268,6 +269,29 @@ fn voronoi_edges(
         edges.push(annotate::edge(ctx, opts, [m.a, m.b], line, m.length));
     }
     edges
+}
+
+/// Removes the edges shorter than `min_length` that end in a dead end (spurs off a line,
+/// short isolated pieces), and the dead ends left without edges.
+fn prune_spurs(graph: &mut FeatureGraph, min_length: f64) {
+    let adjacency = graph.adjacency();
+    let dead_end =
+        |v: u32| graph.vertices[v as usize].kind == VertexKind::DeadEnd && adjacency.degree(v) == 1;
+    let drop: Vec<bool> = graph
+        .edges
+        .iter()
+        .map(|e| e.length < min_length && (dead_end(e.from) || dead_end(e.to)))
+        .collect();
+    let mut k = 0;
+    graph.edges.retain(|_| {
+        k += 1;
+        !drop[k - 1]
+    });
+    let adjacency = graph.adjacency();
+    let removed: Vec<bool> = (0..graph.vertices.len() as u32)
+        .map(|v| graph.vertices[v as usize].kind == VertexKind::DeadEnd && adjacency.degree(v) == 0)
+        .collect();
+    gaps::remove_vertices(graph, &removed);
 }
 
 /// Removes vertices that exactly two edge ends meet at (a crossing where a line only

@@ -74,21 +74,30 @@ use crate::surface::SampledSurface;
 #[derive(Debug, Clone, PartialEq)]
 pub struct FeatureOptions {
     /// Samples with crease measure (dimensionless, [`Curvature::crease`]) above this are line
-    /// candidates, > 0. Default 0.02 (the scenes give the same graphs from 0.005 to 0.05).
+    /// candidates, > 0. Default 0.3: on the relief scenes the ridge crests reach ~2 and
+    /// their concave feet ~0.3, so 0.3 keeps the crests only; a rounded box gives the same
+    /// graph from 0.03 to 0.3 (the test checks this factor 10).
     pub crease_threshold: f64,
     /// Shrinking neighbourhood: candidates within this graph distance, in ε, > 0.
     /// Default 1.5.
     pub shrink_radius: f64,
     /// Shrinking iterations (0 = no shrinking), ≤ 100. Default 3.
     pub shrink_iterations: usize,
-    /// Radius of the sphere-crossing test, in ε, > 0. Default 5 (paper).
+    /// Radius of the sphere-crossing test, in ε, > 0. Default 4 (paper: 5): the junction
+    /// blobs reach this far along each branch, so two junctions closer than about twice it
+    /// merge into one vertex; 4 separates the relief leaves' junctions (≥ 0.05 apart at
+    /// ε ≈ 0.005) where 5 merged some.
     pub sphere_radius: f64,
     /// Sphere crossings closer than this count once; also the snapping distance of gap
     /// closing, in ε, > 0. Default 1 (paper).
     pub crossing_merge: f64,
     /// Longest extension of a dead end along its tangent when closing gaps, in ε, ≥ 0
-    /// (0 = no gap closing). Default 4.
+    /// (0 = no gap closing). Default 8 (4 left about a third of the relief leaves with a
+    /// broken vein or outline).
     pub gap_extension: f64,
+    /// Edges shorter than this that end in a dead end (spurs, tiny isolated pieces) are
+    /// dropped, in ε, ≥ 0. Default 5 (the relief scenes' spurious spurs reach 4.3 ε).
+    pub min_spur_length: f64,
     /// Arc length over which end tangents are taken (finite differences), in ε, > 0.
     /// Default 3.
     pub tangent_length: f64,
@@ -111,12 +120,13 @@ pub struct FeatureOptions {
 impl Default for FeatureOptions {
     fn default() -> Self {
         FeatureOptions {
-            crease_threshold: 0.02,
+            crease_threshold: 0.3,
             shrink_radius: 1.5,
             shrink_iterations: 3,
-            sphere_radius: 5.0,
+            sphere_radius: 4.0,
             crossing_merge: 1.0,
-            gap_extension: 4.0,
+            gap_extension: 8.0,
+            min_spur_length: 5.0,
             tangent_length: 3.0,
             curve_window: 2.0,
             gaussian_threshold: 0.01,
@@ -144,6 +154,7 @@ impl FeatureOptions {
         check("sphere_radius", self.sphere_radius, false)?;
         check("crossing_merge", self.crossing_merge, false)?;
         check("gap_extension", self.gap_extension, true)?;
+        check("min_spur_length", self.min_spur_length, true)?;
         check("tangent_length", self.tangent_length, false)?;
         check("curve_window", self.curve_window, false)?;
         check("gaussian_threshold", self.gaussian_threshold, false)?;
