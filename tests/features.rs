@@ -372,3 +372,130 @@ fn relief_leaves_give_similar_subgraphs_and_distractors_differ() {
         }
     }
 }
+
+/// A flat square plate [−1, 1]² (normal +z) with a ridge of height `h` and half-width `w`
+/// along the circle of radius `radius` about the origin and along the x axis.
+fn circle_and_diameter(radius: f64, h: f64, w: f64, n: usize) -> SurfaceInput {
+    let height = |x: f64, y: f64| {
+        let d = ((x * x + y * y).sqrt() - radius).abs().min(y.abs());
+        h * (-(d / w).powi(2)).exp()
+    };
+    let step = 2.0 / (n - 1) as f64;
+    let positions: Vec<Point3<f64>> = (0..n * n)
+        .map(|i| {
+            let (x, y) = (-1.0 + (i % n) as f64 * step, -1.0 + (i / n) as f64 * step);
+            Point3::new(x, y, height(x, y))
+        })
+        .collect();
+    let mut triangles = Vec::new();
+    for j in 0..n - 1 {
+        for i in 0..n - 1 {
+            let v = (j * n + i) as u32;
+            let n = n as u32;
+            triangles.push([v, v + 1, v + n + 1]);
+            triangles.push([v, v + n + 1, v + n]);
+        }
+    }
+    SurfaceInput::from_mesh(positions, triangles).unwrap()
+}
+
+#[test]
+fn circle_arcs_have_signed_geodesic_curvature() {
+    // The diameter along x meets the circle (radius 0.5) in two crossings; the two half
+    // circles join the same pair of crossings and, walked from the lower vertex index to
+    // the higher, one turns left (κg = +1/R) and one right (−1/R) seen from +z.
+    let (radius, scale) = (0.5, 0.02);
+    let (s, k) = prepare(&circle_and_diameter(radius, 0.02, 0.02, 301), scale);
+    let g = features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
+    let on_circle = |p: &Point3<f64>| ((p.x * p.x + p.y * p.y).sqrt() - radius).abs() < 0.1;
+    let arcs: Vec<_> = g
+        .edges
+        .iter()
+        .filter(|e| e.length > 1.2 && e.polyline.iter().all(on_circle))
+        .collect();
+    assert_eq!(arcs.len(), 2, "{}", summary(&g));
+    // The two crossings (the detector leaves holes there, which gap closing must fill).
+    let crossings = g
+        .vertices
+        .iter()
+        .filter(|v| v.kind == VertexKind::Crossing)
+        .count();
+    assert_eq!(crossings, 2, "{}", summary(&g));
+    for e in arcs {
+        // 3% of the half-circle length πR: the end vertices sit within about an ε of the
+        // crossings (0.02 / 1.57 ≈ 1.3% per end).
+        let half = std::f64::consts::PI * radius;
+        assert!(
+            (e.length / half - 1.0).abs() < 0.03,
+            "length {} vs {half}",
+            e.length
+        );
+        let mid = e.polyline[e.polyline.len() / 2];
+        let (a, b) = (e.polyline[0], e.polyline[e.polyline.len() - 1]);
+        // Counter-clockwise (turning left) seen from +z when the middle lies right of the
+        // chord a → b.
+        let ccw = (b - a).cross(&(mid - a)).z < 0.0;
+        let expected = if ccw { 1.0 } else { -1.0 } / radius;
+        // 10%: shrinking pulls a curved line slightly inwards and the fits see its wobble.
+        assert!(
+            (e.curvature / expected - 1.0).abs() < 0.1,
+            "curvature {} vs {expected}",
+            e.curvature
+        );
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let (s, k) = prepare(&rounded_box(1.0, 0.06), 0.05);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut p = Progress::new(None, gisd::Stage::Features, Some(std::sync::Arc::new(pool)));
+        let opts = FeatureOptions::default();
+        (
+            features::extrinsic(&s, &k, &opts, &mut p).unwrap(),
+            features::intrinsic(&s, &k, &opts, &mut p).unwrap(),
+        )
+    };
+    assert!(run(1) == run(3));
+}
+
+#[test]
+fn bad_input_is_rejected() {
+    let (s, k) = prepare(&rounded_box(1.0, 0.06), 0.05);
+    let mut p = Progress::none();
+    let err = features::extrinsic(&s, &k[1..], &FeatureOptions::default(), &mut p);
+    assert!(matches!(err, Err(gisd::Error::InvalidArgument(_))));
+    for opts in [
+        FeatureOptions {
+            crease_threshold: f64::NAN,
+            ..FeatureOptions::default()
+        },
+        FeatureOptions {
+            sphere_radius: 0.0,
+            ..FeatureOptions::default()
+        },
+        FeatureOptions {
+            scales: Vec::new(),
+            ..FeatureOptions::default()
+        },
+        FeatureOptions {
+            peak_neighbours: 0,
+            ..FeatureOptions::default()
+        },
+    ] {
+        let err = features::intrinsic(&s, &k, &opts, &mut p);
+        assert!(
+            matches!(err, Err(gisd::Error::InvalidArgument(_))),
+            "{opts:?}"
+        );
+    }
+    // Cancellation from the progress callback.
+    let mut cancel = |_: gisd::Stage, _: f64| false;
+    let mut p = Progress::new(Some(&mut cancel), gisd::Stage::Features, None);
+    let err = features::extrinsic(&s, &k, &FeatureOptions::default(), &mut p);
+    assert_eq!(err, Err(gisd::Error::Cancelled));
+}

@@ -1,5 +1,9 @@
-//! Gap closing (paper §4.1 "Additional edges"): a dead end near another line is extended
-//! along its tangent until it hits that line, which gets a new crossing there.
+//! Gap closing (paper §4.1 "Additional edges"). First, dead ends facing each other across
+//! a gap (within `gap_extension`·ε, each in front of the other) are merged into one vertex
+//! at their centroid — a crossing when three or more meet (the detector often leaves an
+//! X-junction as four dead ends around a hole), a join of one line otherwise. Then every
+//! remaining dead end is extended along its tangent until it hits another line, which gets
+//! a new crossing there.
 
 use nalgebra::{Point3, Vector3};
 
@@ -28,6 +32,7 @@ pub(super) fn close(ctx: &Context, opts: &FeatureOptions, graph: &mut FeatureGra
     if opts.gap_extension <= 0.0 || graph.edges.is_empty() {
         return;
     }
+    join_facing_dead_ends(ctx, opts, graph);
     let hits = find_hits(ctx, opts, graph);
     if hits.is_empty() {
         return;
@@ -48,20 +53,13 @@ fn find_hits(ctx: &Context, opts: &FeatureOptions, graph: &FeatureGraph) -> Vec<
         }
     }
     let index = PointIndex::new(&points);
-    let adjacency = graph.adjacency();
     let snap = opts.crossing_merge * ctx.scale;
     let step = STEP * snap;
     let steps = (opts.gap_extension * ctx.scale / step).ceil() as usize;
     let mut found = Vec::new();
     let mut buffer = Vec::new();
-    for (v, vertex) in graph.vertices.iter().enumerate() {
-        let out = adjacency.out_edges(v as u32);
-        if vertex.kind != VertexKind::DeadEnd || out.len() != 1 {
-            continue;
-        }
-        let own = out[0];
-        let edge = &graph.edges[own.edge as usize];
-        let direction = -edge.tangents[if own.forward { 0 } else { 1 }];
+    for (v, own, _, direction) in open_ends(graph) {
+        let vertex = &graph.vertices[v as usize];
         let mut march = Vec::new();
         let (mut x, mut normal) = (vertex.position, vertex.normal);
         for _ in 0..steps {
@@ -73,11 +71,11 @@ fn find_hits(ctx: &Context, opts: &FeatureOptions, graph: &FeatureGraph) -> Vec<
             let hit = index
                 .within(&x, snap)
                 .into_iter()
-                .find(|nb| owner[nb.index as usize].0 != own.edge);
+                .find(|nb| owner[nb.index as usize].0 as usize != own);
             if let Some(nb) = hit {
                 let (edge, point) = owner[nb.index as usize];
                 found.push(Hit {
-                    vertex: v as u32,
+                    vertex: v,
                     edge,
                     point,
                     march,
@@ -183,34 +181,163 @@ fn extend_dead_ends(
         if other == t || t == hit.vertex || removed[t as usize] {
             continue;
         }
-        let end = graph.vertices[t as usize];
-        // The extension from the dead end to the hit vertex.
-        let mut tail = Line {
-            path: Vec::new(),
-            polyline: Vec::new(),
-            normals: Vec::new(),
-        };
-        for &(p, n) in &hit.march {
-            let sample = ctx.mls.index.nearest(&p).map_or(end.sample, |nb| nb.index);
-            tail.path.push(sample);
-            tail.polyline.push(p);
-            tail.normals.push(n);
-        }
-        tail.path.push(end.sample);
-        tail.polyline.push(end.position);
-        tail.normals.push(end.normal);
-        // The edge from `other` to the dead end, then on to the hit vertex.
-        let mut line = Line::of(edge, forward);
-        let mut length = edge.length;
-        let mut last = *line.polyline.last().expect("a line is not empty");
-        for p in &tail.polyline {
-            length += (p - last).norm();
-            last = *p;
-        }
-        line.extend(&tail, 0);
-        graph.edges[e] = annotate::edge(ctx, opts, [other, t], line, length);
+        extend_edge(ctx, opts, graph, e, forward, &hit.march, t);
         removed[hit.vertex as usize] = true;
         kept[t as usize] = true;
+    }
+    remove_vertices(graph, &removed);
+}
+
+/// Replaces edge `e`'s dead-end side (its `from` when `forward`) by a continuation through
+/// `march` (positions and normals) to vertex `t`.
+fn extend_edge(
+    ctx: &Context,
+    opts: &FeatureOptions,
+    graph: &mut FeatureGraph,
+    e: usize,
+    forward: bool,
+    march: &[(Point3<f64>, Vector3<f64>)],
+    t: u32,
+) {
+    let edge = &graph.edges[e];
+    let other = if forward { edge.to } else { edge.from };
+    let end = graph.vertices[t as usize];
+    let mut tail = Line {
+        path: Vec::new(),
+        polyline: Vec::new(),
+        normals: Vec::new(),
+    };
+    for &(p, n) in march {
+        let sample = ctx.mls.index.nearest(&p).map_or(end.sample, |nb| nb.index);
+        tail.path.push(sample);
+        tail.polyline.push(p);
+        tail.normals.push(n);
+    }
+    tail.path.push(end.sample);
+    tail.polyline.push(end.position);
+    tail.normals.push(end.normal);
+    // The edge from `other` to the dead end, then on to `t`.
+    let mut line = Line::of(edge, forward);
+    let mut length = edge.length;
+    let mut last = *line.polyline.last().expect("a line is not empty");
+    for p in &tail.polyline {
+        length += (p - last).norm();
+        last = *p;
+    }
+    line.extend(&tail, 0);
+    graph.edges[e] = annotate::edge(ctx, opts, [other, t], line, length);
+}
+
+/// The points strictly between `a` (normal `normal`) and `b` at steps of about `step`,
+/// projected onto the MLS surface, with their normals.
+fn straight_march(
+    ctx: &Context,
+    a: &Point3<f64>,
+    normal: &Vector3<f64>,
+    b: &Point3<f64>,
+    step: f64,
+) -> Vec<(Point3<f64>, Vector3<f64>)> {
+    let count = ((b - a).norm() / step).ceil() as usize;
+    let mut buffer = Vec::new();
+    let mut n = *normal;
+    (1..count)
+        .map(|i| {
+            let q = a + (b - a) * (i as f64 / count as f64);
+            let (p, m) = ctx.mls.project(&q, &n, &mut buffer).unwrap_or((q, n));
+            n = m;
+            (p, m)
+        })
+        .collect()
+}
+
+/// The dead ends of degree 1 with their edge, whether they are its `from`, and their
+/// outward direction (away from the edge).
+fn open_ends(graph: &FeatureGraph) -> Vec<(u32, usize, bool, Vector3<f64>)> {
+    let adjacency = graph.adjacency();
+    (0..graph.vertices.len() as u32)
+        .filter_map(|v| {
+            let &[own] = adjacency.out_edges(v) else {
+                return None;
+            };
+            (graph.vertices[v as usize].kind == VertexKind::DeadEnd).then(|| {
+                let edge = &graph.edges[own.edge as usize];
+                let inward = edge.tangents[if own.forward { 0 } else { 1 }];
+                (v, own.edge as usize, own.forward, -inward)
+            })
+        })
+        .collect()
+}
+
+/// Merges groups of dead ends that face each other across a gap into one vertex each.
+fn join_facing_dead_ends(ctx: &Context, opts: &FeatureOptions, graph: &mut FeatureGraph) {
+    let ends = open_ends(graph);
+    if ends.len() < 2 {
+        return;
+    }
+    let reach = opts.gap_extension * ctx.scale;
+    let position = |k: usize| graph.vertices[ends[k].0 as usize].position;
+    let points: Vec<Point3<f64>> = (0..ends.len()).map(position).collect();
+    let index = PointIndex::new(&points);
+    // Union-find over the dead ends.
+    let mut parent: Vec<usize> = (0..ends.len()).collect();
+    fn root(parent: &mut [usize], mut k: usize) -> usize {
+        while parent[k] != k {
+            parent[k] = parent[parent[k]];
+            k = parent[k];
+        }
+        k
+    }
+    for i in 0..ends.len() {
+        for nb in index.within(&points[i], reach) {
+            let j = nb.index as usize;
+            let gap = points[j] - points[i];
+            if j > i && ends[i].3.dot(&gap) > 0.0 && ends[j].3.dot(&-gap) > 0.0 {
+                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                parent[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    let mut groups: Vec<Vec<usize>> = vec![Vec::new(); ends.len()];
+    for k in 0..ends.len() {
+        let r = root(&mut parent, k);
+        groups[r].push(k);
+    }
+    let step = STEP * opts.crossing_merge * ctx.scale;
+    let mut removed = vec![false; graph.vertices.len()];
+    for group in groups.iter().filter(|g| g.len() >= 2) {
+        let sum = group
+            .iter()
+            .fold(Vector3::zeros(), |acc, &k| acc + points[k].coords);
+        let centroid = Point3::from(sum / group.len() as f64);
+        let first = graph.vertices[ends[group[0]].0 as usize];
+        let mut buffer = Vec::new();
+        let (at, normal) = ctx
+            .mls
+            .project(&centroid, &first.normal, &mut buffer)
+            .unwrap_or((centroid, first.normal));
+        graph.vertices.push(FeatureVertex {
+            position: at,
+            sample: ctx
+                .mls
+                .index
+                .nearest(&at)
+                .map_or(first.sample, |nb| nb.index),
+            kind: VertexKind::Crossing,
+            sign: 0,
+            normal,
+            scale: ctx.scale,
+        });
+        removed.push(false);
+        let t = graph.vertices.len() as u32 - 1;
+        for &k in group {
+            let (v, e, _, _) = ends[k];
+            let vertex = graph.vertices[v as usize];
+            // An earlier member may have been the edge's other end and turned it around.
+            let forward = graph.edges[e].from == v;
+            let march = straight_march(ctx, &vertex.position, &vertex.normal, &at, step);
+            extend_edge(ctx, opts, graph, e, forward, &march, t);
+            removed[v as usize] = true;
+        }
     }
     remove_vertices(graph, &removed);
 }
