@@ -499,3 +499,26 @@ fn bad_input_is_rejected() {
     let err = features::extrinsic(&s, &k, &FeatureOptions::default(), &mut p);
     assert_eq!(err, Err(gisd::Error::Cancelled));
 }
+
+#[test]
+fn scales_are_combined_side_by_side() {
+    // At ε and 2ε the rounded box gives its 8 corners each; the combined graph holds both,
+    // and no edge joins vertices of different scales.
+    let scale = 0.05;
+    let (s, k) = prepare(&rounded_box(1.0, 0.06), scale);
+    let opts = FeatureOptions {
+        scales: vec![1.0, 2.0],
+        ..FeatureOptions::default()
+    };
+    let g = features::extrinsic(&s, &k, &opts, &mut Progress::none()).unwrap();
+    for eps in [scale, 2.0 * scale] {
+        let count = g.vertices.iter().filter(|v| v.scale == eps).count();
+        assert_eq!(count, 8, "at {eps}: {}", summary(&g));
+    }
+    for e in &g.edges {
+        assert_eq!(
+            g.vertices[e.from as usize].scale,
+            g.vertices[e.to as usize].scale
+        );
+    }
+}

@@ -57,7 +57,7 @@ fn find_hits(ctx: &Context, opts: &FeatureOptions, graph: &FeatureGraph) -> Vec<
     let step = STEP * snap;
     let steps = (opts.gap_extension * ctx.scale / step).ceil() as usize;
     let mut found = Vec::new();
-    let mut buffer = Vec::new();
+    let (mut buffer, mut near) = (Vec::new(), Vec::new());
     for (v, own, _, direction) in open_ends(graph) {
         let vertex = &graph.vertices[v as usize];
         let mut march = Vec::new();
@@ -68,9 +68,9 @@ fn find_hits(ctx: &Context, opts: &FeatureOptions, graph: &FeatureGraph) -> Vec<
                 .mls
                 .project(&ahead, &normal, &mut buffer)
                 .unwrap_or((ahead, normal));
-            let hit = index
-                .within(&x, snap)
-                .into_iter()
+            index.within_into(&x, snap, &mut near);
+            let hit = near
+                .iter()
                 .find(|nb| owner[nb.index as usize].0 as usize != own);
             if let Some(nb) = hit {
                 let (edge, point) = owner[nb.index as usize];

@@ -4,7 +4,10 @@
 //! **Extrinsic** ([`extrinsic`]), per scale:
 //! 1. *Classification:* samples whose scale-normalised crease measure
 //!    ([`Curvature::crease`], positive on ridges and valleys) exceeds `crease_threshold`
-//!    are line candidates.
+//!    are line candidates. Ridge candidates (κ1 > 0) and valley candidates (κ1 < 0) are
+//!    processed separately and their graphs kept side by side: an embossed ridge is flanked
+//!    by two weaker valleys at its foot, which would otherwise merge with it into one wide
+//!    band.
 //! 2. *Shrinking:* each candidate moves to the centroid of the candidates within graph
 //!    distance `shrink_radius`·ε (over the topology graph restricted to candidates; the
 //!    neighbourhoods are found once), and is projected back onto the MLS surface
@@ -24,11 +27,19 @@
 //!    vertices are joined by the shortest path through the meeting edge. Two vertices may be
 //!    joined more than once (e.g. the two arcs of a circle through two crossings) when the
 //!    meeting points are more than `sphere_radius`·ε apart.
-//! 6. *Additional edges:* a dead end is extended along its tangent by up to
-//!    `gap_extension`·ε; when the extension comes within `crossing_merge`·ε of another edge,
-//!    the dead end is removed, its edge continued to the hit point, and the hit edge split
-//!    there by a new crossing (or joined to the hit edge's end vertex when that is within
-//!    `sphere_radius`·ε).
+//! 6. *Additional edges:* dead ends facing each other across a gap (within
+//!    `gap_extension`·ε, each in front of the other's tangent) merge into one vertex at their
+//!    centroid — a crossing where three or more meet (the detector tends to leave an
+//!    X-junction as four dead ends around a hole); then every other dead end is extended
+//!    along its tangent by up to `gap_extension`·ε, and when the extension comes within
+//!    `crossing_merge`·ε of another edge, the dead end is removed, its edge continued to the
+//!    hit point, and the hit edge split there by a new crossing (or joined to the hit edge's
+//!    end vertex when that is within `sphere_radius`·ε of arc length).
+//! 7. *Clean-up:* edges shorter than `min_spur_length`·ε that end in a dead end are
+//!    dropped; vertices left with exactly two edge ends are dissolved (their edges joined).
+//!
+//! A closed line without any junction or end (a lone circle) has no vertex and gives no
+//! edge.
 //!
 //! **Intrinsic** ([`intrinsic`]): samples whose scale-normalised Gaussian curvature |K|·ε²
 //! exceeds `gaussian_threshold` and is the largest within `peak_separation`·ε are peaks
