@@ -5,7 +5,8 @@
 //! ```
 //!
 //! Options: `sphere` (sphere_radius), `shrink` (shrink_radius), `iterations`, `gap`
-//! (gap_extension), `gauss` (gaussian_threshold), `scale` (multiplier of the automatic ε).
+//! (gap_extension), `spur` (min_spur_length), `gauss` (gaussian_threshold), `scale`
+//! (multiplier of the automatic ε), `seed` (sampling seed).
 //!
 //! For each scene: sample count, ε, line points, vertex and edge counts by kind, the
 //! vertex-degree histogram, and for every ground-truth instance and distractor the feature
@@ -27,6 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         opts.crease_threshold = t.parse()?;
     }
     let mut scale_factor = 1.0;
+    let mut seed = 0;
     let mut names: Vec<&str> = Vec::new();
     for arg in args.iter().skip(2) {
         match arg.split_once('=') {
@@ -37,6 +39,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("spur", v)) => opts.min_spur_length = v.parse()?,
             Some(("gauss", v)) => opts.gaussian_threshold = v.parse()?,
             Some(("scale", v)) => scale_factor = v.parse()?,
+            Some(("seed", v)) => seed = v.parse()?,
             Some((k, _)) => return Err(format!("unknown option {k}").into()),
             None => names.push(arg),
         }
@@ -58,7 +61,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let sampling = SamplingOptions::default();
         let scale = surface::auto_scale(&input, &sampling) * scale_factor;
         let start = std::time::Instant::now();
-        let s = surface::sample(&input, scale, 0, &sampling, &mut Progress::none())?;
+        let s = surface::sample(&input, scale, seed, &sampling, &mut Progress::none())?;
         let k = curvature::estimate(
             &s.positions,
             &s.normals,

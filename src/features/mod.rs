@@ -284,7 +284,8 @@ pub struct FeatureGraph {
     pub vertices: Vec<FeatureVertex>,
     /// Lines between them.
     pub edges: Vec<FeatureEdge>,
-    /// Sample index of every feature-line point (extrinsic; empty for intrinsic graphs).
+    /// Sample index of every feature-line point (extrinsic; empty for intrinsic graphs), per
+    /// scale and per kind (ridges, then valleys), so a sample may appear more than once.
     pub line_points: Vec<u32>,
     /// Shrunk position of every feature-line point, model units (parallel to
     /// `line_points`).
