@@ -16,6 +16,7 @@
 pub mod curvature;
 pub mod error;
 pub mod evaluation;
+pub mod features;
 pub mod ffi;
 pub mod io;
 pub mod output;
