@@ -3,6 +3,9 @@
 //! error, parameter versioning, progress and cancellation, and an end-to-end run on an
 //! icosphere.
 
+#[path = "common/surface_shapes.rs"]
+mod surface_shapes;
+
 use std::ffi::{c_int, c_void, CStr};
 use std::ptr::{null, null_mut};
 
@@ -37,74 +40,12 @@ fn check(status: gisd_status, expected: gisd_status, needle: &str) {
     }
 }
 
-/// An icosahedron subdivided `levels` times, projected onto the sphere of radius `r`;
-/// counter-clockwise seen from outside.
-fn icosphere(levels: usize, r: f64) -> (Vec<f64>, Vec<u32>) {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut v: Vec<[f64; 3]> = vec![
-        [-1.0, t, 0.0],
-        [1.0, t, 0.0],
-        [-1.0, -t, 0.0],
-        [1.0, -t, 0.0],
-        [0.0, -1.0, t],
-        [0.0, 1.0, t],
-        [0.0, -1.0, -t],
-        [0.0, 1.0, -t],
-        [t, 0.0, -1.0],
-        [t, 0.0, 1.0],
-        [-t, 0.0, -1.0],
-        [-t, 0.0, 1.0],
-    ];
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut midpoints = std::collections::HashMap::new();
-        let mut mid = |a: u32, b: u32, v: &mut Vec<[f64; 3]>| {
-            *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                let (p, q) = (v[a as usize], v[b as usize]);
-                v.push([
-                    (p[0] + q[0]) / 2.0,
-                    (p[1] + q[1]) / 2.0,
-                    (p[2] + q[2]) / 2.0,
-                ]);
-                (v.len() - 1) as u32
-            })
-        };
-        let mut next = Vec::with_capacity(4 * f.len());
-        for &[a, b, c] in &f {
-            let (ab, bc, ca) = (mid(a, b, &mut v), mid(b, c, &mut v), mid(c, a, &mut v));
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        f = next;
-    }
-    let xyz = v
-        .iter()
-        .flat_map(|p| {
-            let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-            p.map(|c| c * r / n)
-        })
-        .collect();
-    (xyz, f.into_iter().flatten().collect())
+/// The shared test icosphere (`levels` subdivisions, radius `r`, counter-clockwise seen
+/// from outside) as the flat arrays the C API takes.
+fn icosphere(levels: u32, r: f64) -> (Vec<f64>, Vec<u32>) {
+    let m = surface_shapes::icosphere(r, levels);
+    let xyz = m.positions.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    (xyz, m.triangles.into_iter().flatten().collect())
 }
 
 fn mesh(xyz: &[f64], triangles: &[u32]) -> (gisd_status, *mut gisd_surface) {
