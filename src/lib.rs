@@ -16,7 +16,9 @@
 pub mod curvature;
 pub mod error;
 pub mod evaluation;
+pub mod features;
 pub mod ffi;
+pub mod io;
 pub mod output;
 pub mod params;
 pub mod pipeline;
