@@ -44,13 +44,13 @@ struct AnalyticCase {
 // gtest prints parameters in ctest's test names: the name alone, not the struct's bytes.
 void PrintTo(const AnalyticCase &c, std::ostream *os) { *os << c.name; }
 
-class AnalyticMeshes : public ::testing::TestWithParam<AnalyticCase> {};
+class AnalyticCurvature : public ::testing::TestWithParam<AnalyticCase> {};
 
 // The same vertices (and OpenMesh's vertex normals) as a point cloud: gisd fits the very
 // points CGAL fits, and must be at least as accurate as CGAL at the same support. Measured
 // (mean |error| k_max, k_min; CGAL vs gisd): sphere 1.22e-3, 1.11e-3 vs 9.0e-4, 8.4e-4;
 // cylinder 2.68e-3, 1.8e-5 vs 2.41e-3, 3e-16; torus 2.33e-2, 9.1e-3 vs 2.08e-2, 1.1e-3.
-TEST_P(AnalyticMeshes, OnTheSamePointsGisdIsAtLeastAsAccurateAsCgal) {
+TEST_P(AnalyticCurvature, OnTheSamePointsGisdIsAtLeastAsAccurateAsCgal) {
   const AnalyticShape shape = GetParam().make();
   const Mesh mesh = round_trip_off(shape.mesh, shape.name);
   ASSERT_EQ(mesh.n_vertices(), shape.mesh.n_vertices());
@@ -78,7 +78,7 @@ TEST_P(AnalyticMeshes, OnTheSamePointsGisdIsAtLeastAsAccurateAsCgal) {
 // issue's "not larger than CGAL's" is NOT met on this path; the bounds below are the
 // measured errors plus 25 % (sampling is seeded, the margin covers other seeds), so a
 // regression of the mesh path still fails.
-TEST_P(AnalyticMeshes, MeshPathErrorIsBoundedBySamplingRipple) {
+TEST_P(AnalyticCurvature, MeshPathErrorIsBoundedBySamplingRipple) {
   const AnalyticShape shape = GetParam().make();
   const Mesh mesh = round_trip_off(shape.mesh, shape.name);
   const MeshArrays arrays = to_arrays(mesh);
@@ -92,7 +92,7 @@ TEST_P(AnalyticMeshes, MeshPathErrorIsBoundedBySamplingRipple) {
 }
 
 INSTANTIATE_TEST_SUITE_P(
-    Shapes, AnalyticMeshes,
+    Shapes, AnalyticCurvature,
     ::testing::Values(AnalyticCase{"sphere", [] { return cube_sphere(58); }, 2.0e-2, 2.0e-2},
                       AnalyticCase{"cylinder", [] { return cylinder(180, 112); }, 2.2e-2, 2.4e-2},
                       AnalyticCase{"torus", [] { return torus_1_03(260, 78); }, 4.8e-2, 4.2e-2}),
@@ -107,9 +107,9 @@ struct MeshCase {
 
 void PrintTo(const MeshCase &c, std::ostream *os) { *os << c.name; }
 
-class CgalMeshes : public ::testing::TestWithParam<MeshCase> {};
+class CgalMeshCurvature : public ::testing::TestWithParam<MeshCase> {};
 
-TEST_P(CgalMeshes, CurvaturesAndDirectionsAgreeWithCgal) {
+TEST_P(CgalMeshCurvature, CurvaturesAndDirectionsAgreeWithCgal) {
   const MeshCase &param = GetParam();
   const Mesh mesh = read_mesh(cgal_data(std::string("meshes/") + param.name + ".off"));
   const MeshArrays arrays = to_arrays(mesh);
@@ -141,7 +141,7 @@ TEST_P(CgalMeshes, CurvaturesAndDirectionsAgreeWithCgal) {
 // (fandisk 0.88, 0.86; armadillo 0.87, 0.87; elephant 0.55, 0.75), so it is not the mesh
 // sampling alone. The elephant has 2.8k vertices over thin parts: CGAL's 24 neighbours there
 // probably span a larger radius than the mean r24 that sets gisd's fixed-radius support.
-INSTANTIATE_TEST_SUITE_P(Data, CgalMeshes,
+INSTANTIATE_TEST_SUITE_P(Data, CgalMeshCurvature,
                          ::testing::Values(MeshCase{"fandisk", 0.74, 0.75},
                                            MeshCase{"armadillo", 0.80, 0.82},
                                            MeshCase{"elephant", 0.45, 0.67}),
