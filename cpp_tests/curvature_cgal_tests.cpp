@@ -36,12 +36,12 @@ void print_support(const char *what, const MeshArrays &arrays, const CgalResult 
 struct AnalyticCase {
   const char *name;
   AnalyticShape (*make)();
-  // Bound on the mean |error| of gisd's mesh path (k_max, k_min), see below.
-  double mesh_bound_max;
-  double mesh_bound_min;
+  // Bounds on gisd's mesh-path mean |error| as a multiple of CGAL's (k_max, k_min); 1 is the
+  // issue's target, see below.
+  double mesh_ratio_max;
+  double mesh_ratio_min;
 };
 
-// gtest prints parameters in ctest's test names: the name alone, not the struct's bytes.
 void PrintTo(const AnalyticCase &c, std::ostream *os) { *os << c.name; }
 
 class AnalyticCurvature : public ::testing::TestWithParam<AnalyticCase> {};
@@ -67,35 +67,36 @@ TEST_P(AnalyticCurvature, OnTheSamePointsGisdIsAtLeastAsAccurateAsCgal) {
   EXPECT_LE(g.k_min, c.k_min);
 }
 
-// Through gisd_surface_from_mesh gisd fits its Poisson-disk samples of the flat triangles,
-// not the vertices: they lie up to h²κ/8 inside the true surface (h the edge length), a
-// systematic ripple of the triangulation that CGAL, fitting only vertices on the surface,
-// never sees. At the same support it makes gisd's error 2–15× CGAL's (measured, k_max and
-// k_min: sphere 1.63e-2, 1.56e-2; cylinder 1.76e-2, 1.93e-2; torus 3.80e-2, 3.32e-2; a
-// wider ε = r24 trades ripple for bias: k_max sphere 6.6e-3, cylinder 1.2e-2, torus
-// 9.6e-2), and it does not shrink under refinement at a fixed ε/h (1M-vertex sphere:
-// 1.56e-2, while CGAL's falls to 3.1e-4; see scripts/bench-curvature.sh). The
-// issue's "not larger than CGAL's" is NOT met on this path; the bounds below are the
-// measured errors plus 25 % (sampling is seeded, the margin covers other seeds), so a
-// regression of the mesh path still fails.
-TEST_P(AnalyticCurvature, MeshPathErrorIsBoundedBySamplingRipple) {
+// Through gisd_surface_from_mesh gisd fits its Poisson-disk samples, not the vertices. On
+// the flat triangles they would lie up to h²κ/8 inside the true surface, a ripple that made
+// gisd's error 2–15× CGAL's (k_max, k_min: sphere 1.63e-2, 1.56e-2; cylinder 1.76e-2,
+// 1.93e-2; torus 3.80e-2, 3.32e-2; not shrinking under refinement at fixed ε/h). gisd now
+// places them on the Phong-tessellated triangles (src/surface/poisson.rs). Measured (k_max,
+// k_min; gisd vs CGAL): sphere 9.6e-4, 8.4e-4 vs 1.22e-3, 1.11e-3; torus 2.328e-2, 3.6e-3 vs
+// 2.335e-2, 9.1e-3 — the "not larger than CGAL's" is met and asserted (ratio 1;
+// sampling is seeded and thread-count independent, so the thin torus k_max margin is
+// stable). The cylinder still misses it: 2.80e-3, 5.8e-5 vs 2.68e-3, 1.8e-5 (ratios 1.04 and
+// 3.2; k_min's absolute error is 3e-5 of κ_max = 2); its bounds are those ratios plus 25 %.
+TEST_P(AnalyticCurvature, MeshPathIsAtLeastAsAccurateAsCgal) {
   const AnalyticShape shape = GetParam().make();
   const Mesh mesh = round_trip_off(shape.mesh, shape.name);
   const MeshArrays arrays = to_arrays(mesh);
   const CgalResult cgal = cgal_jet_fitting(arrays.xyz, vertex_normals(mesh), kCgalNeighbours);
   const GisdResult gisd = gisd_mesh_curvature(arrays, matching_scale(cgal), 0);
   print_support(shape.name.c_str(), arrays, cgal, gisd);
+  const MeanError c = mean_error(shape, cgal.values);
   const MeanError g = mean_error(shape, gisd.values);
-  std::cout << "  mesh path mean |error| k_max " << g.k_max << ", k_min " << g.k_min << "\n";
-  EXPECT_LE(g.k_max, GetParam().mesh_bound_max);
-  EXPECT_LE(g.k_min, GetParam().mesh_bound_min);
+  std::cout << "  mesh path mean |error| k_max: CGAL " << c.k_max << ", gisd " << g.k_max
+            << "; k_min: CGAL " << c.k_min << ", gisd " << g.k_min << "\n";
+  EXPECT_LE(g.k_max, GetParam().mesh_ratio_max * c.k_max);
+  EXPECT_LE(g.k_min, GetParam().mesh_ratio_min * c.k_min);
 }
 
 INSTANTIATE_TEST_SUITE_P(
     Shapes, AnalyticCurvature,
-    ::testing::Values(AnalyticCase{"sphere", [] { return cube_sphere(58); }, 2.0e-2, 2.0e-2},
-                      AnalyticCase{"cylinder", [] { return cylinder(180, 112); }, 2.2e-2, 2.4e-2},
-                      AnalyticCase{"torus", [] { return torus_1_03(260, 78); }, 4.8e-2, 4.2e-2}),
+    ::testing::Values(AnalyticCase{"sphere", [] { return cube_sphere(58); }, 1.0, 1.0},
+                      AnalyticCase{"cylinder", [] { return cylinder(180, 112); }, 1.3, 4.0},
+                      AnalyticCase{"torus", [] { return torus_1_03(260, 78); }, 1.0, 1.0}),
     [](const auto &info) { return std::string(info.param.name); });
 
 struct MeshCase {
@@ -134,17 +135,20 @@ TEST_P(CgalMeshCurvature, CurvaturesAndDirectionsAgreeWithCgal) {
 }
 
 // The target is Pearson >= 0.9; it is NOT met and the bounds are the measured values
-// minus 0.05. Measured at ε = r24/2 (k_max, k_min): fandisk 0.79, 0.80; armadillo 0.85,
-// 0.87; elephant 0.50, 0.72; median direction angles 5.3°, 4.2°, 8.5° (target <= 10° met).
-// Investigated: no ε in [0.35, 1]·r24 and no k in {16, 24, 48} reaches 0.9 (best: fandisk
-// 0.88, armadillo 0.90 at k = 16); gisd on the vertices as a point cloud does about as well
-// (fandisk 0.88, 0.86; armadillo 0.87, 0.87; elephant 0.55, 0.75), so it is not the mesh
-// sampling alone. The elephant has 2.8k vertices over thin parts: CGAL's 24 neighbours there
-// probably span a larger radius than the mean r24 that sets gisd's fixed-radius support.
+// minus 0.05. Measured at ε = r24/2 (k_max, k_min), Phong-placed samples: fandisk 0.78, 0.80;
+// armadillo 0.87, 0.88; elephant 0.55, 0.73; median direction angles 5.2°, 4.1°, 7.7°
+// (target <= 10° met and asserted). Flat samples gave 0.79, 0.80; 0.85, 0.87; 0.50, 0.72, so
+// the mesh sampling was not what limits these. Fandisk reaches 0.91, 0.93 only with a crease
+// angle >= 60°, which rounds its 90° edges the way CGAL's vertex jets do; the default 30°
+// keeps them sharp for the crease detector (30° and 40° measure the same). Earlier
+// investigation: no ε in [0.35, 1]·r24 and no k in {16, 24, 48} reaches 0.9, and gisd on the
+// vertices as a point cloud does about as well (fandisk 0.88, 0.86; armadillo 0.87, 0.87;
+// elephant 0.55, 0.75). The elephant has 2.8k vertices over thin parts: CGAL's 24 neighbours
+// there probably span a larger radius than the mean r24 that sets gisd's fixed-radius support.
 INSTANTIATE_TEST_SUITE_P(Data, CgalMeshCurvature,
-                         ::testing::Values(MeshCase{"fandisk", 0.74, 0.75},
-                                           MeshCase{"armadillo", 0.80, 0.82},
-                                           MeshCase{"elephant", 0.45, 0.67}),
+                         ::testing::Values(MeshCase{"fandisk", 0.73, 0.75},
+                                           MeshCase{"armadillo", 0.82, 0.83},
+                                           MeshCase{"elephant", 0.50, 0.68}),
                          [](const auto &info) { return std::string(info.param.name); });
 
 }  // namespace

@@ -662,9 +662,10 @@ fn icosphere_end_to_end() {
         let nrm = std::slice::from_raw_parts(nrm, 3 * n);
         for (q, m) in p.chunks(3).zip(nrm.chunks(3)) {
             let r = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
-            // Samples lie on the flat triangles, inside the sphere by at most the sagitta
-            // of the level-5 icosphere's faces (edge ≈ 0.038: sagitta < 3e-4).
-            assert!((0.9995..=1.0 + 1e-12).contains(&r), "sample radius {r}");
+            // Samples lie on the Phong triangles: the flat faces' sagitta (level-5
+            // icosphere, edge ≈ 0.038: < 3e-4) is cancelled to second order, leaving a
+            // residual ≈ 20× smaller (tests/surface.rs measures it); 1e-4 leaves margin.
+            assert!((r - 1.0).abs() < 1e-4, "sample radius {r}");
             // Outward unit normal: face normals of such a fine mesh are within ~4° of radial.
             let dot = (q[0] * m[0] + q[1] * m[1] + q[2] * m[2]) / r;
             assert!(dot > 0.99, "normal·radial = {dot}");

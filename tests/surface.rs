@@ -154,13 +154,17 @@ fn invalid_meshes_are_rejected_with_their_variant() {
 fn invalid_options_and_scales_are_rejected() {
     let input = mesh_input(&grid(1.0, 4));
     type Spoil = fn(&mut SamplingOptions);
-    let bad_options: [(&str, Spoil); 6] = [
+    let bad_options: [(&str, Spoil); 8] = [
         ("mesh_spacing", |o| o.mesh_spacing = 0.0),
         ("min_spacing", |o| o.min_spacing = f64::NAN),
         ("topology_k", |o| o.topology_k = 0),
         ("topology_max_edge", |o| o.topology_max_edge = -1.0),
         ("normal_k", |o| o.normal_k = 2),
         ("auto_scale_factor", |o| o.auto_scale_factor = f64::INFINITY),
+        ("crease_angle_degrees", |o| o.crease_angle_degrees = 90.0),
+        ("crease_angle_degrees", |o| {
+            o.crease_angle_degrees = f64::NAN
+        }),
     ];
     for (field, spoil) in bad_options {
         let mut opts = SamplingOptions::default();
@@ -644,4 +648,63 @@ fn timing_million_vertex_mesh() {
         "  longest time between two progress reports: {:?}, ending at {:.3}",
         longest_gap.0, longest_gap.1
     );
+}
+
+#[test]
+fn poisson_samples_lie_on_the_phong_surface_of_a_sphere() {
+    // Level 3 (edges ≈ 0.13): the flat triangles' centroids lie up to 4.5e-3 inside the
+    // unit sphere (the h²κ/8 sag). Phong placement with the vertex normals (exact on the
+    // sphere) cancels the quadratic part of it; measured: samples at most 2.0e-4 and on
+    // average 4.5e-5 off the sphere, normals within 0.3° of the radial direction.
+    let m = icosphere(1.0, 3);
+    let flat_sag = m
+        .triangles
+        .iter()
+        .map(|t| {
+            let c: Vector3<f64> = t.iter().map(|&v| m.positions[v as usize].coords).sum();
+            1.0 - c.norm() / 3.0
+        })
+        .fold(0.0, f64::max);
+    let s = sample_at(&mesh_input(&m), scale_for_radius(0.02), 3);
+    let off: Vec<f64> = s
+        .positions
+        .iter()
+        .map(|p| (p.coords.norm() - 1.0).abs())
+        .collect();
+    let max_off = off.iter().copied().fold(0.0, f64::max);
+    let mean_off = off.iter().sum::<f64>() / off.len() as f64;
+    println!(
+        "flat sag {flat_sag:.3e}; samples off the sphere: max {max_off:.3e}, mean {mean_off:.3e}"
+    );
+    // The remaining error is of higher order in h: a tenth (max) and a fiftieth (mean) of
+    // the flat sag leave a factor 2 of margin over the measured values.
+    assert!(max_off < flat_sag / 10.0);
+    assert!(mean_off < flat_sag / 50.0);
+    for (p, n) in s.positions.iter().zip(&s.normals) {
+        // Face normals deviate up to ≈ 6° here; the interpolated ones measured < 0.3°.
+        assert!(
+            n.dot(&p.coords.normalize()) > 0.5f64.to_radians().cos(),
+            "normal {n:?} at {p:?}"
+        );
+    }
+}
+
+#[test]
+fn poisson_samples_keep_sharp_edges_flat() {
+    // The box's vertex normals (its corners' diagonals) deviate 54.7° from the face normals,
+    // beyond the default 30° crease angle: no corner is displaced, every sample lies on its
+    // face.
+    let s = sample_at(
+        &mesh_input(&cuboid(1.0, 1.0, 0.05)),
+        scale_for_radius(0.03),
+        5,
+    );
+    let extent = [1.0, 1.0, 0.05];
+    for p in &s.positions {
+        let off = (0..3)
+            .map(|a| p[a].abs().min((p[a] - extent[a]).abs()))
+            .fold(f64::INFINITY, f64::min);
+        // Only rounding of the barycentric combination remains.
+        assert!(off < 1e-12, "sample {p:?} off the box by {off:e}");
+    }
 }

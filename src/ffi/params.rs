@@ -140,6 +140,7 @@ impl gisd_params {
                 topology_max_edge: self.topology_max_edge,
                 normal_k: self.normal_k as usize,
                 auto_scale_factor: self.auto_scale_factor,
+                ..SamplingOptions::default()
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,

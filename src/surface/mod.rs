@@ -5,10 +5,12 @@
 //! [`SampledSurface`] at scale ε:
 //!
 //! - **Meshes** are sampled by uniform Poisson-disk sampling (see [`poisson`]) at radius
-//!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. Each sample takes
-//!   the unit face normal of its triangle (counter-clockwise = outward). Face normals are
-//!   exact on the piecewise-flat surface being sampled and do not blur sharp creases, which
-//!   the crease detector must see. About [`expected_sample_count`]`(area, r)` samples result.
+//!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. Samples lie on the
+//!   Phong-tessellated triangles, not the flat ones (which sag inside the surface the mesh
+//!   approximates), and take the interpolated vertex normals (counter-clockwise = outward);
+//!   corners across a crease sharper than `crease_angle_degrees` keep the face normal and
+//!   are not displaced, so sharp edges, which the crease detector must see, stay sharp.
+//!   About [`expected_sample_count`]`(area, r)` samples result.
 //! - **Point clouds**: the samples are the points, resampled greedily in input order so that
 //!   no two are closer than `min_spacing`·ε (paper: 0.25 ε). Given normals are used as given
 //!   (normalised); otherwise PCA normals over `normal_k` neighbours are oriented
@@ -64,6 +66,10 @@ pub struct SamplingOptions {
     pub normal_k: usize,
     /// Automatic ε = this factor × the input's typical spacing. Default 2.
     pub auto_scale_factor: f64,
+    /// Meshes: a triangle corner whose vertex normal deviates from the face normal by more
+    /// than this is a crease corner and not rounded by the Phong placement, in degrees, in
+    /// [0, 90). Default 30.
+    pub crease_angle_degrees: f64,
 }
 
 impl Default for SamplingOptions {
@@ -75,6 +81,7 @@ impl Default for SamplingOptions {
             topology_max_edge: 3.0,
             normal_k: 12,
             auto_scale_factor: 2.0,
+            crease_angle_degrees: 30.0,
         }
     }
 }
@@ -91,6 +98,10 @@ impl SamplingOptions {
         positive("min_spacing", self.min_spacing, 100.0)?;
         positive("topology_max_edge", self.topology_max_edge, 1000.0)?;
         positive("auto_scale_factor", self.auto_scale_factor, 1000.0)?;
+        let crease = self.crease_angle_degrees;
+        ensure_arg((0.0..90.0).contains(&crease), || {
+            format!("sampling.crease_angle_degrees must be in [0, 90), got {crease}")
+        })?;
         ensure_arg((1..=64).contains(&self.topology_k), || {
             format!(
                 "sampling.topology_k must be in 1..=64, got {}",
@@ -204,7 +215,13 @@ pub fn sample(
     })?;
     let (spacing, positions, normals, origin) = if input.is_mesh() {
         let radius = opts.mesh_spacing.max(opts.min_spacing) * scale;
-        let s = poisson::sample_mesh(input, radius, seed, &mut progress.sub(0.0, 0.6))?;
+        let s = poisson::sample_mesh(
+            input,
+            radius,
+            opts.crease_angle_degrees,
+            seed,
+            &mut progress.sub(0.0, 0.6),
+        )?;
         (radius, s.positions, Some(s.normals), s.triangles)
     } else {
         let spacing = opts.min_spacing * scale;

@@ -23,6 +23,28 @@
 //!
 //! The result is close to a maximal Poisson-disk set; its density, measured on spheres,
 //! planes and thin boxes, is given by [`expected_sample_count`].
+//!
+//! **Phong placement.** A point of a flat triangle lies up to h²κ/8 inside the surface the
+//! mesh approximates (h the edge length, κ the curvature): a ripple that any curvature fit
+//! of the samples would see. Each candidate is therefore placed on the Phong-tessellated
+//! triangle (Boubekeur & Alexa, "Phong Tessellation", 2008) before the conflict test, so
+//! the spacing guarantee holds for the stored positions. For the flat point p = Σ bᵢ vᵢ
+//! with barycentrics bᵢ and corner normals nᵢ, let πᵢ(p) = p − ((p − vᵢ)·nᵢ) nᵢ be its
+//! projection onto the tangent plane at corner i; the sample is
+//! p' = (1 − α) p + α Σ bᵢ πᵢ(p) with α = ½. Why ½: on a quadratic height field h with
+//! Hessian H, corners on the surface and exact corner normals, with dᵢ = vᵢ − p in the
+//! parameter plane, the flat triangle has height h(p) + ½ Σ bᵢ dᵢᵀ H dᵢ and the average of
+//! the tangent planes h(p) − ½ Σ bᵢ dᵢᵀ H dᵢ (to second order), so their mean cancels the
+//! quadratic error. The sample normal is Σ bᵢ nᵢ, normalised. Measured with the CGAL
+//! comparison (`cpp_tests/curvature_cgal_tests.cpp`, 20k-vertex meshes): mean |κ_max
+//! error| on the sphere 9.6e-4 at α = ½ (flat: 1.6e-2), 3.8e-3 at 0.6, 8.6e-3 at ¾.
+//!
+//! Corner normals are the angle-weighted vertex normals, except that a corner whose vertex
+//! normal deviates from the face normal by more than the crease angle (or has none) takes
+//! the face normal, i.e. is not displaced: the sharp edges of CAD models are not bulged,
+//! and their samples keep the face normal of their side. With all three corners creased a
+//! sample is exactly the flat one. Angle weights measured better than area weights on the
+//! (non-uniform) cube-sphere mesh: 9.6e-4 against 1.2e-3, equal on cylinder and torus.
 
 use nalgebra::{Point3, Vector3};
 use rand::seq::SliceRandom;
@@ -45,6 +67,9 @@ const ROUNDS: usize = 12;
 /// `poisson_*` tests in `tests/surface.rs` check ±10 %. A maximal random packing would
 /// reach 1.44.
 pub const SAMPLE_AREA: f64 = 1.78;
+/// The Phong blend α between the flat point and the tangent-plane average (see the module
+/// docs).
+const PHONG_ALPHA: f64 = 0.5;
 /// Upper bound on the number of samples a single call may produce.
 const MAX_SAMPLES: f64 = 1.0e9;
 /// Tile edge in cells (a power of two).
@@ -67,7 +92,8 @@ pub fn expected_sample_count(area: f64, radius: f64) -> f64 {
 pub(crate) struct MeshSamples {
     /// Sample positions.
     pub positions: Vec<Point3<f64>>,
-    /// Unit face normal of each sample's triangle (counter-clockwise = outward).
+    /// Unit normal of each sample: the interpolated corner normals (counter-clockwise =
+    /// outward; see the module docs).
     pub normals: Vec<Vector3<f64>>,
     /// The triangle each sample lies on.
     pub triangles: Vec<u32>,
@@ -83,6 +109,7 @@ struct Candidate {
     tie: u32,
     triangle: u32,
     position: Point3<f64>,
+    normal: Vector3<f64>,
 }
 
 /// The processing order of one round: a random rank for each tile phase and cell phase.
@@ -96,7 +123,7 @@ struct Order {
 /// receives ⌊a_t·ρ⌋ or ⌈a_t·ρ⌉ of them (exactly a_t·ρ in expectation) without a random
 /// draw per triangle.
 fn generate(
-    input: &SurfaceInput,
+    shading: &Shading,
     areas: &[f64],
     chunk: usize,
     density: f64,
@@ -114,10 +141,11 @@ fn generate(
         if next >= cumulative {
             continue;
         }
-        let [a, b, c] = input.triangle_corners(t);
+        let (corners, normals) = shading.corners(t);
         while next < cumulative {
             next += 1.0;
-            let position = uniform_in_triangle(&a, &b, &c, rng.random(), rng.random());
+            let weights = uniform_barycentrics(rng.random(), rng.random());
+            let (position, normal) = phong_point(&corners, &normals, weights);
             let cell = grid.cell(&position);
             let tile = cell.map(|c| c / TILE);
             let local = cell.map(|c| (c % TILE) as u32);
@@ -130,6 +158,7 @@ fn generate(
                 tie: rng.random(),
                 triangle: t as u32,
                 position,
+                normal,
             });
         }
     }
@@ -141,10 +170,74 @@ fn parity(c: [u64; 3]) -> usize {
     ((c[0] & 1) | ((c[1] & 1) << 1) | ((c[2] & 1) << 2)) as usize
 }
 
-/// Samples `input` (a mesh) so that no two samples are closer than `radius`.
+/// A mesh with its unit face normals and angle-weighted unit vertex normals, and the crease
+/// test that picks each triangle's corner normals.
+struct Shading<'a> {
+    input: &'a SurfaceInput,
+    /// Unit normal of each triangle (zero for a degenerate one).
+    faces: Vec<Vector3<f64>>,
+    /// Angle-weighted unit normal of each vertex (zero where the weighted sum vanishes).
+    vertices: Vec<Vector3<f64>>,
+    /// A corner uses its vertex normal when its dot product with the face normal is at
+    /// least this (the cosine of the crease angle).
+    min_cos: f64,
+}
+
+impl<'a> Shading<'a> {
+    /// The normals of `input` (a mesh) for a crease angle of `crease_angle_degrees`.
+    fn new(input: &'a SurfaceInput, crease_angle_degrees: f64) -> Self {
+        let faces: Vec<Vector3<f64>> = (0..input.triangle_count())
+            .map(|t| {
+                let [a, b, c] = input.triangle_corners(t);
+                (b - a)
+                    .cross(&(c - a))
+                    .try_normalize(0.0)
+                    .unwrap_or_default()
+            })
+            .collect();
+        let mut sums = vec![Vector3::zeros(); input.vertex_count()];
+        for (tri, face) in input.triangles.iter().zip(&faces) {
+            let p = tri.map(|v| input.positions[v as usize]);
+            for i in 0..3 {
+                let (u, w) = (p[(i + 1) % 3] - p[i], p[(i + 2) % 3] - p[i]);
+                sums[tri[i] as usize] += face * u.angle(&w);
+            }
+        }
+        let vertices = sums
+            .into_iter()
+            .map(|n| n.try_normalize(0.0).unwrap_or_default())
+            .collect();
+        Shading {
+            input,
+            faces,
+            vertices,
+            min_cos: crease_angle_degrees.to_radians().cos(),
+        }
+    }
+
+    /// The corners of triangle `t` and their normals: each vertex normal, or the face normal
+    /// at a creased corner.
+    fn corners(&self, t: usize) -> ([Point3<f64>; 3], [Vector3<f64>; 3]) {
+        let face = self.faces[t];
+        let normals = self.input.triangles[t].map(|v| {
+            let n = self.vertices[v as usize];
+            if n.dot(&face) >= self.min_cos {
+                n
+            } else {
+                face
+            }
+        });
+        (self.input.triangle_corners(t), normals)
+    }
+}
+
+/// Samples `input` (a mesh) on its Phong-tessellated triangles (see the module docs) so
+/// that no two samples are closer than `radius`; corners whose vertex normal deviates from
+/// the face normal by more than `crease_angle_degrees` are not displaced.
 pub(crate) fn sample_mesh(
     input: &SurfaceInput,
     radius: f64,
+    crease_angle_degrees: f64,
     seed: u64,
     progress: &mut Progress,
 ) -> Result<MeshSamples> {
@@ -163,6 +256,8 @@ pub(crate) fn sample_mesh(
     let capacity = (expected * 1.1) as usize + 16;
     let mut grid = SpacingGrid::new(lo, hi, radius, capacity)?;
     let mut triangles = Vec::with_capacity(capacity);
+    let mut normals = Vec::with_capacity(capacity);
+    let shading = Shading::new(input, crease_angle_degrees);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let density = ROUND_DENSITY / (radius * radius);
     let mut candidates = Vec::new();
@@ -190,7 +285,7 @@ pub(crate) fn sample_mesh(
                     .map(|chunk| {
                         let stream = seed ^ ((round as u64) << 48) ^ ((chunk as u64 + 1) << 8);
                         let mut rng = ChaCha8Rng::seed_from_u64(stream);
-                        generate(input, &areas, chunk, density, &grid, &order, &mut rng)
+                        generate(&shading, &areas, chunk, density, &grid, &order, &mut rng)
                     })
                     .collect()
             });
@@ -215,6 +310,7 @@ pub(crate) fn sample_mesh(
             if !grid.conflicts(&c.position) {
                 grid.insert(c.position);
                 triangles.push(c.triangle);
+                normals.push(c.normal);
             }
             if i % REPORT_EVERY == REPORT_EVERY - 1 {
                 step.report(0.45 + 0.55 * i as f64 / candidates.len() as f64)?;
@@ -222,13 +318,6 @@ pub(crate) fn sample_mesh(
         }
         step.report(1.0)?;
     }
-    let normals = triangles
-        .iter()
-        .map(|&t| {
-            let [a, b, c] = input.triangle_corners(t as usize);
-            (b - a).cross(&(c - a)).normalize()
-        })
-        .collect();
     Ok(MeshSamples {
         positions: grid.into_points(),
         normals,
@@ -236,14 +325,29 @@ pub(crate) fn sample_mesh(
     })
 }
 
-/// The point of triangle `abc` for two uniform numbers `u`, `v` in [0, 1): uniform by area.
-fn uniform_in_triangle(
-    a: &Point3<f64>,
-    b: &Point3<f64>,
-    c: &Point3<f64>,
-    u: f64,
-    v: f64,
-) -> Point3<f64> {
+/// Barycentric weights of a point uniform by area in a triangle, for two uniform numbers
+/// `u`, `v` in [0, 1).
+fn uniform_barycentrics(u: f64, v: f64) -> [f64; 3] {
     let s = u.sqrt();
-    a + (b - a) * (s * (1.0 - v)) + (c - a) * (s * v)
+    [1.0 - s, s * (1.0 - v), s * v]
+}
+
+/// The point with barycentric `weights` on the Phong triangle over `corners` with
+/// `normals`, and its unit normal (see the module docs).
+fn phong_point(
+    corners: &[Point3<f64>; 3],
+    normals: &[Vector3<f64>; 3],
+    weights: [f64; 3],
+) -> (Point3<f64>, Vector3<f64>) {
+    let flat =
+        corners[0] * weights[0] + corners[1].coords * weights[1] + corners[2].coords * weights[2];
+    let mut shift = Vector3::zeros();
+    let mut normal = Vector3::zeros();
+    for i in 0..3 {
+        shift -= normals[i] * (weights[i] * (flat - corners[i]).dot(&normals[i]));
+        normal += normals[i] * weights[i];
+    }
+    // Corner normals are unit vectors within the crease angle (< 90°) of the face normal,
+    // so their positive combination cannot vanish.
+    (flat + shift * PHONG_ALPHA, normal.normalize())
 }
