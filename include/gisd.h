@@ -194,6 +194,12 @@ typedef struct gisd_params {
    */
   double auto_scale_factor;
   /**
+   * Mesh sampling: samples are placed on the Phong-tessellated triangles, except at
+   * corners whose vertex normal deviates from the face normal by more than this angle
+   * (sharp edges stay sharp), in degrees, in [0, 90). Default 30.
+   */
+  double crease_angle_degrees;
+  /**
    * Curvature fit: neighbours farther than this from the fit centre are ignored, in ε.
    * Default 2.
    */

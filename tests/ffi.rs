@@ -378,8 +378,12 @@ fn params_defaults_and_versioning() {
         )
     );
     assert_eq!(
-        (p.mls_support, p.gaussian_window),
-        (curvature.support, curvature.gaussian_window)
+        (p.mls_support, p.gaussian_window, p.crease_angle_degrees),
+        (
+            curvature.support,
+            curvature.gaussian_window,
+            sampling.crease_angle_degrees
+        )
     );
     let mut out = p;
     // SAFETY: writable params; NULL where tested.
@@ -420,7 +424,7 @@ fn params_defaults_and_versioning() {
     }
     // Every field reaches its option: an invalid value in each is rejected by name.
     type Spoil = fn(&mut gisd_params);
-    let fields: [(Spoil, &str); 10] = [
+    let fields: [(Spoil, &str); 11] = [
         (|p| p.threads = 5000, "threads"),
         (|p| p.sample_spacing = 0.0, "mesh_spacing"),
         (|p| p.min_spacing = -1.0, "min_spacing"),
@@ -428,6 +432,7 @@ fn params_defaults_and_versioning() {
         (|p| p.topology_max_edge = f64::NAN, "topology_max_edge"),
         (|p| p.normal_k = 1, "normal_k"),
         (|p| p.auto_scale_factor = f64::INFINITY, "auto_scale_factor"),
+        (|p| p.crease_angle_degrees = 90.0, "crease_angle_degrees"),
         (|p| p.mls_support = 0.0, "support"),
         (|p| p.gaussian_window = -1.0, "gaussian_window"),
         (|p| p.min_neighbours = 3, "min_neighbours"),

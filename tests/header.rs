@@ -256,6 +256,7 @@ fn documented_defaults_are_the_real_ones() {
             "topology_max_edge" => p.topology_max_edge,
             "normal_k" => p.normal_k.into(),
             "auto_scale_factor" => p.auto_scale_factor,
+            "crease_angle_degrees" => p.crease_angle_degrees,
             "mls_support" => p.mls_support,
             "gaussian_window" => p.gaussian_window,
             "min_neighbours" => p.min_neighbours.into(),
@@ -288,5 +289,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 12, "every tunable field documents its default");
+    assert_eq!(checked, 13, "every tunable field documents its default");
 }

@@ -84,6 +84,10 @@ pub struct gisd_params {
     pub normal_k: u32,
     /// Automatic ε = this factor times the input's typical spacing. Default 2.
     pub auto_scale_factor: f64,
+    /// Mesh sampling: samples are placed on the Phong-tessellated triangles, except at
+    /// corners whose vertex normal deviates from the face normal by more than this angle
+    /// (sharp edges stay sharp), in degrees, in [0, 90). Default 30.
+    pub crease_angle_degrees: f64,
     /// Curvature fit: neighbours farther than this from the fit centre are ignored, in ε.
     /// Default 2.
     pub mls_support: f64,
@@ -120,6 +124,7 @@ impl gisd_params {
             topology_max_edge: s.topology_max_edge,
             normal_k: to_u32(s.normal_k),
             auto_scale_factor: s.auto_scale_factor,
+            crease_angle_degrees: s.crease_angle_degrees,
             mls_support: p.curvature.support,
             gaussian_window: p.curvature.gaussian_window,
             min_neighbours: to_u32(p.curvature.min_neighbours),
@@ -140,7 +145,7 @@ impl gisd_params {
                 topology_max_edge: self.topology_max_edge,
                 normal_k: self.normal_k as usize,
                 auto_scale_factor: self.auto_scale_factor,
-                ..SamplingOptions::default()
+                crease_angle_degrees: self.crease_angle_degrees,
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,
