@@ -9,12 +9,21 @@ use gisd::spatial::PointIndex;
 use gisd::surface::{self, Dijkstra, SampledSurface, SamplingOptions, SurfaceInput};
 use nalgebra::{Point3, Vector3};
 
-/// Samples `input` at scale `scale` and estimates curvature there.
+/// Samples `input` at scale `scale` (sampling seed 7) and estimates curvature there.
 fn prepare(input: &SurfaceInput, scale: f64) -> (SampledSurface, Vec<curvature::Curvature>) {
+    prepare_seeded(input, scale, 7)
+}
+
+/// Samples `input` at scale `scale` with sampling seed `seed` and estimates curvature there.
+fn prepare_seeded(
+    input: &SurfaceInput,
+    scale: f64,
+    seed: u64,
+) -> (SampledSurface, Vec<curvature::Curvature>) {
     let s = surface::sample(
         input,
         scale,
-        7,
+        seed,
         &SamplingOptions::default(),
         &mut Progress::none(),
     )
@@ -146,10 +155,11 @@ fn check_box(g: &FeatureGraph, a: f64, r: f64, scale: f64) {
             e.length
         );
         // Straight edges: the mean geodesic curvature times the length (the net turning)
-        // stays below 0.6 rad, against π/2 for a quarter circle; the local fits see the
-        // shrunk line's wobble (measured up to 0.52 rad over the three thresholds).
+        // stays below 0.3 rad, against π/2 for a quarter circle; the end tangents of the
+        // interior see the shrunk line's wobble (measured up to 0.12 rad over the three
+        // thresholds).
         assert!(
-            e.curvature.abs() * expected < 0.6,
+            e.curvature.abs() * expected < 0.3,
             "curvature {} of {:?}",
             e.curvature,
             g.edges.iter().map(|e| e.curvature).collect::<Vec<_>>()
@@ -403,31 +413,42 @@ fn circle_and_diameter(radius: f64, h: f64, w: f64, n: usize) -> SurfaceInput {
 fn circle_arcs_have_signed_geodesic_curvature() {
     // The diameter along x meets the circle (radius 0.5) in two crossings; the two half
     // circles join the same pair of crossings and, walked from the lower vertex index to
-    // the higher, one turns left (κg = +1/R) and one right (−1/R) seen from +z.
+    // the higher, one turns left (κg = +1/R) and one right (−1/R) seen from +z. Three
+    // sampling seeds: the estimate must not hinge on one sampling's wobble.
     let (radius, scale) = (0.5, 0.02);
-    let (s, k) = prepare(&circle_and_diameter(radius, 0.02, 0.02, 301), scale);
-    let g = features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
+    let input = circle_and_diameter(radius, 0.02, 0.02, 301);
+    for seed in [0, 1, 2] {
+        let (s, k) = prepare_seeded(&input, scale, seed);
+        let g =
+            features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
+        check_circle_arcs(&g, radius, seed);
+    }
+}
+
+/// Asserts that `g` (of [`circle_and_diameter`]) has the two crossings and the two half
+/// circles of radius `radius`, with their lengths and signed geodesic curvatures.
+fn check_circle_arcs(g: &FeatureGraph, radius: f64, seed: u64) {
     let on_circle = |p: &Point3<f64>| ((p.x * p.x + p.y * p.y).sqrt() - radius).abs() < 0.1;
     let arcs: Vec<_> = g
         .edges
         .iter()
         .filter(|e| e.length > 1.2 && e.polyline.iter().all(on_circle))
         .collect();
-    assert_eq!(arcs.len(), 2, "{}", summary(&g));
+    assert_eq!(arcs.len(), 2, "seed {seed}: {}", summary(g));
     // The two crossings (the detector leaves holes there, which gap closing must fill).
     let crossings = g
         .vertices
         .iter()
         .filter(|v| v.kind == VertexKind::Crossing)
         .count();
-    assert_eq!(crossings, 2, "{}", summary(&g));
+    assert_eq!(crossings, 2, "seed {seed}: {}", summary(g));
     for e in arcs {
         // 3% of the half-circle length πR: the end vertices sit within about an ε of the
         // crossings (0.02 / 1.57 ≈ 1.3% per end).
         let half = std::f64::consts::PI * radius;
         assert!(
             (e.length / half - 1.0).abs() < 0.03,
-            "length {} vs {half}",
+            "seed {seed}: length {} vs {half}",
             e.length
         );
         let mid = e.polyline[e.polyline.len() / 2];
@@ -436,10 +457,11 @@ fn circle_arcs_have_signed_geodesic_curvature() {
         // chord a → b.
         let ccw = (b - a).cross(&(mid - a)).z < 0.0;
         let expected = if ccw { 1.0 } else { -1.0 } / radius;
-        // 10%: shrinking pulls a curved line slightly inwards and the fits see its wobble.
+        // 10%: the turning is that of the two end tangents of the edge's interior, each
+        // fitted to a few wobbly line points (measured: at most 3.7% off over seeds 0–15).
         assert!(
             (e.curvature / expected - 1.0).abs() < 0.1,
-            "curvature {} vs {expected}",
+            "seed {seed}: curvature {} vs {expected}",
             e.curvature
         );
     }

@@ -1,5 +1,5 @@
 //! Edge annotation: end tangents by finite differences and mean signed geodesic curvature
-//! from local quadratic curve fits in the tangent plane (paper §4.1 "Feature line graph").
+//! from the turning of local quadratic curve fits' tangents in the tangent plane (paper §4.1 "Feature line graph").
 
 use nalgebra::{Matrix3, Point3, Vector3};
 
@@ -130,11 +130,19 @@ fn any_perpendicular(n: &Vector3<f64>) -> Vector3<f64> {
     n.cross(&axis).normalize()
 }
 
-/// Mean over the polyline points of the geodesic curvature of a least-squares quadratic
-/// `y = a + b s + c s²` fitted in the tangent plane (s along the local chord, y towards
-/// `n × t`) to the points within `curve_window`·ε of arc length. Only points whose window
-/// lies wholly inside the edge count (at the ends the line bends into its junction), unless
-/// the edge is too short for any; 0 when no fit succeeds.
+/// Mean signed geodesic curvature (1/model units) of the edge's interior: the total turning
+/// of the line's tangent between the points `margin` = min(`sphere_radius`·ε, a quarter of
+/// the edge) of arc length from either end, over the arc length between them.
+///
+/// The tangent at every interior point is that of a least-squares quadratic fitted in its
+/// tangent plane to the points within `curve_window`·ε of arc length ([`fit_tangent`]); the
+/// turning is the sum of the signed angles between consecutive tangents, each measured in
+/// the later point's tangent plane. The sum telescopes: the line's sub-ε wobble cancels
+/// except at the two end tangents, whatever the point spacing (a per-point mean of fitted
+/// curvatures does not: through the 4–5 points a window holds, each fit's curvature is
+/// dominated by the wobble). The margin keeps out the bend of the line into its end
+/// vertices, which reaches about a sphere radius along each branch. 0 when fewer than two
+/// tangents can be fitted.
 fn mean_geodesic_curvature(
     ctx: &Context,
     opts: &FeatureOptions,
@@ -144,10 +152,12 @@ fn mean_geodesic_curvature(
 ) -> f64 {
     let window = opts.curve_window * ctx.scale;
     let total = arc[arc.len() - 1];
-    let interior = |k: usize| arc[k] >= window && total - arc[k] >= window;
-    let all = (0..polyline.len()).filter(|&k| interior(k)).count() == 0;
+    let margin = (opts.sphere_radius * ctx.scale).min(total / 4.0);
     let (mut lo, mut hi) = (0, 0);
-    let (mut sum, mut count) = (0.0, 0usize);
+    let mut turning = 0.0;
+    // The first fitted tangent's arc length, and the last one with its arc length.
+    let mut first = None;
+    let mut last: Option<(Vector3<f64>, f64)> = None;
     for k in 0..polyline.len() {
         while arc[k] - arc[lo] > window {
             lo += 1;
@@ -155,30 +165,36 @@ fn mean_geodesic_curvature(
         while hi + 1 < polyline.len() && arc[hi + 1] - arc[k] <= window {
             hi += 1;
         }
-        if !(all || interior(k)) || hi + 1 - lo < MIN_FIT_POINTS {
+        if arc[k] < margin || total - arc[k] < margin || hi + 1 - lo < MIN_FIT_POINTS {
             continue;
         }
-        if let Some(kappa) = curve_fit(&polyline[lo..=hi], &polyline[k], &normals[k], ctx.scale) {
-            sum += kappa;
-            count += 1;
+        let n = &normals[k];
+        let Some(t) = fit_tangent(&polyline[lo..=hi], &polyline[k], n, ctx.scale) else {
+            continue;
+        };
+        if let Some((previous, _)) = last {
+            let u = previous - n * previous.dot(n);
+            turning += n.dot(&u.cross(&t)).atan2(u.dot(&t));
+        } else {
+            first = Some(arc[k]);
         }
+        last = Some((t, arc[k]));
     }
-    if count == 0 {
-        0.0
-    } else {
-        sum / count as f64
+    match (first, last) {
+        (Some(a), Some((_, b))) if b > a => turning / (b - a),
+        _ => 0.0,
     }
 }
 
-/// Signed geodesic curvature (1/model units) at `centre` of the quadratic fitted to
-/// `points` in the tangent plane of `n`, coordinates scaled by 1/`scale`; `None` when the
-/// fit is degenerate.
-fn curve_fit(
+/// Unit tangent at `centre` of the quadratic `y = a + b s + c s²` fitted by least squares
+/// to `points` in the tangent plane of `n` (s along the window's chord `c`, y towards `n × c`;
+/// coordinates scaled by 1/`scale`); `None` when the fit is degenerate.
+fn fit_tangent(
     points: &[Point3<f64>],
     centre: &Point3<f64>,
     n: &Vector3<f64>,
     scale: f64,
-) -> Option<f64> {
+) -> Option<Vector3<f64>> {
     let chord = points[points.len() - 1] - points[0];
     let t = chord - n * chord.dot(n);
     if t.norm() <= 0.0 {
@@ -197,7 +213,6 @@ fn curve_fit(
         r += phi * y;
     }
     let c = a.cholesky()?.solve(&r);
-    let slope = 1.0 + c[1] * c[1];
-    let kappa = 2.0 * c[2] / (slope * slope.sqrt()) * inv;
-    kappa.is_finite().then_some(kappa)
+    let tangent = (t + left * c[1]).normalize();
+    tangent.iter().all(|x| x.is_finite()).then_some(tangent)
 }

@@ -47,10 +47,12 @@
 //! peaks in geodesic (topology-graph Dijkstra) distance, by the Dijkstra path.
 //!
 //! **Annotation** (both): an edge's `length` is its Dijkstra length; its `curvature` the mean
-//! signed geodesic curvature of quadratic curve fits in the tangent plane at every polyline
-//! point (window ±`curve_window`·ε of arc length); its `tangents` the unit directions from
-//! each end to the polyline point `tangent_length`·ε along it, in the tangent plane of that
-//! end. **Sign of the geodesic curvature:** with `t` the travel direction from `from` to
+//! signed geodesic curvature of its interior (all but `sphere_radius`·ε, at most a quarter
+//! of the edge, at each end, where the line bends into its vertex): the total turning of
+//! the tangents of quadratic curve fits in the tangent plane at the interior polyline points
+//! (window ±`curve_window`·ε of arc length), summed point to point, over the interior's arc
+//! length; its `tangents` the unit directions from each end to the polyline point
+//! `tangent_length`·ε along it, in the tangent plane of that end. **Sign of the geodesic curvature:** with `t` the travel direction from `from` to
 //! `to` and `n` the outward surface normal, positive means the edge turns towards `n × t`
 //! (left, counter-clockwise when seen from outside the surface); reversing the edge or
 //! mirroring the surface flips the sign.
@@ -112,8 +114,8 @@ pub struct FeatureOptions {
     /// Arc length over which end tangents are taken (finite differences), in ε, > 0.
     /// Default 3.
     pub tangent_length: f64,
-    /// Half window (arc length) of the quadratic curve fits for geodesic curvature, in ε,
-    /// > 0. Default 2.
+    /// Half window (arc length) of the quadratic curve fits whose tangents give the geodesic
+    /// curvature, in ε, > 0. Default 2.
     pub curve_window: f64,
     /// Intrinsic peaks: scale-normalised |K|·ε² (dimensionless) must exceed this, > 0.
     /// Default 0.01.
