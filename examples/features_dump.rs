@@ -11,7 +11,8 @@
 //! For each scene: sample count, ε, line points, vertex and edge counts by kind, the
 //! vertex-degree histogram, and for every ground-truth instance and distractor the feature
 //! vertices inside it (degree multiset) and its edges' lengths (model units, sorted), for
-//! the extrinsic and the intrinsic graph.
+//! the extrinsic and the intrinsic graph; then, for the extrinsic graph, every instance's
+//! feature vertices as degree@(motif coordinates).
 
 use gisd::curvature::{self, CurvatureOptions};
 use gisd::features::{self, FeatureGraph, FeatureOptions, VertexKind};
@@ -156,5 +157,36 @@ fn report(label: &str, scene: &Scene, graph: &FeatureGraph) {
             lengths.len(),
             lengths.join(" ")
         );
+    }
+    if label == "extrinsic" {
+        print_motif_vertices(scene, graph, &index);
+    }
+}
+
+/// Prints, per instance of the scene's first group, the feature vertices inside it as
+/// (degree, motif coordinates), sorted along the motif's first axis: the same material
+/// junction has the same coordinates in every instance.
+fn print_motif_vertices(scene: &Scene, graph: &FeatureGraph, index: &PointIndex) {
+    let adjacency = graph.adjacency();
+    let Some(group) = scene.ground_truth.groups.first() else {
+        return;
+    };
+    for k in 0..group.instances.len() as u32 {
+        let mut found: Vec<(usize, [f64; 2])> = graph
+            .vertices
+            .iter()
+            .enumerate()
+            .filter_map(|(v, vertex)| {
+                let nb = index.nearest(&vertex.position)?;
+                let mp = scene.motif_uv[nb.index as usize]?;
+                (mp.instance == k).then(|| (adjacency.degree(v as u32), mp.uv))
+            })
+            .collect();
+        found.sort_by(|a, b| a.1[0].total_cmp(&b.1[0]));
+        let list: Vec<String> = found
+            .iter()
+            .map(|(d, uv)| format!("{d}@({:.3},{:.3})", uv[0], uv[1]))
+            .collect();
+        println!("    {} {k} motif vertices: {}", group.name, list.join(" "));
     }
 }

@@ -1,7 +1,9 @@
 //! Gap closing (paper §4.1 "Additional edges"). First, dead ends facing each other across
 //! a gap (within `gap_extension`·ε, each in front of the other) are merged into one vertex
 //! at their centroid — a crossing when three or more meet (the detector often leaves an
-//! X-junction as four dead ends around a hole), a join of one line otherwise. Then every
+//! X-junction as four dead ends around a hole), a join of one line otherwise — or, when
+//! another line passes within a sphere radius of the centroid, into a crossing on that
+//! line (a line running through the hole, like a leaf's outline past its base). Then every
 //! remaining dead end is extended along its tangent until it hits another line, which gets
 //! a new crossing there.
 
@@ -44,14 +46,7 @@ pub(super) fn close(ctx: &Context, opts: &FeatureOptions, graph: &mut FeatureGra
 /// For every dead end of degree 1, the first edge its tangent extension comes within the
 /// snapping distance of (its own edge excluded).
 fn find_hits(ctx: &Context, opts: &FeatureOptions, graph: &FeatureGraph) -> Vec<Hit> {
-    let mut owner = Vec::new();
-    let mut points = Vec::new();
-    for (e, edge) in graph.edges.iter().enumerate() {
-        for (k, p) in edge.polyline.iter().enumerate() {
-            owner.push((e as u32, k));
-            points.push(*p);
-        }
-    }
+    let (owner, points) = polyline_points(graph, |_| true);
     let index = PointIndex::new(&points);
     let snap = opts.crossing_merge * ctx.scale;
     let step = STEP * snap;
@@ -86,6 +81,23 @@ fn find_hits(ctx: &Context, opts: &FeatureOptions, graph: &FeatureGraph) -> Vec<
         }
     }
     found
+}
+
+/// The polyline points of the edges `e` with `keep(e)`, each with its (edge, polyline
+/// index).
+fn polyline_points(
+    graph: &FeatureGraph,
+    keep: impl Fn(usize) -> bool,
+) -> (Vec<(u32, usize)>, Vec<Point3<f64>>) {
+    let mut owner = Vec::new();
+    let mut points = Vec::new();
+    for (e, edge) in graph.edges.iter().enumerate().filter(|&(e, _)| keep(e)) {
+        for (k, p) in edge.polyline.iter().enumerate() {
+            owner.push((e as u32, k));
+            points.push(*p);
+        }
+    }
+    (owner, points)
 }
 
 /// Splits every hit edge at its hit points by new crossings (or snaps a hit to the edge's
@@ -302,33 +314,54 @@ fn join_facing_dead_ends(ctx: &Context, opts: &FeatureOptions, graph: &mut Featu
         let r = root(&mut parent, k);
         groups[r].push(k);
     }
+    groups.retain(|g| g.len() >= 2);
+    let centroids: Vec<Point3<f64>> = groups
+        .iter()
+        .map(|group| {
+            let sum = group
+                .iter()
+                .fold(Vector3::zeros(), |acc, &k| acc + points[k].coords);
+            Point3::from(sum / group.len() as f64)
+        })
+        .collect();
+    // A merged vertex that another line passes through (within a sphere radius: the gap
+    // is the hole the detector leaves at a junction) lies on that line: the line is split
+    // there and the vertex is the crossing, e.g. a stem and a midrib meeting across the
+    // tip of an outline. Edges of dead ends being merged are not split.
+    let mut merging = vec![false; graph.edges.len()];
+    for group in &groups {
+        for &k in group {
+            merging[ends[k].1] = true;
+        }
+    }
+    let (owner, line_points) = polyline_points(graph, |e| !merging[e]);
+    let line_index = PointIndex::new(&line_points);
+    let through = opts.sphere_radius * ctx.scale;
+    let mut hits = Vec::new();
+    let mut hit_of = vec![None; groups.len()];
+    for (g, c) in centroids.iter().enumerate() {
+        let Some(nb) = line_index.nearest(c).filter(|nb| nb.distance <= through) else {
+            continue;
+        };
+        let (edge, point) = owner[nb.index as usize];
+        hit_of[g] = Some(hits.len());
+        hits.push(Hit {
+            vertex: ends[groups[g][0]].0,
+            edge,
+            point,
+            march: Vec::new(),
+        });
+    }
+    let targets = split_edges(ctx, opts, graph, &hits);
     let step = STEP * opts.crossing_merge * ctx.scale;
     let mut removed = vec![false; graph.vertices.len()];
-    for group in groups.iter().filter(|g| g.len() >= 2) {
-        let sum = group
-            .iter()
-            .fold(Vector3::zeros(), |acc, &k| acc + points[k].coords);
-        let centroid = Point3::from(sum / group.len() as f64);
-        let first = graph.vertices[ends[group[0]].0 as usize];
-        let mut buffer = Vec::new();
-        let (at, normal) = ctx
-            .mls
-            .project(&centroid, &first.normal, &mut buffer)
-            .unwrap_or((centroid, first.normal));
-        graph.vertices.push(FeatureVertex {
-            position: at,
-            sample: ctx
-                .mls
-                .index
-                .nearest(&at)
-                .map_or(first.sample, |nb| nb.index),
-            kind: VertexKind::Crossing,
-            sign: 0,
-            normal,
-            scale: ctx.scale,
-        });
-        removed.push(false);
-        let t = graph.vertices.len() as u32 - 1;
+    for (group, (centroid, hit)) in groups.iter().zip(centroids.iter().zip(&hit_of)) {
+        let t = match hit {
+            Some(h) => targets[*h],
+            None => new_crossing(ctx, graph, centroid, ends[group[0]].0),
+        };
+        removed.resize(graph.vertices.len(), false);
+        let at = graph.vertices[t as usize].position;
         for &k in group {
             let (v, e, _, _) = ends[k];
             let vertex = graph.vertices[v as usize];
@@ -340,6 +373,30 @@ fn join_facing_dead_ends(ctx: &Context, opts: &FeatureOptions, graph: &mut Featu
         }
     }
     remove_vertices(graph, &removed);
+}
+
+/// Pushes a crossing at `centroid` projected onto the MLS surface (starting from the normal
+/// of vertex `near`) and returns its index.
+fn new_crossing(ctx: &Context, graph: &mut FeatureGraph, centroid: &Point3<f64>, near: u32) -> u32 {
+    let first = graph.vertices[near as usize];
+    let mut buffer = Vec::new();
+    let (at, normal) = ctx
+        .mls
+        .project(centroid, &first.normal, &mut buffer)
+        .unwrap_or((*centroid, first.normal));
+    graph.vertices.push(FeatureVertex {
+        position: at,
+        sample: ctx
+            .mls
+            .index
+            .nearest(&at)
+            .map_or(first.sample, |nb| nb.index),
+        kind: VertexKind::Crossing,
+        sign: 0,
+        normal,
+        scale: ctx.scale,
+    });
+    graph.vertices.len() as u32 - 1
 }
 
 /// Drops the `removed` vertices (which no edge uses any more) and renumbers the rest.
