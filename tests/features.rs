@@ -213,8 +213,9 @@ fn plane_and_sphere_have_no_lines() {
 /// apart) are more than two sphere radii apart.
 const SCENE_VERTICES: usize = 100_000;
 
-/// A relief scene, sampled at the automatic ε, with its curvature.
-fn scene(name: &str) -> (Scene, SampledSurface, Vec<curvature::Curvature>) {
+/// A relief scene, sampled at the automatic ε with sampling seed `seed`, with its
+/// curvature.
+fn scene(name: &str, seed: u64) -> (Scene, SampledSurface, Vec<curvature::Curvature>) {
     let scene = scenes::generate(
         name,
         &SceneOptions {
@@ -225,7 +226,7 @@ fn scene(name: &str) -> (Scene, SampledSurface, Vec<curvature::Curvature>) {
     .unwrap();
     let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone()).unwrap();
     let scale = surface::auto_scale(&input, &SamplingOptions::default());
-    let (s, k) = prepare(&input, scale);
+    let (s, k) = prepare_seeded(&input, scale, seed);
     (scene, s, k)
 }
 
@@ -243,8 +244,8 @@ fn bent_relief_preserves_intrinsic_edge_lengths() {
     // Same grid vertex = same material point in both scenes, and the bend is isometric up
     // to the 0.9% stretch of the ridge tops: every intrinsic edge of the flat relief must
     // have the same geodesic length between the same material points of the bent one.
-    let (rigid_scene, rigid_s, rigid_k) = scene("relief-rigid");
-    let (bent_scene, bent_s, _) = scene("relief-bent");
+    let (rigid_scene, rigid_s, rigid_k) = scene("relief-rigid", 7);
+    let (bent_scene, bent_s, _) = scene("relief-bent", 7);
     let opts = FeatureOptions::default();
     let rigid = features::intrinsic(&rigid_s, &rigid_k, &opts, &mut Progress::none()).unwrap();
     assert!(rigid.vertices.len() > 50, "{}", summary(&rigid));
@@ -343,13 +344,18 @@ fn subgraphs(scene: &Scene, g: &FeatureGraph) -> (Vec<Subgraph>, Vec<Subgraph>) 
 
 #[test]
 fn relief_leaves_give_similar_subgraphs_and_distractors_differ() {
-    for name in ["relief-rigid", "relief-bent"] {
-        let (scene, s, k) = scene(name);
+    // Three sampling seeds: the junctions must not come and go with the sampling.
+    for (name, seed) in ["relief-rigid", "relief-bent"]
+        .into_iter()
+        .flat_map(|name| [7, 0, 1].map(|seed| (name, seed)))
+    {
+        let (scene, s, k) = scene(name, seed);
         let g =
             features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
         let (leaves, distractors) = subgraphs(&scene, &g);
         let report = |x: &Subgraph| format!("{:?} {:.3}", x.histogram, x.total_length);
         let all: Vec<String> = leaves.iter().chain(&distractors).map(report).collect();
+        let name = format!("{name} seed {seed}");
         // A leaf is 9 junctions/ends and 13 crease segments (stem, midrib with three vein
         // roots, three veins, outline); the wheel 4 junctions of degree 3.
         for (i, a) in leaves.iter().enumerate() {
