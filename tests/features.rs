@@ -352,6 +352,20 @@ fn relief_leaves_give_similar_subgraphs_and_distractors_differ() {
         let (scene, s, k) = scene(name, seed);
         let g =
             features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
+        // Kinds follow degrees (gap closing joins lines to dead ends; a vertex left alone on
+        // a closed line, degree 2, keeps its kind).
+        let adjacency = g.adjacency();
+        for (v, vertex) in g.vertices.iter().enumerate() {
+            let (degree, kind) = (adjacency.degree(v as u32), vertex.kind);
+            assert!(
+                degree != 1 || kind == VertexKind::DeadEnd,
+                "{name}: {vertex:?}"
+            );
+            assert!(
+                degree < 3 || kind == VertexKind::Crossing,
+                "{name}: {vertex:?}"
+            );
+        }
         let (leaves, distractors) = subgraphs(&scene, &g);
         let report = |x: &Subgraph| format!("{:?} {:.3}", x.histogram, x.total_length);
         let all: Vec<String> = leaves.iter().chain(&distractors).map(report).collect();

@@ -80,6 +80,7 @@ fn lines_graph(
     gaps::close(ctx, opts, &mut graph);
     prune_spurs(&mut graph, opts.min_spur_length * ctx.scale);
     dissolve_pass_through(ctx, opts, &mut graph);
+    kinds_from_degrees(&mut graph);
     progress.report(1.0)?;
     Ok(graph)
 }
@@ -292,6 +293,20 @@ fn prune_spurs(graph: &mut FeatureGraph, min_length: f64) {
         .map(|v| graph.vertices[v as usize].kind == VertexKind::DeadEnd && adjacency.degree(v) == 0)
         .collect();
     gaps::remove_vertices(graph, &removed);
+}
+
+/// Makes every vertex's kind agree with its final degree: gap closing joins lines to dead
+/// ends (which become crossings) and spur pruning can leave a crossing with one edge (which
+/// becomes a dead end).
+fn kinds_from_degrees(graph: &mut FeatureGraph) {
+    let adjacency = graph.adjacency();
+    for (v, vertex) in graph.vertices.iter_mut().enumerate() {
+        match adjacency.degree(v as u32) {
+            1 => vertex.kind = VertexKind::DeadEnd,
+            d if d >= 3 => vertex.kind = VertexKind::Crossing,
+            _ => {}
+        }
+    }
 }
 
 /// Removes vertices that exactly two edge ends meet at (a crossing where a line only

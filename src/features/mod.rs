@@ -38,7 +38,8 @@
 //!    split there by a new crossing (or joined to the hit edge's end vertex when that is
 //!    within `sphere_radius`·ε of arc length).
 //! 7. *Clean-up:* edges shorter than `min_spur_length`·ε that end in a dead end are
-//!    dropped; vertices left with exactly two edge ends are dissolved (their edges joined).
+//!    dropped; vertices left with exactly two edge ends are dissolved (their edges joined);
+//!    a vertex with one edge end is a dead end, one with three or more a crossing.
 //!
 //! A closed line without any junction or end (a lone circle) has no vertex and gives no
 //! edge.
