@@ -2,10 +2,10 @@
 //! a gap (within `gap_extension`·ε, each in front of the other) are merged into one vertex
 //! at their centroid — a crossing when three or more meet (the detector often leaves an
 //! X-junction as four dead ends around a hole), a join of one line otherwise — or, when
-//! another line passes within a sphere radius of the centroid, into a crossing on that
-//! line (a line running through the hole, like a leaf's outline past its base). Then every
-//! remaining dead end is extended along its tangent until it hits another line, which gets
-//! a new crossing there.
+//! another line passes within a sphere radius of the centroid and in front of all of them,
+//! into a crossing on that line (a line running through the hole, like a leaf's outline
+//! past its base). Then every remaining dead end is extended along its tangent until it
+//! hits another line, which gets a new crossing there.
 
 use nalgebra::{Point3, Vector3};
 
@@ -324,10 +324,12 @@ fn join_facing_dead_ends(ctx: &Context, opts: &FeatureOptions, graph: &mut Featu
             Point3::from(sum / group.len() as f64)
         })
         .collect();
-    // A merged vertex that another line passes through (within a sphere radius: the gap
-    // is the hole the detector leaves at a junction) lies on that line: the line is split
-    // there and the vertex is the crossing, e.g. a stem and a midrib meeting across the
-    // tip of an outline. Edges of dead ends being merged are not split.
+    // A merged vertex that another line passes through (its point nearest the centroid
+    // within a sphere radius, the reach of the hole the detector leaves at a junction, and
+    // in front of every dead end being merged) lies on that line: the line is split there
+    // and the vertex is the crossing, e.g. a stem and a midrib meeting across the tip of an
+    // outline. A line merely running beside the gap is not in front of both ends. Edges of
+    // dead ends being merged are not split.
     let mut merging = vec![false; graph.edges.len()];
     for group in &groups {
         for &k in group {
@@ -343,6 +345,14 @@ fn join_facing_dead_ends(ctx: &Context, opts: &FeatureOptions, graph: &mut Featu
         let Some(nb) = line_index.nearest(c).filter(|nb| nb.distance <= through) else {
             continue;
         };
+        // Through the hole: in front of every dead end around it.
+        let at = line_points[nb.index as usize];
+        if groups[g]
+            .iter()
+            .any(|&k| ends[k].3.dot(&(at - points[k])) <= 0.0)
+        {
+            continue;
+        }
         let (edge, point) = owner[nb.index as usize];
         hit_of[g] = Some(hits.len());
         hits.push(Hit {

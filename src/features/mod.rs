@@ -31,8 +31,8 @@
 //!    `gap_extension`·ε, each in front of the other's tangent) merge into one vertex at their
 //!    centroid — a crossing where three or more meet (the detector tends to leave an
 //!    X-junction as four dead ends around a hole) — or, when another line passes within
-//!    `sphere_radius`·ε of the centroid, into a new crossing on that line (which is split
-//!    there); then every other dead end is extended along its tangent by up to
+//!    `sphere_radius`·ε of the centroid and in front of all of them, into a new crossing on
+//!    that line (which is split there); then every other dead end is extended along its tangent by up to
 //!    `gap_extension`·ε, and when the extension comes within `crossing_merge`·ε of another
 //!    edge, the dead end is removed, its edge continued to the hit point, and the hit edge
 //!    split there by a new crossing (or joined to the hit edge's end vertex when that is
