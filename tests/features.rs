@@ -9,12 +9,21 @@ use gisd::spatial::PointIndex;
 use gisd::surface::{self, Dijkstra, SampledSurface, SamplingOptions, SurfaceInput};
 use nalgebra::{Point3, Vector3};
 
-/// Samples `input` at scale `scale` and estimates curvature there.
+/// Samples `input` at scale `scale` (sampling seed 7) and estimates curvature there.
 fn prepare(input: &SurfaceInput, scale: f64) -> (SampledSurface, Vec<curvature::Curvature>) {
+    prepare_seeded(input, scale, 7)
+}
+
+/// Samples `input` at scale `scale` with sampling seed `seed` and estimates curvature there.
+fn prepare_seeded(
+    input: &SurfaceInput,
+    scale: f64,
+    seed: u64,
+) -> (SampledSurface, Vec<curvature::Curvature>) {
     let s = surface::sample(
         input,
         scale,
-        7,
+        seed,
         &SamplingOptions::default(),
         &mut Progress::none(),
     )
@@ -146,10 +155,11 @@ fn check_box(g: &FeatureGraph, a: f64, r: f64, scale: f64) {
             e.length
         );
         // Straight edges: the mean geodesic curvature times the length (the net turning)
-        // stays below 0.6 rad, against π/2 for a quarter circle; the local fits see the
-        // shrunk line's wobble (measured up to 0.52 rad over the three thresholds).
+        // stays below 0.3 rad, against π/2 for a quarter circle; the end tangents of the
+        // interior see the shrunk line's wobble (measured up to 0.12 rad over the three
+        // thresholds).
         assert!(
-            e.curvature.abs() * expected < 0.6,
+            e.curvature.abs() * expected < 0.3,
             "curvature {} of {:?}",
             e.curvature,
             g.edges.iter().map(|e| e.curvature).collect::<Vec<_>>()
@@ -203,8 +213,9 @@ fn plane_and_sphere_have_no_lines() {
 /// apart) are more than two sphere radii apart.
 const SCENE_VERTICES: usize = 100_000;
 
-/// A relief scene, sampled at the automatic ε, with its curvature.
-fn scene(name: &str) -> (Scene, SampledSurface, Vec<curvature::Curvature>) {
+/// A relief scene, sampled at the automatic ε with sampling seed `seed`, with its
+/// curvature.
+fn scene(name: &str, seed: u64) -> (Scene, SampledSurface, Vec<curvature::Curvature>) {
     let scene = scenes::generate(
         name,
         &SceneOptions {
@@ -215,7 +226,7 @@ fn scene(name: &str) -> (Scene, SampledSurface, Vec<curvature::Curvature>) {
     .unwrap();
     let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone()).unwrap();
     let scale = surface::auto_scale(&input, &SamplingOptions::default());
-    let (s, k) = prepare(&input, scale);
+    let (s, k) = prepare_seeded(&input, scale, seed);
     (scene, s, k)
 }
 
@@ -233,8 +244,8 @@ fn bent_relief_preserves_intrinsic_edge_lengths() {
     // Same grid vertex = same material point in both scenes, and the bend is isometric up
     // to the 0.9% stretch of the ridge tops: every intrinsic edge of the flat relief must
     // have the same geodesic length between the same material points of the bent one.
-    let (rigid_scene, rigid_s, rigid_k) = scene("relief-rigid");
-    let (bent_scene, bent_s, _) = scene("relief-bent");
+    let (rigid_scene, rigid_s, rigid_k) = scene("relief-rigid", 7);
+    let (bent_scene, bent_s, _) = scene("relief-bent", 7);
     let opts = FeatureOptions::default();
     let rigid = features::intrinsic(&rigid_s, &rigid_k, &opts, &mut Progress::none()).unwrap();
     assert!(rigid.vertices.len() > 50, "{}", summary(&rigid));
@@ -333,13 +344,32 @@ fn subgraphs(scene: &Scene, g: &FeatureGraph) -> (Vec<Subgraph>, Vec<Subgraph>) 
 
 #[test]
 fn relief_leaves_give_similar_subgraphs_and_distractors_differ() {
-    for name in ["relief-rigid", "relief-bent"] {
-        let (scene, s, k) = scene(name);
+    // Three sampling seeds: the junctions must not come and go with the sampling.
+    for (name, seed) in ["relief-rigid", "relief-bent"]
+        .into_iter()
+        .flat_map(|name| [7, 0, 1].map(|seed| (name, seed)))
+    {
+        let (scene, s, k) = scene(name, seed);
         let g =
             features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
+        // Kinds follow degrees (gap closing joins lines to dead ends; a vertex left alone on
+        // a closed line, degree 2, keeps its kind).
+        let adjacency = g.adjacency();
+        for (v, vertex) in g.vertices.iter().enumerate() {
+            let (degree, kind) = (adjacency.degree(v as u32), vertex.kind);
+            assert!(
+                degree != 1 || kind == VertexKind::DeadEnd,
+                "{name}: {vertex:?}"
+            );
+            assert!(
+                degree < 3 || kind == VertexKind::Crossing,
+                "{name}: {vertex:?}"
+            );
+        }
         let (leaves, distractors) = subgraphs(&scene, &g);
         let report = |x: &Subgraph| format!("{:?} {:.3}", x.histogram, x.total_length);
         let all: Vec<String> = leaves.iter().chain(&distractors).map(report).collect();
+        let name = format!("{name} seed {seed}");
         // A leaf is 9 junctions/ends and 13 crease segments (stem, midrib with three vein
         // roots, three veins, outline); the wheel 4 junctions of degree 3.
         for (i, a) in leaves.iter().enumerate() {
@@ -403,31 +433,42 @@ fn circle_and_diameter(radius: f64, h: f64, w: f64, n: usize) -> SurfaceInput {
 fn circle_arcs_have_signed_geodesic_curvature() {
     // The diameter along x meets the circle (radius 0.5) in two crossings; the two half
     // circles join the same pair of crossings and, walked from the lower vertex index to
-    // the higher, one turns left (κg = +1/R) and one right (−1/R) seen from +z.
+    // the higher, one turns left (κg = +1/R) and one right (−1/R) seen from +z. Three
+    // sampling seeds: the estimate must not hinge on one sampling's wobble.
     let (radius, scale) = (0.5, 0.02);
-    let (s, k) = prepare(&circle_and_diameter(radius, 0.02, 0.02, 301), scale);
-    let g = features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
+    let input = circle_and_diameter(radius, 0.02, 0.02, 301);
+    for seed in [0, 1, 2] {
+        let (s, k) = prepare_seeded(&input, scale, seed);
+        let g =
+            features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
+        check_circle_arcs(&g, radius, seed);
+    }
+}
+
+/// Asserts that `g` (of [`circle_and_diameter`]) has the two crossings and the two half
+/// circles of radius `radius`, with their lengths and signed geodesic curvatures.
+fn check_circle_arcs(g: &FeatureGraph, radius: f64, seed: u64) {
     let on_circle = |p: &Point3<f64>| ((p.x * p.x + p.y * p.y).sqrt() - radius).abs() < 0.1;
     let arcs: Vec<_> = g
         .edges
         .iter()
         .filter(|e| e.length > 1.2 && e.polyline.iter().all(on_circle))
         .collect();
-    assert_eq!(arcs.len(), 2, "{}", summary(&g));
+    assert_eq!(arcs.len(), 2, "seed {seed}: {}", summary(g));
     // The two crossings (the detector leaves holes there, which gap closing must fill).
     let crossings = g
         .vertices
         .iter()
         .filter(|v| v.kind == VertexKind::Crossing)
         .count();
-    assert_eq!(crossings, 2, "{}", summary(&g));
+    assert_eq!(crossings, 2, "seed {seed}: {}", summary(g));
     for e in arcs {
         // 3% of the half-circle length πR: the end vertices sit within about an ε of the
         // crossings (0.02 / 1.57 ≈ 1.3% per end).
         let half = std::f64::consts::PI * radius;
         assert!(
             (e.length / half - 1.0).abs() < 0.03,
-            "length {} vs {half}",
+            "seed {seed}: length {} vs {half}",
             e.length
         );
         let mid = e.polyline[e.polyline.len() / 2];
@@ -436,10 +477,11 @@ fn circle_arcs_have_signed_geodesic_curvature() {
         // chord a → b.
         let ccw = (b - a).cross(&(mid - a)).z < 0.0;
         let expected = if ccw { 1.0 } else { -1.0 } / radius;
-        // 10%: shrinking pulls a curved line slightly inwards and the fits see its wobble.
+        // 10%: the turning is that of the two end tangents of the edge's interior, each
+        // fitted to a few wobbly line points (measured: at most 3.7% off over seeds 0–15).
         assert!(
             (e.curvature / expected - 1.0).abs() < 0.1,
-            "curvature {} vs {expected}",
+            "seed {seed}: curvature {} vs {expected}",
             e.curvature
         );
     }

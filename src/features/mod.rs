@@ -30,13 +30,16 @@
 //! 6. *Additional edges:* dead ends facing each other across a gap (within
 //!    `gap_extension`·ε, each in front of the other's tangent) merge into one vertex at their
 //!    centroid — a crossing where three or more meet (the detector tends to leave an
-//!    X-junction as four dead ends around a hole); then every other dead end is extended
-//!    along its tangent by up to `gap_extension`·ε, and when the extension comes within
-//!    `crossing_merge`·ε of another edge, the dead end is removed, its edge continued to the
-//!    hit point, and the hit edge split there by a new crossing (or joined to the hit edge's
-//!    end vertex when that is within `sphere_radius`·ε of arc length).
+//!    X-junction as four dead ends around a hole) — or, when another line passes within
+//!    `sphere_radius`·ε of the centroid and in front of all of them, into a new crossing on
+//!    that line (which is split there); then every other dead end is extended along its tangent by up to
+//!    `gap_extension`·ε, and when the extension comes within `crossing_merge`·ε of another
+//!    edge, the dead end is removed, its edge continued to the hit point, and the hit edge
+//!    split there by a new crossing (or joined to the hit edge's end vertex when that is
+//!    within `sphere_radius`·ε of arc length).
 //! 7. *Clean-up:* edges shorter than `min_spur_length`·ε that end in a dead end are
-//!    dropped; vertices left with exactly two edge ends are dissolved (their edges joined).
+//!    dropped; vertices left with exactly two edge ends are dissolved (their edges joined);
+//!    a vertex with one edge end is a dead end, one with three or more a crossing.
 //!
 //! A closed line without any junction or end (a lone circle) has no vertex and gives no
 //! edge.
@@ -47,10 +50,12 @@
 //! peaks in geodesic (topology-graph Dijkstra) distance, by the Dijkstra path.
 //!
 //! **Annotation** (both): an edge's `length` is its Dijkstra length; its `curvature` the mean
-//! signed geodesic curvature of quadratic curve fits in the tangent plane at every polyline
-//! point (window ±`curve_window`·ε of arc length); its `tangents` the unit directions from
-//! each end to the polyline point `tangent_length`·ε along it, in the tangent plane of that
-//! end. **Sign of the geodesic curvature:** with `t` the travel direction from `from` to
+//! signed geodesic curvature of its interior (all but `sphere_radius`·ε, at most a quarter
+//! of the edge, at each end, where the line bends into its vertex): the total turning of
+//! the tangents of quadratic curve fits in the tangent plane at the interior polyline points
+//! (window ±`curve_window`·ε of arc length), summed point to point, over the interior's arc
+//! length; its `tangents` the unit directions from each end to the polyline point
+//! `tangent_length`·ε along it, in the tangent plane of that end. **Sign of the geodesic curvature:** with `t` the travel direction from `from` to
 //! `to` and `n` the outward surface normal, positive means the edge turns towards `n × t`
 //! (left, counter-clockwise when seen from outside the surface); reversing the edge or
 //! mirroring the surface flips the sign.
@@ -112,8 +117,8 @@ pub struct FeatureOptions {
     /// Arc length over which end tangents are taken (finite differences), in ε, > 0.
     /// Default 3.
     pub tangent_length: f64,
-    /// Half window (arc length) of the quadratic curve fits for geodesic curvature, in ε,
-    /// > 0. Default 2.
+    /// Half window (arc length) of the quadratic curve fits whose tangents give the geodesic
+    /// curvature, in ε, > 0. Default 2.
     pub curve_window: f64,
     /// Intrinsic peaks: scale-normalised |K|·ε² (dimensionless) must exceed this, > 0.
     /// Default 0.01.
