@@ -32,6 +32,11 @@
 #define GISD_VERSION_STRING "0.1.0"
 
 /**
+ * Capacity of `gisd_params.feature_scales`.
+ */
+#define MAX_FEATURE_SCALES 4
+
+/**
  * Result of every fallible gisd call. The values are part of the ABI: they are explicit
  * and never renumbered; new codes are only ever appended.
  *
@@ -87,7 +92,8 @@ typedef enum gisd_stage {
    */
   GISD_STAGE_CURVATURE = 1,
   /**
-   * Feature lines / peaks and the feature graph (not in this version).
+   * Feature lines (or Gaussian-curvature peaks for `GISD_PRESET_INTRINSIC`) and the
+   * feature graph.
    */
   GISD_STAGE_FEATURES = 2,
   /**
@@ -99,6 +105,24 @@ typedef enum gisd_stage {
    */
   GISD_STAGE_SYMMETRIES = 4,
 } gisd_stage;
+
+/**
+ * What a feature-graph vertex is.
+ */
+typedef enum gisd_feature_kind {
+  /**
+   * Where three or more crease lines meet.
+   */
+  GISD_FEATURE_KIND_CROSSING = 0,
+  /**
+   * Where a crease line ends.
+   */
+  GISD_FEATURE_KIND_DEAD_END = 1,
+  /**
+   * A Gaussian-curvature peak (the intrinsic graph of `GISD_PRESET_INTRINSIC`).
+   */
+  GISD_FEATURE_KIND_PEAK = 2,
+} gisd_feature_kind;
 
 /**
  * Parameter presets, the starting point of `gisd_params_default`.
@@ -214,6 +238,77 @@ typedef struct gisd_params {
    * the fallback result (zero curvature); at least 6. Default 8.
    */
   uint32_t min_neighbours;
+  /**
+   * Feature-stage lengths and thresholds below (the counts excepted) must also be at
+   * most 1000.
+   *
+   * Feature lines: samples whose crease measure (dimensionless, `gisd_curvature.crease`)
+   * exceeds this are line candidates, > 0. Default 0.3.
+   */
+  double crease_threshold;
+  /**
+   * Feature lines: shrinking neighbourhood radius (graph distance), in ε, > 0.
+   * Default 1.5.
+   */
+  double shrink_radius;
+  /**
+   * Feature lines: shrinking iterations (0 = none), at most 100. Default 3.
+   */
+  uint32_t shrink_iterations;
+  /**
+   * Feature lines: radius of the sphere-crossing test that classifies line points, in ε,
+   * > 0. Default 4.
+   */
+  double sphere_radius;
+  /**
+   * Feature lines: sphere crossings closer than this count once; also the snapping
+   * distance of gap closing, in ε, > 0. Default 1.
+   */
+  double crossing_merge;
+  /**
+   * Feature lines: longest extension of a dead end when closing gaps, in ε, >= 0
+   * (0 = no gap closing). Default 8.
+   */
+  double gap_extension;
+  /**
+   * Feature lines: edges shorter than this ending in a dead end are dropped, in ε, >= 0.
+   * Default 5.
+   */
+  double min_spur_length;
+  /**
+   * Feature edges: arc length over which the end tangents are taken, in ε, > 0.
+   * Default 3.
+   */
+  double tangent_length;
+  /**
+   * Feature edges: half window (arc length) of the curve fits giving the geodesic
+   * curvature, in ε, > 0. Default 2.
+   */
+  double curve_window;
+  /**
+   * Intrinsic peaks (`GISD_PRESET_INTRINSIC`): |K|·ε² (dimensionless) must exceed this,
+   * > 0. Default 0.01.
+   */
+  double gaussian_threshold;
+  /**
+   * Intrinsic peaks: non-maximum suppression radius, in ε, > 0. Default 3.
+   */
+  double peak_separation;
+  /**
+   * Intrinsic peaks: each is joined to this many nearest peaks (geodesic), 1 to 64.
+   * Default 8.
+   */
+  uint32_t peak_neighbours;
+  /**
+   * Multi-resolution features: multipliers of ε at which features are extracted, each in
+   * (0, 100]; the first `feature_scale_count` entries are used. Defaults to the single
+   * multiplier 1 (the unused entries are 0).
+   */
+  double feature_scales[MAX_FEATURE_SCALES];
+  /**
+   * Number of entries of `feature_scales` used, 1 to 4. Default 1.
+   */
+  uint32_t feature_scale_count;
 } gisd_params;
 
 /**
@@ -274,6 +369,73 @@ typedef struct gisd_curvature {
    */
   double gaussian;
 } gisd_curvature;
+
+/**
+ * A vertex of the feature graph.
+ */
+typedef struct gisd_feature_vertex {
+  /**
+   * Position on the surface, model units.
+   */
+  double position[3];
+  /**
+   * Unit outward surface normal there.
+   */
+  double normal[3];
+  /**
+   * Crossing, dead end or peak.
+   */
+  enum gisd_feature_kind kind;
+  /**
+   * Peaks: +1 elliptic (Gaussian curvature > 0), −1 hyperbolic (< 0); 0 for crossings
+   * and dead ends.
+   */
+  int32_t sign;
+  /**
+   * Index of the sample the vertex sits at (see `gisd_analysis_samples`).
+   */
+  uint32_t sample;
+} gisd_feature_vertex;
+
+/**
+ * An edge of the feature graph: a line on the surface between two vertices.
+ */
+typedef struct gisd_feature_edge {
+  /**
+   * Index of the start vertex.
+   */
+  uint32_t from;
+  /**
+   * Index of the end vertex.
+   */
+  uint32_t to;
+  /**
+   * Length along the line, model units.
+   */
+  double length;
+  /**
+   * Mean signed geodesic curvature, 1/model units; positive = turning left, towards
+   * n × t for the travel direction t (from → to) and the outward normal n.
+   */
+  double curvature;
+  /**
+   * Unit tangent at `from`, in its tangent plane, pointing into the edge.
+   */
+  double tangent_from[3];
+  /**
+   * Unit tangent at `to`, in its tangent plane, pointing into the edge.
+   */
+  double tangent_to[3];
+  /**
+   * First point of the edge's polyline in the array of `gisd_analysis_feature_polylines`
+   * (in points, not doubles).
+   */
+  size_t polyline_offset;
+  /**
+   * Number of polyline points, from `from` to `to`, both ends included.
+   */
+  size_t polyline_count;
+} gisd_feature_edge;
 
 #ifdef __cplusplus
 extern "C" {
@@ -467,7 +629,7 @@ enum gisd_status gisd_analysis_new(const struct gisd_surface *surface,
  *
  * Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `analysis`, an invalid handle, an unknown
  * `until`, or a stage this version does not implement (currently every stage after
- * `GISD_STAGE_CURVATURE`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
+ * `GISD_STAGE_FEATURES`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
  * input cannot be analysed at this scale; `GISD_STATUS_CANCELLED` when the callback
  * cancelled. After an error or a cancellation, the stages completed before it are kept and
  * the analysis may be run again or freed.
@@ -620,6 +782,69 @@ enum gisd_status gisd_analysis_sample_curvature(const struct gisd_analysis *anal
 enum gisd_status gisd_analysis_stage_time(const struct gisd_analysis *analysis,
                                           gisd_stage stage,
                                           double *milliseconds);
+
+/**
+ * The feature graph's vertices: `*count` records, indexed by `gisd_feature_edge.from` and
+ * `.to`. Crease-line crossings and dead ends, or Gaussian-curvature peaks for
+ * `GISD_PRESET_INTRINSIC`; a surface without features (a plane, a sphere) has none.
+ *
+ * Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+ * until it is freed. On failure the outputs are set to NULL and 0.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument or an invalid handle;
+ * `GISD_STATUS_NOT_READY` before `GISD_STAGE_FEATURES` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `out` and `count` NULL or writable.
+ */
+enum gisd_status gisd_analysis_feature_vertices(const struct gisd_analysis *analysis,
+                                                const struct gisd_feature_vertex **out,
+                                                size_t *count);
+
+/**
+ * The feature graph's edges: `*count` records; each edge's polyline is the range
+ * [`polyline_offset`, `polyline_offset + polyline_count`) of the points of
+ * `gisd_analysis_feature_polylines`.
+ *
+ * Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+ * until it is freed. On failure the outputs are set to NULL and 0.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument or an invalid handle;
+ * `GISD_STATUS_NOT_READY` before `GISD_STAGE_FEATURES` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `out` and `count` NULL or writable.
+ */
+enum gisd_status gisd_analysis_feature_edges(const struct gisd_analysis *analysis,
+                                             const struct gisd_feature_edge **out,
+                                             size_t *count);
+
+/**
+ * The points of every feature edge's polyline, edge after edge in edge order:
+ * `*point_count` × 3 doubles (x, y, z), model units. Each edge's points run from its
+ * `from` vertex to its `to` vertex.
+ *
+ * Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+ * until it is freed. On failure the outputs are set to NULL and 0.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument or an invalid handle;
+ * `GISD_STATUS_NOT_READY` before `GISD_STAGE_FEATURES` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `xyz` and `point_count` NULL or writable.
+ */
+enum gisd_status gisd_analysis_feature_polylines(const struct gisd_analysis *analysis,
+                                                 const double **xyz,
+                                                 size_t *point_count);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -5,6 +5,7 @@
 
 use crate::curvature::CurvatureOptions;
 use crate::error::{ensure_arg, Result};
+use crate::features::FeatureOptions;
 use crate::surface::SamplingOptions;
 
 /// Parameter presets (the C `gisd_preset`).
@@ -36,6 +37,9 @@ pub struct Params {
     pub sampling: SamplingOptions,
     /// MLS curvature.
     pub curvature: CurvatureOptions,
+    /// Feature lines (extrinsic presets) or Gaussian-curvature peaks (`Preset::Intrinsic`)
+    /// and the feature graph.
+    pub features: FeatureOptions,
 }
 
 impl Params {
@@ -48,6 +52,7 @@ impl Params {
             threads: 0,
             sampling: SamplingOptions::default(),
             curvature: CurvatureOptions::default(),
+            features: FeatureOptions::default(),
         }
     }
 
@@ -66,7 +71,14 @@ impl Params {
             )
         })?;
         self.sampling.validate()?;
-        self.curvature.validate()
+        self.curvature.validate()?;
+        self.features.validate()
+    }
+
+    /// True when the feature stage extracts Gaussian-curvature peaks (the intrinsic graph)
+    /// rather than crease lines.
+    pub fn intrinsic_features(&self) -> bool {
+        self.preset == Preset::Intrinsic
     }
 }
 

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use crate::curvature::{self, Curvature};
 use crate::error::{Error, Result};
+use crate::features::{self, FeatureGraph};
 use crate::params::Params;
 use crate::progress::{Progress, ProgressFn, Stage};
 use crate::surface::{self, SampledSurface, SurfaceInput};
@@ -30,11 +31,12 @@ pub struct Analysis {
     scale: f64,
     samples: Option<SampledSurface>,
     curvature: Option<CurvatureResult>,
+    features: Option<FeatureGraph>,
     timings: BTreeMap<Stage, Duration>,
 }
 
 /// The last stage this version implements.
-pub const LAST_IMPLEMENTED_STAGE: Stage = Stage::Curvature;
+pub const LAST_IMPLEMENTED_STAGE: Stage = Stage::Features;
 
 impl Analysis {
     /// Validates `params` and prepares an analysis; no stage is run yet.
@@ -56,6 +58,7 @@ impl Analysis {
             scale,
             samples: None,
             curvature: None,
+            features: None,
             timings: BTreeMap::new(),
         })
     }
@@ -109,7 +112,8 @@ impl Analysis {
         match stage {
             Stage::Samples => self.samples.is_some(),
             Stage::Curvature => self.curvature.is_some(),
-            Stage::Features | Stage::Matching | Stage::Symmetries => false,
+            Stage::Features => self.features.is_some(),
+            Stage::Matching | Stage::Symmetries => false,
         }
     }
 
@@ -146,7 +150,18 @@ impl Analysis {
                 )?;
                 self.curvature = Some(CurvatureResult { samples, vertices });
             }
-            Stage::Features | Stage::Matching | Stage::Symmetries => {
+            Stage::Features => {
+                let s = self.samples()?;
+                let c = &self.curvature()?.samples;
+                let opts = &self.params.features;
+                let graph = if self.params.intrinsic_features() {
+                    features::intrinsic(s, c, opts, progress)?
+                } else {
+                    features::extrinsic(s, c, opts, progress)?
+                };
+                self.features = Some(graph);
+            }
+            Stage::Matching | Stage::Symmetries => {
                 unreachable!("rejected by run()")
             }
         }
@@ -165,6 +180,14 @@ impl Analysis {
         self.curvature
             .as_ref()
             .ok_or_else(|| not_ready(Stage::Curvature))
+    }
+
+    /// The feature graph (crease lines, or Gaussian-curvature peaks for
+    /// `Preset::Intrinsic`), or `NotReady` before `Stage::Features` has run.
+    pub fn features(&self) -> Result<&FeatureGraph> {
+        self.features
+            .as_ref()
+            .ok_or_else(|| not_ready(Stage::Features))
     }
 
     /// Wall-clock time of each stage run so far.

@@ -11,6 +11,7 @@ use std::ptr::{null, null_mut};
 
 use gisd::ffi::analysis::*;
 use gisd::ffi::curvature::gisd_curvature;
+use gisd::ffi::features::*;
 use gisd::ffi::gisd_version;
 use gisd::ffi::params::*;
 use gisd::ffi::status::*;
@@ -424,7 +425,7 @@ fn params_defaults_and_versioning() {
     }
     // Every field reaches its option: an invalid value in each is rejected by name.
     type Spoil = fn(&mut gisd_params);
-    let fields: [(Spoil, &str); 11] = [
+    let fields: [(Spoil, &str); 25] = [
         (|p| p.threads = 5000, "threads"),
         (|p| p.sample_spacing = 0.0, "mesh_spacing"),
         (|p| p.min_spacing = -1.0, "min_spacing"),
@@ -436,6 +437,20 @@ fn params_defaults_and_versioning() {
         (|p| p.mls_support = 0.0, "support"),
         (|p| p.gaussian_window = -1.0, "gaussian_window"),
         (|p| p.min_neighbours = 3, "min_neighbours"),
+        (|p| p.crease_threshold = 0.0, "crease_threshold"),
+        (|p| p.shrink_radius = f64::NAN, "shrink_radius"),
+        (|p| p.shrink_iterations = 101, "shrink_iterations"),
+        (|p| p.sphere_radius = -1.0, "sphere_radius"),
+        (|p| p.crossing_merge = 0.0, "crossing_merge"),
+        (|p| p.gap_extension = -1.0, "gap_extension"),
+        (|p| p.min_spur_length = f64::INFINITY, "min_spur_length"),
+        (|p| p.tangent_length = 0.0, "tangent_length"),
+        (|p| p.curve_window = 2e3, "curve_window"),
+        (|p| p.gaussian_threshold = 0.0, "gaussian_threshold"),
+        (|p| p.peak_separation = -3.0, "peak_separation"),
+        (|p| p.peak_neighbours = 0, "peak_neighbours"),
+        (|p| p.feature_scales[0] = 0.0, "scales"),
+        (|p| p.feature_scale_count = 5, "feature_scale_count"),
     ];
     for (spoil, name) in fields {
         let mut p = defaults(gisd_preset::Generalized);
@@ -495,6 +510,24 @@ fn results_before_their_stage_are_not_ready() {
             gisd_status::NotReady,
             "curvature",
         );
+        let mut vertices: *const gisd_feature_vertex = null();
+        let mut edges: *const gisd_feature_edge = null();
+        check(
+            gisd_analysis_feature_vertices(a, &mut vertices, &mut count),
+            gisd_status::NotReady,
+            "features",
+        );
+        check(
+            gisd_analysis_feature_edges(a, &mut edges, &mut count),
+            gisd_status::NotReady,
+            "features",
+        );
+        check(
+            gisd_analysis_feature_polylines(a, &mut xyz, &mut count),
+            gisd_status::NotReady,
+            "features",
+        );
+        assert!(vertices.is_null() && edges.is_null() && count == 0);
         check(
             gisd_analysis_stage_time(a, 0, &mut ms),
             gisd_status::NotReady,
@@ -875,5 +908,129 @@ fn point_cloud_end_to_end() {
             gisd_analysis_free(a);
             gisd_surface_free(s);
         }
+    }
+}
+
+/// A copy of the `n` records at `ptr` (which may be NULL when `n` is 0).
+///
+/// # Safety
+/// `ptr` must point to `n` readable records when `n > 0`.
+unsafe fn copy<T: Clone>(ptr: *const T, n: usize) -> Vec<T> {
+    if n == 0 {
+        return Vec::new();
+    }
+    // SAFETY: `n` readable records (contract above).
+    unsafe { std::slice::from_raw_parts(ptr, n) }.to_vec()
+}
+
+/// The feature graph of `a` through the C API: vertices, edges and the shared polyline
+/// points (x, y, z), after checking that the three arrays are consistent.
+fn feature_graph(
+    a: *const gisd_analysis,
+) -> (Vec<gisd_feature_vertex>, Vec<gisd_feature_edge>, Vec<f64>) {
+    let (mut v, mut nv, mut e, mut ne, mut p, mut np) = (null(), 0, null(), 0, null(), 0);
+    // SAFETY: a live analysis that has run the feature stage; the arrays hold the returned
+    // counts of records and stay valid until it is freed (copied here before that).
+    unsafe {
+        check(
+            gisd_analysis_feature_vertices(a, &mut v, &mut nv),
+            gisd_status::Ok,
+            "",
+        );
+        check(
+            gisd_analysis_feature_edges(a, &mut e, &mut ne),
+            gisd_status::Ok,
+            "",
+        );
+        check(
+            gisd_analysis_feature_polylines(a, &mut p, &mut np),
+            gisd_status::Ok,
+            "",
+        );
+        let (v, e, p) = (copy(v, nv), copy(e, ne), copy(p, 3 * np));
+        let mut next = 0;
+        for edge in &e {
+            assert!(edge.from < nv as u32 && edge.to < nv as u32, "{edge:?}");
+            assert!(edge.length > 0.0 && edge.curvature.is_finite(), "{edge:?}");
+            // The polylines are stored edge after edge, each from `from` to `to`.
+            assert_eq!(edge.polyline_offset, next, "contiguous polylines");
+            assert!(edge.polyline_count >= 2, "{edge:?}");
+            next += edge.polyline_count;
+            assert!(next <= np, "polyline range inside the point array");
+            for t in [edge.tangent_from, edge.tangent_to] {
+                let norm = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+                assert!((norm - 1.0).abs() < 1e-9, "unit tangent, got {norm}");
+            }
+            let first = &p[3 * edge.polyline_offset..3 * edge.polyline_offset + 3];
+            assert_eq!(
+                first,
+                &v[edge.from as usize].position[..],
+                "starts at `from`"
+            );
+        }
+        assert_eq!(next, np, "every point belongs to an edge");
+        (v, e, p)
+    }
+}
+
+#[test]
+fn box_and_sphere_features_through_the_c_api() {
+    // A rounded box gives one crossing per corner and one edge per box edge.
+    let (half, r) = (1.0, 0.06);
+    let m = surface_shapes::rounded_box(half, r, 12);
+    let xyz: Vec<f64> = m.positions.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    let tri: Vec<u32> = m.triangles.into_iter().flatten().collect();
+    let (status, s) = mesh(&xyz, &tri);
+    check(status, gisd_status::Ok, "");
+    let mut params = defaults(gisd_preset::Generalized);
+    params.scale = 0.05;
+    let (status, a) = new_analysis(s, &params);
+    check(status, gisd_status::Ok, "");
+    check(run(a, gisd_stage::Curvature), gisd_status::Ok, "");
+    let mut count = 7;
+    let mut v = null();
+    // SAFETY: a live analysis and writable outputs.
+    unsafe {
+        check(
+            gisd_analysis_feature_vertices(a, &mut v, &mut count),
+            gisd_status::NotReady,
+            "features",
+        );
+    }
+    check(run(a, gisd_stage::Features), gisd_status::Ok, "");
+    let (vertices, edges, _) = feature_graph(a);
+    let crossings = vertices
+        .iter()
+        .filter(|v| v.kind == gisd_feature_kind::Crossing)
+        .count();
+    assert_eq!((vertices.len(), crossings, edges.len()), (8, 8, 12));
+    // Each ridge runs 2(half − r) along its cylinder and an arc of r·acos(√(2/3)) on each
+    // corner sphere; 5% as in tests/features.rs (Dijkstra paths over the shrunk points
+    // zig-zag a little, shrinking cuts the corners).
+    let expected = 2.0 * (half - r) + 2.0 * r * (2f64 / 3.0).sqrt().acos();
+    for e in &edges {
+        assert!(
+            (e.length / expected - 1.0).abs() < 0.05,
+            "length {} vs {expected}",
+            e.length
+        );
+    }
+    // SAFETY: live handles, freed once.
+    unsafe {
+        gisd_analysis_free(a);
+        gisd_surface_free(s);
+    }
+
+    // A sphere has no crease lines.
+    let s = sphere_surface();
+    let (status, a) = new_analysis(s, null());
+    check(status, gisd_status::Ok, "");
+    check(run(a, gisd_stage::Features), gisd_status::Ok, "");
+    let (vertices, edges, points) = feature_graph(a);
+    assert!(vertices.is_empty() && edges.is_empty() && points.is_empty());
+    // SAFETY: live handles, freed once.
+    unsafe {
+        gisd_analysis_free(a);
+        gisd_surface_free(s);
     }
 }

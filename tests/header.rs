@@ -260,6 +260,19 @@ fn documented_defaults_are_the_real_ones() {
             "mls_support" => p.mls_support,
             "gaussian_window" => p.gaussian_window,
             "min_neighbours" => p.min_neighbours.into(),
+            "crease_threshold" => p.crease_threshold,
+            "shrink_radius" => p.shrink_radius,
+            "shrink_iterations" => p.shrink_iterations.into(),
+            "sphere_radius" => p.sphere_radius,
+            "crossing_merge" => p.crossing_merge,
+            "gap_extension" => p.gap_extension,
+            "min_spur_length" => p.min_spur_length,
+            "tangent_length" => p.tangent_length,
+            "curve_window" => p.curve_window,
+            "gaussian_threshold" => p.gaussian_threshold,
+            "peak_separation" => p.peak_separation,
+            "peak_neighbours" => p.peak_neighbours.into(),
+            "feature_scale_count" => p.feature_scale_count.into(),
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -289,5 +302,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 13, "every tunable field documents its default");
+    assert_eq!(checked, 26, "every tunable field documents its default");
 }

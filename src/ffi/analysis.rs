@@ -7,6 +7,7 @@ use std::sync::{Arc, OnceLock};
 use nalgebra::{Point3, Vector3};
 
 use super::curvature::gisd_curvature;
+use super::features::{gisd_feature_edge, gisd_feature_vertex, FeatureArrays};
 use super::params::{gisd_params, read_params};
 use super::status::gisd_status;
 use super::surface::gisd_surface;
@@ -26,7 +27,8 @@ pub enum gisd_stage {
     Samples = 0,
     /// MLS curvature per sample and per caller vertex.
     Curvature = 1,
-    /// Feature lines / peaks and the feature graph (not in this version).
+    /// Feature lines (or Gaussian-curvature peaks for `GISD_PRESET_INTRINSIC`) and the
+    /// feature graph.
     Features = 2,
     /// Graph matching: discrete symmetries (not in this version).
     Matching = 3,
@@ -85,6 +87,8 @@ pub struct gisd_analysis {
     /// C copies of the curvature results, made on first access and kept until freed.
     sample_curvature: OnceLock<Vec<gisd_curvature>>,
     vertex_curvature: OnceLock<Vec<gisd_curvature>>,
+    /// C copy of the feature graph, made on first access and kept until freed.
+    features: OnceLock<FeatureArrays>,
 }
 
 // SAFETY: `#[repr(C)]` with the `u64` tag first, set to `TAG` on construction.
@@ -151,6 +155,7 @@ pub unsafe extern "C" fn gisd_analysis_new(
             analysis,
             sample_curvature: OnceLock::new(),
             vertex_curvature: OnceLock::new(),
+            features: OnceLock::new(),
         }));
         Ok(())
     })
@@ -165,7 +170,7 @@ pub unsafe extern "C" fn gisd_analysis_new(
 ///
 /// Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `analysis`, an invalid handle, an unknown
 /// `until`, or a stage this version does not implement (currently every stage after
-/// `GISD_STAGE_CURVATURE`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
+/// `GISD_STAGE_FEATURES`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
 /// input cannot be analysed at this scale; `GISD_STATUS_CANCELLED` when the callback
 /// cancelled. After an error or a cancellation, the stages completed before it are kept and
 /// the analysis may be run again or freed.
@@ -463,5 +468,105 @@ pub unsafe extern "C" fn gisd_analysis_stage_time(
             .ok_or_else(|| Error::NotReady(format!("stage '{}' has not run", stage.name())))?;
         milliseconds.set(time.as_secs_f64() * 1e3);
         Ok(())
+    })
+}
+
+/// The C copy of the feature graph, made on first use and cached in the analysis, or
+/// `NotReady` before the feature stage has run.
+fn feature_arrays(a: &gisd_analysis) -> Result<&FeatureArrays> {
+    let graph = a.analysis.features()?;
+    Ok(a.features.get_or_init(|| FeatureArrays::from(graph)))
+}
+
+/// The feature graph's vertices: `*count` records, indexed by `gisd_feature_edge.from` and
+/// `.to`. Crease-line crossings and dead ends, or Gaussian-curvature peaks for
+/// `GISD_PRESET_INTRINSIC`; a surface without features (a plane, a sphere) has none.
+///
+/// Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+/// until it is freed. On failure the outputs are set to NULL and 0.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument or an invalid handle;
+/// `GISD_STATUS_NOT_READY` before `GISD_STAGE_FEATURES` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `out` and `count` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_feature_vertices(
+    analysis: *const gisd_analysis,
+    out: *mut *const gisd_feature_vertex,
+    count: *mut usize,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_feature_vertices", {
+        // SAFETY: forwarded contract.
+        unsafe {
+            array(analysis, out, "out", count, |a| {
+                Ok(&feature_arrays(a)?.vertices)
+            })
+        }
+    })
+}
+
+/// The feature graph's edges: `*count` records; each edge's polyline is the range
+/// [`polyline_offset`, `polyline_offset + polyline_count`) of the points of
+/// `gisd_analysis_feature_polylines`.
+///
+/// Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+/// until it is freed. On failure the outputs are set to NULL and 0.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument or an invalid handle;
+/// `GISD_STATUS_NOT_READY` before `GISD_STAGE_FEATURES` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `out` and `count` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_feature_edges(
+    analysis: *const gisd_analysis,
+    out: *mut *const gisd_feature_edge,
+    count: *mut usize,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_feature_edges", {
+        // SAFETY: forwarded contract.
+        unsafe {
+            array(analysis, out, "out", count, |a| {
+                Ok(&feature_arrays(a)?.edges)
+            })
+        }
+    })
+}
+
+/// The points of every feature edge's polyline, edge after edge in edge order:
+/// `*point_count` × 3 doubles (x, y, z), model units. Each edge's points run from its
+/// `from` vertex to its `to` vertex.
+///
+/// Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+/// until it is freed. On failure the outputs are set to NULL and 0.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument or an invalid handle;
+/// `GISD_STATUS_NOT_READY` before `GISD_STAGE_FEATURES` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `xyz` and `point_count` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_feature_polylines(
+    analysis: *const gisd_analysis,
+    xyz: *mut *const f64,
+    point_count: *mut usize,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_feature_polylines", {
+        // SAFETY: forwarded contract.
+        unsafe {
+            array(analysis, xyz, "xyz", point_count, |a| {
+                Ok(&feature_arrays(a)?.points)
+            })
+        }
     })
 }

@@ -45,6 +45,8 @@ pub mod params;
 
 pub mod curvature;
 
+pub mod features;
+
 pub mod analysis;
 
 use std::ffi::c_char;

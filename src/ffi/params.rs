@@ -7,6 +7,7 @@ use super::status::gisd_status;
 use super::Out;
 use crate::curvature::CurvatureOptions;
 use crate::error::{ensure_arg, Error, Result};
+use crate::features::FeatureOptions;
 use crate::params::{Params, Preset};
 use crate::surface::SamplingOptions;
 
@@ -97,7 +98,53 @@ pub struct gisd_params {
     /// Curvature fit: a point with fewer neighbours in its support (itself included) gets
     /// the fallback result (zero curvature); at least 6. Default 8.
     pub min_neighbours: u32,
+    /// Feature-stage lengths and thresholds below (the counts excepted) must also be at
+    /// most 1000.
+    ///
+    /// Feature lines: samples whose crease measure (dimensionless, `gisd_curvature.crease`)
+    /// exceeds this are line candidates, > 0. Default 0.3.
+    pub crease_threshold: f64,
+    /// Feature lines: shrinking neighbourhood radius (graph distance), in ε, > 0.
+    /// Default 1.5.
+    pub shrink_radius: f64,
+    /// Feature lines: shrinking iterations (0 = none), at most 100. Default 3.
+    pub shrink_iterations: u32,
+    /// Feature lines: radius of the sphere-crossing test that classifies line points, in ε,
+    /// > 0. Default 4.
+    pub sphere_radius: f64,
+    /// Feature lines: sphere crossings closer than this count once; also the snapping
+    /// distance of gap closing, in ε, > 0. Default 1.
+    pub crossing_merge: f64,
+    /// Feature lines: longest extension of a dead end when closing gaps, in ε, >= 0
+    /// (0 = no gap closing). Default 8.
+    pub gap_extension: f64,
+    /// Feature lines: edges shorter than this ending in a dead end are dropped, in ε, >= 0.
+    /// Default 5.
+    pub min_spur_length: f64,
+    /// Feature edges: arc length over which the end tangents are taken, in ε, > 0.
+    /// Default 3.
+    pub tangent_length: f64,
+    /// Feature edges: half window (arc length) of the curve fits giving the geodesic
+    /// curvature, in ε, > 0. Default 2.
+    pub curve_window: f64,
+    /// Intrinsic peaks (`GISD_PRESET_INTRINSIC`): |K|·ε² (dimensionless) must exceed this,
+    /// > 0. Default 0.01.
+    pub gaussian_threshold: f64,
+    /// Intrinsic peaks: non-maximum suppression radius, in ε, > 0. Default 3.
+    pub peak_separation: f64,
+    /// Intrinsic peaks: each is joined to this many nearest peaks (geodesic), 1 to 64.
+    /// Default 8.
+    pub peak_neighbours: u32,
+    /// Multi-resolution features: multipliers of ε at which features are extracted, each in
+    /// (0, 100]; the first `feature_scale_count` entries are used. Defaults to the single
+    /// multiplier 1 (the unused entries are 0).
+    pub feature_scales: [f64; MAX_FEATURE_SCALES],
+    /// Number of entries of `feature_scales` used, 1 to 4. Default 1.
+    pub feature_scale_count: u32,
 }
+
+/// Capacity of `gisd_params.feature_scales`.
+pub const MAX_FEATURE_SCALES: usize = 4;
 
 /// Smallest `struct_size` accepted: `struct_size` and `preset`, padded to the alignment.
 const MIN_STRUCT_SIZE: usize = offset_of!(gisd_params, scale);
@@ -112,6 +159,11 @@ impl gisd_params {
     /// The C view of `p`.
     fn from_params(p: &Params) -> Self {
         let s = &p.sampling;
+        let f = &p.features;
+        let mut feature_scales = [0.0; MAX_FEATURE_SCALES];
+        for (c, &scale) in feature_scales.iter_mut().zip(&f.scales) {
+            *c = scale;
+        }
         gisd_params {
             struct_size: size_of::<gisd_params>(),
             preset: p.preset as RawPreset,
@@ -128,11 +180,32 @@ impl gisd_params {
             mls_support: p.curvature.support,
             gaussian_window: p.curvature.gaussian_window,
             min_neighbours: to_u32(p.curvature.min_neighbours),
+            crease_threshold: f.crease_threshold,
+            shrink_radius: f.shrink_radius,
+            shrink_iterations: to_u32(f.shrink_iterations),
+            sphere_radius: f.sphere_radius,
+            crossing_merge: f.crossing_merge,
+            gap_extension: f.gap_extension,
+            min_spur_length: f.min_spur_length,
+            tangent_length: f.tangent_length,
+            curve_window: f.curve_window,
+            gaussian_threshold: f.gaussian_threshold,
+            peak_separation: f.peak_separation,
+            peak_neighbours: to_u32(f.peak_neighbours),
+            feature_scales,
+            feature_scale_count: to_u32(f.scales.len()),
         }
     }
 
     /// The library's parameters (not yet validated: `Analysis::new` does that).
     fn to_params(self) -> Result<Params> {
+        let count = self.feature_scale_count as usize;
+        ensure_arg((1..=MAX_FEATURE_SCALES).contains(&count), || {
+            format!(
+                "feature_scale_count must be in 1..={MAX_FEATURE_SCALES}, got {}",
+                self.feature_scale_count
+            )
+        })?;
         Ok(Params {
             preset: gisd_preset::from_raw(self.preset)?,
             scale: self.scale,
@@ -151,6 +224,21 @@ impl gisd_params {
                 support: self.mls_support,
                 gaussian_window: self.gaussian_window,
                 min_neighbours: self.min_neighbours as usize,
+            },
+            features: FeatureOptions {
+                crease_threshold: self.crease_threshold,
+                shrink_radius: self.shrink_radius,
+                shrink_iterations: self.shrink_iterations as usize,
+                sphere_radius: self.sphere_radius,
+                crossing_merge: self.crossing_merge,
+                gap_extension: self.gap_extension,
+                min_spur_length: self.min_spur_length,
+                tangent_length: self.tangent_length,
+                curve_window: self.curve_window,
+                gaussian_threshold: self.gaussian_threshold,
+                peak_separation: self.peak_separation,
+                peak_neighbours: self.peak_neighbours as usize,
+                scales: self.feature_scales[..count].to_vec(),
             },
         })
     }

@@ -182,3 +182,46 @@ pub fn torus_tube_centre(p: &Point3<f64>, big: f64) -> Point3<f64> {
     let radial = Vector3::new(p.x, p.y, 0.0).normalize();
     Point3::from(radial * big)
 }
+
+/// The box [−a, a]³ with edges and corners rounded by radius `r`, each face a grid that is
+/// `fine` steps per rounding band and 24 steps in between: the cube point `p` maps to
+/// `c + r·(p − c)/|p − c|`, `c` its clamp to [−(a − r), a − r]³. Faces share their border
+/// vertices only geometrically (harmless for the triangle sampler).
+pub fn rounded_box(a: f64, r: f64, fine: usize) -> Mesh {
+    let band = r / a;
+    let mut coords: Vec<f64> = (0..fine)
+        .map(|i| -1.0 + band * i as f64 / fine as f64)
+        .collect();
+    coords.extend((0..24).map(|i| -1.0 + band + (2.0 - 2.0 * band) * i as f64 / 24.0));
+    coords.extend((0..=fine).map(|i| 1.0 - band + band * i as f64 / fine as f64));
+    let m = coords.len();
+    let inner = a - r;
+    let (mut positions, mut triangles) = (Vec::new(), Vec::new());
+    for axis in 0..3 {
+        for sign in [1.0, -1.0] {
+            // Grid axes (u, v) with u × v = the outward normal.
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            let base = positions.len() as u32;
+            for &x in &coords {
+                for &y in &coords {
+                    let mut p = Vector3::zeros();
+                    (p[axis], p[u], p[v]) = (sign * a, x * a, y * sign * a);
+                    let c = p.map(|t| t.clamp(-inner, inner));
+                    let d = p - c;
+                    positions.push(Point3::from(c + d * (r / d.norm())));
+                }
+            }
+            let at = |i: usize, j: usize| base + (i * m + j) as u32;
+            for i in 0..m - 1 {
+                for j in 0..m - 1 {
+                    triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                    triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+                }
+            }
+        }
+    }
+    Mesh {
+        positions,
+        triangles,
+    }
+}
