@@ -62,15 +62,20 @@ fn icosphere(levels: u32) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
 /// triangles, edges ≈ 0.08; level 5: 10242 vertices).
 fn write_sphere_off(path: &Path, levels: u32) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
     let (v, f) = icosphere(levels);
-    let mut s = format!("OFF\n{} {} 0\n", v.len(), f.len());
-    for p in &v {
+    write_off(path, &v, &f);
+    (v, f)
+}
+
+/// Writes a triangle mesh as ASCII OFF.
+fn write_off(path: &Path, positions: &[Point3<f64>], triangles: &[[u32; 3]]) {
+    let mut s = format!("OFF\n{} {} 0\n", positions.len(), triangles.len());
+    for p in positions {
         s += &format!("{} {} {}\n", p.x, p.y, p.z);
     }
-    for t in &f {
+    for t in triangles {
         s += &format!("3 {} {} {}\n", t[0], t[1], t[2]);
     }
     std::fs::write(path, s).unwrap();
-    (v, f)
 }
 
 /// The numbers of a CSV table after its header line.
@@ -365,6 +370,75 @@ fn demo_runs_without_input_and_writes_its_ply() {
     }
     let mesh = read_mesh(dir.join("demo-curvature.ply")).unwrap();
     assert!((19_800..=20_200).contains(&mesh.positions.len()));
+    assert!(text.contains("features"), "{text} lacks the feature graph");
+    read_mesh(dir.join("demo-features.ply")).unwrap();
+}
+
+#[test]
+fn features_writes_the_graph_as_ply_and_json() {
+    let dir = scratch("features");
+    let input = dir.join("box.off");
+    let m = surface_shapes::rounded_box(1.0, 0.06, 12);
+    write_off(&input, &m.positions, &m.triangles);
+    let (ply, json) = (dir.join("lines.ply"), dir.join("graph.json"));
+    let o = gisd(&[
+        "features",
+        input.to_str().unwrap(),
+        "-o",
+        ply.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+        "--scale",
+        "0.05",
+    ]);
+    assert_ok(&o);
+
+    let graph: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let (vertices, edges) = (
+        graph["vertices"].as_array().unwrap(),
+        graph["edges"].as_array().unwrap(),
+    );
+    // The rounded box: a crossing at each corner, an edge along each box edge
+    // (tests/features.rs checks the geometry).
+    assert_eq!((vertices.len(), edges.len()), (8, 12));
+    for v in vertices {
+        assert_eq!(v["type"], "crossing");
+        assert_eq!(v["sign"], 0);
+        assert_eq!(v["position"].as_array().unwrap().len(), 3);
+    }
+    let mut polyline_points = 0;
+    for e in edges {
+        for end in ["from", "to"] {
+            assert!(e[end].as_u64().unwrap() < 8);
+        }
+        assert!(e["length"].as_f64().unwrap() > 0.0);
+        assert!(e["curvature"].as_f64().unwrap().is_finite());
+        assert_eq!(e["tangents"].as_array().unwrap().len(), 2);
+        let polyline = e["polyline"].as_array().unwrap();
+        // Each polyline starts at its `from` vertex.
+        assert_eq!(
+            polyline[0],
+            vertices[e["from"].as_u64().unwrap() as usize]["position"]
+        );
+        polyline_points += polyline.len();
+    }
+
+    // The PLY holds every polyline point (kind −1, its edge index) and then the vertices.
+    let mut file = std::fs::File::open(&ply).unwrap();
+    let parsed = Parser::<DefaultElement>::new().read_ply(&mut file).unwrap();
+    let points = &parsed.payload["vertex"];
+    assert_eq!(points.len(), polyline_points + vertices.len());
+    let value = |e: &DefaultElement, name: &str| match e[name] {
+        Property::Float(x) => x,
+        ref other => panic!("{name} is {other:?}"),
+    };
+    let kinds: Vec<f32> = points.iter().map(|e| value(e, "kind")).collect();
+    let line = kinds.iter().filter(|&&k| k == -1.0).count();
+    assert_eq!(line, polyline_points);
+    assert!(kinds[line..].iter().all(|&k| k == 0.0), "crossings last");
+    let max_edge = points.iter().map(|e| value(e, "edge")).fold(-1.0, f32::max);
+    assert_eq!(max_edge, 11.0);
 }
 
 #[test]

@@ -5,6 +5,8 @@
 mod curvature;
 #[path = "gisd/demo.rs"]
 mod demo;
+#[path = "gisd/features.rs"]
+mod features;
 #[path = "gisd/info.rs"]
 mod info;
 #[path = "gisd/progress.rs"]
@@ -49,6 +51,9 @@ enum Command {
     Info(info::InfoArgs),
     /// Estimate per-vertex curvature and write it as PLY properties or a CSV table.
     Curvature(curvature::CurvatureArgs),
+    /// Extract the feature graph (crease lines, or Gaussian-curvature peaks with
+    /// `--preset intrinsic`) and write it as a PLY point cloud and optionally as JSON.
+    Features(features::FeaturesArgs),
     /// Generate a synthetic test scene with its ground truth.
     Scene(scene::SceneArgs),
     /// Run the pipeline on an embedded scene (no input file needed) and print a summary.
@@ -195,6 +200,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Info(args) => info::run(args, &cli.common),
         Command::Curvature(args) => curvature::run(args, &cli.common),
+        Command::Features(args) => features::run(args, &cli.common),
         Command::Scene(args) => scene::run(args, &cli.common),
         Command::Demo(args) => demo::run(args, &cli.common),
     };

@@ -16,6 +16,7 @@ use gisd::surface::SurfaceInput;
 use gisd::{Analysis, Stage};
 
 use crate::curvature::{write_curvature_ply, Quality};
+use crate::features::{kind_name, write_graph_ply};
 use crate::{output_path, CliError, CommonArgs};
 
 #[derive(Debug, Args)]
@@ -67,6 +68,24 @@ pub fn run(args: &DemoArgs, common: &CommonArgs) -> Result<(), CliError> {
         let path = output_path(args.out_dir.as_deref(), "demo-curvature.ply");
         write_curvature_ply(&path, analysis.input(), values, Quality::K1)?;
         println!();
+        println!("wrote {}", path.display());
+    }
+    if analysis.has_run(Stage::Features) {
+        let graph = analysis.features()?;
+        let mut kinds = std::collections::BTreeMap::new();
+        for v in &graph.vertices {
+            *kinds.entry(kind_name(v.kind)).or_insert(0usize) += 1;
+        }
+        let kinds: Vec<String> = kinds.iter().map(|(k, n)| format!("{n} {k}")).collect();
+        println!();
+        println!(
+            "features    {} vertices ({}), {} edges",
+            graph.vertices.len(),
+            kinds.join(", "),
+            graph.edges.len()
+        );
+        let path = output_path(args.out_dir.as_deref(), "demo-features.ply");
+        write_graph_ply(&path, graph)?;
         println!("wrote {}", path.display());
     }
     Ok(())
