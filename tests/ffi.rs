@@ -1015,6 +1015,33 @@ fn box_and_sphere_features_through_the_c_api() {
             e.length
         );
     }
+    // SAFETY: a live analysis, freed once.
+    unsafe { gisd_analysis_free(a) };
+
+    // The intrinsic preset: Gaussian-curvature peaks; the rounded corners have
+    // |K|·ε² = 0.05²/0.06² ≈ 0.7, far above the 0.01 threshold.
+    let mut params = defaults(gisd_preset::Intrinsic);
+    params.scale = 0.05;
+    let (status, a) = new_analysis(s, &params);
+    check(status, gisd_status::Ok, "");
+    check(run(a, gisd_stage::Features), gisd_status::Ok, "");
+    let (vertices, _, _) = feature_graph(a);
+    assert!(vertices
+        .iter()
+        .all(|v| v.kind == gisd_feature_kind::Peak && v.sign.abs() == 1));
+    // Each corner has an elliptic peak within ε of the corner sphere's surface point (the
+    // peak is a sample, ≤ ε/2 from any point). Further peaks of both signs appear along
+    // the rounded edges, where the Gaussian window (1.15 ε) straddles the cylinder–plane
+    // seams of a rounding only 1.2 ε wide; they are not asserted on.
+    let corner = half - r + r / 3f64.sqrt();
+    for i in 0..8 {
+        let c = [0, 1, 2].map(|k| if i >> k & 1 == 1 { corner } else { -corner });
+        let near = vertices.iter().any(|v| {
+            let d: f64 = (0..3).map(|k| (v.position[k] - c[k]).powi(2)).sum();
+            v.sign == 1 && d.sqrt() < params.scale
+        });
+        assert!(near, "no elliptic peak at the corner {c:?}");
+    }
     // SAFETY: live handles, freed once.
     unsafe {
         gisd_analysis_free(a);
