@@ -529,6 +529,11 @@ fn results_before_their_stage_are_not_ready() {
         );
         assert!(vertices.is_null() && edges.is_null() && count == 0);
         check(
+            gisd_analysis_feature_polylines(a, &mut xyz, null_mut()),
+            gisd_status::InvalidArgument,
+            "`point_count` is NULL",
+        );
+        check(
             gisd_analysis_stage_time(a, 0, &mut ms),
             gisd_status::NotReady,
             "sampling",

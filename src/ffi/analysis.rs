@@ -276,10 +276,10 @@ pub unsafe extern "C" fn gisd_analysis_sample_count(analysis: *const gisd_analys
     }
 }
 
-/// Runs an array accessor: checks the output pointers (set to NULL / 0 first) and the
-/// handle, then stores the address and length (in records) of the slice `get` returns. A
-/// record `E` is handed to C as `T` (`E` is `T`, or an array of `T` per the layout asserts
-/// above).
+/// Runs an array accessor: checks the output pointers (named `data_arg` and `count_arg`
+/// in errors; set to NULL / 0 first) and the handle, then stores the address and length
+/// (in records) of the slice `get` returns. A record `E` is handed to C as `T` (`E` is `T`,
+/// or an array of `T` per the layout asserts above).
 ///
 /// # Safety
 /// `analysis` must be NULL or a live analysis not being run or freed; `data` and `count`
@@ -289,12 +289,13 @@ unsafe fn array<T, E>(
     data: *mut *const T,
     data_arg: &str,
     count: *mut usize,
+    count_arg: &str,
     get: impl FnOnce(&gisd_analysis) -> Result<&[E]>,
 ) -> Result<()> {
     // SAFETY: NULL or writable (contract above).
     let data = unsafe { Out::new(data, data_arg, std::ptr::null())? };
     // SAFETY: NULL or writable (contract above).
-    let count = unsafe { Out::new(count, "count", 0)? };
+    let count = unsafe { Out::new(count, count_arg, 0)? };
     // SAFETY: NULL or a live analysis, only read here (contract above).
     let values = get(unsafe { handle_ref(analysis, "analysis")? })?;
     data.set(values.as_ptr().cast());
@@ -329,7 +330,7 @@ pub unsafe extern "C" fn gisd_analysis_samples(
         let normals = unsafe { Out::new(normals, "normals", std::ptr::null())? };
         // SAFETY: forwarded contract.
         unsafe {
-            array(analysis, xyz, "xyz", count, |a| {
+            array(analysis, xyz, "xyz", count, "count", |a| {
                 let s = a.analysis.samples()?;
                 normals.set(s.normals.as_ptr().cast());
                 Ok(&s.positions)
@@ -361,7 +362,7 @@ pub unsafe extern "C" fn gisd_analysis_vertex_to_sample(
     ffi_boundary!("gisd_analysis_vertex_to_sample", {
         // SAFETY: forwarded contract.
         unsafe {
-            array(analysis, map, "map", count, |a| {
+            array(analysis, map, "map", count, "count", |a| {
                 Ok(&a.analysis.samples()?.vertex_to_sample)
             })
         }
@@ -399,7 +400,7 @@ pub unsafe extern "C" fn gisd_analysis_vertex_curvature(
     ffi_boundary!("gisd_analysis_vertex_curvature", {
         // SAFETY: forwarded contract.
         unsafe {
-            array(analysis, out, "out", count, |a| {
+            array(analysis, out, "out", count, "count", |a| {
                 let c = a.analysis.curvature()?;
                 Ok(cached(&a.vertex_curvature, &c.vertices))
             })
@@ -430,7 +431,7 @@ pub unsafe extern "C" fn gisd_analysis_sample_curvature(
     ffi_boundary!("gisd_analysis_sample_curvature", {
         // SAFETY: forwarded contract.
         unsafe {
-            array(analysis, out, "out", count, |a| {
+            array(analysis, out, "out", count, "count", |a| {
                 let c = a.analysis.curvature()?;
                 Ok(cached(&a.sample_curvature, &c.samples))
             })
@@ -502,7 +503,7 @@ pub unsafe extern "C" fn gisd_analysis_feature_vertices(
     ffi_boundary!("gisd_analysis_feature_vertices", {
         // SAFETY: forwarded contract.
         unsafe {
-            array(analysis, out, "out", count, |a| {
+            array(analysis, out, "out", count, "count", |a| {
                 Ok(&feature_arrays(a)?.vertices)
             })
         }
@@ -533,7 +534,7 @@ pub unsafe extern "C" fn gisd_analysis_feature_edges(
     ffi_boundary!("gisd_analysis_feature_edges", {
         // SAFETY: forwarded contract.
         unsafe {
-            array(analysis, out, "out", count, |a| {
+            array(analysis, out, "out", count, "count", |a| {
                 Ok(&feature_arrays(a)?.edges)
             })
         }
@@ -564,7 +565,7 @@ pub unsafe extern "C" fn gisd_analysis_feature_polylines(
     ffi_boundary!("gisd_analysis_feature_polylines", {
         // SAFETY: forwarded contract.
         unsafe {
-            array(analysis, xyz, "xyz", point_count, |a| {
+            array(analysis, xyz, "xyz", point_count, "point_count", |a| {
                 Ok(&feature_arrays(a)?.points)
             })
         }
