@@ -4,9 +4,10 @@
 //! cargo run --release --example features_dump -- [VERTICES] [CREASE_THRESHOLD] [OPTION=VALUE...] [SCENE...]
 //! ```
 //!
-//! Options: `sphere` (sphere_radius), `shrink` (shrink_radius), `iterations`, `gap`
+//! Options: `seed_factor` (crease_seed_factor), `sphere` (sphere_radius), `shrink` (shrink_radius), `iterations`, `gap`
 //! (gap_extension), `spur` (min_spur_length), `gauss` (gaussian_threshold), `scale`
-//! (multiplier of the automatic ε), `seed` (sampling seed).
+//! (multiplier of the automatic ε), `seed` (sampling seed), `crease_angle` (sampling's
+//! `crease_angle_degrees`; 0 = flat-triangle sampling).
 //!
 //! For each scene: sample count, ε, line points, vertex and edge counts by kind, the
 //! vertex-degree histogram, and for every ground-truth instance and distractor the feature
@@ -30,9 +31,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let mut scale_factor = 1.0;
     let mut seed = 0;
+    let mut sampling = SamplingOptions::default();
     let mut names: Vec<&str> = Vec::new();
     for arg in args.iter().skip(2) {
         match arg.split_once('=') {
+            Some(("seed_factor", v)) => opts.crease_seed_factor = v.parse()?,
             Some(("sphere", v)) => opts.sphere_radius = v.parse()?,
             Some(("shrink", v)) => opts.shrink_radius = v.parse()?,
             Some(("iterations", v)) => opts.shrink_iterations = v.parse()?,
@@ -41,6 +44,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("gauss", v)) => opts.gaussian_threshold = v.parse()?,
             Some(("scale", v)) => scale_factor = v.parse()?,
             Some(("seed", v)) => seed = v.parse()?,
+            Some(("crease_angle", v)) => sampling.crease_angle_degrees = v.parse()?,
             Some((k, _)) => return Err(format!("unknown option {k}").into()),
             None => names.push(arg),
         }
@@ -59,7 +63,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for name in names {
         let scene = scenes::generate(name, &SceneOptions { vertices, seed: 0 })?;
         let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone())?;
-        let sampling = SamplingOptions::default();
         let scale = surface::auto_scale(&input, &sampling) * scale_factor;
         let start = std::time::Instant::now();
         let s = surface::sample(&input, scale, seed, &sampling, &mut Progress::none())?;

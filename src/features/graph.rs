@@ -8,10 +8,10 @@ use nalgebra::Point3;
 
 use super::annotate::Line;
 use super::lines::{self, Lines};
-use super::VertexKind;
 use super::{
     annotate, gaps, par_chunks, Context, FeatureGraph, FeatureOptions, FeatureVertex, POINT_CHUNK,
 };
+use super::{FeatureEdge, VertexKind};
 use crate::error::Result;
 use crate::progress::Progress;
 use crate::surface::Dijkstra;
@@ -77,8 +77,12 @@ fn lines_graph(
         line_points: lines.samples,
         line_positions: lines.positions,
     };
+    // Weak spurs go before gap closing, which would otherwise extend their ends into a
+    // neighbouring line.
+    let strong = opts.crease_seed_factor * opts.crease_threshold;
+    prune_spurs(ctx, &mut graph, 0.0, strong);
     gaps::close(ctx, opts, &mut graph);
-    prune_spurs(&mut graph, opts.min_spur_length * ctx.scale);
+    prune_spurs(ctx, &mut graph, opts.min_spur_length * ctx.scale, strong);
     dissolve_pass_through(ctx, opts, &mut graph);
     kinds_from_degrees(&mut graph);
     progress.report(1.0)?;
@@ -272,16 +276,23 @@ fn voronoi_edges(
     edges
 }
 
-/// Removes the edges shorter than `min_length` that end in a dead end (spurs off a line,
-/// short isolated pieces), and the dead ends left without edges.
-fn prune_spurs(graph: &mut FeatureGraph, min_length: f64) {
+/// Removes the edges that end in a dead end (spurs off a line, isolated pieces) and are
+/// shorter than `min_length` or nowhere reach the crease measure `strong` (hysteresis at
+/// the level of line pieces: a weak fringe of a strong band shrinks into a weak spur), and
+/// the dead ends left without edges.
+fn prune_spurs(ctx: &Context, graph: &mut FeatureGraph, min_length: f64, strong: f64) {
     let adjacency = graph.adjacency();
     let dead_end =
         |v: u32| graph.vertices[v as usize].kind == VertexKind::DeadEnd && adjacency.degree(v) == 1;
+    let weak = |e: &FeatureEdge| {
+        e.path
+            .iter()
+            .all(|&i| ctx.curvature[i as usize].crease <= strong)
+    };
     let drop: Vec<bool> = graph
         .edges
         .iter()
-        .map(|e| e.length < min_length && (dead_end(e.from) || dead_end(e.to)))
+        .map(|e| (dead_end(e.from) || dead_end(e.to)) && (e.length < min_length || weak(e)))
         .collect();
     let mut k = 0;
     graph.edges.retain(|_| {

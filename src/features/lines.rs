@@ -30,12 +30,7 @@ pub(super) fn extract(
     progress: &mut Progress,
 ) -> Result<Lines> {
     let surface = ctx.surface;
-    let samples: Vec<u32> = (0..surface.len() as u32)
-        .filter(|&i| {
-            let c = &ctx.curvature[i as usize];
-            c.crease > opts.crease_threshold && (c.k1 > 0.0) == ridges
-        })
-        .collect();
+    let samples = classify(ctx, opts, ridges);
     let mut positions: Vec<Point3<f64>> = samples
         .iter()
         .map(|&i| surface.positions[i as usize])
@@ -68,6 +63,35 @@ pub(super) fn extract(
         normals,
         graph,
     })
+}
+
+/// The line candidates of one kind, ascending, by hysteresis: the samples above
+/// `crease_threshold` (ridges κ1 > 0 for `ridges`, valleys κ1 < 0 otherwise) in connected
+/// pieces (over the topology graph) that reach `crease_seed_factor`·`crease_threshold`
+/// somewhere.
+fn classify(ctx: &Context, opts: &FeatureOptions, ridges: bool) -> Vec<u32> {
+    let surface = ctx.surface;
+    let weak: Vec<u32> = (0..surface.len() as u32)
+        .filter(|&i| {
+            let c = &ctx.curvature[i as usize];
+            c.crease > opts.crease_threshold && (c.k1 > 0.0) == ridges
+        })
+        .collect();
+    let positions: Vec<Point3<f64>> = weak
+        .iter()
+        .map(|&i| surface.positions[i as usize])
+        .collect();
+    let (count, label) = surface.topology.subgraph(&weak, &positions).components();
+    let strong = opts.crease_seed_factor * opts.crease_threshold;
+    let mut seeded = vec![false; count];
+    for (&i, &l) in weak.iter().zip(&label) {
+        seeded[l as usize] |= ctx.curvature[i as usize].crease > strong;
+    }
+    weak.iter()
+        .zip(&label)
+        .filter(|&(_, &l)| seeded[l as usize])
+        .map(|(&i, _)| i)
+        .collect()
 }
 
 /// For every line point, the line points within a graph distance (itself included), in

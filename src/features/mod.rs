@@ -4,7 +4,12 @@
 //! **Extrinsic** ([`extrinsic`]), per scale:
 //! 1. *Classification:* samples whose scale-normalised crease measure
 //!    ([`Curvature::crease`], positive on ridges and valleys) exceeds `crease_threshold`
-//!    are line candidates. Ridge candidates (κ1 > 0) and valley candidates (κ1 < 0) are
+//!    are line candidates, by hysteresis (as in edge and ridge extraction): only the
+//!    connected pieces (over the topology graph) that somewhere exceed
+//!    `crease_seed_factor`·`crease_threshold` are kept, so weak isolated blobs (the smooth,
+//!    Phong-tessellated samples of a relief mesh give many between 0.3 and 0.9 on flat
+//!    parts) start no line, while a strong line's weaker stretches still continue it.
+//!    Ridge candidates (κ1 > 0) and valley candidates (κ1 < 0) are
 //!    processed separately and their graphs kept side by side: an embossed ridge is flanked
 //!    by two weaker valleys at its foot, which would otherwise merge with it into one wide
 //!    band.
@@ -37,8 +42,9 @@
 //!    edge, the dead end is removed, its edge continued to the hit point, and the hit edge
 //!    split there by a new crossing (or joined to the hit edge's end vertex when that is
 //!    within `sphere_radius`·ε of arc length).
-//! 7. *Clean-up:* edges shorter than `min_spur_length`·ε that end in a dead end are
-//!    dropped; vertices left with exactly two edge ends are dissolved (their edges joined);
+//! 7. *Clean-up:* edges that end in a dead end and are shorter than `min_spur_length`·ε
+//!    or nowhere exceed `crease_seed_factor`·`crease_threshold` (a strong band's weak
+//!    fringe shrinks into such a spur; these go already before gap closing) are dropped; vertices left with exactly two edge ends are dissolved (their edges joined);
 //!    a vertex with one edge end is a dead end, one with three or more a crossing.
 //!
 //! A closed line without any junction or end (a lone circle) has no vertex and gives no
@@ -94,6 +100,11 @@ pub struct FeatureOptions {
     /// their concave feet ~0.3, so 0.3 keeps the crests only; a rounded box gives the same
     /// graph from 0.03 to 0.3 (the test checks this factor 10).
     pub crease_threshold: f64,
+    /// Hysteresis: a connected piece of candidates is kept only when one of its samples
+    /// exceeds this multiple of `crease_threshold` (dimensionless), ≥ 1 (1 = plain
+    /// thresholding). Default 3: the relief scenes' spurious pieces peak below 0.9, their
+    /// real crease lines above 2.
+    pub crease_seed_factor: f64,
     /// Shrinking neighbourhood: candidates within this graph distance, in ε, > 0.
     /// Default 1.5.
     pub shrink_radius: f64,
@@ -137,6 +148,7 @@ impl Default for FeatureOptions {
     fn default() -> Self {
         FeatureOptions {
             crease_threshold: 0.3,
+            crease_seed_factor: 3.0,
             shrink_radius: 1.5,
             shrink_iterations: 3,
             sphere_radius: 4.0,
@@ -166,6 +178,17 @@ impl FeatureOptions {
             )
         };
         check("crease_threshold", self.crease_threshold, false)?;
+        ensure_arg(
+            self.crease_seed_factor.is_finite()
+                && self.crease_seed_factor >= 1.0
+                && self.crease_seed_factor <= 1e3,
+            || {
+                format!(
+                    "features.crease_seed_factor must be finite, >= 1 and <= 1000, got {}",
+                    self.crease_seed_factor
+                )
+            },
+        )?;
         check("shrink_radius", self.shrink_radius, false)?;
         check("sphere_radius", self.sphere_radius, false)?;
         check("crossing_merge", self.crossing_merge, false)?;
