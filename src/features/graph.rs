@@ -276,18 +276,27 @@ fn voronoi_edges(
     edges
 }
 
+/// A spur is weak when fewer than this fraction of its samples exceed the strong crease
+/// measure. On the relief scenes the real line ends (the leaf stems) have 0.4–0.9 of their
+/// samples strong, the weak fringes of strong bands (which shrink into spurs whose strong
+/// samples are mostly where they leave the band) 0.06–0.22; a few reach 0.3–0.37.
+const STRONG_SPUR_FRACTION: f64 = 0.25;
+
 /// Removes the edges that end in a dead end (spurs off a line, isolated pieces) and are
-/// shorter than `min_length` or nowhere reach the crease measure `strong` (hysteresis at
-/// the level of line pieces: a weak fringe of a strong band shrinks into a weak spur), and
-/// the dead ends left without edges.
+/// shorter than `min_length` or weak (fewer than [`STRONG_SPUR_FRACTION`] of their samples
+/// above the crease measure `strong`: hysteresis at the level of line pieces), and the dead
+/// ends left without edges.
 fn prune_spurs(ctx: &Context, graph: &mut FeatureGraph, min_length: f64, strong: f64) {
     let adjacency = graph.adjacency();
     let dead_end =
         |v: u32| graph.vertices[v as usize].kind == VertexKind::DeadEnd && adjacency.degree(v) == 1;
     let weak = |e: &FeatureEdge| {
-        e.path
+        let count = e
+            .path
             .iter()
-            .all(|&i| ctx.curvature[i as usize].crease <= strong)
+            .filter(|&&i| ctx.curvature[i as usize].crease > strong)
+            .count();
+        (count as f64) < STRONG_SPUR_FRACTION * e.path.len() as f64
     };
     let drop: Vec<bool> = graph
         .edges

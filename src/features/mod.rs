@@ -43,8 +43,9 @@
 //!    split there by a new crossing (or joined to the hit edge's end vertex when that is
 //!    within `sphere_radius`·ε of arc length).
 //! 7. *Clean-up:* edges that end in a dead end and are shorter than `min_spur_length`·ε
-//!    or nowhere exceed `crease_seed_factor`·`crease_threshold` (a strong band's weak
-//!    fringe shrinks into such a spur; these go already before gap closing) are dropped; vertices left with exactly two edge ends are dissolved (their edges joined);
+//!    or weak, with fewer than a quarter of their samples above
+//!    `crease_seed_factor`·`crease_threshold` (a strong band's weak fringe shrinks into such
+//!    a spur; weak ones go already before gap closing), are dropped; vertices left with exactly two edge ends are dissolved (their edges joined);
 //!    a vertex with one edge end is a dead end, one with three or more a crossing.
 //!
 //! A closed line without any junction or end (a lone circle) has no vertex and gives no
