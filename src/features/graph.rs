@@ -8,10 +8,10 @@ use nalgebra::Point3;
 
 use super::annotate::Line;
 use super::lines::{self, Lines};
-use super::VertexKind;
 use super::{
     annotate, gaps, par_chunks, Context, FeatureGraph, FeatureOptions, FeatureVertex, POINT_CHUNK,
 };
+use super::{FeatureEdge, VertexKind};
 use crate::error::Result;
 use crate::progress::Progress;
 use crate::surface::Dijkstra;
@@ -77,8 +77,12 @@ fn lines_graph(
         line_points: lines.samples,
         line_positions: lines.positions,
     };
+    // Weak spurs go before gap closing, which would otherwise extend their ends into a
+    // neighbouring line.
+    let strong = opts.crease_seed_factor * opts.crease_threshold;
+    prune_spurs(ctx, &mut graph, 0.0, strong);
     gaps::close(ctx, opts, &mut graph);
-    prune_spurs(&mut graph, opts.min_spur_length * ctx.scale);
+    prune_spurs(ctx, &mut graph, opts.min_spur_length * ctx.scale, strong);
     dissolve_pass_through(ctx, opts, &mut graph);
     kinds_from_degrees(&mut graph);
     progress.report(1.0)?;
@@ -272,16 +276,32 @@ fn voronoi_edges(
     edges
 }
 
-/// Removes the edges shorter than `min_length` that end in a dead end (spurs off a line,
-/// short isolated pieces), and the dead ends left without edges.
-fn prune_spurs(graph: &mut FeatureGraph, min_length: f64) {
+/// A spur is weak when fewer than this fraction of its samples exceed the strong crease
+/// measure. On the relief scenes the real line ends (the leaf stems) have 0.4–0.9 of their
+/// samples strong, the weak fringes of strong bands (which shrink into spurs whose strong
+/// samples are mostly where they leave the band) 0.06–0.22; a few reach 0.3–0.37.
+const STRONG_SPUR_FRACTION: f64 = 0.25;
+
+/// Removes the edges that end in a dead end (spurs off a line, isolated pieces) and are
+/// shorter than `min_length` or weak (fewer than [`STRONG_SPUR_FRACTION`] of their samples
+/// above the crease measure `strong`: hysteresis at the level of line pieces), and the dead
+/// ends left without edges.
+fn prune_spurs(ctx: &Context, graph: &mut FeatureGraph, min_length: f64, strong: f64) {
     let adjacency = graph.adjacency();
     let dead_end =
         |v: u32| graph.vertices[v as usize].kind == VertexKind::DeadEnd && adjacency.degree(v) == 1;
+    let weak = |e: &FeatureEdge| {
+        let count = e
+            .path
+            .iter()
+            .filter(|&&i| ctx.curvature[i as usize].crease > strong)
+            .count();
+        (count as f64) < STRONG_SPUR_FRACTION * e.path.len() as f64
+    };
     let drop: Vec<bool> = graph
         .edges
         .iter()
-        .map(|e| e.length < min_length && (dead_end(e.from) || dead_end(e.to)))
+        .map(|e| (dead_end(e.from) || dead_end(e.to)) && (e.length < min_length || weak(e)))
         .collect();
     let mut k = 0;
     graph.edges.retain(|_| {
