@@ -309,6 +309,12 @@ typedef struct gisd_params {
    * Number of entries of `feature_scales` used, 1 to 4. Default 1.
    */
   uint32_t feature_scale_count;
+  /**
+   * Feature lines, hysteresis: a connected piece of candidates is kept only where some
+   * sample exceeds this multiple of `crease_threshold`; also the strength test of spur
+   * pruning; >= 1 (1 = plain thresholding). Default 3.
+   */
+  double crease_seed_factor;
 } gisd_params;
 
 /**

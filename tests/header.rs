@@ -273,6 +273,7 @@ fn documented_defaults_are_the_real_ones() {
             "peak_separation" => p.peak_separation,
             "peak_neighbours" => p.peak_neighbours.into(),
             "feature_scale_count" => p.feature_scale_count.into(),
+            "crease_seed_factor" => p.crease_seed_factor,
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -302,5 +303,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 26, "every tunable field documents its default");
+    assert_eq!(checked, 27, "every tunable field documents its default");
 }

@@ -141,6 +141,10 @@ pub struct gisd_params {
     pub feature_scales: [f64; MAX_FEATURE_SCALES],
     /// Number of entries of `feature_scales` used, 1 to 4. Default 1.
     pub feature_scale_count: u32,
+    /// Feature lines, hysteresis: a connected piece of candidates is kept only where some
+    /// sample exceeds this multiple of `crease_threshold`; also the strength test of spur
+    /// pruning; >= 1 (1 = plain thresholding). Default 3.
+    pub crease_seed_factor: f64,
 }
 
 /// Capacity of `gisd_params.feature_scales`.
@@ -194,6 +198,7 @@ impl gisd_params {
             peak_neighbours: to_u32(f.peak_neighbours),
             feature_scales,
             feature_scale_count: to_u32(f.scales.len()),
+            crease_seed_factor: f.crease_seed_factor,
         }
     }
 
@@ -239,6 +244,7 @@ impl gisd_params {
                 peak_separation: self.peak_separation,
                 peak_neighbours: self.peak_neighbours as usize,
                 scales: self.feature_scales[..count].to_vec(),
+                crease_seed_factor: self.crease_seed_factor,
             },
         })
     }
