@@ -59,12 +59,7 @@ SurfacePtr tetrahedron() {
 }
 
 AnalysisPtr analysis_of(const MeshArrays &mesh) {
-  gisd_surface *raw_surface = nullptr;
-  EXPECT_EQ(gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
-                                   mesh.triangle_count(), &raw_surface),
-            GISD_STATUS_OK)
-      << gisd_last_error_message();
-  SurfacePtr surface(raw_surface);
+  SurfacePtr surface = surface_of(mesh);
   gisd_params params;
   EXPECT_EQ(gisd_params_default(GISD_PRESET_GENERALIZED, &params), GISD_STATUS_OK);
   gisd_analysis *raw = nullptr;

@@ -64,12 +64,7 @@ struct Sampled {
 
 Sampled sample(const MeshArrays &mesh, uint32_t threads = 0) {
   Sampled out;
-  gisd_surface *raw_surface = nullptr;
-  EXPECT_EQ(gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
-                                   mesh.triangle_count(), &raw_surface),
-            GISD_STATUS_OK)
-      << gisd_last_error_message();
-  SurfacePtr surface(raw_surface);
+  SurfacePtr surface = surface_of(mesh);
   EXPECT_EQ(gisd_params_default(GISD_PRESET_GENERALIZED, &out.params), GISD_STATUS_OK);
   out.params.threads = threads;
   gisd_analysis *raw_analysis = nullptr;

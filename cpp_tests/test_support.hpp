@@ -63,4 +63,8 @@ struct AnalysisDeleter {
 using SurfacePtr = std::unique_ptr<gisd_surface, SurfaceDeleter>;
 using AnalysisPtr = std::unique_ptr<gisd_analysis, AnalysisDeleter>;
 
+// The gisd surface of `mesh` through gisd_surface_from_mesh; a failure is reported as a
+// non-fatal test failure with the library's message (and the result is then null).
+SurfacePtr surface_of(const MeshArrays &mesh);
+
 }  // namespace gisd_test

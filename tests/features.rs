@@ -1,13 +1,16 @@
 //! Feature-graph tests: analytic shapes with known crease networks, the relief scenes'
 //! motif instances, and the intrinsic graph under an isometric bend.
 
+#[path = "common/surface_shapes.rs"]
+mod surface_shapes;
+
 use gisd::curvature::{self, CurvatureOptions};
 use gisd::features::{self, FeatureGraph, FeatureOptions, VertexKind};
 use gisd::progress::Progress;
 use gisd::scenes::{self, Scene, SceneOptions};
 use gisd::spatial::PointIndex;
 use gisd::surface::{self, Dijkstra, SampledSurface, SamplingOptions, SurfaceInput};
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 
 /// Samples `input` at scale `scale` (sampling seed 7) and estimates curvature there.
 fn prepare(input: &SurfaceInput, scale: f64) -> (SampledSurface, Vec<curvature::Curvature>) {
@@ -39,67 +42,11 @@ fn prepare_seeded(
     (s, k)
 }
 
-/// A closed surface from a map of the cube [−1, 1]³'s surface: each face is an `n × n`
-/// grid over the given 1D coordinates (ascending, from −1 to 1), mapped through `f`.
-fn cube_mesh(coords: &[f64], f: impl Fn(Vector3<f64>) -> Point3<f64>) -> SurfaceInput {
-    let m = coords.len();
-    let mut positions = Vec::new();
-    let mut triangles = Vec::new();
-    // Faces as (normal axis, sign); the grid axes (a, b) are chosen so a × b = outward.
-    for axis in 0..3 {
-        for sign in [1.0, -1.0] {
-            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
-            let base = positions.len() as u32;
-            for &u in coords {
-                for &v in coords {
-                    let mut p = Vector3::zeros();
-                    p[axis] = sign;
-                    p[a] = u;
-                    p[b] = v * sign;
-                    positions.push(f(p));
-                }
-            }
-            let at = |i: usize, j: usize| base + (i * m + j) as u32;
-            for i in 0..m - 1 {
-                for j in 0..m - 1 {
-                    triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-                    triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-                }
-            }
-        }
-    }
-    // The faces share their border vertices only geometrically; the Poisson sampler works
-    // on triangles, so duplicated border vertices are harmless.
-    SurfaceInput::from_mesh(positions, triangles).unwrap()
-}
-
-/// 1D grid coordinates on [−1, 1]: `coarse` steps in the middle, `fine` steps in each band
-/// of width `band` at the ends (where the rounding lives).
-fn graded(coarse: usize, fine: usize, band: f64) -> Vec<f64> {
-    let mut c = Vec::new();
-    for i in 0..fine {
-        c.push(-1.0 + band * i as f64 / fine as f64);
-    }
-    for i in 0..coarse {
-        c.push(-1.0 + band + (2.0 - 2.0 * band) * i as f64 / coarse as f64);
-    }
-    for i in 0..=fine {
-        c.push(1.0 - band + band * i as f64 / fine as f64);
-    }
-    c
-}
-
-/// The box [−a, a]³ with edges and corners rounded by radius `r`: the cube point `p` is
-/// mapped to `clamp(p) + r·(p − clamp(p))/|p − clamp(p)|`, clamp to [−(a − r), a − r]³.
+/// The shared rounded box (`tests/common/surface_shapes.rs`, 12 grid steps per rounding
+/// band) as a surface.
 fn rounded_box(a: f64, r: f64) -> SurfaceInput {
-    let inner = a - r;
-    let band = r / a;
-    cube_mesh(&graded(24, 12, band), |p| {
-        let p = p * a;
-        let c = p.map(|x| x.clamp(-inner, inner));
-        let d = p - c;
-        Point3::from(c + d * (r / d.norm()))
-    })
+    let m = surface_shapes::rounded_box(a, r, 12);
+    SurfaceInput::from_mesh(m.positions, m.triangles).unwrap()
 }
 
 #[test]
@@ -185,7 +132,10 @@ fn summary(g: &FeatureGraph) -> String {
 #[test]
 fn plane_and_sphere_have_no_lines() {
     let scale = 0.05;
-    let sphere = cube_mesh(&graded(40, 1, 0.05), |p| Point3::from(p.normalize()));
+    let sphere = {
+        let m = surface_shapes::icosphere(1.0, 5);
+        SurfaceInput::from_mesh(m.positions, m.triangles).unwrap()
+    };
     let n = 60;
     let positions: Vec<Point3<f64>> = (0..n * n)
         .map(|i| Point3::new((i % n) as f64 / 30.0, (i / n) as f64 / 30.0, 0.0))
