@@ -136,20 +136,11 @@ fn plane_and_sphere_have_no_lines() {
         let m = surface_shapes::icosphere(1.0, 5);
         SurfaceInput::from_mesh(m.positions, m.triangles).unwrap()
     };
-    let n = 60;
-    let positions: Vec<Point3<f64>> = (0..n * n)
-        .map(|i| Point3::new((i % n) as f64 / 30.0, (i / n) as f64 / 30.0, 0.0))
-        .collect();
-    let mut triangles = Vec::new();
-    for i in 0..n - 1 {
-        for j in 0..n - 1 {
-            let v = (j * n + i) as u32;
-            let n = n as u32;
-            triangles.push([v, v + 1, v + n + 1]);
-            triangles.push([v, v + n + 1, v + n]);
-        }
-    }
-    let plane = SurfaceInput::from_mesh(positions, triangles).unwrap();
+    // 60 × 60 vertices 1/30 apart.
+    let plane = {
+        let m = surface_shapes::grid(59.0 / 30.0, 59);
+        SurfaceInput::from_mesh(m.positions, m.triangles).unwrap()
+    };
     for (name, input) in [("sphere", sphere), ("plane", plane)] {
         let (s, k) = prepare(&input, scale);
         let g =
@@ -364,23 +355,13 @@ fn circle_and_diameter(radius: f64, h: f64, w: f64, n: usize) -> SurfaceInput {
         let d = ((x * x + y * y).sqrt() - radius).abs().min(y.abs());
         h * (-(d / w).powi(2)).exp()
     };
-    let step = 2.0 / (n - 1) as f64;
-    let positions: Vec<Point3<f64>> = (0..n * n)
-        .map(|i| {
-            let (x, y) = (-1.0 + (i % n) as f64 * step, -1.0 + (i / n) as f64 * step);
-            Point3::new(x, y, height(x, y))
-        })
-        .collect();
-    let mut triangles = Vec::new();
-    for j in 0..n - 1 {
-        for i in 0..n - 1 {
-            let v = (j * n + i) as u32;
-            let n = n as u32;
-            triangles.push([v, v + 1, v + n + 1]);
-            triangles.push([v, v + n + 1, v + n]);
-        }
+    // The shared grid over [0, 2]², moved to [−1, 1]² and lifted by the ridge.
+    let mut m = surface_shapes::grid(2.0, n as u32 - 1);
+    for p in &mut m.positions {
+        let (x, y) = (p.x - 1.0, p.y - 1.0);
+        *p = Point3::new(x, y, height(x, y));
     }
-    SurfaceInput::from_mesh(positions, triangles).unwrap()
+    SurfaceInput::from_mesh(m.positions, m.triangles).unwrap()
 }
 
 #[test]
