@@ -14,6 +14,7 @@
 //! a sphere of radius R has principal curvatures +1/R.
 
 pub mod curvature;
+pub mod deform;
 pub mod error;
 pub mod evaluation;
 pub mod features;

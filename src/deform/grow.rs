@@ -1,0 +1,505 @@
+//! One symmetry set made dense (paper §6, last two paragraphs): the urshape cut from the
+//! start instance, every instance aligned to it, and region growing over all instances at
+//! once.
+//!
+//! 1. *Urshape:* the samples inside the axis-aligned bounding box of the matched features
+//!    (the sources of all initial constraints) grown by `domain_margin`·ε, that are connected
+//!    (topology graph, inside the box) to a feature.
+//! 2. *Alignment:* [`align`] for every instance but the start one (whose deformation is the
+//!    identity), in parallel.
+//! 3. *Region growing:* a breadth-first front over the urshape's topology starts at the
+//!    sample nearest the seed (near the start edge; when the front dies out it restarts at
+//!    the next matched feature it has not reached). At each sample `u` every instance `k`
+//!    maps it to `f_k(u)`, snapped to the nearest sample `t_k`. Instance `k` is *affected*
+//!    when `t_k` is already claimed by another instance (fronts collide; the start instance
+//!    claims the urshape samples themselves) or when the image mismatches (point-to-plane
+//!    distance above `residual_threshold`·ε, farther than `max_pair_distance`·ε from the
+//!    surface, or normals more than `max_normal_angle_degrees` apart). The front stops at
+//!    `u` only when at least `collision_fraction` of the instances (at least one) are
+//!    affected; otherwise `u` is accepted, each unaffected instance claims its `t_k`, and the
+//!    front moves on. Only samples within `tight_margin`·ε of a matched feature are grown
+//!    into; afterwards the unclaimed pockets the grown region encloses (those not reaching
+//!    the domain's border) are accepted under the same test (see the tight-instance note in
+//!    the module docs of [`crate::deform`]).
+//! 4. *Dense instances:* each instance's claimed samples are completed by the target samples
+//!    next to them that lie within one sample spacing of the instance's deformed urshape
+//!    (snapping leaves gaps where the two samplings differ) and within the residual
+//!    threshold, breadth-first over the topology graph.
+//! 5. *Domain growth:* when an accepted sample is next to a sample outside the domain, the
+//!    box grows by `domain_margin`·ε, the urshape is cut again, the alignments continue
+//!    warm-started from the previous deformations, and the region is grown again
+//!    (at most `max_domain_growths` times).
+
+use std::collections::VecDeque;
+
+use nalgebra::{Point3, Vector3};
+
+use super::icp::{align, Alignment, InitialConstraints, Target};
+use super::{DeformOptions, Deformation};
+use crate::error::{ensure_arg, Result};
+use crate::progress::{par_map, Progress};
+use crate::spatial::PointIndex;
+use crate::surface::SampledSurface;
+
+/// Marks "none" in per-sample arrays.
+const NONE: u32 = u32::MAX;
+
+/// One instance of a symmetry set, as the discrete matching found it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct InstanceInput {
+    /// True when the instance is a mirror image of the start instance.
+    pub mirrored: bool,
+    /// Correspondences from the start instance to this one (ignored for the start instance
+    /// itself).
+    pub constraints: InitialConstraints,
+}
+
+/// One symmetry set to be made dense.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SymmetryInput {
+    /// Instance 0 is the start instance (the urshape is cut from it); at least two.
+    pub instances: Vec<InstanceInput>,
+    /// Where region growing starts (a point near the start edge, model units); `None`
+    /// starts at the first matched feature.
+    pub seed: Option<Point3<f64>>,
+}
+
+/// A dense instance.
+#[derive(Debug, Clone)]
+pub struct DenseInstance {
+    /// Maps the urshape onto this instance (the identity for the start instance).
+    pub deformation: Deformation,
+    /// The instance's samples (indices into the surface's samples), ascending.
+    pub samples: Vec<u32>,
+    /// `(urshape sample, instance sample)` for every instance sample (some urshape samples
+    /// may appear more than once), ascending by instance sample.
+    pub correspondence: Vec<(u32, u32)>,
+    /// True when the instance is a mirror image of the urshape.
+    pub mirrored: bool,
+    /// RMS point-to-plane residual of the urshape samples mapped onto the instance, model
+    /// units (0 for the start instance).
+    pub residual: f64,
+}
+
+/// A dense symmetry set.
+#[derive(Debug, Clone)]
+pub struct DenseSymmetry {
+    /// The urshape's samples (the grown part of the start instance), ascending.
+    pub urshape: Vec<u32>,
+    /// Instance 0 is the start instance.
+    pub instances: Vec<DenseInstance>,
+    /// How often the domain had to grow.
+    pub domain_growths: usize,
+}
+
+/// Aligns and grows the symmetry set `input` on `surface` (indexed by `index`, built from
+/// `surface.positions`). Reports `progress`, ending with 1.0.
+///
+/// Errors: `InvalidArgument` for bad options, fewer than two instances, an instance other
+/// than the start one without constraints, or non-finite input; `Cancelled` when the
+/// progress callback asks to stop.
+pub fn dense(
+    surface: &SampledSurface,
+    index: &PointIndex,
+    input: &SymmetryInput,
+    opts: &DeformOptions,
+    progress: &mut Progress,
+) -> Result<DenseSymmetry> {
+    opts.validate()?;
+    ensure_arg(input.instances.len() >= 2, || {
+        format!(
+            "a symmetry set needs at least two instances, got {}",
+            input.instances.len()
+        )
+    })?;
+    ensure_arg(
+        input.instances[1..]
+            .iter()
+            .all(|i| !i.constraints.is_empty()),
+        || "every instance but the start one needs initial constraints".into(),
+    )?;
+    ensure_arg(
+        input
+            .seed
+            .is_none_or(|p| p.coords.iter().all(|c| c.is_finite())),
+        || "the seed must be finite".into(),
+    )?;
+    let scale = surface.scale;
+    let pairs: Vec<_> = input.instances[1..]
+        .iter()
+        .map(|i| i.constraints.pairs())
+        .collect();
+    let features: Vec<Point3<f64>> = pairs.iter().flatten().map(|p| p.source).collect();
+    ensure_arg(
+        features
+            .iter()
+            .all(|p| p.coords.iter().all(|c| c.is_finite())),
+        || "initial constraints must be finite".into(),
+    )?;
+    let feature_index = PointIndex::new(&features);
+    let core: Vec<bool> = surface
+        .positions
+        .iter()
+        .map(|p| {
+            feature_index
+                .nearest(p)
+                .is_some_and(|nb| nb.distance <= opts.tight_margin * scale)
+        })
+        .collect();
+    let mut seeds: Vec<u32> = input.seed.iter().map(|p| nearest(index, p)).collect();
+    seeds.extend(features.iter().map(|p| nearest(index, p)));
+
+    let (mut lo, mut hi) = features.iter().fold(
+        (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        ),
+        |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
+    );
+    let margin = Vector3::repeat(opts.domain_margin * scale);
+    let target = Target::new(surface, index);
+    let rounds = opts.max_domain_growths + 1;
+    let mut previous: Vec<Option<Deformation>> = vec![None; input.instances.len()];
+    for round in 0..rounds {
+        let mut p = progress.sub(
+            round as f64 / rounds as f64,
+            (round + 1) as f64 / rounds as f64,
+        );
+        lo -= margin;
+        hi += margin;
+        let domain = cut(surface, &seeds, lo, hi);
+        let source: Vec<Point3<f64>> = domain
+            .iter()
+            .map(|&s| surface.positions[s as usize])
+            .collect();
+        let normals: Vec<Vector3<f64>> = domain
+            .iter()
+            .map(|&s| surface.normals[s as usize])
+            .collect();
+        let aligned = par_map(input.instances.len() - 1, &mut p.sub(0.0, 0.8), |k| {
+            let inst = &input.instances[k + 1];
+            align(
+                &source,
+                &normals,
+                &target,
+                &inst.constraints,
+                scale,
+                opts,
+                previous[k + 1].as_ref(),
+            )
+        })?;
+        let aligned: Vec<Alignment> = aligned.into_iter().collect::<Result<_>>()?;
+        let mut deformations = vec![Deformation::identity()];
+        deformations.extend(aligned.into_iter().map(|a| a.deformation));
+        let grown = grow(
+            surface,
+            &target,
+            &domain,
+            &core,
+            &seeds,
+            &deformations,
+            opts,
+        );
+        p.report(1.0)?;
+        if !grown.touched_border || round + 1 == rounds {
+            progress.report(1.0)?;
+            return Ok(finish(input, deformations, grown, round));
+        }
+        previous = deformations.into_iter().map(Some).collect();
+    }
+    unreachable!("the last round always returns")
+}
+
+/// The nearest sample to `p`.
+fn nearest(index: &PointIndex, p: &Point3<f64>) -> u32 {
+    index.nearest(p).map_or(0, |nb| nb.index)
+}
+
+/// The samples inside the box `[lo, hi]` connected to a seed inside it, ascending.
+fn cut(surface: &SampledSurface, seeds: &[u32], lo: Vector3<f64>, hi: Vector3<f64>) -> Vec<u32> {
+    let inside = |s: u32| {
+        let p = surface.positions[s as usize].coords;
+        (0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a])
+    };
+    let mut seen = vec![false; surface.len()];
+    let mut queue: VecDeque<u32> = VecDeque::new();
+    let mut out = Vec::new();
+    for &s in seeds {
+        if inside(s) && !seen[s as usize] {
+            seen[s as usize] = true;
+            queue.push_back(s);
+        }
+    }
+    while let Some(s) = queue.pop_front() {
+        out.push(s);
+        for (t, _) in surface.topology.neighbours(s) {
+            if !seen[t as usize] && inside(t) {
+                seen[t as usize] = true;
+                queue.push_back(t);
+            }
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
+/// What region growing produced.
+struct Grown {
+    /// Per instance, `(urshape sample, instance sample)` pairs with the pair's
+    /// point-to-plane residual.
+    pairs: Vec<Vec<(u32, u32, f64)>>,
+    /// True when an accepted sample borders a sample outside the domain.
+    touched_border: bool,
+}
+
+/// State of an urshape sample during growing.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum State {
+    Open,
+    Queued,
+    Accepted,
+    Stopped,
+}
+
+/// Region growing over the domain `domain` (see the module docs, steps 3 and 4).
+fn grow(
+    surface: &SampledSurface,
+    target: &Target,
+    domain: &[u32],
+    core: &[bool],
+    seeds: &[u32],
+    deformations: &[Deformation],
+    opts: &DeformOptions,
+) -> Grown {
+    let k_count = deformations.len();
+    let need = ((opts.collision_fraction * k_count as f64).ceil() as usize).max(1);
+    let mut local = vec![NONE; surface.len()];
+    for (i, &s) in domain.iter().enumerate() {
+        local[s as usize] = i as u32;
+    }
+    let images = images(surface, target, domain, deformations, opts);
+    let mut owner = vec![NONE; surface.len()];
+    let mut state = vec![State::Open; domain.len()];
+    let mut pairs: Vec<Vec<(u32, u32, f64)>> = vec![Vec::new(); k_count];
+    let mut touched_border = false;
+
+    // Tries to accept local sample `i`; true when accepted.
+    let visit = |i: usize, owner: &mut [u32], pairs: &mut [Vec<(u32, u32, f64)>]| {
+        let image = &images[i * k_count..(i + 1) * k_count];
+        let affected = image
+            .iter()
+            .enumerate()
+            .filter(|(k, im)| match im {
+                None => true,
+                Some((t, _)) => owner[*t as usize] != NONE && owner[*t as usize] != *k as u32,
+            })
+            .count();
+        if affected >= need {
+            return false;
+        }
+        for (k, im) in image.iter().enumerate() {
+            if let Some((t, r)) = *im {
+                let o = &mut owner[t as usize];
+                if *o == NONE || *o == k as u32 {
+                    *o = k as u32;
+                    pairs[k].push((domain[i], t, r));
+                }
+            }
+        }
+        true
+    };
+
+    // The front; when it dies out it restarts at the next open core seed.
+    let mut queue: VecDeque<u32> = VecDeque::new();
+    let mut seeds = seeds.iter().copied();
+    while let Some(i) = queue.pop_front().or_else(|| {
+        let l = seeds.find(|&s| {
+            let l = local[s as usize];
+            l != NONE && core[s as usize] && state[l as usize] == State::Open
+        })?;
+        Some(local[l as usize])
+    }) {
+        let i = i as usize;
+        if !visit(i, &mut owner, &mut pairs) {
+            state[i] = State::Stopped;
+            continue;
+        }
+        state[i] = State::Accepted;
+        for (t, _) in surface.topology.neighbours(domain[i]) {
+            let l = local[t as usize];
+            if l == NONE {
+                touched_border = true;
+            } else if state[l as usize] == State::Open && core[t as usize] {
+                state[l as usize] = State::Queued;
+                queue.push_back(l);
+            }
+        }
+    }
+
+    // Enclosed pockets: components of open samples that do not reach the domain border.
+    let mut component = Vec::new();
+    for start in 0..domain.len() {
+        if state[start] != State::Open {
+            continue;
+        }
+        component.clear();
+        let mut enclosed = true;
+        state[start] = State::Queued;
+        queue.push_back(start as u32);
+        while let Some(i) = queue.pop_front() {
+            component.push(i);
+            for (t, _) in surface.topology.neighbours(domain[i as usize]) {
+                let l = local[t as usize];
+                if l == NONE {
+                    enclosed = false;
+                } else if state[l as usize] == State::Open {
+                    state[l as usize] = State::Queued;
+                    queue.push_back(l);
+                }
+            }
+        }
+        if enclosed {
+            component.sort_unstable();
+            for &i in &component {
+                if visit(i as usize, &mut owner, &mut pairs) {
+                    state[i as usize] = State::Accepted;
+                }
+            }
+        }
+    }
+
+    for (k, f) in deformations.iter().enumerate().skip(1) {
+        complete(
+            surface,
+            target,
+            f,
+            k as u32,
+            &mut owner,
+            &mut pairs[k],
+            opts,
+        );
+    }
+    Grown {
+        pairs,
+        touched_border,
+    }
+}
+
+/// Per domain sample and instance (row-major, instance fastest): the snapped image and its
+/// point-to-plane residual, or `None` when it mismatches.
+fn images(
+    surface: &SampledSurface,
+    target: &Target,
+    domain: &[u32],
+    deformations: &[Deformation],
+    opts: &DeformOptions,
+) -> Vec<Option<(u32, f64)>> {
+    let scale = surface.scale;
+    let cos_max = opts.max_normal_angle_degrees.to_radians().cos();
+    let k_count = deformations.len();
+    let h = opts.grid_spacing * scale;
+    let rows: Vec<Vec<Option<(u32, f64)>>> = {
+        use rayon::prelude::*;
+        domain
+            .par_iter()
+            .map(|&s| {
+                let (x, n) = (surface.positions[s as usize], surface.normals[s as usize]);
+                deformations
+                    .iter()
+                    .map(|f| {
+                        let p = f.evaluate(&x);
+                        let t = target.nearest(&p);
+                        let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
+                        let r = nt.dot(&(p - pt)).abs();
+                        let normal = (f.evaluate(&(x + n * h)) - p).try_normalize(1e-12);
+                        let ok = r <= opts.residual_threshold * scale
+                            && (p - pt).norm() <= opts.max_pair_distance * scale
+                            && normal.is_some_and(|m| m.dot(&nt) >= cos_max);
+                        ok.then_some((t, r))
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let mut out = Vec::with_capacity(domain.len() * k_count);
+    rows.into_iter().for_each(|r| out.extend(r));
+    out
+}
+
+/// Completes instance `k`'s claimed samples (see the module docs, step 4).
+fn complete(
+    surface: &SampledSurface,
+    target: &Target,
+    f: &Deformation,
+    k: u32,
+    owner: &mut [u32],
+    pairs: &mut Vec<(u32, u32, f64)>,
+    opts: &DeformOptions,
+) {
+    let sources: Vec<u32> = pairs.iter().map(|&(u, _, _)| u).collect();
+    let deformed: Vec<Point3<f64>> = sources
+        .iter()
+        .map(|&u| f.evaluate(&surface.positions[u as usize]))
+        .collect();
+    let index = PointIndex::new(&deformed);
+    let mut queue: VecDeque<u32> = pairs.iter().map(|&(_, t, _)| t).collect();
+    let threshold = opts.residual_threshold * surface.scale;
+    while let Some(t) = queue.pop_front() {
+        for (s, _) in surface.topology.neighbours(t) {
+            if owner[s as usize] != NONE {
+                continue;
+            }
+            let Some(nb) = index.nearest(&target.positions[s as usize]) else {
+                continue;
+            };
+            let d = deformed[nb.index as usize];
+            let r = target.normals[s as usize]
+                .dot(&(d - target.positions[s as usize]))
+                .abs();
+            if nb.distance <= surface.spacing && r <= threshold {
+                owner[s as usize] = k;
+                pairs.push((sources[nb.index as usize], s, r));
+                queue.push_back(s);
+            }
+        }
+    }
+}
+
+/// The output of one symmetry set.
+fn finish(
+    input: &SymmetryInput,
+    deformations: Vec<Deformation>,
+    grown: Grown,
+    growths: usize,
+) -> DenseSymmetry {
+    let instances: Vec<DenseInstance> = deformations
+        .into_iter()
+        .zip(grown.pairs)
+        .zip(&input.instances)
+        .enumerate()
+        .map(|(k, ((deformation, pairs), inst))| {
+            let residual = if k == 0 {
+                0.0
+            } else {
+                super::icp::rms(pairs.iter().map(|&(_, _, r)| r))
+            };
+            let mut correspondence: Vec<(u32, u32)> =
+                pairs.iter().map(|&(u, t, _)| (u, t)).collect();
+            correspondence.sort_unstable_by_key(|&(u, t)| (t, u));
+            let mut samples: Vec<u32> = correspondence.iter().map(|&(_, t)| t).collect();
+            samples.dedup();
+            DenseInstance {
+                deformation,
+                samples,
+                correspondence,
+                mirrored: inst.mirrored && k > 0,
+                residual,
+            }
+        })
+        .collect();
+    DenseSymmetry {
+        urshape: instances[0].samples.clone(),
+        instances,
+        domain_growths: growths,
+    }
+}

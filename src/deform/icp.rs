@@ -1,0 +1,355 @@
+//! Deformable ICP (paper §6): a first thin-plate alignment from sparse feature
+//! correspondences, then closest-point iterations with point-to-plane quadrics.
+//!
+//! Constraint points, fixed for the whole run: the initial pairs' sources and every source
+//! sample, each also displaced along its source normal by the grid spacing `h`. The copy of
+//! a pair `x → y` is `x + h n_x → y + h n_y` with the same quadric, which keeps the volumetric
+//! problem well constrained (on a flat patch, nothing else says how the normal direction
+//! maps).
+//!
+//! 1. *Initial alignment:* the pairs (points, and polylines mapped proportionally by arc
+//!    length) with identity quadrics; nothing else.
+//! 2. *Iterations:* for every deformed source sample `f(x)` its nearest target sample `t`
+//!    (ignored when farther than `max_pair_distance`·ε or when the deformed normal, from
+//!    `f(x + h n) − f(x)`, is more than `max_normal_angle_degrees` off `n_t`) gives the
+//!    point-to-plane constraint `x → p_t` with quadric `n_t n_tᵀ`, and its copy; the initial
+//!    pairs stay in, weighted by `feature_weight`, so features hold the tangential sliding
+//!    that point-to-plane terms leave free on flat parts. Each solve is warm-started.
+//! 3. *Convergence:* when the RMS motion of the deformed samples between two iterations is
+//!    below `icp_tolerance`·ε, or after `icp_iterations` iterations.
+//! 4. *Final pass:* one solve with the last correspondences in the Wendland basis.
+//!
+//! The reported residual is the RMS point-to-plane distance `|n_t · (f(x) − p_t)|` of the
+//! final deformation over the accepted closest-point pairs.
+
+use nalgebra::{Matrix3, Point3, Vector3};
+use rayon::prelude::*;
+
+use super::grid::{Basis, Deformation, SparseGrid};
+use super::solve::System;
+use super::DeformOptions;
+use crate::error::{ensure_arg, Result};
+use crate::spatial::PointIndex;
+use crate::surface::SampledSurface;
+
+/// A point correspondence: `source` (on the urshape) should map to `target`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointPair {
+    /// Position on the urshape, model units.
+    pub source: Point3<f64>,
+    /// Its partner on the target, model units.
+    pub target: Point3<f64>,
+}
+
+/// A line correspondence: the source polyline maps onto the target polyline proportionally
+/// by arc length (start to start, end to end).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolylinePair {
+    /// Polyline on the urshape, model units.
+    pub source: Vec<Point3<f64>>,
+    /// Its partner on the target, same direction, model units.
+    pub target: Vec<Point3<f64>>,
+}
+
+/// The sparse correspondences that start the alignment.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct InitialConstraints {
+    /// Matched feature vertices.
+    pub points: Vec<PointPair>,
+    /// Matched feature lines.
+    pub polylines: Vec<PolylinePair>,
+}
+
+impl InitialConstraints {
+    /// All constraints as point pairs: the points, then every source polyline point paired
+    /// with the target point at the same fraction of arc length. Polylines with fewer than
+    /// two points or zero length on either side are skipped.
+    pub fn pairs(&self) -> Vec<PointPair> {
+        let mut out = self.points.clone();
+        for line in &self.polylines {
+            let (src, dst) = (arc_lengths(&line.source), arc_lengths(&line.target));
+            let (Some(&ls), Some(&lt)) = (src.last(), dst.last()) else {
+                continue;
+            };
+            if line.source.len() < 2 || line.target.len() < 2 || ls <= 0.0 || lt <= 0.0 {
+                continue;
+            }
+            let mut seg = 0;
+            for (p, s) in line.source.iter().zip(&src) {
+                let at = s / ls * lt;
+                while seg + 2 < dst.len() && dst[seg + 1] < at {
+                    seg += 1;
+                }
+                let len = dst[seg + 1] - dst[seg];
+                let f = if len > 0.0 {
+                    ((at - dst[seg]) / len).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let (a, b) = (line.target[seg], line.target[seg + 1]);
+                out.push(PointPair {
+                    source: *p,
+                    target: a + (b - a) * f,
+                });
+            }
+        }
+        out
+    }
+
+    /// True when there is no constraint.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty() && self.polylines.iter().all(|l| l.source.is_empty())
+    }
+}
+
+/// Cumulative arc length at every polyline point.
+fn arc_lengths(line: &[Point3<f64>]) -> Vec<f64> {
+    let mut acc = 0.0;
+    let mut out = Vec::with_capacity(line.len());
+    for (k, p) in line.iter().enumerate() {
+        if k > 0 {
+            acc += (p - line[k - 1]).norm();
+        }
+        out.push(acc);
+    }
+    out
+}
+
+/// The surface an urshape is aligned to: sample positions, unit normals and their index.
+#[derive(Clone, Copy)]
+pub struct Target<'a> {
+    /// Sample positions, model units.
+    pub positions: &'a [Point3<f64>],
+    /// Unit normals, one per sample.
+    pub normals: &'a [Vector3<f64>],
+    /// Index over `positions`.
+    pub index: &'a PointIndex,
+}
+
+impl<'a> Target<'a> {
+    /// The samples of `surface`, indexed by `index` (built from `surface.positions`).
+    pub fn new(surface: &'a SampledSurface, index: &'a PointIndex) -> Self {
+        Target {
+            positions: &surface.positions,
+            normals: &surface.normals,
+            index,
+        }
+    }
+
+    /// The nearest sample to `p` (the target is never empty).
+    pub(crate) fn nearest(&self, p: &Point3<f64>) -> u32 {
+        self.index.nearest(p).map_or(0, |nb| nb.index)
+    }
+}
+
+/// Result of [`align`].
+#[derive(Debug, Clone)]
+pub struct Alignment {
+    /// The final deformation (Wendland basis).
+    pub deformation: Deformation,
+    /// RMS point-to-plane residual over the accepted closest-point pairs, model units.
+    pub residual: f64,
+    /// Source samples with an accepted closest-point pair at the end.
+    pub matched: usize,
+    /// ICP iterations run.
+    pub iterations: usize,
+    /// True when the motion criterion was met before the iteration limit.
+    pub converged: bool,
+}
+
+/// Closest-point correspondences of the deformed source samples, and the RMS motion
+/// since the previous deformed positions.
+struct Correspondences {
+    /// Per source sample: the target sample, or `None` when rejected.
+    target: Vec<Option<u32>>,
+    deformed: Vec<Point3<f64>>,
+}
+
+/// Aligns the urshape `source` (sample positions, model units, with unit `source_normals`)
+/// to `target`, starting from `initial` (at least one pair) or, when given, from
+/// `warm_start` (a previous deformation of the same urshape, e.g. before the domain grew),
+/// at scale ε = `scale`. See the module docs for the algorithm.
+///
+/// Errors: `InvalidArgument` for bad options, an empty or non-finite source, mismatched
+/// lengths, non-finite constraints, or no constraint and no warm start; `InvalidGeometry`
+/// when the grid would be too large.
+pub fn align(
+    source: &[Point3<f64>],
+    source_normals: &[Vector3<f64>],
+    target: &Target,
+    initial: &InitialConstraints,
+    scale: f64,
+    opts: &DeformOptions,
+    warm_start: Option<&Deformation>,
+) -> Result<Alignment> {
+    opts.validate()?;
+    ensure_arg(scale.is_finite() && scale > 0.0, || {
+        format!("scale must be finite and > 0, got {scale}")
+    })?;
+    ensure_arg(!source.is_empty() && !target.positions.is_empty(), || {
+        "deformable ICP needs a non-empty source and target".into()
+    })?;
+    ensure_arg(
+        source.len() == source_normals.len() && target.positions.len() == target.normals.len(),
+        || "one normal per source and target sample is needed".into(),
+    )?;
+    let finite = |p: &Point3<f64>| p.coords.iter().all(|c| c.is_finite());
+    ensure_arg(
+        source.iter().all(finite)
+            && source_normals
+                .iter()
+                .all(|n| n.iter().all(|c| c.is_finite())),
+        || "source positions and normals must be finite".into(),
+    )?;
+    let pairs = initial.pairs();
+    ensure_arg(
+        pairs.iter().all(|p| finite(&p.source) && finite(&p.target)),
+        || "initial constraints must be finite".into(),
+    )?;
+    ensure_arg(!pairs.is_empty() || warm_start.is_some(), || {
+        "deformable ICP needs at least one initial constraint or a warm start".into()
+    })?;
+
+    let h = opts.grid_spacing * scale;
+    let source_index = PointIndex::new(source);
+    let source_normal =
+        |p: &Point3<f64>| source_normals[source_index.nearest(p).map_or(0, |nb| nb.index) as usize];
+    // Constraint points: pairs, pair copies, samples, sample copies.
+    let (np, ns) = (pairs.len(), source.len());
+    let mut points: Vec<Point3<f64>> = Vec::with_capacity(2 * (np + ns));
+    points.extend(pairs.iter().map(|p| p.source));
+    points.extend(
+        pairs
+            .iter()
+            .map(|p| p.source + source_normal(&p.source) * h),
+    );
+    points.extend_from_slice(source);
+    points.extend(source.iter().zip(source_normals).map(|(p, n)| p + n * h));
+    let grid = SparseGrid::new(&points, h)?;
+
+    let mut targets = vec![Point3::origin(); points.len()];
+    let mut quadrics = vec![Matrix3::zeros(); points.len()];
+    for (k, p) in pairs.iter().enumerate() {
+        let n = target.normals[target.nearest(&p.target) as usize];
+        targets[k] = p.target;
+        targets[np + k] = p.target + n * h;
+    }
+    let set_features = |quadrics: &mut [Matrix3<f64>], weight: f64| {
+        quadrics[..2 * np]
+            .iter_mut()
+            .for_each(|m| *m = Matrix3::identity() * weight);
+    };
+
+    let cg = (opts.cg_tolerance, opts.cg_max_iterations);
+    let system = System::new(&grid, Basis::Trilinear, points);
+    let mut d: Vec<Vector3<f64>> = match warm_start {
+        Some(f) => (0..grid.len() as u32)
+            .map(|n| {
+                let x = grid.position(n);
+                f.evaluate(&x) - x
+            })
+            .collect(),
+        None => vec![Vector3::zeros(); grid.len()],
+    };
+    if warm_start.is_none() {
+        set_features(&mut quadrics, 1.0);
+        system.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d);
+    }
+    set_features(&mut quadrics, opts.feature_weight);
+
+    let first = 2 * np;
+    let cos_max = opts.max_normal_angle_degrees.to_radians().cos();
+    let max_distance = opts.max_pair_distance * scale;
+    let correspond = |system: &System, d: &[Vector3<f64>]| -> Correspondences {
+        let (target, deformed): (Vec<Option<u32>>, Vec<Point3<f64>>) = (0..ns)
+            .into_par_iter()
+            .map(|i| {
+                let p = system.deformed(first + i, d);
+                let q = system.deformed(first + ns + i, d);
+                let t = target.nearest(&p);
+                let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
+                let normal = (q - p).try_normalize(1e-12);
+                let ok = (p - pt).norm() <= max_distance
+                    && normal.is_some_and(|m| m.dot(&nt) >= cos_max);
+                (ok.then_some(t), p)
+            })
+            .unzip();
+        Correspondences { target, deformed }
+    };
+    let apply =
+        |c: &Correspondences, targets: &mut [Point3<f64>], quadrics: &mut [Matrix3<f64>]| {
+            for (i, t) in c.target.iter().enumerate() {
+                let (a, b) = (first + i, first + ns + i);
+                match *t {
+                    Some(t) => {
+                        let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
+                        let m = nt * nt.transpose();
+                        targets[a] = pt;
+                        targets[b] = pt + nt * h;
+                        quadrics[a] = m;
+                        quadrics[b] = m;
+                    }
+                    None => {
+                        quadrics[a] = Matrix3::zeros();
+                        quadrics[b] = Matrix3::zeros();
+                    }
+                }
+            }
+        };
+
+    let mut current = correspond(&system, &d);
+    let mut iterations = 0;
+    let mut converged = false;
+    while iterations < opts.icp_iterations {
+        apply(&current, &mut targets, &mut quadrics);
+        system.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d);
+        iterations += 1;
+        let next = correspond(&system, &d);
+        let motion = rms(next
+            .deformed
+            .iter()
+            .zip(&current.deformed)
+            .map(|(a, b)| (a - b).norm()));
+        current = next;
+        if motion <= opts.icp_tolerance * scale {
+            converged = true;
+            break;
+        }
+    }
+
+    apply(&current, &mut targets, &mut quadrics);
+    let points = system.points().to_vec();
+    drop(system);
+    let smooth = System::new(&grid, Basis::Wendland, points);
+    smooth.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d);
+    let last = correspond(&smooth, &d);
+    drop(smooth);
+    let matched: Vec<f64> = last
+        .target
+        .iter()
+        .zip(&last.deformed)
+        .filter_map(|(t, p)| {
+            t.map(|t| {
+                let t = t as usize;
+                target.normals[t].dot(&(p - target.positions[t]))
+            })
+        })
+        .collect();
+    Ok(Alignment {
+        residual: rms(matched.iter().copied()),
+        matched: matched.len(),
+        deformation: Deformation::new(grid, d, Basis::Wendland),
+        iterations,
+        converged,
+    })
+}
+
+/// Root mean square of the values (0 for none).
+pub(crate) fn rms(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        (sum / n as f64).sqrt()
+    }
+}

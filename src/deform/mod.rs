@@ -1,0 +1,146 @@
+//! Dense symmetries (paper §6): thin-plate-spline deformable ICP on a sparse grid, and
+//! region growing that cuts the symmetric instances out of the surface.
+//!
+//! - [`Deformation`] (`grid.rs`, `solve.rs`): `f(x) = x + Σₙ φₙ(x) dₙ` on a sparse regular
+//!   grid of spacing `grid_spacing`·ε around the urshape (its cells plus one layer), with a
+//!   trilinear basis during the ICP iterations and a smooth normalised Wendland basis in
+//!   the final pass; the discrete thin-plate (Hessian) energy weighted by `lambda_reg`;
+//!   position constraints with 3×3 error quadrics; sparse normal equations solved by our own
+//!   block-Jacobi-preconditioned conjugate gradients over block-CSR (the system is small,
+//!   SPD and 3×3-blocked, warm-started between ICP iterations — a general sparse crate would
+//!   add a dependency without making this faster).
+//! - [`align`] (`icp.rs`): deformable ICP from initial point and polyline correspondences.
+//! - [`dense`] (`grow.rs`): the whole §6 for one symmetry set: cut the urshape out of the
+//!   start instance, align every instance, grow the instances breadth-first over all of
+//!   them at once, grow the domain when the front reaches its border.
+//!
+//! **Tight instances** (the paper is silent): the region growing only claims urshape
+//! samples within `tight_margin`·ε of the matched features (the sources of the initial
+//! constraints) plus the holes they enclose. A flat or uniformly curved background shared by
+//! every instance matches everywhere, so collisions and residuals alone would grow the
+//! instances into Voronoi cells of the whole plate; the margin keeps them to the motifs.
+//! Set `tight_margin` large to get the paper's behaviour (growth until fronts collide or the
+//! geometry stops matching).
+
+mod grid;
+mod grow;
+mod icp;
+mod solve;
+
+pub use grid::{Basis, Deformation};
+pub use grow::{dense, DenseInstance, DenseSymmetry, InstanceInput, SymmetryInput};
+pub use icp::{align, Alignment, InitialConstraints, PointPair, PolylinePair, Target};
+
+use crate::error::{ensure_arg, Result};
+
+/// Options of the dense-symmetry stage. Lengths are in units of ε.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeformOptions {
+    /// Thin-plate regulariser weight relative to the mean constraint weight per grid node
+    /// (dimensionless), > 0. Default 1.
+    pub lambda_reg: f64,
+    /// Grid spacing of the deformation, in ε, > 0. Default 2.
+    pub grid_spacing: f64,
+    /// Conjugate gradients stop at a relative residual `|r|/|b|` below this, in (0, 1).
+    /// Default 1e-6.
+    pub cg_tolerance: f64,
+    /// Conjugate-gradient iterations per solve at most, ≥ 1. Default 1000.
+    pub cg_max_iterations: usize,
+    /// ICP iterations (closest points + solve) at most, ≥ 1. Default 30.
+    pub icp_iterations: usize,
+    /// ICP has converged when the RMS motion of the deformed urshape samples between two
+    /// iterations falls below this, in ε, > 0. Default 0.01.
+    pub icp_tolerance: f64,
+    /// Closest-point pairs farther apart than this are ignored, in ε, > 0. Default 3.
+    pub max_pair_distance: f64,
+    /// Closest-point pairs whose deformed source normal and target normal differ by more
+    /// than this are ignored, in degrees, in (0, 180]. Default 60.
+    pub max_normal_angle_degrees: f64,
+    /// Weight of the initial feature constraints during the ICP iterations relative to one
+    /// closest-point constraint (dimensionless), ≥ 0. Default 1.
+    pub feature_weight: f64,
+    /// Region growing: a sample whose image lies farther than this from the instance's
+    /// surface (point-to-plane) is a mismatch, in ε, > 0. Default 0.5.
+    pub residual_threshold: f64,
+    /// Region growing stops at a sample only when at least this fraction of the instances
+    /// collide or mismatch there, in (0, 1]. Default 0.2 (paper).
+    pub collision_fraction: f64,
+    /// Region growing claims only samples within this distance of the matched features
+    /// (plus the holes they enclose), in ε, > 0. Default 2 (see the module docs).
+    pub tight_margin: f64,
+    /// The urshape is cut from the bounding box of the matched features grown by this on
+    /// every side, in ε, > 0; the box grows by the same amount whenever the front reaches
+    /// its border. Default 4.
+    pub domain_margin: f64,
+    /// Domain growths at most per symmetry set, ≤ 100. Default 3.
+    pub max_domain_growths: usize,
+}
+
+impl Default for DeformOptions {
+    fn default() -> Self {
+        DeformOptions {
+            lambda_reg: 1.0,
+            grid_spacing: 2.0,
+            cg_tolerance: 1e-6,
+            cg_max_iterations: 1000,
+            icp_iterations: 30,
+            icp_tolerance: 0.01,
+            max_pair_distance: 3.0,
+            max_normal_angle_degrees: 60.0,
+            feature_weight: 1.0,
+            residual_threshold: 0.5,
+            collision_fraction: 0.2,
+            tight_margin: 2.0,
+            domain_margin: 4.0,
+            max_domain_growths: 3,
+        }
+    }
+}
+
+impl DeformOptions {
+    /// Checks every field; the message names the first offending one.
+    pub fn validate(&self) -> Result<()> {
+        let positive = |name: &str, v: f64| {
+            ensure_arg(v.is_finite() && v > 0.0 && v <= 1e6, || {
+                format!("deform.{name} must be finite, > 0 and <= 1e6, got {v}")
+            })
+        };
+        positive("lambda_reg", self.lambda_reg)?;
+        positive("grid_spacing", self.grid_spacing)?;
+        positive("icp_tolerance", self.icp_tolerance)?;
+        positive("max_pair_distance", self.max_pair_distance)?;
+        positive("residual_threshold", self.residual_threshold)?;
+        positive("tight_margin", self.tight_margin)?;
+        positive("domain_margin", self.domain_margin)?;
+        let in_range = |name: &str, v: f64, lo_open: f64, hi: f64| {
+            ensure_arg(v.is_finite() && v > lo_open && v <= hi, || {
+                format!("deform.{name} must be in ({lo_open}, {hi}], got {v}")
+            })
+        };
+        in_range("cg_tolerance", self.cg_tolerance, 0.0, 0.5)?;
+        in_range(
+            "max_normal_angle_degrees",
+            self.max_normal_angle_degrees,
+            0.0,
+            180.0,
+        )?;
+        in_range("collision_fraction", self.collision_fraction, 0.0, 1.0)?;
+        ensure_arg(
+            self.feature_weight.is_finite() && (0.0..=1e6).contains(&self.feature_weight),
+            || {
+                format!(
+                    "deform.feature_weight must be finite and in [0, 1e6], got {}",
+                    self.feature_weight
+                )
+            },
+        )?;
+        let count = |name: &str, v: usize, lo: usize, hi: usize| {
+            ensure_arg((lo..=hi).contains(&v), || {
+                format!("deform.{name} must be in {lo}..={hi}, got {v}")
+            })
+        };
+        count("cg_max_iterations", self.cg_max_iterations, 1, 1_000_000)?;
+        count("icp_iterations", self.icp_iterations, 1, 10_000)?;
+        count("max_domain_growths", self.max_domain_growths, 0, 100)
+    }
+}

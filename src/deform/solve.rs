@@ -1,0 +1,335 @@
+//! The thin-plate-spline system on the sparse grid (paper §6) and its conjugate-gradient
+//! solver.
+//!
+//! Unknowns: the nodal displacements `dₙ ∈ R³`, all three coordinates solved together
+//! (rank-one point-to-plane quadrics couple them). Energy:
+//!
+//! `E(d) = Σ_c (f(x_c) − y_c)ᵀ M_c (f(x_c) − y_c) + w Σ_s |Σₙ a_sn dₙ|²`
+//!
+//! where the stencils `s` are the finite-difference second derivatives of adjacent nodes:
+//! `d₋ − 2d₀ + d₊` along each axis (centred at a node whose two axis neighbours exist) and
+//! the mixed `d₀₀ − d₁₀ − d₀₁ + d₁₁` on every face of a cell (counted twice, for `∂ᵢ∂ⱼ` and
+//! `∂ⱼ∂ᵢ`), so `Σ_s` is the squared Frobenius norm of the discrete Hessian summed over the
+//! grid. Both vanish for affine displacement fields: an affine map costs nothing.
+//!
+//! The regulariser weight is `w = λ_reg · (Σ_c tr M_c) / #nodes`: `λ_reg` weighs the mean
+//! stencil energy per node against the mean constraint weight per node, so one value works at
+//! every sampling density (a constraint's weight is the trace of its quadric: 3 for identity
+//! quadrics, 1 for unit point-to-plane ones).
+//!
+//! The normal equations `A d = b` (`A = Σ_c Φ_cᵀ M_c Φ_c + w L ⊗ I₃ + δ I`, `δ` a 10⁻⁹
+//! relative ridge that makes `A` positive definite on grid parts no constraint reaches) are
+//! stored as compressed sparse rows of 3×3 blocks, over the node pairs that can interact
+//! (offsets within 2 cells for the trilinear basis, 3 for the Wendland one), and solved by
+//! conjugate gradients with a block-Jacobi preconditioner, warm-started from the previous
+//! solution. Everything is sequential or row-parallel, so the result does not depend on the
+//! thread count.
+
+use nalgebra::{Matrix3, Point3, Vector3};
+use rayon::prelude::*;
+
+use super::grid::{offsets_within, Basis, SparseGrid};
+
+/// Relative ridge added to the diagonal (see the module docs).
+const RIDGE: f64 = 1e-9;
+/// Rows per parallel task of the matrix–vector product.
+const ROW_CHUNK: usize = 1024;
+
+/// The basis weights of a fixed list of points, in compressed rows.
+struct PointBasis {
+    offsets: Vec<usize>,
+    items: Vec<(u32, f64)>,
+}
+
+impl PointBasis {
+    fn new(grid: &SparseGrid, points: &[Point3<f64>], basis: Basis) -> Self {
+        let mut offsets = Vec::with_capacity(points.len() + 1);
+        let mut items = Vec::new();
+        offsets.push(0);
+        for p in points {
+            items.extend_from_slice(grid.weights(p, basis).as_slice());
+            offsets.push(items.len());
+        }
+        PointBasis { offsets, items }
+    }
+
+    fn get(&self, i: usize) -> &[(u32, f64)] {
+        &self.items[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// `Σₙ φₙ(x_i) dₙ`.
+    fn interpolate(&self, i: usize, d: &[Vector3<f64>]) -> Vector3<f64> {
+        self.get(i).iter().map(|&(n, w)| d[n as usize] * w).sum()
+    }
+}
+
+/// A finite-difference stencil: up to four nodes with coefficients, and a multiplicity.
+struct Stencil {
+    nodes: [u32; 4],
+    coeffs: [f64; 4],
+    len: usize,
+    weight: f64,
+}
+
+/// The second-difference stencils of the grid (see the module docs).
+fn stencils(grid: &SparseGrid) -> Vec<Stencil> {
+    let axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
+    let add =
+        |c: [i64; 3], o: [i64; 3], s: i64| [c[0] + s * o[0], c[1] + s * o[1], c[2] + s * o[2]];
+    let mut out = Vec::new();
+    for n in 0..grid.len() as u32 {
+        let c = grid.coords(n);
+        for e in axes {
+            if let (Some(a), Some(b)) = (grid.find(add(c, e, -1)), grid.find(add(c, e, 1))) {
+                out.push(Stencil {
+                    nodes: [a, n, b, 0],
+                    coeffs: [1.0, -2.0, 1.0, 0.0],
+                    len: 3,
+                    weight: 1.0,
+                });
+            }
+        }
+        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+            let (ei, ej) = (axes[i], axes[j]);
+            let ci = add(c, ei, 1);
+            if let (Some(a), Some(b), Some(d)) = (
+                grid.find(ci),
+                grid.find(add(c, ej, 1)),
+                grid.find(add(ci, ej, 1)),
+            ) {
+                out.push(Stencil {
+                    nodes: [n, a, b, d],
+                    coeffs: [1.0, -1.0, -1.0, 1.0],
+                    len: 4,
+                    weight: 2.0,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// The fixed part of the system of one grid, basis and constraint-point list: the block
+/// sparsity pattern, the regulariser values on it, and the points' basis weights.
+pub(crate) struct System<'g> {
+    grid: &'g SparseGrid,
+    offsets: Vec<usize>,
+    cols: Vec<u32>,
+    /// Scalar regulariser matrix `L` on the pattern (times `I₃` in the blocks).
+    laplace: Vec<f64>,
+    points: Vec<Point3<f64>>,
+    basis: PointBasis,
+}
+
+/// Outcome of one conjugate-gradient solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct CgReport {
+    /// Iterations run.
+    pub iterations: usize,
+    /// Final `|r| / |b|`.
+    pub relative_residual: f64,
+}
+
+impl<'g> System<'g> {
+    /// The system for constraint points `points` (fixed source positions) on `grid`.
+    pub(crate) fn new(grid: &'g SparseGrid, basis: Basis, points: Vec<Point3<f64>>) -> Self {
+        let reach = match basis {
+            Basis::Trilinear => 4,
+            Basis::Wendland => 9,
+        };
+        let candidates = offsets_within(reach);
+        let mut offsets = Vec::with_capacity(grid.len() + 1);
+        let mut cols = Vec::new();
+        offsets.push(0);
+        for n in 0..grid.len() as u32 {
+            let c = grid.coords(n);
+            let start = cols.len();
+            cols.extend(
+                candidates
+                    .iter()
+                    .filter_map(|o| grid.find([c[0] + o[0], c[1] + o[1], c[2] + o[2]])),
+            );
+            cols[start..].sort_unstable();
+            offsets.push(cols.len());
+        }
+        let mut system = System {
+            grid,
+            laplace: vec![0.0; cols.len()],
+            offsets,
+            cols,
+            basis: PointBasis::new(grid, &points, basis),
+            points,
+        };
+        for s in stencils(grid) {
+            for a in 0..s.len {
+                for b in 0..s.len {
+                    let k = system.slot(s.nodes[a], s.nodes[b]);
+                    system.laplace[k] += s.weight * s.coeffs[a] * s.coeffs[b];
+                }
+            }
+        }
+        system
+    }
+
+    /// Index of block `(row, col)` in the pattern. Every pair of nodes sharing a stencil
+    /// or a point's support is in it by construction.
+    fn slot(&self, row: u32, col: u32) -> usize {
+        let lo = self.offsets[row as usize];
+        let row_cols = &self.cols[lo..self.offsets[row as usize + 1]];
+        lo + row_cols
+            .binary_search(&col)
+            .expect("interacting nodes lie within the pattern's reach")
+    }
+
+    /// The constraint points.
+    pub(crate) fn points(&self) -> &[Point3<f64>] {
+        &self.points
+    }
+
+    /// The deformed position of constraint point `c` under displacements `d`.
+    pub(crate) fn deformed(&self, c: usize, d: &[Vector3<f64>]) -> Point3<f64> {
+        self.points[c] + self.basis.interpolate(c, d)
+    }
+
+    /// Minimises the energy for constraint targets `targets[c]` with quadrics `quadrics[c]`
+    /// (one per constraint point; a zero quadric disables the point) and regulariser weight
+    /// `lambda`; `d` holds the starting guess and receives the solution. CG stops at
+    /// `|r| ≤ tolerance·|b|` or after `max_iterations`.
+    pub(crate) fn solve(
+        &self,
+        targets: &[Point3<f64>],
+        quadrics: &[Matrix3<f64>],
+        lambda: f64,
+        (tolerance, max_iterations): (f64, usize),
+        d: &mut [Vector3<f64>],
+    ) -> CgReport {
+        let n = self.grid.len();
+        let mut blocks = vec![Matrix3::zeros(); self.cols.len()];
+        let mut rhs = vec![Vector3::zeros(); n];
+        let mut total_weight = 0.0;
+        for (c, (m, (x, y))) in quadrics
+            .iter()
+            .zip(self.points.iter().zip(targets))
+            .enumerate()
+        {
+            if *m == Matrix3::zeros() {
+                continue;
+            }
+            total_weight += m.trace();
+            let mr = m * (y - x);
+            let support = self.basis.get(c);
+            for &(a, wa) in support {
+                rhs[a as usize] += mr * wa;
+                for &(b, wb) in support {
+                    blocks[self.slot(a, b)] += m * (wa * wb);
+                }
+            }
+        }
+        let w = lambda * total_weight / n.max(1) as f64;
+        for (block, &l) in blocks.iter_mut().zip(&self.laplace) {
+            if l != 0.0 {
+                *block += Matrix3::identity() * (w * l);
+            }
+        }
+        let diag: Vec<usize> = (0..n as u32).map(|r| self.slot(r, r)).collect();
+        let mean_diag =
+            diag.iter().map(|&k| blocks[k].trace()).sum::<f64>() / (3 * n.max(1)) as f64;
+        let ridge = RIDGE * mean_diag.max(f64::MIN_POSITIVE);
+        for &k in &diag {
+            blocks[k] += Matrix3::identity() * ridge;
+        }
+        let precond: Vec<Matrix3<f64>> = diag
+            .iter()
+            .map(|&k| {
+                blocks[k]
+                    .try_inverse()
+                    .unwrap_or_else(|| Matrix3::identity() / blocks[k].trace().max(ridge))
+            })
+            .collect();
+        cg(
+            |x, y| self.multiply(&blocks, x, y),
+            &precond,
+            &rhs,
+            d,
+            tolerance,
+            max_iterations,
+        )
+    }
+
+    /// `y = A x`, rows in parallel.
+    fn multiply(&self, blocks: &[Matrix3<f64>], x: &[Vector3<f64>], y: &mut [Vector3<f64>]) {
+        y.par_chunks_mut(ROW_CHUNK)
+            .enumerate()
+            .for_each(|(chunk, out)| {
+                for (i, yi) in out.iter_mut().enumerate() {
+                    let r = chunk * ROW_CHUNK + i;
+                    let range = self.offsets[r]..self.offsets[r + 1];
+                    *yi = self.cols[range.clone()]
+                        .iter()
+                        .zip(&blocks[range])
+                        .map(|(&c, m)| m * x[c as usize])
+                        .sum();
+                }
+            });
+    }
+}
+
+/// Sequential dot product (fixed summation order).
+fn dot(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x.dot(y)).sum()
+}
+
+/// Preconditioned conjugate gradients for an SPD operator `apply`, block-diagonal
+/// preconditioner `precond` (inverse diagonal blocks), right-hand side `b`, start and
+/// result `x`.
+fn cg(
+    apply: impl Fn(&[Vector3<f64>], &mut [Vector3<f64>]),
+    precond: &[Matrix3<f64>],
+    b: &[Vector3<f64>],
+    x: &mut [Vector3<f64>],
+    tolerance: f64,
+    max_iterations: usize,
+) -> CgReport {
+    let n = b.len();
+    let b_norm = dot(b, b).sqrt();
+    if b_norm == 0.0 {
+        x.iter_mut().for_each(|v| *v = Vector3::zeros());
+        return CgReport {
+            iterations: 0,
+            relative_residual: 0.0,
+        };
+    }
+    let mut ap = vec![Vector3::zeros(); n];
+    apply(x, &mut ap);
+    let mut r: Vec<Vector3<f64>> = b.iter().zip(&ap).map(|(b, a)| b - a).collect();
+    let mut z: Vec<Vector3<f64>> = precond.iter().zip(&r).map(|(m, r)| m * r).collect();
+    let mut p = z.clone();
+    let mut rz = dot(&r, &z);
+    let mut iterations = 0;
+    let mut rel = dot(&r, &r).sqrt() / b_norm;
+    while rel > tolerance && iterations < max_iterations {
+        apply(&p, &mut ap);
+        let pap = dot(&p, &ap);
+        if pap <= 0.0 || !pap.is_finite() {
+            break;
+        }
+        let alpha = rz / pap;
+        for i in 0..n {
+            x[i] += p[i] * alpha;
+            r[i] -= ap[i] * alpha;
+            z[i] = precond[i] * r[i];
+        }
+        let rz_next = dot(&r, &z);
+        let beta = rz_next / rz;
+        rz = rz_next;
+        for i in 0..n {
+            p[i] = z[i] + p[i] * beta;
+        }
+        iterations += 1;
+        rel = dot(&r, &r).sqrt() / b_norm;
+    }
+    CgReport {
+        iterations,
+        relative_residual: rel,
+    }
+}
