@@ -6,7 +6,7 @@
 use std::sync::Arc;
 
 use gisd::deform::{
-    self, DeformOptions, DenseSymmetry, InitialConstraints, InstanceInput, PointPair,
+    self, DeformOptions, Deformation, DenseSymmetry, InitialConstraints, InstanceInput, PointPair,
     SymmetryInput, Target,
 };
 use gisd::evaluation::evaluate;
@@ -16,7 +16,7 @@ use gisd::scenes::{self, Scene, SceneOptions};
 use gisd::spatial::PointIndex;
 use gisd::surface::{SampledSurface, SurfaceInput};
 use gisd::{Analysis, Params};
-use nalgebra::Point3;
+use nalgebra::{Matrix3, Point3, Vector3};
 
 /// Vertices of the test scenes: the smallest size at which the ridges are resolved.
 const VERTICES: usize = 30_000;
@@ -72,19 +72,29 @@ fn partner(scene: &Scene, k: u32, uv: [f64; 2]) -> u32 {
         .unwrap()
 }
 
+/// The landmarks of the start instance paired with those of instance `k` (13 on a leaf:
+/// junctions, ends and vein midpoints).
+fn landmark_constraints(s: &Setup, k: u32) -> InitialConstraints {
+    let marks = &s.scene.landmarks[0];
+    let points = marks[0]
+        .iter()
+        .zip(&marks[k as usize])
+        .map(|(&a, &b)| PointPair {
+            source: s.scene.positions[a as usize],
+            target: s.scene.positions[b as usize],
+        })
+        .collect();
+    InitialConstraints {
+        points,
+        polylines: Vec::new(),
+    }
+}
+
 /// Ground-truth constraints from the start instance to instance `k`: landmarks, and every
 /// start-instance feature-line point paired with the vertex showing the same motif point.
 fn constraints(s: &Setup, k: u32) -> InitialConstraints {
     let scene = &s.scene;
-    let marks = &scene.landmarks[0];
-    let mut points: Vec<PointPair> = marks[0]
-        .iter()
-        .zip(&marks[k as usize])
-        .map(|(&a, &b)| PointPair {
-            source: scene.positions[a as usize],
-            target: scene.positions[b as usize],
-        })
-        .collect();
+    let mut points = landmark_constraints(s, k).points;
     let vertex_index = PointIndex::new(&scene.positions);
     points.extend(s.lines.iter().map(|p| {
         let v = vertex_index.nearest(p).unwrap().index as usize;
@@ -105,7 +115,8 @@ fn symmetry(s: &Setup) -> SymmetryInput {
     SymmetryInput {
         instances: (0..n)
             .map(|k| InstanceInput {
-                mirrored: false,
+                // The relief layouts mirror the second leaf.
+                mirrored: k == 1,
                 constraints: if k == 0 {
                     InitialConstraints::default()
                 } else {
@@ -153,22 +164,35 @@ fn diagonal(scene: &Scene) -> f64 {
     (hi - lo).norm()
 }
 
-fn check_scene(name: &str, grow: bool) {
+/// Urshape samples: the samples nearest to the start instance's ground-truth vertices.
+fn start_samples(s: &Setup) -> Vec<u32> {
+    let gt = &s.scene.ground_truth.groups[0].instances[0];
+    let mut v: Vec<u32> = gt
+        .iter()
+        .map(|&v| s.surface.vertex_to_sample[v as usize])
+        .collect();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// Signed volume change of `f` at `p` (finite-difference Jacobian determinant over steps
+/// of `h`).
+fn jacobian_determinant(f: &Deformation, p: &Point3<f64>, h: f64) -> f64 {
+    let col = |e: Vector3<f64>| (f.evaluate(&(p + e * h)) - f.evaluate(&(p - e * h))) / (2.0 * h);
+    Matrix3::from_columns(&[col(Vector3::x()), col(Vector3::y()), col(Vector3::z())]).determinant()
+}
+
+/// Deformable ICP from ground-truth correspondences: residual, accuracy of the map against
+/// the ground-truth motif correspondence, and orientation (instance 1 is mirrored).
+fn check_alignment(name: &str, landmarks_only: bool) {
     let s = setup(name);
     let index = PointIndex::new(&s.surface.positions);
     let target = Target::new(&s.surface, &index);
     let opts = DeformOptions::default();
     let diag = diagonal(&s.scene);
-    let start: Vec<u32> = {
-        let gt = &s.scene.ground_truth.groups[0].instances[0];
-        let mut v: Vec<u32> = gt
-            .iter()
-            .map(|&v| s.surface.vertex_to_sample[v as usize])
-            .collect();
-        v.sort_unstable();
-        v.dedup();
-        v
-    };
+    let scale = s.surface.scale;
+    let start = start_samples(&s);
     let source: Vec<Point3<f64>> = start
         .iter()
         .map(|&t| s.surface.positions[t as usize])
@@ -177,21 +201,44 @@ fn check_scene(name: &str, grow: bool) {
         .iter()
         .map(|&t| s.surface.normals[t as usize])
         .collect();
+    let vertex_index = PointIndex::new(&s.scene.positions);
+    let centre = s.scene.positions[s.scene.landmarks[0][0][3] as usize];
     for k in 1..s.scene.ground_truth.groups[0].instances.len() as u32 {
         let a = deform::align(
             &source,
             &normals,
             &target,
-            &constraints(&s, k),
-            s.surface.scale,
+            &if landmarks_only {
+                landmark_constraints(&s, k)
+            } else {
+                constraints(&s, k)
+            },
+            scale,
             &opts,
             None,
         )
         .unwrap();
+        let f = &a.deformation;
+        // Distance of each mapped urshape sample to the vertex showing the same motif point
+        // in instance k (the dense ground truth), over samples with a motif coordinate.
+        let errors: Vec<f64> = source
+            .iter()
+            .filter_map(|x| {
+                let v = vertex_index.nearest(x).unwrap().index as usize;
+                let m = s.scene.motif_uv[v].filter(|m| m.instance == 0)?;
+                Some(
+                    (f.evaluate(x) - s.scene.positions[partner(&s.scene, k, m.uv) as usize]).norm(),
+                )
+            })
+            .collect();
+        let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+        let det = jacobian_determinant(f, &centre, scale);
         eprintln!(
-            "{name} instance {k}: residual {:.5} ({:.3}% of diag), {} iterations, converged {}, matched {}/{}",
+            "{name} instance {k}: residual {:.5} ({:.3}% of diag), map error RMS {:.3} ε, det {det:.3}, \
+             {} iterations, converged {}, matched {}/{}",
             a.residual,
             100.0 * a.residual / diag,
+            rms / scale,
             a.iterations,
             a.converged,
             a.matched,
@@ -203,42 +250,102 @@ fn check_scene(name: &str, grow: bool) {
             "{name} {k}: residual {}",
             a.residual
         );
-        // Nearly every urshape sample finds its closest point (the rest lie at the
-        // footprint's rim, where the normals of the two instances' backgrounds differ).
+        // f maps the urshape onto the right spots of the instance: within one ε of the
+        // ground-truth partner on average (the grid vertices that carry the ground truth
+        // are 0.5 ε apart, the ridges ~1 ε wide, so tangential sliding is held to that).
+        assert!(rms <= scale, "{name} {k}: map error {rms}");
+        // Nearly every urshape sample keeps its closest point (the rest lie at the rim,
+        // where the backgrounds around the two instances differ).
         assert!(a.matched as f64 >= 0.9 * source.len() as f64);
-    }
-    if grow {
-        let dense = deform::dense(
-            &s.surface,
-            &index,
-            &symmetry(&s),
-            &opts,
-            &mut Progress::none(),
-        )
-        .unwrap();
-        let eval = evaluate(&s.scene.ground_truth, &report(&s, &dense));
-        eprintln!("{name}: {eval}");
-        for inst in &dense.instances {
-            eprintln!(
-                "  samples {} residual {:.5}",
-                inst.samples.len(),
-                inst.residual
-            );
-        }
+        // The layout mirrors instance 1 only: f reverses orientation there, and nowhere
+        // does it collapse volume (the volumetric copies keep |det| near 1).
+        let mirrored = k == 1;
+        assert_eq!(det < 0.0, mirrored, "{name} {k}: det {det}");
+        assert!((0.5..2.0).contains(&det.abs()), "{name} {k}: det {det}");
     }
 }
 
-#[test]
-fn relief_rigid() {
-    check_scene("relief-rigid", true);
+/// Region growing over all instances: recall and precision against the ground truth.
+fn check_growing(name: &str) {
+    let s = setup(name);
+    let index = PointIndex::new(&s.surface.positions);
+    let opts = DeformOptions::default();
+    let dense = deform::dense(
+        &s.surface,
+        &index,
+        &symmetry(&s),
+        &opts,
+        &mut Progress::none(),
+    )
+    .unwrap();
+    let eval = evaluate(&s.scene.ground_truth, &report(&s, &dense));
+    eprintln!("{name}: {eval}");
+    for inst in &dense.instances {
+        eprintln!(
+            "  {} samples, residual {:.5}",
+            inst.samples.len(),
+            inst.residual
+        );
+    }
+    let leaf = &eval.groups[0];
+    // Issue 7's targets for the rigid and bent reliefs.
+    assert!(leaf.recall >= 0.95, "{name}: recall {}", leaf.recall);
+    assert!(
+        leaf.precision >= 0.9,
+        "{name}: precision {}",
+        leaf.precision
+    );
+    assert_eq!(leaf.false_groupings, 0);
+    assert_eq!(dense.urshape, dense.instances[0].samples);
+    for (k, inst) in dense.instances.iter().enumerate() {
+        assert_eq!(inst.mirrored, k == 1);
+        // Every instance sample has its urshape partner, instances are disjoint.
+        assert!(inst.correspondence.iter().all(|&(u, t)| {
+            dense.urshape.binary_search(&u).is_ok() && inst.samples.binary_search(&t).is_ok()
+        }));
+    }
+    let mut all: Vec<u32> = dense
+        .instances
+        .iter()
+        .flat_map(|i| i.samples.clone())
+        .collect();
+    let total = all.len();
+    all.sort_unstable();
+    all.dedup();
+    assert_eq!(all.len(), total, "instances overlap");
 }
 
 #[test]
-fn relief_bent() {
-    check_scene("relief-bent", true);
+fn relief_rigid_alignment() {
+    check_alignment("relief-rigid", false);
 }
 
 #[test]
-fn relief_general() {
-    check_scene("relief-general", false);
+fn relief_bent_alignment() {
+    check_alignment("relief-bent", false);
+}
+
+#[test]
+fn relief_general_alignment() {
+    check_alignment("relief-general", false);
+}
+
+#[test]
+fn relief_bent_alignment_from_landmarks_only() {
+    check_alignment("relief-bent", true);
+}
+
+#[test]
+fn relief_general_alignment_from_landmarks_only() {
+    check_alignment("relief-general", true);
+}
+
+#[test]
+fn relief_rigid_growing() {
+    check_growing("relief-rigid");
+}
+
+#[test]
+fn relief_bent_growing() {
+    check_growing("relief-bent");
 }

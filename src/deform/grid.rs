@@ -11,7 +11,7 @@
 use std::fmt;
 use std::sync::Arc;
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Matrix4, Point3, Vector3, Vector4};
 
 use crate::error::{ensure_geometry, Result};
 use crate::spatial::PointIndex;
@@ -26,6 +26,9 @@ const PAD: f64 = 2.0;
 /// Support radius of the Wendland basis, in cells: the nodes within it of any point of an
 /// active cell exist (the extra layer reaches one cell beyond every point's cell).
 pub(crate) const WENDLAND_SUPPORT: f64 = 1.5;
+/// Smallest accepted ratio of the extreme squared Cholesky pivots of the moving-least-squares
+/// moment matrix (below it the linear correction falls back to normalised weights).
+const MIN_CONDITION: f64 = 1e-6;
 /// Most basis functions non-zero at one point (the 4×4×4 candidate nodes of the Wendland
 /// basis).
 pub(crate) const MAX_SUPPORT: usize = 64;
@@ -36,8 +39,9 @@ pub enum Basis {
     /// Trilinear interpolation over the 8 corners of a point's cell (C⁰, cheap): used during
     /// the ICP iterations.
     Trilinear,
-    /// Wendland C² radial functions `ψ(r) = (1 − r)⁴(4r + 1)` of radius 1.5 cells, normalised
-    /// to a partition of unity (smooth): used in the final pass.
+    /// Wendland C² radial functions `ψ(r) = (1 − r)⁴(4r + 1)` of radius 1.5 cells as the
+    /// weights of a moving-least-squares fit with linear precision (smooth, and affine maps
+    /// stay exact): used in the final pass.
     Wendland,
 }
 
@@ -64,6 +68,33 @@ impl Weights {
     /// The `(node, weight)` pairs.
     pub(crate) fn as_slice(&self) -> &[(u32, f64)] {
         &self.items[..self.len]
+    }
+
+    /// Turns the radial weights `w_n` at node offsets `rel[n]` (in cells, node minus point)
+    /// into moving-least-squares shape functions of linear precision,
+    /// `φ_n = w_n bₙᵀ M⁻¹ e₁` with `bₙ = (1, rel[n])` and `M = Σ w_n bₙ bₙᵀ`, which reproduce
+    /// every affine function exactly. False (weights untouched) when `M` is singular or
+    /// badly conditioned (nodes missing around the point).
+    fn linear_correction(&mut self, rel: &[Vector3<f64>]) -> bool {
+        let basis = |v: &Vector3<f64>| Vector4::new(1.0, v.x, v.y, v.z);
+        let m: Matrix4<f64> = self
+            .as_slice()
+            .iter()
+            .zip(rel)
+            .map(|(&(_, w), v)| basis(v) * basis(v).transpose() * w)
+            .sum();
+        let Some(chol) = m.cholesky() else {
+            return false;
+        };
+        let diag = chol.l_dirty().diagonal();
+        if diag.min() * diag.min() < MIN_CONDITION * diag.max() * diag.max() {
+            return false;
+        }
+        let a = chol.solve(&Vector4::x());
+        for ((_, w), v) in self.items[..self.len].iter_mut().zip(rel) {
+            *w *= basis(v).dot(&a);
+        }
+        true
     }
 
     /// Scales the weights to sum to 1 (no-op when they sum to 0).
@@ -203,7 +234,7 @@ impl SparseGrid {
     }
 
     /// The basis functions of `basis` non-zero at `p`. Inside the grid these are the
-    /// trilinear corner weights or the normalised Wendland weights; where some nodes are
+    /// trilinear corner weights or the linearly corrected Wendland weights; where some nodes are
     /// missing (the grid's outer layer) the present ones are renormalised; farther out,
     /// where none is present, the nearest node carries weight 1 (constant extrapolation).
     pub(crate) fn weights(&self, p: &Point3<f64>, basis: Basis) -> Weights {
@@ -229,16 +260,22 @@ impl SparseGrid {
                 }
             }
             Basis::Wendland => {
+                let mut rel = [Vector3::zeros(); MAX_SUPPORT];
                 for b in 0..64i64 {
                     let o = [b % 4 - 1, (b / 4) % 4 - 1, b / 16 - 1];
-                    let d2: f64 = (0..3).map(|a| (o[a] as f64 - f[a]).powi(2)).sum();
-                    let r = d2.sqrt() / WENDLAND_SUPPORT;
+                    let v =
+                        Vector3::new(o[0] as f64 - f[0], o[1] as f64 - f[1], o[2] as f64 - f[2]);
+                    let r = v.norm() / WENDLAND_SUPPORT;
                     if r >= 1.0 {
                         continue;
                     }
                     if let Some(n) = self.find([base[0] + o[0], base[1] + o[1], base[2] + o[2]]) {
+                        rel[w.len] = v;
                         w.push(n, (1.0 - r).powi(4) * (4.0 * r + 1.0));
                     }
+                }
+                if w.linear_correction(&rel[..w.len]) {
+                    return w;
                 }
             }
         }

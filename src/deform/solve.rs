@@ -333,3 +333,147 @@ fn cg(
         relative_residual: rel,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Points on a wavy sheet over [0, 1]², seeded.
+    fn sheet(n: usize, seed: u64) -> Vec<Point3<f64>> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| {
+                let (x, y): (f64, f64) = (rng.random(), rng.random());
+                Point3::new(x, y, 0.05 * (3.0 * x).sin())
+            })
+            .collect()
+    }
+
+    fn affine(p: &Point3<f64>) -> Point3<f64> {
+        let a = Matrix3::new(1.1, 0.2, -0.1, -0.15, 0.9, 0.05, 0.3, 0.1, 1.2);
+        Point3::from(a * p.coords + Vector3::new(0.3, -0.2, 0.1))
+    }
+
+    #[test]
+    fn thin_plate_energy_vanishes_for_affine_maps_only() {
+        let grid = SparseGrid::new(&sheet(400, 1), 0.1).unwrap();
+        let system = System::new(&grid, Basis::Trilinear, Vec::new());
+        let energy = |d: &[Vector3<f64>]| -> f64 {
+            (0..grid.len())
+                .map(|r| {
+                    let range = system.offsets[r]..system.offsets[r + 1];
+                    let ld: Vector3<f64> = system.cols[range.clone()]
+                        .iter()
+                        .zip(&system.laplace[range])
+                        .map(|(&c, &l)| d[c as usize] * l)
+                        .sum();
+                    d[r].dot(&ld)
+                })
+                .sum()
+        };
+        let nodes: Vec<Point3<f64>> = (0..grid.len() as u32).map(|n| grid.position(n)).collect();
+        let d_affine: Vec<Vector3<f64>> = nodes.iter().map(|p| affine(p) - p).collect();
+        let d_bend: Vec<Vector3<f64>> = nodes
+            .iter()
+            .map(|p| Vector3::new(0.0, 0.0, p.x * p.x))
+            .collect();
+        let scale: f64 = d_affine.iter().map(|d| d.norm_squared()).sum();
+        // An affine field has zero second differences: only rounding (relative 1e-12).
+        assert!(
+            energy(&d_affine).abs() <= 1e-12 * scale,
+            "{}",
+            energy(&d_affine)
+        );
+        // A bend z += x² has ∂²z/∂x² = 2: every x stencil gives (2h²)², so the energy is
+        // positive and at least that times the number of x stencils along full rows.
+        assert!(energy(&d_bend) > 1e-3 * 4.0 * 0.1f64.powi(4));
+    }
+
+    /// Solves for constraints `x → g(x)` at `points` (identity quadrics) and returns the
+    /// largest error of the solution at `probe` points.
+    fn reproduce(basis: Basis, g: impl Fn(&Point3<f64>) -> Point3<f64>, lambda: f64) -> f64 {
+        let points = sheet(3000, 2);
+        let grid = SparseGrid::new(&points, 0.1).unwrap();
+        let targets: Vec<Point3<f64>> = points.iter().map(&g).collect();
+        let quadrics = vec![Matrix3::identity(); points.len()];
+        let system = System::new(&grid, basis, points);
+        let mut d = vec![Vector3::zeros(); grid.len()];
+        let report = system.solve(&targets, &quadrics, lambda, (1e-10, 5000), &mut d);
+        assert!(report.relative_residual <= 1e-10, "{report:?}");
+        let f = super::super::Deformation::new(grid, d, basis);
+        sheet(200, 3)
+            .iter()
+            .map(|p| (f.evaluate(p) - g(p)).norm())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn affine_maps_are_reproduced_exactly_by_both_bases() {
+        // Both bases reproduce affine fields (trilinear interpolation, linear-precision
+        // MLS) and the regulariser does not penalise them, so only CG's tolerance (1e-10
+        // relative) remains.
+        for basis in [Basis::Trilinear, Basis::Wendland] {
+            let err = reproduce(basis, affine, 1.0);
+            assert!(err <= 1e-6, "{basis:?}: {err}");
+        }
+    }
+
+    #[test]
+    fn a_smooth_bend_is_reproduced_by_both_bases() {
+        // Bend the sheet around the y axis with radius 2: displacements up to 0.25. The
+        // second differences of a circle of radius 2 at h = 0.1 are tiny, so a weak
+        // regulariser (λ = 0.01) barely fights the constraints; the error left is the
+        // bases' interpolation error, O(h²) for both (h²/8 · curvature ≈ 6e-4): below 0.4%
+        // of the largest displacement.
+        let bend = |p: &Point3<f64>| {
+            let r = 2.0;
+            let a = p.x / r;
+            Point3::new((r - p.z) * a.sin(), p.y, r - (r - p.z) * a.cos())
+        };
+        for basis in [Basis::Trilinear, Basis::Wendland] {
+            let err = reproduce(basis, bend, 0.01);
+            assert!(err <= 1e-3, "{basis:?}: {err}");
+        }
+    }
+
+    #[test]
+    fn conjugate_gradients_match_a_dense_solve() {
+        // A random SPD block system of 20 nodes, solved densely by Cholesky as the oracle.
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let n = 20;
+        let m = nalgebra::DMatrix::<f64>::from_fn(3 * n, 3 * n, |_, _| rng.random_range(-1.0..1.0));
+        let a = &m * m.transpose() + nalgebra::DMatrix::identity(3 * n, 3 * n);
+        let b: Vec<Vector3<f64>> = (0..n)
+            .map(|_| Vector3::new(rng.random(), rng.random(), rng.random()))
+            .collect();
+        let flat =
+            nalgebra::DVector::from_iterator(3 * n, b.iter().flat_map(|v| v.iter().copied()));
+        let exact = a.clone().cholesky().unwrap().solve(&flat);
+        let apply = |x: &[Vector3<f64>], y: &mut [Vector3<f64>]| {
+            let xv =
+                nalgebra::DVector::from_iterator(3 * n, x.iter().flat_map(|v| v.iter().copied()));
+            let yv = &a * xv;
+            for (i, yi) in y.iter_mut().enumerate() {
+                *yi = Vector3::new(yv[3 * i], yv[3 * i + 1], yv[3 * i + 2]);
+            }
+        };
+        let precond: Vec<Matrix3<f64>> = (0..n)
+            .map(|i| {
+                a.fixed_view::<3, 3>(3 * i, 3 * i)
+                    .into_owned()
+                    .try_inverse()
+                    .unwrap()
+            })
+            .collect();
+        let mut x = vec![Vector3::zeros(); n];
+        let report = cg(apply, &precond, &b, &mut x, 1e-12, 1000);
+        assert!(report.relative_residual <= 1e-12);
+        for i in 0..n {
+            for c in 0..3 {
+                assert!((x[i][c] - exact[3 * i + c]).abs() <= 1e-9);
+            }
+        }
+    }
+}
