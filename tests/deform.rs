@@ -346,6 +346,121 @@ fn relief_rigid_growing() {
 }
 
 #[test]
+fn dense_symmetries_do_not_depend_on_the_thread_count() {
+    let s = setup("relief-rigid");
+    let index = PointIndex::new(&s.surface.positions);
+    let input = symmetry(&s);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let d = pool
+            .install(|| {
+                deform::dense(
+                    &s.surface,
+                    &index,
+                    &input,
+                    &DeformOptions::default(),
+                    &mut Progress::none(),
+                )
+            })
+            .unwrap();
+        let probe = s.surface.positions[0];
+        d.instances
+            .iter()
+            .map(|i| {
+                let p = i.deformation.evaluate(&probe);
+                (
+                    i.correspondence.clone(),
+                    i.residual.to_bits(),
+                    p.map(f64::to_bits),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    // Bit for bit: every reduction runs in a fixed order.
+    assert!(run(1) == run(2));
+}
+
+#[test]
 fn relief_bent_growing() {
     check_growing("relief-bent");
+}
+
+#[test]
+fn dense_rejects_bad_sets() {
+    // A flat 21×21 grid, sampled at ε = 0.1.
+    let n = 21;
+    let positions: Vec<Point3<f64>> = (0..n * n)
+        .map(|i| Point3::new((i % n) as f64 * 0.05, (i / n) as f64 * 0.05, 0.0))
+        .collect();
+    let mut triangles = Vec::new();
+    for j in 0..n - 1 {
+        for i in 0..n - 1 {
+            let a = (j * n + i) as u32;
+            let n = n as u32;
+            triangles.extend([[a, a + 1, a + n + 1], [a, a + n + 1, a + n]]);
+        }
+    }
+    let input = SurfaceInput::from_mesh(positions, triangles).unwrap();
+    let surface =
+        gisd::surface::sample(&input, 0.1, 0, &Default::default(), &mut Progress::none()).unwrap();
+    let index = PointIndex::new(&surface.positions);
+    // Three non-collinear points translated by (0.5, 0.5, 0): on a plane, point-to-plane
+    // terms say nothing tangential, so these fix the in-plane motion.
+    let shift = Vector3::new(0.5, 0.5, 0.0);
+    let pair = InitialConstraints {
+        points: [[0.2, 0.2], [0.35, 0.2], [0.2, 0.3]]
+            .iter()
+            .map(|&[x, y]| PointPair {
+                source: Point3::new(x, y, 0.0),
+                target: Point3::new(x, y, 0.0) + shift,
+            })
+            .collect(),
+        polylines: Vec::new(),
+    };
+    let set = |instances: Vec<InitialConstraints>, seed: Option<Point3<f64>>| SymmetryInput {
+        instances: instances
+            .into_iter()
+            .map(|constraints| InstanceInput {
+                mirrored: false,
+                constraints,
+            })
+            .collect(),
+        seed,
+    };
+    let none = InitialConstraints::default();
+    let opts = DeformOptions::default();
+    let bad = [
+        set(vec![none.clone()], None),
+        set(vec![none.clone(), none.clone()], None),
+        set(
+            vec![none.clone(), pair.clone()],
+            Some(Point3::new(f64::NAN, 0.0, 0.0)),
+        ),
+    ];
+    for (k, input) in bad.iter().enumerate() {
+        let r = deform::dense(&surface, &index, input, &opts, &mut Progress::none());
+        assert!(
+            matches!(r, Err(gisd::Error::InvalidArgument(_))),
+            "case {k}: {:?}",
+            r.map(|d| d.urshape.len())
+        );
+    }
+    // A translation of a flat patch: the instance is the translated patch.
+    let ok = deform::dense(
+        &surface,
+        &index,
+        &set(vec![none, pair], None),
+        &opts,
+        &mut Progress::none(),
+    )
+    .unwrap();
+    for &(u, t) in &ok.instances[1].correspondence {
+        let d = surface.positions[t as usize] - surface.positions[u as usize] - shift;
+        // Snapped to the nearest sample: within one sample spacing of the exact image.
+        assert!(d.norm() <= surface.spacing * 1.01, "{d:?}");
+    }
+    assert!(!ok.instances[1].samples.is_empty());
 }

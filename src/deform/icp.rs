@@ -353,3 +353,102 @@ pub(crate) fn rms(values: impl Iterator<Item = f64>) -> f64 {
         (sum / n as f64).sqrt()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polylines_map_proportionally_by_arc_length() {
+        // Source: a straight line of length 2 with uneven spacing; target: an L of legs
+        // 1 and 3 (length 4). Fraction t of the source maps to arc length 4t of the L.
+        let source = vec![
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(0.5, 0.0, 0.0),
+            Point3::new(1.5, 0.0, 0.0),
+            Point3::new(2.0, 0.0, 0.0),
+        ];
+        let target = vec![
+            Point3::new(0.0, 0.0, 1.0),
+            Point3::new(1.0, 0.0, 1.0),
+            Point3::new(1.0, 3.0, 1.0),
+        ];
+        let c = InitialConstraints {
+            points: vec![PointPair {
+                source: Point3::origin(),
+                target: Point3::new(9.0, 9.0, 9.0),
+            }],
+            polylines: vec![
+                PolylinePair { source, target },
+                // Degenerate lines are skipped.
+                PolylinePair {
+                    source: vec![Point3::origin()],
+                    target: vec![Point3::origin(), Point3::new(1.0, 0.0, 0.0)],
+                },
+            ],
+        };
+        let pairs = c.pairs();
+        let expected = [
+            Point3::new(9.0, 9.0, 9.0),
+            Point3::new(0.0, 0.0, 1.0),
+            Point3::new(1.0, 0.0, 1.0),
+            Point3::new(1.0, 2.0, 1.0),
+            Point3::new(1.0, 3.0, 1.0),
+        ];
+        assert_eq!(pairs.len(), expected.len());
+        for (p, e) in pairs.iter().zip(&expected) {
+            assert!((p.target - e).norm() < 1e-12, "{:?} vs {e:?}", p.target);
+        }
+    }
+
+    #[test]
+    fn bad_input_is_rejected() {
+        let pts = vec![Point3::origin(), Point3::new(1.0, 0.0, 0.0)];
+        let nrm = vec![Vector3::z(); 2];
+        let index = PointIndex::new(&pts);
+        let target = Target {
+            positions: &pts,
+            normals: &nrm,
+            index: &index,
+        };
+        let one = InitialConstraints {
+            points: vec![PointPair {
+                source: pts[0],
+                target: pts[1],
+            }],
+            polylines: Vec::new(),
+        };
+        let opts = DeformOptions::default();
+        let run = |src: &[Point3<f64>], n: &[Vector3<f64>], c: &InitialConstraints, s: f64| {
+            align(src, n, &target, c, s, &opts, None).map(|_| ())
+        };
+        let nan = vec![Point3::new(f64::NAN, 0.0, 0.0), pts[1]];
+        let mut bad_pair = one.clone();
+        bad_pair.points[0].target.x = f64::INFINITY;
+        let failures = [
+            run(&pts, &nrm, &one, 0.0),
+            run(&[], &[], &one, 0.1),
+            run(&pts, &nrm[..1], &one, 0.1),
+            run(&nan, &nrm, &one, 0.1),
+            run(&pts, &nrm, &bad_pair, 0.1),
+            run(&pts, &nrm, &InitialConstraints::default(), 0.1),
+            run(&pts, &nrm, &one, 1e-9),
+        ];
+        for (k, f) in failures.iter().enumerate() {
+            assert!(
+                matches!(
+                    f,
+                    Err(crate::Error::InvalidArgument(_) | crate::Error::InvalidGeometry(_))
+                ),
+                "case {k}: {f:?}"
+            );
+        }
+        assert!(run(&pts, &nrm, &one, 0.1).is_ok());
+        let bad = DeformOptions {
+            collision_fraction: 0.0,
+            ..DeformOptions::default()
+        };
+        let err = bad.validate().unwrap_err().to_string();
+        assert!(err.contains("collision_fraction"), "{err}");
+    }
+}
