@@ -33,6 +33,7 @@
 use std::collections::VecDeque;
 
 use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
 
 use super::icp::{align, Alignment, InitialConstraints, Target};
 use super::{DeformOptions, Deformation};
@@ -137,15 +138,6 @@ pub fn dense(
         || "initial constraints must be finite".into(),
     )?;
     let feature_index = PointIndex::new(&features);
-    let core: Vec<bool> = surface
-        .positions
-        .iter()
-        .map(|p| {
-            feature_index
-                .nearest(p)
-                .is_some_and(|nb| nb.distance <= opts.tight_margin * scale)
-        })
-        .collect();
     let mut seeds: Vec<u32> = input.seed.iter().map(|p| nearest(index, p)).collect();
     seeds.extend(features.iter().map(|p| nearest(index, p)));
 
@@ -160,7 +152,8 @@ pub fn dense(
     let target = Target::new(surface, index);
     let rounds = opts.max_domain_growths + 1;
     let mut previous: Vec<Option<Deformation>> = vec![None; input.instances.len()];
-    for round in 0..rounds {
+    let mut round = 0;
+    loop {
         let mut p = progress.sub(
             round as f64 / rounds as f64,
             (round + 1) as f64 / rounds as f64,
@@ -195,7 +188,7 @@ pub fn dense(
             surface,
             &target,
             &domain,
-            &core,
+            &feature_index,
             &seeds,
             &deformations,
             opts,
@@ -206,8 +199,8 @@ pub fn dense(
             return Ok(finish(input, deformations, grown, round));
         }
         previous = deformations.into_iter().map(Some).collect();
+        round += 1;
     }
-    unreachable!("the last round always returns")
 }
 
 /// The nearest sample to `p`.
@@ -266,7 +259,7 @@ fn grow(
     surface: &SampledSurface,
     target: &Target,
     domain: &[u32],
-    core: &[bool],
+    features: &PointIndex,
     seeds: &[u32],
     deformations: &[Deformation],
     opts: &DeformOptions,
@@ -278,6 +271,16 @@ fn grow(
         local[s as usize] = i as u32;
     }
     let images = images(surface, target, domain, deformations, opts);
+    // Samples within the tight margin of a matched feature, by domain index.
+    let near = opts.tight_margin * surface.scale;
+    let core: Vec<bool> = domain
+        .par_iter()
+        .map(|&s| {
+            features
+                .nearest(&surface.positions[s as usize])
+                .is_some_and(|nb| nb.distance <= near)
+        })
+        .collect();
     let mut owner = vec![NONE; surface.len()];
     let mut state = vec![State::Open; domain.len()];
     let mut pairs: Vec<Vec<(u32, u32, f64)>> = vec![Vec::new(); k_count];
@@ -315,7 +318,7 @@ fn grow(
     while let Some(i) = queue.pop_front().or_else(|| {
         let l = seeds.find(|&s| {
             let l = local[s as usize];
-            l != NONE && core[s as usize] && state[l as usize] == State::Open
+            l != NONE && core[l as usize] && state[l as usize] == State::Open
         })?;
         Some(local[l as usize])
     }) {
@@ -329,7 +332,7 @@ fn grow(
             let l = local[t as usize];
             if l == NONE {
                 touched_border = true;
-            } else if state[l as usize] == State::Open && core[t as usize] {
+            } else if state[l as usize] == State::Open && core[l as usize] {
                 state[l as usize] = State::Queued;
                 queue.push_back(l);
             }
@@ -396,34 +399,24 @@ fn images(
 ) -> Vec<Option<(u32, f64)>> {
     let scale = surface.scale;
     let cos_max = opts.max_normal_angle_degrees.to_radians().cos();
-    let k_count = deformations.len();
     let h = opts.grid_spacing * scale;
-    let rows: Vec<Vec<Option<(u32, f64)>>> = {
-        use rayon::prelude::*;
-        domain
-            .par_iter()
-            .map(|&s| {
-                let (x, n) = (surface.positions[s as usize], surface.normals[s as usize]);
-                deformations
-                    .iter()
-                    .map(|f| {
-                        let p = f.evaluate(&x);
-                        let t = target.nearest(&p);
-                        let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
-                        let r = nt.dot(&(p - pt)).abs();
-                        let normal = (f.evaluate(&(x + n * h)) - p).try_normalize(1e-12);
-                        let ok = r <= opts.residual_threshold * scale
-                            && (p - pt).norm() <= opts.max_pair_distance * scale
-                            && normal.is_some_and(|m| m.dot(&nt) >= cos_max);
-                        ok.then_some((t, r))
-                    })
-                    .collect()
+    domain
+        .par_iter()
+        .flat_map_iter(|&s| {
+            let (x, n) = (surface.positions[s as usize], surface.normals[s as usize]);
+            deformations.iter().map(move |f| {
+                let p = f.evaluate(&x);
+                let t = target.nearest(&p);
+                let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
+                let r = nt.dot(&(p - pt)).abs();
+                let normal = (f.evaluate(&(x + n * h)) - p).try_normalize(1e-12);
+                let ok = r <= opts.residual_threshold * scale
+                    && (p - pt).norm() <= opts.max_pair_distance * scale
+                    && normal.is_some_and(|m| m.dot(&nt) >= cos_max);
+                ok.then_some((t, r))
             })
-            .collect()
-    };
-    let mut out = Vec::with_capacity(domain.len() * k_count);
-    rows.into_iter().for_each(|r| out.extend(r));
-    out
+        })
+        .collect()
 }
 
 /// Completes instance `k`'s claimed samples (see the module docs, step 4).

@@ -249,7 +249,17 @@ pub fn align(
                 f.evaluate(&x) - x
             })
             .collect(),
-        None => vec![Vector3::zeros(); grid.len()],
+        None => {
+            // Start CG from the least-squares affine map of the pairs: the thin-plate
+            // energy ignores affine parts, so CG then only resolves the (smaller) rest.
+            let fit = fit_affine(system.points()[..2 * np].iter().zip(&targets[..2 * np]));
+            (0..grid.len() as u32)
+                .map(|n| {
+                    let x = grid.position(n);
+                    fit(&x) - x
+                })
+                .collect()
+        }
     };
     if warm_start.is_none() {
         set_features(&mut quadrics, 1.0);
@@ -342,6 +352,34 @@ pub fn align(
         iterations,
         converged,
     })
+}
+
+/// The affine map `x ↦ A x + b` closest (least squares) to the pairs `(x, y)`, or the mean
+/// translation when the sources do not span 3D.
+fn fit_affine<'p>(
+    pairs: impl Iterator<Item = (&'p Point3<f64>, &'p Point3<f64>)> + Clone,
+) -> impl Fn(&Point3<f64>) -> Point3<f64> {
+    let n = pairs.clone().count().max(1) as f64;
+    let (cx, cy) = pairs
+        .clone()
+        .fold((Vector3::zeros(), Vector3::zeros()), |(a, b), (x, y)| {
+            (a + x.coords / n, b + y.coords / n)
+        });
+    let (xx, yx) = pairs.fold((Matrix3::zeros(), Matrix3::zeros()), |(xx, yx), (x, y)| {
+        let (dx, dy) = (x.coords - cx, y.coords - cy);
+        (xx + dx * dx.transpose(), yx + dy * dx.transpose())
+    });
+    // A = (Σ dy dxᵀ)(Σ dx dxᵀ)⁻¹ when the sources span 3D (relative pivot check).
+    let a = xx
+        .cholesky()
+        .filter(|c| {
+            let d = c.l_dirty().diagonal();
+            d.min() * d.min() > 1e-10 * d.max() * d.max()
+        })
+        .map_or(Matrix3::identity(), |c| {
+            c.solve(&yx.transpose()).transpose()
+        });
+    move |p: &Point3<f64>| Point3::from(a * (p.coords - cx) + cy)
 }
 
 /// Root mean square of the values (0 for none).
