@@ -35,9 +35,10 @@ use std::collections::VecDeque;
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
-use super::icp::{align, Alignment, InitialConstraints, Target};
+use super::icp::{align, Alignment, InitialConstraints, PointPair, PolylinePair, Target};
 use super::{DeformOptions, Deformation};
 use crate::error::{ensure_arg, Result};
+use crate::features::FeatureGraph;
 use crate::progress::{par_map, Progress};
 use crate::spatial::PointIndex;
 use crate::surface::SampledSurface;
@@ -53,6 +54,52 @@ pub struct InstanceInput {
     /// Correspondences from the start instance to this one (ignored for the start instance
     /// itself).
     pub constraints: InitialConstraints,
+}
+
+impl InstanceInput {
+    /// The constraints of a discrete feature-graph match: feature vertex pairs
+    /// `(start-instance vertex, this instance's vertex)` as point pairs, and edge pairs
+    /// `(start edge, edge, reversed)` as polyline pairs (the edge's polyline reversed when
+    /// `reversed`), all indices into `graph`. An edge that takes part in more than one pair
+    /// (feature skipping matched a chain of edges) gives no polyline pair, since it maps
+    /// onto only part of its partner; its vertices still constrain it. Pairs with an index
+    /// out of range are ignored.
+    pub fn from_feature_match(
+        graph: &FeatureGraph,
+        mirrored: bool,
+        vertices: &[(u32, u32)],
+        edges: &[(u32, u32, bool)],
+    ) -> Self {
+        let vertex = |v: u32| graph.vertices.get(v as usize).map(|v| v.position);
+        let points = vertices
+            .iter()
+            .filter_map(|&(a, b)| {
+                Some(PointPair {
+                    source: vertex(a)?,
+                    target: vertex(b)?,
+                })
+            })
+            .collect();
+        let once = |e: u32, side: fn(&(u32, u32, bool)) -> u32| {
+            edges.iter().filter(|p| side(p) == e).count() == 1
+        };
+        let polylines = edges
+            .iter()
+            .filter(|&&(a, b, _)| once(a, |p| p.0) && once(b, |p| p.1))
+            .filter_map(|&(a, b, reversed)| {
+                let source = graph.edges.get(a as usize)?.polyline.clone();
+                let mut target = graph.edges.get(b as usize)?.polyline.clone();
+                if reversed {
+                    target.reverse();
+                }
+                Some(PolylinePair { source, target })
+            })
+            .collect();
+        InstanceInput {
+            mirrored,
+            constraints: InitialConstraints { points, polylines },
+        }
+    }
 }
 
 /// One symmetry set to be made dense.
@@ -87,7 +134,8 @@ pub struct DenseInstance {
 pub struct DenseSymmetry {
     /// The urshape's samples (the grown part of the start instance), ascending.
     pub urshape: Vec<u32>,
-    /// Instance 0 is the start instance.
+    /// Instance 0 is the start instance; instances smaller than `min_instance_fraction` of
+    /// the urshape are left out (so fewer than two may remain).
     pub instances: Vec<DenseInstance>,
     /// How often the domain had to grow.
     pub domain_growths: usize,
@@ -196,7 +244,7 @@ pub fn dense(
         p.report(1.0)?;
         if !grown.touched_border || round + 1 == rounds {
             progress.report(1.0)?;
-            return Ok(finish(input, deformations, grown, round));
+            return Ok(finish(input, deformations, grown, round, opts));
         }
         previous = deformations.into_iter().map(Some).collect();
         round += 1;
@@ -464,8 +512,9 @@ fn finish(
     deformations: Vec<Deformation>,
     grown: Grown,
     growths: usize,
+    opts: &DeformOptions,
 ) -> DenseSymmetry {
-    let instances: Vec<DenseInstance> = deformations
+    let mut instances: Vec<DenseInstance> = deformations
         .into_iter()
         .zip(grown.pairs)
         .zip(&input.instances)
@@ -490,9 +539,87 @@ fn finish(
             }
         })
         .collect();
+    let min = opts.min_instance_fraction * instances[0].samples.len() as f64;
+    let mut k = 0;
+    instances.retain(|inst| {
+        k += 1;
+        k == 1 || inst.samples.len() as f64 >= min
+    });
     DenseSymmetry {
         urshape: instances[0].samples.clone(),
         instances,
         domain_growths: growths,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::{FeatureEdge, FeatureVertex, VertexKind};
+
+    fn vertex(x: f64) -> FeatureVertex {
+        FeatureVertex {
+            position: Point3::new(x, 0.0, 0.0),
+            sample: 0,
+            kind: VertexKind::DeadEnd,
+            sign: 0,
+            normal: Vector3::z(),
+            scale: 1.0,
+        }
+    }
+
+    fn edge(from: u32, to: u32, xs: &[f64]) -> FeatureEdge {
+        FeatureEdge {
+            from,
+            to,
+            length: 1.0,
+            curvature: 0.0,
+            tangents: [Vector3::x(), -Vector3::x()],
+            path: Vec::new(),
+            polyline: xs.iter().map(|&x| Point3::new(x, 0.0, 0.0)).collect(),
+            normals: vec![Vector3::z(); xs.len()],
+        }
+    }
+
+    #[test]
+    fn feature_matches_become_point_and_polyline_pairs() {
+        let graph = FeatureGraph {
+            vertices: (0..6).map(|k| vertex(k as f64)).collect(),
+            edges: vec![
+                edge(0, 1, &[0.0, 0.5, 1.0]),
+                edge(3, 4, &[3.0, 4.0]),
+                edge(4, 5, &[4.0, 5.0]),
+                edge(1, 2, &[1.0, 2.0]),
+            ],
+            ..FeatureGraph::default()
+        };
+        // Edge 0 maps reversed onto edge 1 and edge 3 onto edge 2; vertex 9 does not exist.
+        let m = InstanceInput::from_feature_match(
+            &graph,
+            true,
+            &[(0, 4), (1, 3), (9, 0)],
+            &[(0, 1, true), (3, 2, false)],
+        );
+        assert!(m.mirrored);
+        let points: Vec<(f64, f64)> = m
+            .constraints
+            .points
+            .iter()
+            .map(|p| (p.source.x, p.target.x))
+            .collect();
+        assert_eq!(points, vec![(0.0, 4.0), (1.0, 3.0)]);
+        let lines = &m.constraints.polylines;
+        assert_eq!(lines.len(), 2);
+        assert_eq!(lines[0].target[0].x, 4.0);
+        assert_eq!(lines[1].source[0].x, 1.0);
+        // Edge 0 maps onto the chain of edges 1 and 2: only edge 3's pair remains.
+        let chained = InstanceInput::from_feature_match(
+            &graph,
+            false,
+            &[],
+            &[(0, 1, false), (0, 2, false), (3, 3, false)],
+        );
+        assert_eq!(chained.constraints.polylines.len(), 1);
+        assert_eq!(chained.constraints.polylines[0].source[0].x, 1.0);
     }
 }

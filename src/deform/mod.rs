@@ -75,6 +75,9 @@ pub struct DeformOptions {
     pub domain_margin: f64,
     /// Domain growths at most per symmetry set, ≤ 100. Default 3.
     pub max_domain_growths: usize,
+    /// Instances with fewer samples than this fraction of the urshape's are dropped from
+    /// their set, in [0, 1]. Default 0.25.
+    pub min_instance_fraction: f64,
 }
 
 impl Default for DeformOptions {
@@ -94,6 +97,7 @@ impl Default for DeformOptions {
             tight_margin: 2.0,
             domain_margin: 4.0,
             max_domain_growths: 3,
+            min_instance_fraction: 0.25,
         }
     }
 }
@@ -126,15 +130,13 @@ impl DeformOptions {
             180.0,
         )?;
         in_range("collision_fraction", self.collision_fraction, 0.0, 1.0)?;
-        ensure_arg(
-            self.feature_weight.is_finite() && (0.0..=1e6).contains(&self.feature_weight),
-            || {
-                format!(
-                    "deform.feature_weight must be finite and in [0, 1e6], got {}",
-                    self.feature_weight
-                )
-            },
-        )?;
+        let closed = |name: &str, v: f64, hi: f64| {
+            ensure_arg((0.0..=hi).contains(&v), || {
+                format!("deform.{name} must be in [0, {hi}], got {v}")
+            })
+        };
+        closed("feature_weight", self.feature_weight, 1e6)?;
+        closed("min_instance_fraction", self.min_instance_fraction, 1.0)?;
         let count = |name: &str, v: usize, lo: usize, hi: usize| {
             ensure_arg((lo..=hi).contains(&v), || {
                 format!("deform.{name} must be in {lo}..={hi}, got {v}")
