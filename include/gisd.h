@@ -257,7 +257,7 @@ typedef struct gisd_params {
   uint32_t shrink_iterations;
   /**
    * Feature lines: radius of the sphere-crossing test that classifies line points, in ε,
-   * > 0. Default 4.
+   * > 0. Default 3.
    */
   double sphere_radius;
   /**

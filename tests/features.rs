@@ -284,10 +284,6 @@ fn subgraphs(scene: &Scene, g: &FeatureGraph) -> (Vec<Subgraph>, Vec<Subgraph>) 
 }
 
 #[test]
-#[ignore = "issue 5 is open: on the Phong-tessellated samples (after hysteresis and weak-spur \
-            pruning, 1-2 dead ends per leaf instead of up to 13) relief-rigid seed 7 still \
-            differs between leaves by degree distance 6 > 4: leaf 0 loses its weak stem and \
-            keeps two spurs, leaf 2 merges two vein junctions into a degree-4 vertex"]
 fn relief_leaves_give_similar_subgraphs_and_distractors_differ() {
     // Three sampling seeds: the junctions must not come and go with the sampling.
     for (name, seed) in ["relief-rigid", "relief-bent"]

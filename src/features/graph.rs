@@ -284,8 +284,8 @@ const STRONG_SPUR_FRACTION: f64 = 0.25;
 
 /// Removes the edges that end in a dead end (spurs off a line, isolated pieces) and are
 /// shorter than `min_length` or weak (fewer than [`STRONG_SPUR_FRACTION`] of their samples
-/// above the crease measure `strong`: hysteresis at the level of line pieces), and the dead
-/// ends left without edges.
+/// above the crease measure `strong`: hysteresis at the level of line pieces), and the
+/// vertices left without edges.
 fn prune_spurs(ctx: &Context, graph: &mut FeatureGraph, min_length: f64, strong: f64) {
     let adjacency = graph.adjacency();
     let dead_end =
@@ -310,7 +310,7 @@ fn prune_spurs(ctx: &Context, graph: &mut FeatureGraph, min_length: f64, strong:
     });
     let adjacency = graph.adjacency();
     let removed: Vec<bool> = (0..graph.vertices.len() as u32)
-        .map(|v| graph.vertices[v as usize].kind == VertexKind::DeadEnd && adjacency.degree(v) == 0)
+        .map(|v| adjacency.degree(v) == 0)
         .collect();
     gaps::remove_vertices(graph, &removed);
 }

@@ -111,10 +111,11 @@ pub struct FeatureOptions {
     pub shrink_radius: f64,
     /// Shrinking iterations (0 = no shrinking), ≤ 100. Default 3.
     pub shrink_iterations: usize,
-    /// Radius of the sphere-crossing test, in ε, > 0. Default 4 (paper: 5): the junction
+    /// Radius of the sphere-crossing test, in ε, > 0. Default 3 (paper: 5): the junction
     /// blobs reach this far along each branch, so two junctions closer than about twice it
-    /// merge into one vertex; 4 separates the relief leaves' junctions (≥ 0.05 apart at
-    /// ε ≈ 0.005) where 5 merged some.
+    /// merge into one vertex. Measured on relief-rigid/-bent at three sampling seeds each
+    /// (18 leaves, junctions ≥ 0.045 = 9 ε apart): leaves whose graph differs from the
+    /// motif's (L1 distance of degree histograms) sum to 34 at 4, 13 at 3.5 and 7 at 3.
     pub sphere_radius: f64,
     /// Sphere crossings closer than this count once; also the snapping distance of gap
     /// closing, in ε, > 0. Default 1 (paper).
@@ -152,7 +153,7 @@ impl Default for FeatureOptions {
             crease_seed_factor: 3.0,
             shrink_radius: 1.5,
             shrink_iterations: 3,
-            sphere_radius: 4.0,
+            sphere_radius: 3.0,
             crossing_merge: 1.0,
             gap_extension: 8.0,
             min_spur_length: 5.0,

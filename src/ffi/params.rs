@@ -110,7 +110,7 @@ pub struct gisd_params {
     /// Feature lines: shrinking iterations (0 = none), at most 100. Default 3.
     pub shrink_iterations: u32,
     /// Feature lines: radius of the sphere-crossing test that classifies line points, in ε,
-    /// > 0. Default 4.
+    /// > 0. Default 3.
     pub sphere_radius: f64,
     /// Feature lines: sphere crossings closer than this count once; also the snapping
     /// distance of gap closing, in ε, > 0. Default 1.
