@@ -83,7 +83,8 @@ cargo clippy --all-targets -- -D warnings
 finish_section
 
 section "cargo test --release"
-cargo test --release
+# The CGAL data was fetched above: tests that use it must not skip.
+GISD_REQUIRE_CGAL_DATA=1 cargo test --release
 finish_section
 
 section "CMake configure and build ($build)"

@@ -495,3 +495,87 @@ fn scales_are_combined_side_by_side() {
         );
     }
 }
+
+/// CGAL's `fandisk.off` (issue 5): the number of feature-graph vertices changes by at most
+/// 10% under a different sampling seed and under 0.1% normal noise (vertices moved along
+/// their normals by Gaussian noise of 0.1% of the bounding-box diagonal). The crease
+/// threshold is 0.1: the default 0.3 is tuned for embossed ridges (the relief scenes' crests
+/// reach a crease measure of ~2), while a CAD model's 90° dihedral edges, blurred by a
+/// window of size ε, reach only 0.1–1 (measured: 99th percentile 0.97) and give 4 vertices
+/// at 0.3. `scripts/test.sh` fetches the data before `cargo test`; without it (a bare
+/// `cargo test`) the test says so and checks nothing, unless `GISD_REQUIRE_CGAL_DATA` is set
+/// (as the test command does).
+#[test]
+#[ignore = "issue 5 is open: measured 15 vertices (sampling seed 7), 13 (seed 8, -13%) and 10 \
+            (0.1% noise, -33%); the CAD edges' crease measure sits near the threshold, so line \
+            pieces come and go"]
+fn fandisk_graph_is_stable_under_resampling_and_noise() {
+    use rand::{RngExt, SeedableRng};
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/cgal/meshes/fandisk.off");
+    if !path.exists() {
+        assert!(
+            std::env::var_os("GISD_REQUIRE_CGAL_DATA").is_none(),
+            "no {} (run scripts/fetch-cgal-data.sh)",
+            path.display()
+        );
+        eprintln!(
+            "skipped: no {} (run scripts/fetch-cgal-data.sh)",
+            path.display()
+        );
+        return;
+    }
+    let mesh = gisd::io::read_mesh(&path).unwrap();
+    let input = SurfaceInput::from_mesh(mesh.positions, mesh.triangles).unwrap();
+    let scale = surface::auto_scale(&input, &SamplingOptions::default());
+    let opts = FeatureOptions {
+        crease_threshold: 0.1,
+        ..Default::default()
+    };
+    let count = |input: &SurfaceInput, seed: u64| {
+        let (s, k) = prepare_seeded(input, scale, seed);
+        let g = features::extrinsic(&s, &k, &opts, &mut Progress::none()).unwrap();
+        eprintln!("fandisk, sampling seed {seed}: {}", summary(&g));
+        g.vertices.len() as f64
+    };
+    let reference = count(&input, 7);
+    // The fandisk's crease network has about 20 corners and ends.
+    assert!(
+        reference >= 10.0,
+        "fandisk: only {reference} feature vertices"
+    );
+    let resampled = count(&input, 8);
+    // Vertex normals: area-weighted face normals.
+    let positions = &input.positions;
+    let mut normals = vec![nalgebra::Vector3::zeros(); positions.len()];
+    for t in &input.triangles {
+        let [a, b, c] = t.map(|v| positions[v as usize]);
+        let n = (b - a).cross(&(c - a));
+        for &v in t {
+            normals[v as usize] += n;
+        }
+    }
+    let sigma = 1e-3 * input.diagonal();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let noisy: Vec<Point3<f64>> = positions
+        .iter()
+        .zip(&normals)
+        .map(|(p, n)| {
+            // Box–Muller.
+            let (u, v): (f64, f64) = (rng.random(), rng.random());
+            let g = (-2.0 * (1.0 - u).ln()).sqrt() * (std::f64::consts::TAU * v).cos();
+            p + n.normalize() * (g * sigma)
+        })
+        .collect();
+    let noisy_input = SurfaceInput::from_mesh(noisy, input.triangles.clone()).unwrap();
+    let noisy_count = count(&noisy_input, 7);
+    for (what, n) in [
+        ("another sampling seed", resampled),
+        ("0.1% normal noise", noisy_count),
+    ] {
+        assert!(
+            (n / reference - 1.0).abs() <= 0.10,
+            "fandisk: {reference} feature vertices, {n} with {what}"
+        );
+    }
+}
