@@ -522,11 +522,17 @@ fn invalid_parameters_geometry_and_outputs_exit_with_their_codes() {
 /// `gisd info --json` on CGAL's data set (issue 2: elephant, armadillo, fandisk and the point
 /// set building.ply): the sample count of each mesh is within 10% of the documented
 /// area-based estimate. `scripts/test.sh` fetches the data before `cargo test`; without it
-/// (a bare `cargo test`) the test says so and checks nothing.
+/// (a bare `cargo test`) the test says so and checks nothing, unless
+/// `GISD_REQUIRE_CGAL_DATA` is set (as the test command does).
 #[test]
 fn info_on_cgal_data() {
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/cgal");
     if !data.join("meshes/elephant.off").exists() {
+        assert!(
+            std::env::var_os("GISD_REQUIRE_CGAL_DATA").is_none(),
+            "no CGAL data in {} (run scripts/fetch-cgal-data.sh)",
+            data.display()
+        );
         eprintln!(
             "skipped: no CGAL data in {} (run scripts/fetch-cgal-data.sh)",
             data.display()

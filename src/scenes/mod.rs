@@ -191,6 +191,16 @@ pub struct Scene {
     pub triangles: Vec<[u32; 3]>,
     /// Grid spacing h along x, model units (the typical vertex spacing).
     pub spacing: f64,
+    /// The analysis scale ε (model units) at which the scene's creases are resolved:
+    /// 0.004, two thirds of the ridges' half-width, whatever the vertex count. The automatic
+    /// ε (twice the sample spacing) is larger below about 150k vertices and blurs the ridges
+    /// away (relief-rigid at 20k vertices: 2 feature vertices instead of ~35). Measured over
+    /// relief-rigid/-bent and windows-folded/-general at 100k vertices, three sampling seeds
+    /// each (summed L1 distance of each instance's degree histogram to the motif's): 68 at
+    /// ε = 0.005, 64 at 0.0045, 52 at 0.004, 67 at 0.0035; the automatic ε (0.0049–0.0064)
+    /// gave 118. The mesh must still resolve the ridges: at ε = 0.004 the same measure is
+    /// 173 at 40k vertices (two grid spacings per ridge half-width), 18 at 300k.
+    pub scale: f64,
     /// Which vertices form which instance.
     pub ground_truth: GroundTruth,
     /// `landmarks[g][i][k]`: the vertex of instance `i` of group `g` nearest to the motif's

@@ -178,6 +178,9 @@ struct Node {
     footprint: Option<(usize, V2)>,
 }
 
+/// The recommended analysis scale ([`Scene::scale`]) as a multiple of the ridge half-width.
+const SCALE_PER_RIDGE_WIDTH: f64 = 2.0 / 3.0;
+
 /// Builds the scene with about `vertices` grid nodes.
 pub(crate) fn build(
     name: &str,
@@ -222,6 +225,7 @@ pub(crate) fn build(
             triangles
         },
         spacing,
+        scale: SCALE_PER_RIDGE_WIDTH * spec.ridge_width,
         ground_truth: truth.ground_truth,
         landmarks: truth.landmarks,
         motif_uv: truth.motif_uv,

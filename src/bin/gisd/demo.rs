@@ -28,8 +28,9 @@ pub struct DemoArgs {
     #[arg(long, default_value = "relief-rigid",
           value_parser = PossibleValuesParser::new(SCENE_NAMES.iter().copied()))]
     scene: String,
-    /// Number of scene vertices (20 000 to 2 000 000)
-    #[arg(long, default_value_t = SceneOptions::default().vertices, value_name = "N")]
+    /// Number of scene vertices (20 000 to 2 000 000); the scenes resolve their ridges from
+    /// about 100 000 on
+    #[arg(long, default_value_t = 100_000, value_name = "N")]
     vertices: usize,
 }
 
@@ -45,14 +46,16 @@ pub fn run(args: &DemoArgs, common: &CommonArgs) -> Result<(), CliError> {
     } else {
         SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone())?
     };
-    let mut analysis = Analysis::new(Arc::new(surface), common.params())?;
+    // Without --scale, the scene's own ε (at which its creases are resolved).
+    let mut params = common.params();
+    let given = common.scale.is_some_and(|s| s != 0.0);
+    if !given {
+        params.scale = scene.scale;
+    }
+    let mut analysis = Analysis::new(Arc::new(surface), params)?;
     common.run(&mut analysis, LAST_IMPLEMENTED_STAGE)?;
 
-    let automatic = if common.scale.is_none_or(|s| s == 0.0) {
-        " (automatic)"
-    } else {
-        ""
-    };
+    let automatic = if given { "" } else { " (the scene's)" };
     println!("scale ε     {:.6}{automatic}", analysis.scale());
     println!("samples     {}", analysis.samples()?.positions.len());
     println!();

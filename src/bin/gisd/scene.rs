@@ -49,11 +49,12 @@ pub fn run(args: &SceneArgs, common: &CommonArgs) -> Result<(), CliError> {
         source: e,
     })?;
     common.status(format_args!(
-        "wrote {} ({} vertices, {} triangles) and {}",
+        "wrote {} ({} vertices, {} triangles) and {}; analyse with --scale {}",
         args.output.display(),
         scene.positions.len(),
         scene.triangles.len(),
-        args.gt.display()
+        args.gt.display(),
+        scene.scale
     ));
     Ok(())
 }
