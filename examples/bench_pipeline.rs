@@ -1,0 +1,138 @@
+//! Pipeline benchmark over the scene size knob: time per stage and peak memory of every
+//! stage the library implements (`pipeline::LAST_IMPLEMENTED_STAGE`), on relief-rigid at
+//! 20k, 100k, 500k, 1M and 2M vertices, at the automatic ε (twice the sample spacing, so
+//! the sample count grows with the vertex count, as for a finer scan).
+//!
+//!     cargo run --release --example bench_pipeline [-- SIZES…]   (e.g. `-- 20000 100000`)
+//!
+//! Each size runs in its own child process (this binary with `--child FILE`) that reads the
+//! scene from a PLY file the parent wrote, so the peak resident set (`VmHWM`) is the
+//! library's and the file reader's, not the scene generator's. Stage times are wall clock;
+//! the CPU column (user + system time of the child, all threads) does not count waiting
+//! for a core on a shared machine, and the last column is the CPU cost per vertex relative
+//! to the smallest size: 1.0 everywhere is linear growth.
+
+#[path = "common/resources.rs"]
+mod resources;
+
+use std::path::Path;
+use std::process::Command;
+use std::sync::Arc;
+use std::time::Instant;
+
+use gisd::io::{read_mesh, write_ply, PlyOutput};
+use gisd::pipeline::LAST_IMPLEMENTED_STAGE;
+use gisd::scenes::{self, SceneOptions};
+use gisd::surface::SurfaceInput;
+use gisd::{Analysis, Params, Stage};
+
+/// Default sizes (vertices).
+const SIZES: [usize; 5] = [20_000, 100_000, 500_000, 1_000_000, 2_000_000];
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if let [flag, file, scale] = args.as_slice() {
+        if flag == "--child" {
+            child(Path::new(file), scale.parse().expect("scale"));
+            return;
+        }
+    }
+    let sizes: Vec<usize> = if args.is_empty() {
+        SIZES.to_vec()
+    } else {
+        args.iter()
+            .map(|a| a.parse().expect("a vertex count"))
+            .collect()
+    };
+    let dir = std::env::temp_dir().join(format!("gisd-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let exe = std::env::current_exe().expect("own path");
+    let stages: Vec<Stage> = Stage::ALL
+        .iter()
+        .copied()
+        .filter(|&s| s <= LAST_IMPLEMENTED_STAGE)
+        .collect();
+    print!("{:>9} {:>8}", "vertices", "samples");
+    for s in &stages {
+        print!(" {:>11}", format!("{} ms", s.name()));
+    }
+    println!(
+        " {:>9} {:>9} {:>9} {:>6}",
+        "total ms", "CPU ms", "peak MiB", "rel."
+    );
+    let mut first_per_vertex = None;
+    for &n in &sizes {
+        let scene = scenes::generate(
+            "relief-rigid",
+            &SceneOptions {
+                vertices: n,
+                seed: 0,
+            },
+        )
+        .expect("scene");
+        let file = dir.join(format!("relief-{n}.ply"));
+        let out = PlyOutput {
+            positions: &scene.positions,
+            triangles: &scene.triangles,
+            ..Default::default()
+        };
+        write_ply(&file, &out).expect("write scene");
+        let vertices = scene.positions.len();
+        drop(scene);
+        let output = Command::new(&exe)
+            .args(["--child", file.to_str().unwrap(), "0"])
+            .output()
+            .expect("child");
+        std::fs::remove_file(&file).ok();
+        assert!(
+            output.status.success(),
+            "child failed: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        // Child output: samples, one time per stage (ms), total and CPU time (ms), peak RSS
+        // (MiB).
+        let text = String::from_utf8_lossy(&output.stdout);
+        let values: Vec<f64> = text
+            .split_whitespace()
+            .map(|v| v.parse().unwrap())
+            .collect();
+        let (samples, times) = (values[0], &values[1..=stages.len()]);
+        let [total, cpu, rss] = [1, 2, 3].map(|k| values[stages.len() + k]);
+        let per_vertex = cpu / vertices as f64;
+        let rel = per_vertex / *first_per_vertex.get_or_insert(per_vertex);
+        print!("{vertices:>9} {samples:>8}");
+        for t in times {
+            print!(" {t:>11.0}");
+        }
+        println!(" {total:>9.0} {cpu:>9.0} {rss:>9.0} {rel:>6.2}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Reads `file`, runs every implemented stage at ε = `scale` (0 = automatic) and prints the sample count,
+/// each stage's time, the total and the CPU time in ms, and the peak RSS in MiB.
+fn child(file: &Path, scale: f64) {
+    let start = Instant::now();
+    let mesh = read_mesh(file).expect("read scene");
+    let input = SurfaceInput::from_mesh(mesh.positions, mesh.triangles).expect("surface");
+    let params = Params {
+        scale,
+        ..Params::default()
+    };
+    let mut analysis = Analysis::new(Arc::new(input), params).expect("analysis");
+    analysis.run(LAST_IMPLEMENTED_STAGE, None).expect("run");
+    let total = start.elapsed().as_secs_f64() * 1e3;
+    print!("{}", analysis.samples().expect("samples").positions.len());
+    for s in Stage::ALL.iter().filter(|&&s| s <= LAST_IMPLEMENTED_STAGE) {
+        let t = analysis
+            .timings()
+            .get(s)
+            .map_or(0.0, |d| d.as_secs_f64() * 1e3);
+        print!(" {t:.1}");
+    }
+    println!(
+        " {total:.1} {:.1} {:.1}",
+        resources::cpu_ms(),
+        resources::peak_rss_mib()
+    );
+}
