@@ -19,6 +19,7 @@ pub mod evaluation;
 pub mod features;
 pub mod ffi;
 pub mod io;
+pub mod matching;
 pub mod output;
 pub mod params;
 pub mod pipeline;

@@ -6,6 +6,7 @@
 use crate::curvature::CurvatureOptions;
 use crate::error::{ensure_arg, Result};
 use crate::features::FeatureOptions;
+use crate::matching::{CurvatureCriterion, MatchingOptions};
 use crate::surface::SamplingOptions;
 
 /// Parameter presets (the C `gisd_preset`).
@@ -40,6 +41,8 @@ pub struct Params {
     /// Feature lines (extrinsic presets) or Gaussian-curvature peaks (`Preset::Intrinsic`)
     /// and the feature graph.
     pub features: FeatureOptions,
+    /// Graph matching (discrete symmetries); the preset sets its criteria.
+    pub matching: MatchingOptions,
 }
 
 impl Params {
@@ -53,6 +56,7 @@ impl Params {
             sampling: SamplingOptions::default(),
             curvature: CurvatureOptions::default(),
             features: FeatureOptions::default(),
+            matching: matching_preset(preset),
         }
     }
 
@@ -72,7 +76,8 @@ impl Params {
         })?;
         self.sampling.validate()?;
         self.curvature.validate()?;
-        self.features.validate()
+        self.features.validate()?;
+        self.matching.validate()
     }
 
     /// True when the feature stage extracts Gaussian-curvature peaks (the intrinsic graph)
@@ -85,5 +90,23 @@ impl Params {
 impl Default for Params {
     fn default() -> Self {
         Params::preset(Preset::Generalized)
+    }
+}
+
+/// The matching options of `preset`: strict σ on all five criteria for `Isometric` and
+/// `Intrinsic` ([`MatchingOptions::default`]); for `Generalized`, lengths and geodesic
+/// distances ignored, coarse angles (σ 30°) and the curvature sign only.
+fn matching_preset(preset: Preset) -> MatchingOptions {
+    match preset {
+        Preset::Isometric | Preset::Intrinsic => MatchingOptions::default(),
+        Preset::Generalized => MatchingOptions {
+            match_lengths: false,
+            match_geodesics: false,
+            sigma_angle_degrees: 30.0,
+            curvature: CurvatureCriterion::Sign,
+            sigma_curvature: 0.01,
+            k_min: 6,
+            ..MatchingOptions::default()
+        },
     }
 }

@@ -1,0 +1,156 @@
+//! Prints the discrete symmetries found per scene against the ground truth, for tuning the
+//! matching options.
+//!
+//! ```text
+//! cargo run --release --example matching_dump -- [VERTICES] [PRESET] [OPTION=VALUE...] [SCENE...]
+//! ```
+//!
+//! `PRESET` is `generalized`, `isometric` or `intrinsic` ([`Params::preset`]). Options:
+//! `length`, `geodesic`, `angle` (σ values: ε, ε, degrees), `curvature` (σ, 1/ε), `mode`
+//! (`ignore`, `value`, `sign`), `trials`, `kmin`, `skip`, `score` (`sum`, `product`),
+//! `seed` (matching seed), `sampling_seed`, `structure` (0/1).
+//!
+//! For each scene: the feature graph size and matching time, then per set its score and
+//! per instance the mirrored bit, the vertex count and where its feature vertices lie
+//! (`leaf 0`, `distractor 1`, `-` outside every region, as counts).
+
+use std::collections::BTreeMap;
+
+use gisd::matching::{self, CurvatureCriterion, SetScore};
+use gisd::params::{Params, Preset};
+use gisd::progress::Progress;
+use gisd::scenes::{self, Scene, SceneOptions};
+use gisd::spatial::PointIndex;
+use gisd::surface::SurfaceInput;
+use gisd::{Analysis, Stage};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let vertices = args.first().map_or(Ok(100_000), |v| v.parse())?;
+    let preset = match args.get(1).map(String::as_str) {
+        Some("isometric") => Preset::Isometric,
+        Some("intrinsic") => Preset::Intrinsic,
+        _ => Preset::Generalized,
+    };
+    let mut params = Params::preset(preset);
+    let (mut seed, mut sampling_seed) = (0u64, 0u64);
+    let mut names: Vec<&str> = Vec::new();
+    let m = &mut params.matching;
+    for arg in args.iter().skip(2) {
+        match arg.split_once('=') {
+            Some(("length", v)) => m.sigma_length = v.parse()?,
+            Some(("geodesic", v)) => m.sigma_geodesic = v.parse()?,
+            Some(("angle", v)) => m.sigma_angle_degrees = v.parse()?,
+            Some(("curvature", v)) => m.sigma_curvature = v.parse()?,
+            Some(("mode", v)) => {
+                m.curvature = match v {
+                    "ignore" => CurvatureCriterion::Ignore,
+                    "sign" => CurvatureCriterion::Sign,
+                    _ => CurvatureCriterion::Value,
+                }
+            }
+            Some(("trials", v)) => m.trials = v.parse()?,
+            Some(("kmin", v)) => m.k_min = v.parse()?,
+            Some(("skip", v)) => m.max_skip = v.parse()?,
+            Some(("structure", v)) => m.match_structure = v == "1",
+            Some(("score", v)) => {
+                m.set_score = if v == "product" {
+                    SetScore::Product
+                } else {
+                    SetScore::Sum
+                }
+            }
+            Some(("seed", v)) => seed = v.parse()?,
+            Some(("sampling_seed", v)) => sampling_seed = v.parse()?,
+            Some((k, _)) => return Err(format!("unknown option {k}").into()),
+            None => names.push(arg),
+        }
+    }
+    if names.is_empty() {
+        names = vec![
+            "relief-rigid",
+            "relief-bent",
+            "relief-general",
+            "windows-folded",
+        ];
+    }
+    params.seed = sampling_seed;
+    for name in names {
+        let scene = scenes::generate(name, &SceneOptions { vertices, seed: 0 })?;
+        let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone())?;
+        let mut analysis = Analysis::new(std::sync::Arc::new(input), params.clone())?;
+        analysis.run(Stage::Features, None)?;
+        let graph = analysis.features()?;
+        let surface = analysis.samples()?;
+        let t = std::time::Instant::now();
+        let found = matching::detect(
+            graph,
+            surface,
+            &params.matching,
+            seed,
+            &mut Progress::none(),
+        )?;
+        println!(
+            "== {name}: {} vertices, {} edges, matching {:.1} ms, {} sets",
+            graph.vertices.len(),
+            graph.edges.len(),
+            t.elapsed().as_secs_f64() * 1e3,
+            found.sets.len()
+        );
+        let region = regions(&scene, graph);
+        for (k, set) in found.sets.iter().enumerate() {
+            let instances: Vec<String> = set
+                .instances
+                .iter()
+                .map(|i| {
+                    let mut where_: BTreeMap<&str, usize> = BTreeMap::new();
+                    for &(_, v) in &i.vertices {
+                        *where_.entry(region[v as usize].as_str()).or_default() += 1;
+                    }
+                    let w: Vec<String> = where_.iter().map(|(r, n)| format!("{r}:{n}")).collect();
+                    format!(
+                        "{}{}v/{}e [{}]",
+                        if i.mirrored { "M " } else { "" },
+                        i.vertices.len(),
+                        i.edges.len(),
+                        w.join(" ")
+                    )
+                })
+                .collect();
+            println!(
+                "  set {k} score {:.3}: {}",
+                set.score,
+                instances.join(" | ")
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The ground-truth region (first group's instances, then distractors) of every feature
+/// vertex, by its nearest scene vertex.
+fn regions(scene: &Scene, graph: &gisd::features::FeatureGraph) -> Vec<String> {
+    let index = PointIndex::new(&scene.positions);
+    let gt = &scene.ground_truth;
+    let mut label: Vec<Option<String>> = vec![None; scene.positions.len()];
+    for g in gt.groups.iter().take(1) {
+        for (i, inst) in g.instances.iter().enumerate() {
+            for &v in inst {
+                label[v as usize] = Some(format!("{}{i}", &g.name[..1]));
+            }
+        }
+    }
+    for (i, d) in gt.distractors.iter().enumerate() {
+        for &v in d {
+            label[v as usize] = Some(format!("d{i}"));
+        }
+    }
+    graph
+        .vertices
+        .iter()
+        .map(|v| {
+            let nb = index.nearest(&v.position).unwrap().index;
+            label[nb as usize].clone().unwrap_or_else(|| "-".into())
+        })
+        .collect()
+}
