@@ -157,6 +157,16 @@ typedef struct gisd_analysis gisd_analysis;
 typedef struct gisd_surface gisd_surface;
 
 /**
+ * The C value of a `gisd_curvature_criterion`, as a plain integer (see [`RawPreset`]).
+ */
+typedef int RawCurvatureCriterion;
+
+/**
+ * The C value of a `gisd_set_score`, as a plain integer (see [`RawPreset`]).
+ */
+typedef int RawSetScore;
+
+/**
  * Analysis parameters. Fill with `gisd_params_default`, then change fields.
  *
  * Versioning: `struct_size` is the size of the struct the caller compiled against
@@ -315,6 +325,91 @@ typedef struct gisd_params {
    * pruning; >= 1 (1 = plain thresholding). Default 3.
    */
   double crease_seed_factor;
+  /**
+   * Matching: compare edge lengths (0 = no, 1 = yes). Default 0 (generalized; 1 for the
+   * other presets).
+   */
+  uint32_t match_lengths;
+  /**
+   * Matching: σ of the edge-length criterion, in ε, > 0. Default 2.
+   */
+  double sigma_length;
+  /**
+   * Matching: compare geodesic distances to the vertices already matched (0 = no,
+   * 1 = yes). Default 0 (generalized; 1 for the other presets).
+   */
+  uint32_t match_geodesics;
+  /**
+   * Matching: σ of the geodesic-distance criterion (root-mean-square difference), in ε,
+   * > 0. Default 2.
+   */
+  double sigma_geodesic;
+  /**
+   * Matching: geodesic distances are computed up to (and cut off at) this radius, in ε,
+   * > 0. Default 100.
+   */
+  double geodesic_radius;
+  /**
+   * Matching: compare the angles between outgoing and incoming tangents (0 = no,
+   * 1 = yes). Default 1.
+   */
+  uint32_t match_angles;
+  /**
+   * Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 15 for
+   * the other presets).
+   */
+  double sigma_angle_degrees;
+  /**
+   * Matching: how mean geodesic curvatures are compared. Defaults to
+   * `GISD_CURVATURE_CRITERION_SIGN` (generalized; `GISD_CURVATURE_CRITERION_VALUE` for the
+   * other presets).
+   */
+  RawCurvatureCriterion curvature_criterion;
+  /**
+   * Matching: σ of the curvature criterion, in 1/ε (κ·ε, dimensionless), > 0.
+   * Default 0.01 (generalized; 0.02 for the other presets).
+   */
+  double sigma_curvature;
+  /**
+   * Matching: check the graph structure, degrees and subgraph isomorphy (0 = no,
+   * 1 = yes). Default 1.
+   */
+  uint32_t match_structure;
+  /**
+   * Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25.
+   */
+  double structure_penalty;
+  /**
+   * Matching: matches scoring below this are ignored, in [0, 1]. Default 0.2.
+   */
+  double min_edge_score;
+  /**
+   * Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
+   * Default 6 (generalized; 4, the paper's, for the other presets).
+   */
+  uint32_t min_instance_vertices;
+  /**
+   * Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
+   * Default 3.
+   */
+  uint32_t max_skip;
+  /**
+   * Matching: λ of the set score, per graph element, > 0 and <= 100. Default 0.2.
+   */
+  double lambda;
+  /**
+   * Matching: how instance sets are scored. Defaults to `GISD_SET_SCORE_SUM`.
+   */
+  RawSetScore set_score;
+  /**
+   * Matching: inner-loop trials per extracted set, 1 to 1000000. Default 64.
+   */
+  uint32_t trials;
+  /**
+   * Matching: a set needs at least this many instances (the start instance included),
+   * >= 2. Default 2.
+   */
+  uint32_t min_instances;
 } gisd_params;
 
 /**
@@ -442,6 +537,25 @@ typedef struct gisd_feature_edge {
    */
   size_t polyline_count;
 } gisd_feature_edge;
+
+/**
+ * An edge correspondence of a matched instance.
+ */
+typedef struct gisd_match_edge {
+  /**
+   * The start instance's feature edge (index into `gisd_analysis_feature_edges`).
+   */
+  uint32_t start_edge;
+  /**
+   * This instance's feature edge it maps to.
+   */
+  uint32_t edge;
+  /**
+   * 1 when `edge` runs opposite to `start_edge` (its `from` end corresponds to the start
+   * edge's `to` end), else 0.
+   */
+  uint32_t reversed;
+} gisd_match_edge;
 
 #ifdef __cplusplus
 extern "C" {
@@ -635,7 +749,7 @@ enum gisd_status gisd_analysis_new(const struct gisd_surface *surface,
  *
  * Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `analysis`, an invalid handle, an unknown
  * `until`, or a stage this version does not implement (currently every stage after
- * `GISD_STAGE_FEATURES`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
+ * `GISD_STAGE_MATCHING`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
  * input cannot be analysed at this scale; `GISD_STATUS_CANCELLED` when the callback
  * cancelled. After an error or a cancellation, the stages completed before it are kept and
  * the analysis may be run again or freed.
@@ -851,6 +965,98 @@ enum gisd_status gisd_analysis_feature_edges(const struct gisd_analysis *analysi
 enum gisd_status gisd_analysis_feature_polylines(const struct gisd_analysis *analysis,
                                                  const double **xyz,
                                                  size_t *point_count);
+
+/**
+ * Number of instance sets found by the graph matching (best first); 0 before
+ * `GISD_STAGE_MATCHING` has run, for NULL, or for an invalid handle.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis.
+ */
+size_t gisd_analysis_match_set_count(const struct gisd_analysis *analysis);
+
+/**
+ * Number of instances of set `set` (at least 2; instance 0 is the start instance); 0 before
+ * `GISD_STAGE_MATCHING` has run, for a set out of range, for NULL, or for an invalid
+ * handle.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis.
+ */
+size_t gisd_analysis_match_instance_count(const struct gisd_analysis *analysis, size_t set);
+
+/**
+ * Instance `instance` of set `set`: `*mirrored` = 1 when it maps the start instance with
+ * reversed orientation (a reflection), else 0; `*score` = the set's score (> 0; higher is
+ * more significant). Outputs are 0 on failure.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a set
+ * or instance out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_MATCHING` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `mirrored` and `score` NULL or writable.
+ */
+enum gisd_status gisd_analysis_match_instance(const struct gisd_analysis *analysis,
+                                              size_t set,
+                                              size_t instance,
+                                              uint32_t *mirrored,
+                                              double *score);
+
+/**
+ * The vertex correspondences of instance `instance` of set `set`: `*count` pairs of
+ * `uint32_t` (`*count` × 2 values), each (start-instance feature vertex, this instance's
+ * feature vertex), indices into `gisd_analysis_feature_vertices`, ascending by the first.
+ * For instance 0 (the start instance) both are equal.
+ *
+ * Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+ * until it is freed. On failure the outputs are set to NULL and 0.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a set
+ * or instance out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_MATCHING` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `pairs` and `count` NULL or writable.
+ */
+enum gisd_status gisd_analysis_match_vertices(const struct gisd_analysis *analysis,
+                                              size_t set,
+                                              size_t instance,
+                                              const uint32_t **pairs,
+                                              size_t *count);
+
+/**
+ * The edge correspondences of instance `instance` of set `set`: `*count` records,
+ * ascending by (`start_edge`, `edge`). Feature skipping may pair one edge with several
+ * (a line broken by a spurious junction in one instance).
+ *
+ * Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+ * until it is freed. On failure the outputs are set to NULL and 0.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a set
+ * or instance out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_MATCHING` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `edges` and `count` NULL or writable.
+ */
+enum gisd_status gisd_analysis_match_edges(const struct gisd_analysis *analysis,
+                                           size_t set,
+                                           size_t instance,
+                                           const struct gisd_match_edge **edges,
+                                           size_t *count);
 
 #ifdef __cplusplus
 }  // extern "C"

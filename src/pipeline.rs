@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 use crate::curvature::{self, Curvature};
 use crate::error::{Error, Result};
 use crate::features::{self, FeatureGraph};
+use crate::matching::{self, DiscreteSymmetries};
 use crate::params::Params;
 use crate::progress::{Progress, ProgressFn, Stage};
 use crate::surface::{self, SampledSurface, SurfaceInput};
@@ -32,11 +33,12 @@ pub struct Analysis {
     samples: Option<SampledSurface>,
     curvature: Option<CurvatureResult>,
     features: Option<FeatureGraph>,
+    matches: Option<DiscreteSymmetries>,
     timings: BTreeMap<Stage, Duration>,
 }
 
 /// The last stage this version implements.
-pub const LAST_IMPLEMENTED_STAGE: Stage = Stage::Features;
+pub const LAST_IMPLEMENTED_STAGE: Stage = Stage::Matching;
 
 impl Analysis {
     /// Validates `params` and prepares an analysis; no stage is run yet.
@@ -59,6 +61,7 @@ impl Analysis {
             samples: None,
             curvature: None,
             features: None,
+            matches: None,
             timings: BTreeMap::new(),
         })
     }
@@ -113,7 +116,8 @@ impl Analysis {
             Stage::Samples => self.samples.is_some(),
             Stage::Curvature => self.curvature.is_some(),
             Stage::Features => self.features.is_some(),
-            Stage::Matching | Stage::Symmetries => false,
+            Stage::Matching => self.matches.is_some(),
+            Stage::Symmetries => false,
         }
     }
 
@@ -161,7 +165,17 @@ impl Analysis {
                 };
                 self.features = Some(graph);
             }
-            Stage::Matching | Stage::Symmetries => {
+            Stage::Matching => {
+                let found = matching::detect(
+                    self.features()?,
+                    self.samples()?,
+                    &self.params.matching,
+                    self.params.seed,
+                    progress,
+                )?;
+                self.matches = Some(found);
+            }
+            Stage::Symmetries => {
                 unreachable!("rejected by run()")
             }
         }
@@ -188,6 +202,14 @@ impl Analysis {
         self.features
             .as_ref()
             .ok_or_else(|| not_ready(Stage::Features))
+    }
+
+    /// The discrete symmetries (instance sets over the feature graph), or `NotReady` before
+    /// `Stage::Matching` has run.
+    pub fn matches(&self) -> Result<&DiscreteSymmetries> {
+        self.matches
+            .as_ref()
+            .ok_or_else(|| not_ready(Stage::Matching))
     }
 
     /// Wall-clock time of each stage run so far.

@@ -274,6 +274,22 @@ fn documented_defaults_are_the_real_ones() {
             "peak_neighbours" => p.peak_neighbours.into(),
             "feature_scale_count" => p.feature_scale_count.into(),
             "crease_seed_factor" => p.crease_seed_factor,
+            "match_lengths" => p.match_lengths.into(),
+            "sigma_length" => p.sigma_length,
+            "match_geodesics" => p.match_geodesics.into(),
+            "sigma_geodesic" => p.sigma_geodesic,
+            "geodesic_radius" => p.geodesic_radius,
+            "match_angles" => p.match_angles.into(),
+            "sigma_angle_degrees" => p.sigma_angle_degrees,
+            "sigma_curvature" => p.sigma_curvature,
+            "match_structure" => p.match_structure.into(),
+            "structure_penalty" => p.structure_penalty,
+            "min_edge_score" => p.min_edge_score,
+            "min_instance_vertices" => p.min_instance_vertices.into(),
+            "max_skip" => p.max_skip.into(),
+            "lambda" => p.lambda,
+            "trials" => p.trials.into(),
+            "min_instances" => p.min_instances.into(),
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -303,5 +319,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 27, "every tunable field documents its default");
+    assert_eq!(checked, 43, "every tunable field documents its default");
 }

@@ -5,6 +5,8 @@
 mod curvature;
 #[path = "gisd/demo.rs"]
 mod demo;
+#[path = "gisd/detect.rs"]
+mod detect;
 #[path = "gisd/features.rs"]
 mod features;
 #[path = "gisd/info.rs"]
@@ -54,6 +56,8 @@ enum Command {
     /// Extract the feature graph (crease lines, or Gaussian-curvature peaks with
     /// `--preset intrinsic`) and write it as a PLY point cloud and optionally as JSON.
     Features(features::FeaturesArgs),
+    /// Detect symmetries; with `--discrete-only`, the graph matching's instance sets as JSON.
+    Detect(detect::DetectArgs),
     /// Generate a synthetic test scene with its ground truth.
     Scene(scene::SceneArgs),
     /// Run the pipeline on an embedded scene (no input file needed) and print a summary.
@@ -201,6 +205,7 @@ fn main() -> ExitCode {
         Command::Info(args) => info::run(args, &cli.common),
         Command::Curvature(args) => curvature::run(args, &cli.common),
         Command::Features(args) => features::run(args, &cli.common),
+        Command::Detect(args) => detect::run(args, &cli.common),
         Command::Scene(args) => scene::run(args, &cli.common),
         Command::Demo(args) => demo::run(args, &cli.common),
     };

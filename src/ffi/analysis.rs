@@ -8,6 +8,7 @@ use nalgebra::{Point3, Vector3};
 
 use super::curvature::gisd_curvature;
 use super::features::{gisd_feature_edge, gisd_feature_vertex, FeatureArrays};
+use super::matching::{gisd_match_edge, InstanceArrays, MatchArrays};
 use super::params::{gisd_params, read_params};
 use super::status::gisd_status;
 use super::surface::gisd_surface;
@@ -89,6 +90,8 @@ pub struct gisd_analysis {
     vertex_curvature: OnceLock<Vec<gisd_curvature>>,
     /// C copy of the feature graph, made on first access and kept until freed.
     features: OnceLock<FeatureArrays>,
+    /// C copy of the discrete symmetries, made on first access and kept until freed.
+    matches: OnceLock<MatchArrays>,
 }
 
 // SAFETY: `#[repr(C)]` with the `u64` tag first, set to `TAG` on construction.
@@ -156,6 +159,7 @@ pub unsafe extern "C" fn gisd_analysis_new(
             sample_curvature: OnceLock::new(),
             vertex_curvature: OnceLock::new(),
             features: OnceLock::new(),
+            matches: OnceLock::new(),
         }));
         Ok(())
     })
@@ -170,7 +174,7 @@ pub unsafe extern "C" fn gisd_analysis_new(
 ///
 /// Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `analysis`, an invalid handle, an unknown
 /// `until`, or a stage this version does not implement (currently every stage after
-/// `GISD_STAGE_FEATURES`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
+/// `GISD_STAGE_MATCHING`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
 /// input cannot be analysed at this scale; `GISD_STATUS_CANCELLED` when the callback
 /// cancelled. After an error or a cancellation, the stages completed before it are kept and
 /// the analysis may be run again or freed.
@@ -567,6 +571,176 @@ pub unsafe extern "C" fn gisd_analysis_feature_polylines(
         unsafe {
             array(analysis, xyz, "xyz", point_count, "point_count", |a| {
                 Ok(&feature_arrays(a)?.points)
+            })
+        }
+    })
+}
+
+/// The C copy of the discrete symmetries, made on first use and cached in the analysis, or
+/// `NotReady` before the matching stage has run.
+fn match_arrays(a: &gisd_analysis) -> Result<&MatchArrays> {
+    let found = a.analysis.matches()?;
+    Ok(a.matches.get_or_init(|| MatchArrays::from(found)))
+}
+
+/// Instance `instance` of set `set`, or `InvalidArgument` when out of range.
+fn match_instance(
+    a: &gisd_analysis,
+    set: usize,
+    instance: usize,
+) -> Result<(f64, &InstanceArrays)> {
+    let sets = &match_arrays(a)?.sets;
+    let (score, instances) = sets.get(set).ok_or_else(|| {
+        Error::InvalidArgument(format!("set {set} out of range ({} sets)", sets.len()))
+    })?;
+    let i = instances.get(instance).ok_or_else(|| {
+        Error::InvalidArgument(format!(
+            "instance {instance} out of range (set {set} has {} instances)",
+            instances.len()
+        ))
+    })?;
+    Ok((*score, i))
+}
+
+/// Number of instance sets found by the graph matching (best first); 0 before
+/// `GISD_STAGE_MATCHING` has run, for NULL, or for an invalid handle.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_match_set_count(analysis: *const gisd_analysis) -> usize {
+    // SAFETY: NULL or a live analysis (contract above).
+    unsafe {
+        read(analysis, "gisd_analysis_match_set_count", 0, |a| {
+            a.matches().map_or(0, |m| m.sets.len())
+        })
+    }
+}
+
+/// Number of instances of set `set` (at least 2; instance 0 is the start instance); 0 before
+/// `GISD_STAGE_MATCHING` has run, for a set out of range, for NULL, or for an invalid
+/// handle.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_match_instance_count(
+    analysis: *const gisd_analysis,
+    set: usize,
+) -> usize {
+    // SAFETY: NULL or a live analysis (contract above).
+    unsafe {
+        read(analysis, "gisd_analysis_match_instance_count", 0, |a| {
+            a.matches()
+                .ok()
+                .and_then(|m| m.sets.get(set))
+                .map_or(0, |s| s.instances.len())
+        })
+    }
+}
+
+/// Instance `instance` of set `set`: `*mirrored` = 1 when it maps the start instance with
+/// reversed orientation (a reflection), else 0; `*score` = the set's score (> 0; higher is
+/// more significant). Outputs are 0 on failure.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a set
+/// or instance out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_MATCHING` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `mirrored` and `score` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_match_instance(
+    analysis: *const gisd_analysis,
+    set: usize,
+    instance: usize,
+    mirrored: *mut u32,
+    score: *mut f64,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_match_instance", {
+        // SAFETY: NULL or writable (contract above).
+        let mirrored = unsafe { Out::new(mirrored, "mirrored", 0)? };
+        // SAFETY: NULL or writable (contract above).
+        let score = unsafe { Out::new(score, "score", 0.0)? };
+        // SAFETY: NULL or a live analysis, only read here (contract above).
+        let a = unsafe { handle_ref(analysis, "analysis")? };
+        let (s, i) = match_instance(a, set, instance)?;
+        mirrored.set(u32::from(i.mirrored));
+        score.set(s);
+        Ok(())
+    })
+}
+
+/// The vertex correspondences of instance `instance` of set `set`: `*count` pairs of
+/// `uint32_t` (`*count` × 2 values), each (start-instance feature vertex, this instance's
+/// feature vertex), indices into `gisd_analysis_feature_vertices`, ascending by the first.
+/// For instance 0 (the start instance) both are equal.
+///
+/// Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+/// until it is freed. On failure the outputs are set to NULL and 0.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a set
+/// or instance out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_MATCHING` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `pairs` and `count` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_match_vertices(
+    analysis: *const gisd_analysis,
+    set: usize,
+    instance: usize,
+    pairs: *mut *const u32,
+    count: *mut usize,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_match_vertices", {
+        // SAFETY: forwarded contract.
+        unsafe {
+            array(analysis, pairs, "pairs", count, "count", |a| {
+                Ok(&match_instance(a, set, instance)?.1.vertices)
+            })
+        }
+    })
+}
+
+/// The edge correspondences of instance `instance` of set `set`: `*count` records,
+/// ascending by (`start_edge`, `edge`). Feature skipping may pair one edge with several
+/// (a line broken by a spurious junction in one instance).
+///
+/// Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+/// until it is freed. On failure the outputs are set to NULL and 0.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a set
+/// or instance out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_MATCHING` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `edges` and `count` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_match_edges(
+    analysis: *const gisd_analysis,
+    set: usize,
+    instance: usize,
+    edges: *mut *const gisd_match_edge,
+    count: *mut usize,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_match_edges", {
+        // SAFETY: forwarded contract.
+        unsafe {
+            array(analysis, edges, "edges", count, "count", |a| {
+                Ok(&match_instance(a, set, instance)?.1.edges)
             })
         }
     })

@@ -47,6 +47,8 @@ pub mod curvature;
 
 pub mod features;
 
+pub mod matching;
+
 pub mod analysis;
 
 use std::ffi::c_char;

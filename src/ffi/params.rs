@@ -8,6 +8,7 @@ use super::Out;
 use crate::curvature::CurvatureOptions;
 use crate::error::{ensure_arg, Error, Result};
 use crate::features::FeatureOptions;
+use crate::matching::{CurvatureCriterion, MatchingOptions, SetScore};
 use crate::params::{Params, Preset};
 use crate::surface::SamplingOptions;
 
@@ -145,7 +146,87 @@ pub struct gisd_params {
     /// sample exceeds this multiple of `crease_threshold`; also the strength test of spur
     /// pruning; >= 1 (1 = plain thresholding). Default 3.
     pub crease_seed_factor: f64,
+    /// Matching: compare edge lengths (0 = no, 1 = yes). Default 0 (generalized; 1 for the
+    /// other presets).
+    pub match_lengths: u32,
+    /// Matching: σ of the edge-length criterion, in ε, > 0. Default 2.
+    pub sigma_length: f64,
+    /// Matching: compare geodesic distances to the vertices already matched (0 = no,
+    /// 1 = yes). Default 0 (generalized; 1 for the other presets).
+    pub match_geodesics: u32,
+    /// Matching: σ of the geodesic-distance criterion (root-mean-square difference), in ε,
+    /// > 0. Default 2.
+    pub sigma_geodesic: f64,
+    /// Matching: geodesic distances are computed up to (and cut off at) this radius, in ε,
+    /// > 0. Default 100.
+    pub geodesic_radius: f64,
+    /// Matching: compare the angles between outgoing and incoming tangents (0 = no,
+    /// 1 = yes). Default 1.
+    pub match_angles: u32,
+    /// Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 15 for
+    /// the other presets).
+    pub sigma_angle_degrees: f64,
+    /// Matching: how mean geodesic curvatures are compared. Defaults to
+    /// `GISD_CURVATURE_CRITERION_SIGN` (generalized; `GISD_CURVATURE_CRITERION_VALUE` for the
+    /// other presets).
+    pub curvature_criterion: RawCurvatureCriterion,
+    /// Matching: σ of the curvature criterion, in 1/ε (κ·ε, dimensionless), > 0.
+    /// Default 0.01 (generalized; 0.02 for the other presets).
+    pub sigma_curvature: f64,
+    /// Matching: check the graph structure, degrees and subgraph isomorphy (0 = no,
+    /// 1 = yes). Default 1.
+    pub match_structure: u32,
+    /// Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25.
+    pub structure_penalty: f64,
+    /// Matching: matches scoring below this are ignored, in [0, 1]. Default 0.2.
+    pub min_edge_score: f64,
+    /// Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
+    /// Default 6 (generalized; 4, the paper's, for the other presets).
+    pub min_instance_vertices: u32,
+    /// Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
+    /// Default 3.
+    pub max_skip: u32,
+    /// Matching: λ of the set score, per graph element, > 0 and <= 100. Default 0.2.
+    pub lambda: f64,
+    /// Matching: how instance sets are scored. Defaults to `GISD_SET_SCORE_SUM`.
+    pub set_score: RawSetScore,
+    /// Matching: inner-loop trials per extracted set, 1 to 1000000. Default 64.
+    pub trials: u32,
+    /// Matching: a set needs at least this many instances (the start instance included),
+    /// >= 2. Default 2.
+    pub min_instances: u32,
 }
+
+/// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
+#[allow(non_camel_case_types)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum gisd_curvature_criterion {
+    /// Curvature is not compared.
+    Ignore = 0,
+    /// The values are compared.
+    Value = 1,
+    /// Only opposite bending is penalised.
+    Sign = 2,
+}
+
+/// The C value of a `gisd_curvature_criterion`, as a plain integer (see [`RawPreset`]).
+pub type RawCurvatureCriterion = c_int;
+
+/// How instance sets are scored (`gisd_params.set_score`), nᵢ = the vertex plus edge
+/// correspondences of instance i.
+#[allow(non_camel_case_types)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum gisd_set_score {
+    /// ∏ᵢ (1 − exp(−λ nᵢ)), the paper's formula.
+    Product = 0,
+    /// Σᵢ (1 − exp(−λ nᵢ)), the expected gain.
+    Sum = 1,
+}
+
+/// The C value of a `gisd_set_score`, as a plain integer (see [`RawPreset`]).
+pub type RawSetScore = c_int;
 
 /// Capacity of `gisd_params.feature_scales`.
 pub const MAX_FEATURE_SCALES: usize = 4;
@@ -164,6 +245,7 @@ impl gisd_params {
     fn from_params(p: &Params) -> Self {
         let s = &p.sampling;
         let f = &p.features;
+        let m = &p.matching;
         let mut feature_scales = [0.0; MAX_FEATURE_SCALES];
         for (c, &scale) in feature_scales.iter_mut().zip(&f.scales) {
             *c = scale;
@@ -199,6 +281,24 @@ impl gisd_params {
             feature_scales,
             feature_scale_count: to_u32(f.scales.len()),
             crease_seed_factor: f.crease_seed_factor,
+            match_lengths: u32::from(m.match_lengths),
+            sigma_length: m.sigma_length,
+            match_geodesics: u32::from(m.match_geodesics),
+            sigma_geodesic: m.sigma_geodesic,
+            geodesic_radius: m.geodesic_radius,
+            match_angles: u32::from(m.match_angles),
+            sigma_angle_degrees: m.sigma_angle_degrees,
+            curvature_criterion: m.curvature as RawCurvatureCriterion,
+            sigma_curvature: m.sigma_curvature,
+            match_structure: u32::from(m.match_structure),
+            structure_penalty: m.structure_penalty,
+            min_edge_score: m.min_edge_score,
+            min_instance_vertices: to_u32(m.k_min),
+            max_skip: to_u32(m.max_skip),
+            lambda: m.lambda,
+            set_score: m.set_score as RawSetScore,
+            trials: to_u32(m.trials),
+            min_instances: to_u32(m.min_instances),
         }
     }
 
@@ -246,8 +346,64 @@ impl gisd_params {
                 scales: self.feature_scales[..count].to_vec(),
                 crease_seed_factor: self.crease_seed_factor,
             },
+            matching: MatchingOptions {
+                match_lengths: flag("match_lengths", self.match_lengths)?,
+                sigma_length: self.sigma_length,
+                match_geodesics: flag("match_geodesics", self.match_geodesics)?,
+                sigma_geodesic: self.sigma_geodesic,
+                geodesic_radius: self.geodesic_radius,
+                match_angles: flag("match_angles", self.match_angles)?,
+                sigma_angle_degrees: self.sigma_angle_degrees,
+                curvature: curvature_criterion(self.curvature_criterion)?,
+                sigma_curvature: self.sigma_curvature,
+                match_structure: flag("match_structure", self.match_structure)?,
+                structure_penalty: self.structure_penalty,
+                min_edge_score: self.min_edge_score,
+                k_min: self.min_instance_vertices as usize,
+                max_skip: self.max_skip as usize,
+                lambda: self.lambda,
+                set_score: set_score(self.set_score)?,
+                trials: self.trials as usize,
+                min_instances: self.min_instances as usize,
+            },
         })
     }
+}
+
+/// A 0/1 switch of `gisd_params`, or `InvalidArgument`.
+fn flag(name: &str, v: u32) -> Result<bool> {
+    ensure_arg(v <= 1, || format!("{name} must be 0 or 1, got {v}"))?;
+    Ok(v == 1)
+}
+
+/// The library's curvature criterion for a C value, or `InvalidArgument`.
+fn curvature_criterion(raw: RawCurvatureCriterion) -> Result<CurvatureCriterion> {
+    [
+        CurvatureCriterion::Ignore,
+        CurvatureCriterion::Value,
+        CurvatureCriterion::Sign,
+    ]
+    .into_iter()
+    .find(|&c| c as RawCurvatureCriterion == raw)
+    .ok_or_else(|| {
+        Error::InvalidArgument(format!(
+            "unknown gisd_curvature_criterion {raw} (expected GISD_CURVATURE_CRITERION_IGNORE, \
+             _VALUE or _SIGN)"
+        ))
+    })
+}
+
+/// The library's set score for a C value, or `InvalidArgument`.
+fn set_score(raw: RawSetScore) -> Result<SetScore> {
+    [SetScore::Product, SetScore::Sum]
+        .into_iter()
+        .find(|&c| c as RawSetScore == raw)
+        .ok_or_else(|| {
+            Error::InvalidArgument(format!(
+                "unknown gisd_set_score {raw} (expected GISD_SET_SCORE_PRODUCT or \
+                 GISD_SET_SCORE_SUM)"
+            ))
+        })
 }
 
 /// Reads the caller's parameters: NULL gives the generalized defaults; otherwise the first
