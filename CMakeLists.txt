@@ -7,9 +7,13 @@
 # Targets for consumers of this tree (add_subdirectory):
 #   gisd::gisd         the shared library target/release/libgisd.so + include/
 #   gisd::gisd_static  the static library target/release/libgisd.a + its system libraries
+#
+# Installing (libraries, headers, CMake package, gisd.pc; see cmake/GisdInstall.cmake):
+#   cmake --install build --prefix /usr/local
 cmake_minimum_required(VERSION 3.18)
 
-project(gisd LANGUAGES C CXX)
+include(cmake/GisdVersion.cmake)
+project(gisd VERSION ${GISD_VERSION} LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -23,6 +27,7 @@ option(GISD_BUILD_TESTS "Build the C++ tests (needs OpenMesh, CGAL, Eigen3, Goog
 
 list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
 include(GisdRust)
+include(GisdInstall)
 
 if(GISD_BUILD_TESTS)
   enable_testing()

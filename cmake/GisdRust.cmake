@@ -6,10 +6,13 @@
 #
 # Defines:
 #   gisd_cargo         custom target running `cargo build --release --lib` (plus `--tests`
-#                      when GISD_BUILD_TESTS is on)
+#                      when GISD_BUILD_TESTS is on) and making the SONAME symlink
 #   gisd::gisd         imported shared library (libgisd.so) with include/ as its interface
 #   gisd::gisd_static  imported static library (libgisd.a) with the system libraries Rust's
 #                      standard library needs
+#   GISD_SHARED_LIBRARY, GISD_STATIC_LIBRARY, GISD_INCLUDE_DIR  the built files' paths
+#
+# Needs GISD_SONAME (cmake/GisdVersion.cmake).
 
 find_program(GISD_CARGO cargo
   HINTS "$ENV{CARGO_HOME}/bin" "$ENV{HOME}/.cargo/bin"
@@ -33,11 +36,17 @@ if(GISD_BUILD_TESTS)
 endif()
 list(JOIN GISD_CARGO_TARGETS " " _gisd_cargo_targets_text)
 
+# Programs linked against the shared library ask for it by its SONAME (set by build.rs),
+# which cargo does not create: a symlink next to it provides that name in the build tree.
+set(GISD_SONAME_LINK "${GISD_RUST_LIBRARY_DIR}/${GISD_SONAME}")
+
 add_custom_target(gisd_cargo ALL
   COMMAND "${GISD_CARGO}" build --release ${GISD_CARGO_TARGETS}
           --target-dir "${GISD_CARGO_TARGET_DIR}"
+  COMMAND "${CMAKE_COMMAND}" -E create_symlink
+          "${CMAKE_SHARED_LIBRARY_PREFIX}gisd${CMAKE_SHARED_LIBRARY_SUFFIX}" "${GISD_SONAME_LINK}"
   WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}"
-  BYPRODUCTS "${GISD_SHARED_LIBRARY}" "${GISD_STATIC_LIBRARY}"
+  BYPRODUCTS "${GISD_SHARED_LIBRARY}" "${GISD_STATIC_LIBRARY}" "${GISD_SONAME_LINK}"
   COMMENT "cargo build --release ${_gisd_cargo_targets_text}"
   USES_TERMINAL
   VERBATIM)
@@ -47,9 +56,7 @@ find_package(Threads REQUIRED)
 add_library(gisd::gisd SHARED IMPORTED GLOBAL)
 set_target_properties(gisd::gisd PROPERTIES
   IMPORTED_LOCATION "${GISD_SHARED_LIBRARY}"
-  # cargo's cdylib carries no SONAME: link it as -lgisd so executables record
-  # "libgisd.so" (found through their build RPATH), not the absolute build path.
-  IMPORTED_NO_SONAME TRUE
+  IMPORTED_SONAME "${GISD_SONAME}"
   INTERFACE_INCLUDE_DIRECTORIES "${GISD_INCLUDE_DIR}")
 add_dependencies(gisd::gisd gisd_cargo)
 

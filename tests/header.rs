@@ -101,6 +101,15 @@ fn shared_library() -> PathBuf {
     exe.parent().expect("deps directory").join("libgisd.so")
 }
 
+/// The shared library's SONAME, by the rule of build.rs: `libgisd.so.MAJOR`, or
+/// `libgisd.so.0.MINOR` before 1.0.
+fn soname() -> String {
+    match env!("CARGO_PKG_VERSION_MAJOR") {
+        "0" => format!("libgisd.so.0.{}", env!("CARGO_PKG_VERSION_MINOR")),
+        major => format!("libgisd.so.{major}"),
+    }
+}
+
 /// Runs `cmd`; `None` when the program is not installed.
 fn run(cmd: &mut Command) -> Option<std::process::Output> {
     match cmd.output() {
@@ -195,11 +204,12 @@ fn compile_and_run(compiler: &str, flags: &[&str], source_name: &str) {
         String::from_utf8_lossy(&out.stderr)
     );
     if lib.exists() {
-        // The loader's path is set explicitly: cargo's own LD_LIBRARY_PATH may list a
-        // stale libgisd.so (e.g. in target/<profile>/) first.
-        let lib_dir = lib.parent().expect("library directory");
+        // The program needs the library under its SONAME (see build.rs), which cargo does
+        // not create: a symlink in the temp dir provides it. The loader's path is set
+        // explicitly: cargo's own LD_LIBRARY_PATH may list a stale libgisd.so first.
+        std::os::unix::fs::symlink(&lib, dir.join(soname())).expect("SONAME symlink");
         let out =
-            run(Command::new(&exe).env("LD_LIBRARY_PATH", lib_dir)).expect("run the test program");
+            run(Command::new(&exe).env("LD_LIBRARY_PATH", &dir)).expect("run the test program");
         assert!(out.status.success(), "test program failed: {out:?}");
         let expected = format!(
             "{} {} {} {}\n",
