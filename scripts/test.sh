@@ -96,4 +96,6 @@ section "ctest"
 ctest --test-dir "$build" --output-on-failure -j "$jobs"
 finish_section
 
+bash scripts/test-python.sh
+
 printf '\n%sAll tests passed.%s\n' "$bold" "$plain"
