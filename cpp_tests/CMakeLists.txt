@@ -47,6 +47,8 @@ endfunction()
 # imported targets are linked and exercised.
 gisd_add_test(mesh_tests gisd::gisd)
 gisd_add_test(bad_input_tests gisd::gisd_static)
+# gisd.hpp, the C++ layer.
+gisd_add_test(wrapper_tests gisd::gisd)
 
 # Every function declared in include/gisd.h is exported by the shared library.
 add_test(NAME exported_symbols

@@ -41,31 +41,19 @@ gisd_status first_failure(const std::vector<double> &xyz, const std::vector<uint
                                          triangles->size() / 3, &raw_surface)
                 : gisd_surface_from_points(xyz.data(), nullptr, xyz.size() / 3, &raw_surface);
   if (made != GISD_STATUS_OK) return made;
-  SurfacePtr surface(raw_surface);
+  const gisd::Surface surface(raw_surface);
   gisd_params params;
   if (const gisd_status s = gisd_params_default(GISD_PRESET_GENERALIZED, &params)) return s;
   gisd_analysis *raw_analysis = nullptr;
   if (const gisd_status s = gisd_analysis_new(surface.get(), &params, &raw_analysis)) return s;
-  AnalysisPtr analysis(raw_analysis);
+  gisd::Analysis analysis(raw_analysis);
   return gisd_analysis_run(analysis.get(), GISD_STAGE_SAMPLES, nullptr, nullptr);
 }
 
-SurfacePtr tetrahedron() {
-  gisd_surface *raw = nullptr;
-  EXPECT_EQ(gisd_surface_from_mesh(kTetraXyz.data(), 4, kTetraTriangles.data(), 4, &raw),
-            GISD_STATUS_OK)
-      << gisd_last_error_message();
-  return SurfacePtr(raw);
-}
+gisd::Surface tetrahedron() { return gisd::Surface::from_mesh(kTetraXyz, kTetraTriangles); }
 
-AnalysisPtr analysis_of(const MeshArrays &mesh) {
-  SurfacePtr surface = surface_of(mesh);
-  gisd_params params;
-  EXPECT_EQ(gisd_params_default(GISD_PRESET_GENERALIZED, &params), GISD_STATUS_OK);
-  gisd_analysis *raw = nullptr;
-  EXPECT_EQ(gisd_analysis_new(surface.get(), &params, &raw), GISD_STATUS_OK)
-      << gisd_last_error_message();
-  return AnalysisPtr(raw);
+gisd::Analysis analysis_of(const MeshArrays &mesh) {
+  return gisd::Analysis(gisd::Surface::from_mesh(mesh.xyz, mesh.triangles), gisd::default_params());
 }
 
 }  // namespace
@@ -110,7 +98,7 @@ TEST(BadInput, NullPointers) {
 
   gisd_params params;
   ASSERT_EQ(gisd_params_default(GISD_PRESET_GENERALIZED, &params), GISD_STATUS_OK);
-  const SurfacePtr surface = tetrahedron();
+  const gisd::Surface surface = tetrahedron();
   gisd_analysis *analysis = nullptr;
   EXPECT_FAILS_WITH(gisd_analysis_new(nullptr, &params, &analysis), GISD_STATUS_INVALID_ARGUMENT);
   EXPECT_FAILS_WITH(gisd_analysis_new(surface.get(), &params, nullptr),
@@ -228,16 +216,16 @@ TEST(BadInput, Parameters) {
   gisd_params params;
   EXPECT_FAILS_WITH(gisd_params_default(static_cast<gisd_preset>(99), &params),
                     GISD_STATUS_INVALID_ARGUMENT);
-  const SurfacePtr surface = tetrahedron();
+  const gisd::Surface surface = tetrahedron();
   const auto expect_rejected = [&](const char *what, auto &&spoil) {
     gisd_params p;
     ASSERT_EQ(gisd_params_default(GISD_PRESET_GENERALIZED, &p), GISD_STATUS_OK);
     spoil(p);
     gisd_analysis *analysis = nullptr;
     const gisd_status status = gisd_analysis_new(surface.get(), &p, &analysis);
-    AnalysisPtr owner(analysis);
     EXPECT_EQ(status, GISD_STATUS_INVALID_ARGUMENT) << what;
     EXPECT_STRNE(gisd_last_error_message(), "") << what;
+    gisd_analysis_free(analysis);  // NULL when rejected; freed here if it was not
   };
   expect_rejected("struct_size 0", [](gisd_params &p) { p.struct_size = 0; });
   expect_rejected("negative scale", [](gisd_params &p) { p.scale = -1.0; });
@@ -251,12 +239,11 @@ TEST(BadInput, Parameters) {
 TEST(Boundary, PanicBecomesInternalError) {
   EXPECT_FAILS_WITH(gisd_selftest_panic(), GISD_STATUS_INTERNAL);
   // The library still works after the caught panic.
-  EXPECT_NE(tetrahedron(), nullptr);
+  EXPECT_EQ(tetrahedron().vertex_count(), 4u);
 }
 
 TEST(Accessors, NotReadyBeforeTheirStage) {
-  const AnalysisPtr analysis = analysis_of(to_arrays(icosphere(2)));
-  ASSERT_NE(analysis, nullptr);
+  gisd::Analysis analysis = analysis_of(to_arrays(icosphere(2)));
   const double *xyz = nullptr;
   const double *normals = nullptr;
   const uint32_t *map = nullptr;
@@ -305,7 +292,7 @@ int log_progress(gisd_stage stage, double fraction, void *user_data) {
 TEST(Progress, ReportsFractionsAndCancels) {
   const MeshArrays mesh = to_arrays(icosphere(3));
   {
-    const AnalysisPtr analysis = analysis_of(mesh);
+    gisd::Analysis analysis = analysis_of(mesh);
     ProgressLog log;
     EXPECT_EQ(gisd_analysis_run(analysis.get(), GISD_STAGE_SAMPLES, log_progress, &log),
               GISD_STATUS_OK)
@@ -314,7 +301,7 @@ TEST(Progress, ReportsFractionsAndCancels) {
     EXPECT_TRUE(log.fractions_in_range);
     EXPECT_TRUE(log.stages_in_range);
   }
-  const AnalysisPtr analysis = analysis_of(mesh);
+  gisd::Analysis analysis = analysis_of(mesh);
   ProgressLog log;
   log.cancel = true;
   EXPECT_FAILS_WITH(gisd_analysis_run(analysis.get(), GISD_STAGE_SAMPLES, log_progress, &log),

@@ -9,7 +9,6 @@
 #include <chrono>
 #include <cmath>
 #include <map>
-#include <stdexcept>
 #include <tuple>
 
 namespace gisd_test {
@@ -25,13 +24,6 @@ OpenMesh::Vec3d float_exact(const OpenMesh::Vec3d &p) {
   return {double(float(p[0])), double(float(p[1])), double(float(p[2]))};
 }
 
-void require_ok(gisd_status status, const char *call) {
-  if (status != GISD_STATUS_OK) {
-    throw std::runtime_error(std::string(call) + ": " + gisd_status_name(status) + ": " +
-                             gisd_last_error_message());
-  }
-}
-
 // gisd's record in CGAL's k_max >= k_min convention (gisd orders by magnitude).
 Principal from_gisd(const gisd_curvature &c) {
   const bool first_is_max = c.k1 >= c.k2;
@@ -40,27 +32,19 @@ Principal from_gisd(const gisd_curvature &c) {
 }
 
 // Runs the curvature stage of an analysis of `surface` and reads the vertex records.
-GisdResult run_gisd(SurfacePtr surface, double scale, std::uint32_t threads) {
-  gisd_params params{};
-  require_ok(gisd_params_default(GISD_PRESET_GENERALIZED, &params), "gisd_params_default");
+GisdResult run_gisd(const gisd::Surface &surface, double scale, std::uint32_t threads) {
+  gisd::Params params = gisd::default_params();
   params.scale = scale;
   params.threads = threads;
-  gisd_analysis *raw = nullptr;
-  require_ok(gisd_analysis_new(surface.get(), &params, &raw), "gisd_analysis_new");
-  AnalysisPtr analysis(raw);
-  require_ok(gisd_analysis_run(analysis.get(), GISD_STAGE_CURVATURE, nullptr, nullptr),
-             "gisd_analysis_run");
+  gisd::Analysis analysis(surface, params);
+  analysis.run(GISD_STAGE_CURVATURE);
   GisdResult out;
-  out.scale = gisd_analysis_scale(analysis.get());
-  out.samples = gisd_analysis_sample_count(analysis.get());
-  require_ok(gisd_analysis_stage_time(analysis.get(), GISD_STAGE_CURVATURE, &out.milliseconds),
-             "gisd_analysis_stage_time");
-  const gisd_curvature *records = nullptr;
-  std::size_t count = 0;
-  require_ok(gisd_analysis_vertex_curvature(analysis.get(), &records, &count),
-             "gisd_analysis_vertex_curvature");
-  out.values.reserve(count);
-  for (std::size_t i = 0; i < count; ++i) out.values.push_back(from_gisd(records[i]));
+  out.scale = analysis.scale();
+  out.samples = analysis.sample_count();
+  out.milliseconds = analysis.stage_time(GISD_STAGE_CURVATURE);
+  const gisd::Span<const gisd::Curvature> records = analysis.vertex_curvature();
+  out.values.reserve(records.size());
+  for (const gisd::Curvature &c : records) out.values.push_back(from_gisd(c));
   return out;
 }
 
@@ -237,20 +221,14 @@ CgalResult cgal_jet_fitting(const std::vector<double> &xyz,
 }
 
 GisdResult gisd_mesh_curvature(const MeshArrays &mesh, double scale, std::uint32_t threads) {
-  gisd_surface *raw = nullptr;
-  require_ok(gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
-                                    mesh.triangle_count(), &raw),
-             "gisd_surface_from_mesh");
-  return run_gisd(SurfacePtr(raw), scale, threads);
+  return run_gisd(gisd::Surface::from_mesh(mesh.xyz, mesh.triangles), scale, threads);
 }
 
 GisdResult gisd_cloud_curvature(const std::vector<double> &xyz,
                                 const std::vector<std::array<double, 3>> &normals,
                                 double scale, std::uint32_t threads) {
-  gisd_surface *raw = nullptr;
-  require_ok(gisd_surface_from_points(xyz.data(), normals.front().data(), xyz.size() / 3, &raw),
-             "gisd_surface_from_points");
-  return run_gisd(SurfacePtr(raw), scale, threads);
+  const gisd::Span<const double> flat_normals(normals.front().data(), 3 * normals.size());
+  return run_gisd(gisd::Surface::from_points(xyz, flat_normals), scale, threads);
 }
 
 MeanError mean_error(const AnalyticShape &shape, const std::vector<Principal> &values) {

@@ -32,55 +32,36 @@ constexpr double kEstimateTolerance = 0.10;
 // Brute-force oracles look at every k-th point only, at most this many, to stay fast.
 constexpr std::size_t kOracleQueries = 2000;
 
-struct Vec {
-  double x, y, z;
-};
+using gisd::Vec3;
 
-Vec at(const double *xyz, std::size_t i) { return {xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]}; }
-
-double distance(Vec a, Vec b) {
-  return std::sqrt((a.x - b.x) * (a.x - b.x) + (a.y - b.y) * (a.y - b.y) +
-                   (a.z - b.z) * (a.z - b.z));
+double distance(const Vec3 &a, const Vec3 &b) {
+  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                   (a[2] - b[2]) * (a[2] - b[2]));
 }
 
-// Distance from q to the nearest of `count` points, skipping index `skip`.
-double nearest_distance(Vec q, const double *xyz, std::size_t count,
+// Distance from q to the nearest of `points`, skipping index `skip`.
+double nearest_distance(const Vec3 &q, const gisd::Points &points,
                         std::size_t skip = std::numeric_limits<std::size_t>::max()) {
   double best = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i < count; ++i) {
-    if (i != skip) best = std::min(best, distance(q, at(xyz, i)));
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (i != skip) best = std::min(best, distance(q, points[i]));
   }
   return best;
 }
 
-// Everything a host sees of one analysis run up to GISD_STAGE_SAMPLES.
+// An analysis of `mesh` run up to GISD_STAGE_SAMPLES, with the parameters it got.
 struct Sampled {
-  AnalysisPtr analysis;
-  gisd_params params{};
-  const double *xyz = nullptr;
-  const double *normals = nullptr;
-  std::size_t count = 0;
+  gisd::Params params;
+  gisd::Analysis analysis;
 };
 
 Sampled sample(const MeshArrays &mesh, uint32_t threads = 0) {
-  Sampled out;
-  SurfacePtr surface = surface_of(mesh);
-  EXPECT_EQ(gisd_params_default(GISD_PRESET_GENERALIZED, &out.params), GISD_STATUS_OK);
-  out.params.threads = threads;
-  gisd_analysis *raw_analysis = nullptr;
-  EXPECT_EQ(gisd_analysis_new(surface.get(), &out.params, &raw_analysis), GISD_STATUS_OK)
-      << gisd_last_error_message();
-  out.analysis.reset(raw_analysis);
-  // The analysis keeps what it needs: the surface may go first.
-  surface.reset();
-  if (!out.analysis) return out;
-  EXPECT_EQ(gisd_analysis_run(out.analysis.get(), GISD_STAGE_SAMPLES, nullptr, nullptr),
-            GISD_STATUS_OK)
-      << gisd_last_error_message();
-  EXPECT_EQ(gisd_analysis_samples(out.analysis.get(), &out.xyz, &out.normals, &out.count),
-            GISD_STATUS_OK)
-      << gisd_last_error_message();
-  return out;
+  gisd::Params params = gisd::default_params();
+  params.threads = threads;
+  // The surface is a temporary: the analysis keeps what it needs.
+  gisd::Analysis analysis(gisd::Surface::from_mesh(mesh.xyz, mesh.triangles), params);
+  analysis.run(GISD_STAGE_SAMPLES);
+  return {params, std::move(analysis)};
 }
 
 // The checks every mesh gets: counts, sample spacing and density, unit normals, and the
@@ -88,76 +69,65 @@ Sampled sample(const MeshArrays &mesh, uint32_t threads = 0) {
 void check_mesh(const MeshArrays &mesh) {
   ASSERT_GT(mesh.vertex_count(), 0u);
   {
-    gisd_surface *raw = nullptr;
-    ASSERT_EQ(gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
-                                     mesh.triangle_count(), &raw),
-              GISD_STATUS_OK)
-        << gisd_last_error_message();
-    SurfacePtr surface(raw);
-    EXPECT_EQ(gisd_surface_vertex_count(surface.get()), mesh.vertex_count());
-    EXPECT_EQ(gisd_surface_triangle_count(surface.get()), mesh.triangle_count());
+    const gisd::Surface surface = gisd::Surface::from_mesh(mesh.xyz, mesh.triangles);
+    EXPECT_EQ(surface.vertex_count(), mesh.vertex_count());
+    EXPECT_EQ(surface.triangle_count(), mesh.triangle_count());
   }
 
   const Sampled s = sample(mesh);
-  ASSERT_NE(s.xyz, nullptr);
-  ASSERT_NE(s.normals, nullptr);
-  const double scale = gisd_analysis_scale(s.analysis.get());
+  const gisd::Points samples = s.analysis.sample_positions();
+  const gisd::Points normals = s.analysis.sample_normals();
+  const double scale = s.analysis.scale();
   ASSERT_TRUE(std::isfinite(scale) && scale > 0.0) << scale;
-  EXPECT_EQ(gisd_analysis_sample_count(s.analysis.get()), s.count);
+  EXPECT_EQ(s.analysis.sample_count(), samples.size());
+  ASSERT_EQ(normals.size(), samples.size());
 
   const double r = s.params.sample_spacing * scale;
   const double area = surface_area(mesh);
-  EXPECT_GE(double(s.count), kMinSamplesPerArea * area / (r * r)) << "r = " << r;
-  EXPECT_LE(double(s.count), kMaxSamplesPerArea * area / (r * r)) << "r = " << r;
+  const double count = double(samples.size());
+  EXPECT_GE(count, kMinSamplesPerArea * area / (r * r)) << "r = " << r;
+  EXPECT_LE(count, kMaxSamplesPerArea * area / (r * r)) << "r = " << r;
   const double estimate = area / (kAreaPerSample * r * r);
-  EXPECT_NEAR(double(s.count), estimate, kEstimateTolerance * estimate) << "r = " << r;
+  EXPECT_NEAR(count, estimate, kEstimateTolerance * estimate) << "r = " << r;
 
-  for (std::size_t i = 0; i < s.count; ++i) {
+  for (std::size_t i = 0; i < normals.size(); ++i) {
     // f64 normalisation leaves errors near 1e-16; 1e-9 only catches unnormalised normals.
-    ASSERT_NEAR(distance(at(s.normals, i), {0, 0, 0}), 1.0, 1e-9) << "sample " << i;
+    ASSERT_NEAR(distance(normals[i], {0, 0, 0}), 1.0, 1e-9) << "sample " << i;
   }
-  const std::size_t sample_stride = std::max<std::size_t>(1, s.count / kOracleQueries);
-  for (std::size_t i = 0; i < s.count; i += sample_stride) {
+  const std::size_t sample_stride = std::max<std::size_t>(1, samples.size() / kOracleQueries);
+  for (std::size_t i = 0; i < samples.size(); i += sample_stride) {
     // Poisson-disk samples are at least r apart; 1e-9 relative for rounding only.
-    ASSERT_GE(nearest_distance(at(s.xyz, i), s.xyz, s.count, i), r * (1.0 - 1e-9))
-        << "sample " << i;
+    ASSERT_GE(nearest_distance(samples[i], samples, i), r * (1.0 - 1e-9)) << "sample " << i;
   }
 
-  const uint32_t *map = nullptr;
-  std::size_t map_count = 0;
-  ASSERT_EQ(gisd_analysis_vertex_to_sample(s.analysis.get(), &map, &map_count), GISD_STATUS_OK)
-      << gisd_last_error_message();
-  ASSERT_EQ(map_count, mesh.vertex_count());
-  const double *vertices = mesh.xyz.data();
-  for (std::size_t v = 0; v < map_count; ++v) {
-    ASSERT_LT(map[v], s.count) << "vertex " << v;
-    ASSERT_LE(distance(at(vertices, v), at(s.xyz, map[v])), kMaxVertexDistance * r)
-        << "vertex " << v;
+  const gisd::Span<const uint32_t> map = s.analysis.vertex_to_sample();
+  ASSERT_EQ(map.size(), mesh.vertex_count());
+  const gisd::Points vertices(mesh.xyz.data(), mesh.vertex_count());
+  for (std::size_t v = 0; v < map.size(); ++v) {
+    ASSERT_LT(map[v], samples.size()) << "vertex " << v;
+    ASSERT_LE(distance(vertices[v], samples[map[v]]), kMaxVertexDistance * r) << "vertex " << v;
   }
-  const std::size_t vertex_stride = std::max<std::size_t>(1, map_count / kOracleQueries);
-  for (std::size_t v = 0; v < map_count; v += vertex_stride) {
-    const Vec p = at(vertices, v);
+  const std::size_t vertex_stride = std::max<std::size_t>(1, map.size() / kOracleQueries);
+  for (std::size_t v = 0; v < map.size(); v += vertex_stride) {
     // The map names a nearest sample; ties may go either way (1e-12 relative).
-    ASSERT_LE(distance(p, at(s.xyz, map[v])),
-              nearest_distance(p, s.xyz, s.count) * (1.0 + 1e-12))
+    ASSERT_LE(distance(vertices[v], samples[map[v]]),
+              nearest_distance(vertices[v], samples) * (1.0 + 1e-12))
         << "vertex " << v;
   }
 
-  double milliseconds = -1.0;
-  EXPECT_EQ(gisd_analysis_stage_time(s.analysis.get(), GISD_STAGE_SAMPLES, &milliseconds),
-            GISD_STATUS_OK);
-  EXPECT_GE(milliseconds, 0.0);
+  EXPECT_GE(s.analysis.stage_time(GISD_STAGE_SAMPLES), 0.0);
 }
 
 // Signed volume enclosed by a closed mesh: positive when its triangles wind outward.
 double signed_volume(const MeshArrays &mesh) {
+  const gisd::Points xyz(mesh.xyz.data(), mesh.vertex_count());
   double six_volume = 0.0;
   for (std::size_t t = 0; t < mesh.triangle_count(); ++t) {
-    const Vec a = at(mesh.xyz.data(), mesh.triangles[3 * t]);
-    const Vec b = at(mesh.xyz.data(), mesh.triangles[3 * t + 1]);
-    const Vec c = at(mesh.xyz.data(), mesh.triangles[3 * t + 2]);
-    six_volume += a.x * (b.y * c.z - b.z * c.y) - a.y * (b.x * c.z - b.z * c.x) +
-                  a.z * (b.x * c.y - b.y * c.x);
+    const Vec3 a = xyz[mesh.triangles[3 * t]];
+    const Vec3 b = xyz[mesh.triangles[3 * t + 1]];
+    const Vec3 c = xyz[mesh.triangles[3 * t + 2]];
+    six_volume += a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
+                  a[2] * (b[0] * c[1] - b[1] * c[0]);
   }
   return six_volume / 6.0;
 }
@@ -188,33 +158,42 @@ TEST(GeneratedMeshes, Torus) {
 
 TEST(GeneratedMeshes, InputIsCopied) {
   MeshArrays mesh = to_arrays(icosphere(3));
-  gisd_surface *raw = nullptr;
-  ASSERT_EQ(gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
-                                   mesh.triangle_count(), &raw),
-            GISD_STATUS_OK)
-      << gisd_last_error_message();
-  SurfacePtr surface(raw);
+  const gisd::Surface surface = gisd::Surface::from_mesh(mesh.xyz, mesh.triangles);
   std::fill(mesh.xyz.begin(), mesh.xyz.end(), std::numeric_limits<double>::quiet_NaN());
   std::fill(mesh.triangles.begin(), mesh.triangles.end(), ~0u);
-  gisd_params params;
-  ASSERT_EQ(gisd_params_default(GISD_PRESET_GENERALIZED, &params), GISD_STATUS_OK);
-  gisd_analysis *analysis = nullptr;
-  ASSERT_EQ(gisd_analysis_new(surface.get(), &params, &analysis), GISD_STATUS_OK)
-      << gisd_last_error_message();
-  AnalysisPtr owner(analysis);
-  EXPECT_EQ(gisd_analysis_run(analysis, GISD_STAGE_SAMPLES, nullptr, nullptr), GISD_STATUS_OK)
-      << gisd_last_error_message();
-  EXPECT_GT(gisd_analysis_sample_count(analysis), 0u);
+  gisd::Analysis analysis(surface, gisd::default_params());
+  analysis.run(GISD_STAGE_SAMPLES);
+  EXPECT_GT(analysis.sample_count(), 0u);
 }
 
 TEST(GeneratedMeshes, SamplesDoNotDependOnThreadCount) {
   const MeshArrays mesh = to_arrays(icosphere(4));
   const Sampled one = sample(mesh, 1);
   const Sampled two = sample(mesh, 2);
-  ASSERT_GT(one.count, 0u);
-  ASSERT_EQ(one.count, two.count);
-  EXPECT_TRUE(std::equal(one.xyz, one.xyz + 3 * one.count, two.xyz));
-  EXPECT_TRUE(std::equal(one.normals, one.normals + 3 * one.count, two.normals));
+  const gisd::Span<const double> xyz = one.analysis.sample_positions().flat();
+  const gisd::Span<const double> normals = one.analysis.sample_normals().flat();
+  ASSERT_GT(xyz.size(), 0u);
+  ASSERT_EQ(xyz.size(), two.analysis.sample_positions().flat().size());
+  EXPECT_TRUE(std::equal(xyz.begin(), xyz.end(), two.analysis.sample_positions().flat().begin()));
+  EXPECT_TRUE(
+      std::equal(normals.begin(), normals.end(), two.analysis.sample_normals().flat().begin()));
+}
+
+TEST(GeneratedMeshes, OpenMeshAdapterKeepsVerticesAndFaces) {
+  const Mesh mesh = torus(1.0, 0.3, 64, 24);
+  const MeshArrays arrays = to_arrays(mesh);
+  const gisd::Surface adapted = gisd::surface_from_openmesh(mesh);
+  EXPECT_EQ(adapted.vertex_count(), mesh.n_vertices());
+  EXPECT_EQ(adapted.triangle_count(), mesh.n_faces());
+  // Same input, same seed: the same samples as through the flat arrays.
+  gisd::Analysis a(adapted);
+  gisd::Analysis b(gisd::Surface::from_mesh(arrays.xyz, arrays.triangles));
+  a.run(GISD_STAGE_SAMPLES);
+  b.run(GISD_STAGE_SAMPLES);
+  const gisd::Span<const double> pa = a.sample_positions().flat();
+  const gisd::Span<const double> pb = b.sample_positions().flat();
+  ASSERT_EQ(pa.size(), pb.size());
+  EXPECT_TRUE(std::equal(pa.begin(), pa.end(), pb.begin()));
 }
 
 class CgalMeshes : public ::testing::TestWithParam<const char *> {};

@@ -131,13 +131,4 @@ std::string cgal_data(const std::string &relative) {
   return std::string(root) + "/" + relative;
 }
 
-SurfacePtr surface_of(const MeshArrays &mesh) {
-  gisd_surface *raw = nullptr;
-  EXPECT_EQ(gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
-                                   mesh.triangle_count(), &raw),
-            GISD_STATUS_OK)
-      << gisd_last_error_message();
-  return SurfacePtr(raw);
-}
-
 }  // namespace gisd_test

@@ -1,14 +1,15 @@
 // Shared pieces of the C++ tests: an OpenMesh mesh type, conversion to the flat arrays the
-// C API takes, generated test meshes, CGAL data paths, and RAII owners of gisd handles.
+// C API takes, generated test meshes and CGAL data paths. gisd itself comes through gisd.hpp
+// (with its OpenMesh adapter), which also owns the handles of the C API tests.
 #pragma once
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 
-#include <gisd.h>
+#define GISD_WITH_OPENMESH
+#include <gisd.hpp>
 
 #include <cstdint>
-#include <memory>
 #include <string>
 #include <vector>
 
@@ -53,18 +54,5 @@ Mesh read_mesh(const std::string &path);
 // Path of a file of CGAL's data set, e.g. cgal_data("meshes/elephant.off"). The folder
 // comes from the GISD_CGAL_DATA environment variable (set by ctest).
 std::string cgal_data(const std::string &relative);
-
-struct SurfaceDeleter {
-  void operator()(gisd_surface *s) const { gisd_surface_free(s); }
-};
-struct AnalysisDeleter {
-  void operator()(gisd_analysis *a) const { gisd_analysis_free(a); }
-};
-using SurfacePtr = std::unique_ptr<gisd_surface, SurfaceDeleter>;
-using AnalysisPtr = std::unique_ptr<gisd_analysis, AnalysisDeleter>;
-
-// The gisd surface of `mesh` through gisd_surface_from_mesh; a failure is reported as a
-// non-fatal test failure with the library's message (and the result is then null).
-SurfacePtr surface_of(const MeshArrays &mesh);
 
 }  // namespace gisd_test

@@ -14,7 +14,6 @@
  * or in CMake with find_package(gisd) and target_link_libraries(... gisd::gisd).
  */
 #include <gisd.h>
-
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -53,10 +52,10 @@ static enum ply_type ply_type_of(const char *s) {
   static const struct {
     const char *name;
     enum ply_type type;
-  } names[] = {{"char", T_I8},    {"int8", T_I8},     {"uchar", T_U8},   {"uint8", T_U8},
-               {"short", T_I16},  {"int16", T_I16},   {"ushort", T_U16}, {"uint16", T_U16},
-               {"int", T_I32},    {"int32", T_I32},   {"uint", T_U32},   {"uint32", T_U32},
-               {"float", T_F32},  {"float32", T_F32}, {"double", T_F64}, {"float64", T_F64}};
+  } names[] = {{"char", T_I8},   {"int8", T_I8},     {"uchar", T_U8},   {"uint8", T_U8},
+               {"short", T_I16}, {"int16", T_I16},   {"ushort", T_U16}, {"uint16", T_U16},
+               {"int", T_I32},   {"int32", T_I32},   {"uint", T_U32},   {"uint32", T_U32},
+               {"float", T_F32}, {"float32", T_F32}, {"double", T_F64}, {"float64", T_F64}};
   size_t i;
   for (i = 0; i < sizeof names / sizeof names[0]; ++i) {
     if (strcmp(s, names[i].name) == 0) return names[i].type;
@@ -88,16 +87,30 @@ static int ply_read(FILE *f, enum ply_format format, enum ply_type t, double *ou
       }
     }
   }
-  switch (t) {
-    case T_I8: { int8_t v; memcpy(&v, b, 1); *out = v; break; }
-    case T_U8: { uint8_t v; memcpy(&v, b, 1); *out = v; break; }
-    case T_I16: { int16_t v; memcpy(&v, b, 2); *out = v; break; }
-    case T_U16: { uint16_t v; memcpy(&v, b, 2); *out = v; break; }
-    case T_I32: { int32_t v; memcpy(&v, b, 4); *out = v; break; }
-    case T_U32: { uint32_t v; memcpy(&v, b, 4); *out = v; break; }
-    case T_F32: { float v; memcpy(&v, b, 4); *out = v; break; }
-    case T_F64: { double v; memcpy(&v, b, 8); *out = v; break; }
-    default: return 0;
+  {
+    /* Type punning through a union is well defined in C99; memcpy fills it from the bytes. */
+    union {
+      int8_t i8;
+      uint8_t u8;
+      int16_t i16;
+      uint16_t u16;
+      int32_t i32;
+      uint32_t u32;
+      float f32;
+      double f64;
+    } v;
+    memcpy(&v, b, size);
+    switch (t) {
+      case T_I8: *out = v.i8; break;
+      case T_U8: *out = v.u8; break;
+      case T_I16: *out = v.i16; break;
+      case T_U16: *out = v.u16; break;
+      case T_I32: *out = v.i32; break;
+      case T_U32: *out = v.u32; break;
+      case T_F32: *out = v.f32; break;
+      case T_F64: *out = v.f64; break;
+      default: return 0;
+    }
   }
   return 1;
 }
@@ -197,10 +210,14 @@ static int read_ply(const char *path, struct mesh *m) {
       read_ok = read_body(f, format, elements, n_elements, m);
       break;
     } else if (strcmp(word, "format") == 0 && sscanf(line, "%*s %63s", a) == 1) {
-      if (strcmp(a, "ascii") == 0) format = PLY_ASCII;
-      else if (strcmp(a, "binary_little_endian") == 0) format = PLY_BINARY_LE;
-      else if (strcmp(a, "binary_big_endian") == 0) format = PLY_BINARY_BE;
-      else goto bad;
+      if (strcmp(a, "ascii") == 0)
+        format = PLY_ASCII;
+      else if (strcmp(a, "binary_little_endian") == 0)
+        format = PLY_BINARY_LE;
+      else if (strcmp(a, "binary_big_endian") == 0)
+        format = PLY_BINARY_BE;
+      else
+        goto bad;
     } else if (strcmp(word, "element") == 0) {
       unsigned long n;
       if (n_elements == 16 || sscanf(line, "%*s %63s %lu", a, &n) != 2) goto bad;
@@ -283,11 +300,12 @@ static void print_features(const gisd_analysis *analysis) {
   }
   for (i = 0; i < n_v; ++i) ++kinds[v[i].kind];
   for (i = 0; i < n_e; ++i) length += e[i].length;
-  printf("feature graph: %lu vertices (%lu crossings, %lu dead ends, %lu peaks), %lu edges, "
-         "total length %g\n",
-         (unsigned long)n_v, (unsigned long)kinds[GISD_FEATURE_KIND_CROSSING],
-         (unsigned long)kinds[GISD_FEATURE_KIND_DEAD_END],
-         (unsigned long)kinds[GISD_FEATURE_KIND_PEAK], (unsigned long)n_e, length);
+  printf(
+      "feature graph: %lu vertices (%lu crossings, %lu dead ends, %lu peaks), %lu edges, "
+      "total length %g\n",
+      (unsigned long)n_v, (unsigned long)kinds[GISD_FEATURE_KIND_CROSSING],
+      (unsigned long)kinds[GISD_FEATURE_KIND_DEAD_END],
+      (unsigned long)kinds[GISD_FEATURE_KIND_PEAK], (unsigned long)n_e, length);
   for (i = 0; i < n_e && i < 10; ++i) {
     printf("  edge %lu: %u -> %u, length %g, geodesic curvature %g, %lu polyline points\n",
            (unsigned long)i, e[i].from, e[i].to, e[i].length, e[i].curvature,
@@ -323,8 +341,7 @@ int main(int argc, char **argv) {
          (unsigned long)m.n_vertices, (unsigned long)m.n_triangles, presets[preset]);
 
   if (!(m.n_triangles
-            ? ok(gisd_surface_from_mesh(m.xyz, m.n_vertices, m.triangles, m.n_triangles,
-                                        &surface),
+            ? ok(gisd_surface_from_mesh(m.xyz, m.n_vertices, m.triangles, m.n_triangles, &surface),
                  "gisd_surface_from_mesh")
             : ok(gisd_surface_from_points(m.xyz, m.normals, m.n_vertices, &surface),
                  "gisd_surface_from_points")) ||

@@ -26,8 +26,6 @@
 #ifndef GISD_HPP
 #define GISD_HPP
 
-#include "gisd.h"
-
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -38,6 +36,8 @@
 #include <type_traits>
 #include <utility>
 #include <vector>
+
+#include "gisd.h"
 
 #ifdef GISD_WITH_OPENMESH
 #include <OpenMesh/Core/Mesh/TriMeshT.hh>
@@ -64,8 +64,7 @@ inline std::string version() { return gisd_version(); }
 /** What every failing call throws: the status and the library's message. */
 class Error : public std::runtime_error {
  public:
-  Error(Status status, const std::string &message)
-      : std::runtime_error(message), status_(status) {}
+  Error(Status status, const std::string &message) : std::runtime_error(message), status_(status) {}
 
   /** The C status of the failed call (never GISD_STATUS_OK). */
   Status status() const noexcept { return status_; }
@@ -239,7 +238,9 @@ class Analysis {
   }
 
   /** Runs every stage up to `until` that has not run yet (gisd_analysis_run). */
-  void run(Stage until) { detail::check(gisd_analysis_run(handle_.get(), until, nullptr, nullptr)); }
+  void run(Stage until) {
+    detail::check(gisd_analysis_run(handle_.get(), until, nullptr, nullptr));
+  }
 
   /** As run(until), reporting progress to `progress(Stage stage, double fraction)`, called
    *  on this thread. It returns void (never cancels) or something convertible to bool:

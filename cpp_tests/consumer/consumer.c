@@ -1,7 +1,6 @@
 /* An installed gisd used from C: the header and library versions agree, and the curvature of
  * a sampled unit sphere is 1. Prints "consumer: ok" and exits 0 on success. */
 #include <gisd.h>
-
 #include <math.h>
 #include <stdio.h>
 #include <string.h>

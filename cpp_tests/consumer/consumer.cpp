@@ -1,9 +1,8 @@
 // An installed gisd used from C++ through gisd.hpp: RAII handles, spans and exceptions.
 // Prints "consumer: ok" and exits 0 on success.
-#include <gisd.hpp>
-
 #include <cmath>
 #include <cstdio>
+#include <gisd.hpp>
 #include <vector>
 
 int main() {
@@ -11,7 +10,8 @@ int main() {
   for (int i = 0; i < 4000; ++i) {
     const double z = 1.0 - 2.0 * (i + 0.5) / 4000.0;
     const double r = std::sqrt(1.0 - z * z);
-    xyz.insert(xyz.end(), {r * std::cos(2.399963229728653 * i), r * std::sin(2.399963229728653 * i), z});
+    xyz.insert(xyz.end(),
+               {r * std::cos(2.399963229728653 * i), r * std::sin(2.399963229728653 * i), z});
   }
   try {
     gisd::Analysis analysis(gisd::Surface::from_points(xyz, xyz));

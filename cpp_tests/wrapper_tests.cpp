@@ -1,0 +1,116 @@
+// gisd.hpp, the C++ layer: errors become gisd::Error with the C status and the library's
+// message, progress callables cancel and their exceptions come back out of run(), handles
+// move, and the views agree with the C arrays they wrap.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "test_support.hpp"
+
+using namespace gisd_test;
+
+namespace {
+
+// Runs `f`, which must throw gisd::Error; returns it.
+template <class F>
+gisd::Error error_of(F &&f) {
+  try {
+    f();
+  } catch (const gisd::Error &e) {
+    return e;
+  }
+  ADD_FAILURE() << "no gisd::Error thrown";
+  return gisd::Error(GISD_STATUS_OK, "");
+}
+
+}  // namespace
+
+TEST(Wrapper, ErrorsCarryStatusAndMessage) {
+  std::vector<double> xyz = to_arrays(icosphere(1)).xyz;
+  xyz[4] = std::numeric_limits<double>::quiet_NaN();
+  const gisd::Error nan = error_of([&] { gisd::Surface::from_points(xyz); });
+  EXPECT_EQ(nan.status(), GISD_STATUS_INVALID_GEOMETRY);
+  EXPECT_NE(std::string(nan.what()).find("gisd_surface_from_points"), std::string::npos)
+      << nan.what();
+
+  const gisd::Error shape = error_of([] { gisd::Surface::from_points(std::vector<double>(10)); });
+  EXPECT_EQ(shape.status(), GISD_STATUS_INVALID_ARGUMENT);
+
+  const gisd::Error preset = error_of([] { gisd::default_params(static_cast<gisd::Preset>(9)); });
+  EXPECT_EQ(preset.status(), GISD_STATUS_INVALID_ARGUMENT);
+
+  gisd::Params params = gisd::default_params();
+  params.scale = -1.0;
+  const gisd::Surface sphere = gisd::surface_from_openmesh(icosphere(2));
+  const gisd::Error scale = error_of([&] { gisd::Analysis(sphere, params); });
+  EXPECT_NE(std::string(scale.what()).find("scale"), std::string::npos) << scale.what();
+
+  gisd::Analysis analysis(sphere);
+  const gisd::Error early = error_of([&] { analysis.vertex_curvature(); });
+  EXPECT_EQ(early.status(), GISD_STATUS_NOT_READY);
+  EXPECT_EQ(error_of([&] { analysis.stage_time(GISD_STAGE_SAMPLES); }).status(),
+            GISD_STATUS_NOT_READY);
+}
+
+TEST(Wrapper, ProgressCallablesCancelAndRethrow) {
+  const gisd::Surface sphere = gisd::surface_from_openmesh(icosphere(3));
+  gisd::Analysis analysis(sphere);
+  int calls = 0;
+  const gisd::Error cancelled = error_of([&] {
+    analysis.run(GISD_STAGE_CURVATURE, [&](gisd::Stage stage, double) {
+      ++calls;
+      return stage == GISD_STAGE_CURVATURE;
+    });
+  });
+  EXPECT_EQ(cancelled.status(), GISD_STATUS_CANCELLED);
+  EXPECT_GT(calls, 0);
+  // The samples stage finished before the cancellation.
+  EXPECT_GT(analysis.sample_count(), 0u);
+
+  struct Stop {};
+  EXPECT_THROW(
+      analysis.run(GISD_STAGE_CURVATURE, [](gisd::Stage, double) -> bool { throw Stop{}; }), Stop);
+  EXPECT_EQ(error_of([&] { analysis.vertex_curvature(); }).status(), GISD_STATUS_NOT_READY);
+
+  double last = -1.0;
+  analysis.run(GISD_STAGE_CURVATURE, [&](gisd::Stage, double fraction) { last = fraction; });
+  EXPECT_EQ(last, 1.0);
+  EXPECT_EQ(analysis.vertex_curvature().size(), sphere.vertex_count());
+}
+
+TEST(Wrapper, MovedAnalysisKeepsItsViews) {
+  gisd::Analysis first(gisd::surface_from_openmesh(icosphere(2)));
+  first.run(GISD_STAGE_CURVATURE);
+  const gisd::Span<const gisd::Curvature> view = first.vertex_curvature();
+  const gisd::Analysis second = std::move(first);
+  EXPECT_EQ(first.get(), nullptr);  // NOLINT(bugprone-use-after-move): documented state
+  EXPECT_EQ(second.vertex_curvature().data(), view.data());
+  EXPECT_THROW(view.at(view.size()), std::out_of_range);
+  EXPECT_THROW(view.subspan(1, view.size()), std::out_of_range);
+  EXPECT_EQ(view.subspan(1, view.size() - 1).size(), view.size() - 1);
+}
+
+TEST(Wrapper, PolylinesJoinTheirEdgesVertices) {
+  gisd::Analysis analysis(gisd::surface_from_openmesh(read_mesh(cgal_data("meshes/fandisk.off"))));
+  analysis.run(GISD_STAGE_FEATURES);
+  const gisd::Span<const gisd::FeatureVertex> vertices = analysis.feature_vertices();
+  const gisd::Span<const gisd::FeatureEdge> edges = analysis.feature_edges();
+  ASSERT_FALSE(edges.empty()) << "fandisk has crease lines";
+  std::size_t points = 0;
+  for (const gisd::FeatureEdge &e : edges) {
+    const gisd::Points line = analysis.polyline(e);
+    ASSERT_GE(line.size(), 2u);
+    points += line.size();
+    for (int k = 0; k < 3; ++k) {
+      // The polyline starts and ends exactly at the vertices (copied, not recomputed).
+      EXPECT_EQ(line[0][k], vertices.at(e.from).position[k]);
+      EXPECT_EQ(line[line.size() - 1][k], vertices.at(e.to).position[k]);
+    }
+  }
+  EXPECT_EQ(points, analysis.feature_polylines().size());
+}
