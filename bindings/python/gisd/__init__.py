@@ -156,36 +156,26 @@ _PARAM_TYPES = {
 _PARAM_NAMES = list(_PARAM_TYPES)
 
 
-def _preset(preset):
-    """A :class:`Preset` from a Preset, its value or its name (case-insensitive)."""
-    if isinstance(preset, str):
-        try:
-            return Preset[preset.upper()]
-        except KeyError:
-            raise InvalidArgument(
-                f"unknown preset {preset!r} (expected one of "
-                f"{', '.join(p.name.lower() for p in Preset)})"
-            ) from None
+def _member(kind, value):
+    """The member of the IntEnum ``kind`` given as a member, its value or its name
+    (case-insensitive); :class:`InvalidArgument` otherwise."""
     try:
-        return Preset(preset)
-    except ValueError:
-        raise InvalidArgument(f"unknown preset {preset!r}") from None
+        return kind[value.upper()] if isinstance(value, str) else kind(value)
+    except (KeyError, ValueError):
+        names = ", ".join(m.name.lower() for m in kind)
+        raise InvalidArgument(
+            f"unknown {kind.__name__.lower()} {value!r} (expected one of {names})"
+        ) from None
+
+
+def _preset(preset):
+    """A :class:`Preset` from a Preset, its value or its name."""
+    return _member(Preset, preset)
 
 
 def _stage(stage):
-    """A :class:`Stage` from a Stage, its value or its name (case-insensitive)."""
-    if isinstance(stage, str):
-        try:
-            return Stage[stage.upper()]
-        except KeyError:
-            raise InvalidArgument(
-                f"unknown stage {stage!r} (expected one of "
-                f"{', '.join(s.name.lower() for s in Stage)})"
-            ) from None
-    try:
-        return Stage(stage)
-    except ValueError:
-        raise InvalidArgument(f"unknown stage {stage!r}") from None
+    """A :class:`Stage` from a Stage, its value or its name."""
+    return _member(Stage, stage)
 
 
 def _make_params(preset, overrides):
