@@ -166,7 +166,8 @@ pub unsafe extern "C" fn gisd_analysis_new(
 ///
 /// - `progress_or_null`: NULL, or a callback receiving progress (see `gisd_progress_fn`);
 ///   a non-zero return cancels.
-/// - `user_data`: passed unchanged to the callback.
+/// - `user_data`: passed unchanged to the callback. gisd keeps neither it nor the callback
+///   once the call returns.
 ///
 /// Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `analysis`, an invalid handle, an unknown
 /// `until`, or a stage this version does not implement (currently every stage after
