@@ -9,10 +9,24 @@
 #   <prefix>/lib/pkgconfig/gisd.pc
 #
 # Both package files locate the prefix relative to themselves, so the installed tree can be
-# moved (or installed with `cmake --install build --prefix DIR`).
+# moved (or installed with `cmake --install build --prefix DIR`). GISD_INSTALL (default ON
+# for a top-level build, OFF under add_subdirectory) turns the rules off.
 #
 # Needs GISD_VERSION, GISD_SONAME, GISD_VERSION_COMPATIBILITY (GisdVersion.cmake) and
 # GISD_SHARED_LIBRARY, GISD_STATIC_LIBRARY, GISD_INCLUDE_DIR (GisdRust.cmake).
+
+# Off by default when gisd is a subproject (add_subdirectory), so that the parent's install
+# does not carry gisd unless asked to.
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(_gisd_top_level ON)
+else()
+  set(_gisd_top_level OFF)
+endif()
+option(GISD_INSTALL "Generate gisd's install rules" ${_gisd_top_level})
+unset(_gisd_top_level)
+if(NOT GISD_INSTALL)
+  return()
+endif()
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)

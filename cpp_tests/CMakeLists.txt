@@ -82,34 +82,28 @@ add_test(NAME header_gisd_hpp_cxx17
 # `cmake --install` into a temporary prefix, then an out-of-tree consumer built against it
 # with find_package(gisd) and with pkg-config (see install_test.cmake). Its PLY inputs: two of
 # CGAL's (an ASCII mesh, an ASCII point cloud) and a binary scene from the gisd tool.
-find_program(GISD_PKG_CONFIG NAMES pkg-config pkgconf REQUIRED)
-find_program(GISD_READELF NAMES readelf REQUIRED)
-set(_scene "${CMAKE_CURRENT_BINARY_DIR}/relief-rigid.ply")
-add_test(NAME scene_ply
-  COMMAND "${GISD_RUST_LIBRARY_DIR}/gisd" --quiet scene relief-rigid --vertices 20000
-          -o "${_scene}" --gt "${CMAKE_CURRENT_BINARY_DIR}/relief-rigid.gt.json")
-set_tests_properties(scene_ply PROPERTIES FIXTURES_SETUP scene_ply)
-string(REGEX MATCH "^([0-9]+)\\.([0-9]+)" _ "${GISD_VERSION}")
-if(CMAKE_MATCH_1 EQUAL 0)
-  math(EXPR _next "${CMAKE_MATCH_2} + 1")
-  set(_incompatible "0.${_next}")
-else()
-  math(EXPR _next "${CMAKE_MATCH_1} + 1")
-  set(_incompatible "${_next}.0")
+if(GISD_INSTALL)
+  find_program(GISD_PKG_CONFIG NAMES pkg-config pkgconf REQUIRED)
+  find_program(GISD_READELF NAMES readelf REQUIRED)
+  set(_scene "${CMAKE_CURRENT_BINARY_DIR}/relief-rigid.ply")
+  add_test(NAME scene_ply
+    COMMAND "${GISD_RUST_LIBRARY_DIR}/gisd" --quiet scene relief-rigid --vertices 20000
+            -o "${_scene}" --gt "${CMAKE_CURRENT_BINARY_DIR}/relief-rigid.gt.json")
+  set_tests_properties(scene_ply PROPERTIES FIXTURES_SETUP scene_ply)
+  add_test(NAME install_and_consume
+    COMMAND "${CMAKE_COMMAND}"
+      -D "BUILD_DIR=${PROJECT_BINARY_DIR}"
+      -D "SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+      -D "WORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test"
+      -D "VERSION=${GISD_VERSION}"
+      -D "SONAME=${GISD_SONAME}"
+      -D "INCOMPATIBLE_VERSION=${GISD_NEXT_ABI_VERSION}"
+      -D "C_COMPILER=${CMAKE_C_COMPILER}"
+      -D "CXX_COMPILER=${CMAKE_CXX_COMPILER}"
+      -D "PKG_CONFIG=${GISD_PKG_CONFIG}"
+      -D "READELF=${GISD_READELF}"
+      -D "PLY_FILES=${GISD_CGAL_DATA_DIR}/meshes/sphere.ply;${GISD_CGAL_DATA_DIR}/meshes/b9.ply;${_scene}"
+      -P "${CMAKE_CURRENT_SOURCE_DIR}/install_test.cmake")
+  set_tests_properties(install_and_consume PROPERTIES
+    FIXTURES_REQUIRED "cgal_data;scene_ply" TIMEOUT 600)
 endif()
-add_test(NAME install_and_consume
-  COMMAND "${CMAKE_COMMAND}"
-    -D "BUILD_DIR=${PROJECT_BINARY_DIR}"
-    -D "SOURCE_DIR=${PROJECT_SOURCE_DIR}"
-    -D "WORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test"
-    -D "VERSION=${GISD_VERSION}"
-    -D "SONAME=${GISD_SONAME}"
-    -D "INCOMPATIBLE_VERSION=${_incompatible}"
-    -D "C_COMPILER=${CMAKE_C_COMPILER}"
-    -D "CXX_COMPILER=${CMAKE_CXX_COMPILER}"
-    -D "PKG_CONFIG=${GISD_PKG_CONFIG}"
-    -D "READELF=${GISD_READELF}"
-    -D "PLY_FILES=${GISD_CGAL_DATA_DIR}/meshes/sphere.ply;${GISD_CGAL_DATA_DIR}/meshes/b9.ply;${_scene}"
-    -P "${CMAKE_CURRENT_SOURCE_DIR}/install_test.cmake")
-set_tests_properties(install_and_consume PROPERTIES
-  FIXTURES_REQUIRED "cgal_data;scene_ply" TIMEOUT 600)
