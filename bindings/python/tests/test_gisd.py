@@ -229,6 +229,20 @@ def test_results_do_not_depend_on_the_thread_count(torus_mesh):
     assert np.array_equal(one.vertex_curvature, two.vertex_curvature)
 
 
+def test_analyses_run_in_parallel_python_threads(torus_mesh):
+    # The library runs without the GIL: two analyses on two Python threads at once give
+    # what one gives alone.
+    from concurrent.futures import ThreadPoolExecutor
+
+    def curvature_k1(_):
+        return gisd.Analysis(*torus_mesh[:2], threads=1).run("curvature").vertex_curvature.k1
+
+    alone = curvature_k1(None)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        for k1 in pool.map(curvature_k1, range(2)):
+            assert np.array_equal(k1, alone)
+
+
 def test_views_are_read_only_and_keep_the_analysis_alive():
     unit = fibonacci_sphere(2000)
     analysis = gisd.Analysis(unit, normals=unit).run("curvature")
