@@ -188,7 +188,7 @@ static int read_body(FILE *f, enum ply_format format, const struct ply_element *
   return 1;
 }
 
-/* Reads `path` into `m`; prints the reason and returns 0 on failure. */
+/* Reads `path` into `m`; prints the reason and returns 0 (with `m` empty) on failure. */
 static int read_ply(const char *path, struct mesh *m) {
   char line[512], word[64], a[64], b[64], c[64];
   struct ply_element *elements = NULL;
@@ -244,7 +244,13 @@ static int read_ply(const char *path, struct mesh *m) {
     }
   }
 bad:
-  if (!read_ok) fprintf(stderr, "%s: not a PLY file this reader understands, or truncated\n", path);
+  if (!read_ok) {
+    fprintf(stderr, "%s: not a PLY file this reader understands, or truncated\n", path);
+    free(m->xyz);
+    free(m->normals);
+    free(m->triangles);
+    memset(m, 0, sizeof *m);
+  }
   free(elements);
   fclose(f);
   return read_ok;
