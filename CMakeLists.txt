@@ -28,3 +28,9 @@ if(GISD_BUILD_TESTS)
   enable_testing()
   add_subdirectory(cpp_tests)
 endif()
+
+option(GISD_BUILD_MESHLAB_PLUGIN
+  "Build the MeshLab 2020.09 filter plugin (needs scripts/meshlab-setup.sh)" OFF)
+if(GISD_BUILD_MESHLAB_PLUGIN)
+  add_subdirectory(meshlab_plugin)
+endif()

@@ -87,7 +87,9 @@ cargo test --release
 finish_section
 
 section "CMake configure and build ($build)"
+bash scripts/meshlab-setup.sh "$build/meshlab-source"
 cmake -S "$repo" -B "$build" -DCMAKE_BUILD_TYPE=Release -DGISD_BUILD_TESTS=ON \
+    -DGISD_BUILD_MESHLAB_PLUGIN=ON \
     -DGISD_CGAL_DATA_DIR="$repo/data/cgal"
 cmake --build "$build" -j "$jobs"
 finish_section
