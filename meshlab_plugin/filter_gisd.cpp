@@ -184,14 +184,18 @@ bool FilterGisdPlugin::applyFilter(QAction *action, MeshDocument &md,
   bool ok = false;
   // Nothing may escape into MeshLab: gisd itself never throws, but std::vector may.
   try {
-    MeshModel &m = *md.mm();
-    switch (ID(action)) {
-      case FP_CURVATURE:
-        ok = applyCurvature(m, parameters, cb);
-        break;
-      case FP_FEATURE_LINES:
-        ok = applyFeatureLines(m, parameters, cb);
-        break;
+    MeshModel *m = md.mm();
+    if (m == nullptr) {
+      errorMessage = "gisd: no current mesh";
+    } else {
+      switch (ID(action)) {
+        case FP_CURVATURE:
+          ok = applyCurvature(*m, parameters, cb);
+          break;
+        case FP_FEATURE_LINES:
+          ok = applyFeatureLines(*m, parameters, cb);
+          break;
+      }
     }
   } catch (const std::exception &e) {
     errorMessage = QString("gisd: %1").arg(e.what());

@@ -8,7 +8,9 @@
 
 class GisdMeshAnalysis;
 
-/// The plugin: one QAction per filter, identified by `FilterId`.
+/// The plugin: one QAction per filter, identified by `FilterId`. A filter is its id, its case
+/// in each of the switches below, and an apply function that runs GisdMeshAnalysis up to the
+/// stage it needs and writes the results into the mesh.
 class FilterGisdPlugin : public QObject, public MeshFilterInterface {
   Q_OBJECT
   MESHLAB_PLUGIN_IID_EXPORTER(MESH_FILTER_INTERFACE_IID)

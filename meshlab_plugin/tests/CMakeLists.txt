@@ -15,12 +15,17 @@ set(_cgal_mesh "${GISD_CGAL_DATA_DIR}/meshes/fandisk_large.off")
 # elephant: an organic shape for the intrinsic preset's Gaussian-curvature peaks.
 set(_cgal_organic "${GISD_CGAL_DATA_DIR}/meshes/elephant.off")
 set(_scene "${_out}/relief-rigid.ply")
+set(_scene_points "${_out}/relief-rigid-points.ply")
 
-# The generated scene, by the gisd CLI that cargo builds with the tests (gisd_cargo).
+# The generated scenes (a mesh and a point cloud), by the gisd CLI that cargo builds with the
+# tests (gisd_cargo).
 add_test(NAME meshlab_scene
   COMMAND "${GISD_RUST_LIBRARY_DIR}/gisd" --quiet scene relief-rigid
           -o "${_scene}" --gt "${_out}/relief-rigid.gt.json")
-set_tests_properties(meshlab_scene PROPERTIES FIXTURES_SETUP meshlab_scene)
+add_test(NAME meshlab_scene_points
+  COMMAND "${GISD_RUST_LIBRARY_DIR}/gisd" --quiet scene relief-rigid-points
+          -o "${_scene_points}" --gt "${_out}/relief-rigid-points.gt.json")
+set_tests_properties(meshlab_scene meshlab_scene_points PROPERTIES FIXTURES_SETUP meshlab_scene)
 
 # name, input, script, fixtures, check arguments (after "gisd_meshlab_check MODE OUT.ply")
 function(gisd_meshlab_test name input script fixture)
@@ -46,6 +51,8 @@ gisd_meshlab_test(meshlab_features_cgal "${_cgal_mesh}" feature-lines.mlx cgal_d
   features)
 gisd_meshlab_test(meshlab_curvature_scene "${_scene}" curvature-crease.mlx meshlab_scene
   curvature crease --preset isometric --seed 7)
+gisd_meshlab_test(meshlab_curvature_points "${_scene_points}" curvature.mlx meshlab_scene
+  curvature k1)
 gisd_meshlab_test(meshlab_features_scene "${_scene}" feature-lines.mlx meshlab_scene
   features)
 gisd_meshlab_test(meshlab_peaks_cgal "${_cgal_organic}" feature-peaks.mlx cgal_data

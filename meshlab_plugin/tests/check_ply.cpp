@@ -1,6 +1,6 @@
 // Checks a PLY written by meshlabserver after one of gisd's filters against gisd's C API run
-// on the same mesh (the PLY's own float coordinates and triangles, which is exactly what the
-// plugin handed to gisd):
+// on the same mesh (the PLY's own float coordinates, triangles and normals, which is exactly
+// what the plugin handed to gisd):
 //
 //   gisd_meshlab_check curvature OUT.ply QUALITY [OPTIONS]   QUALITY: k1, k2, gaussian, crease
 //   gisd_meshlab_check features OUT.ply [OPTIONS]
@@ -162,13 +162,36 @@ std::vector<double> positions(const PlyMesh &mesh) {
   return xyz;
 }
 
-/// gisd's analysis of the PLY's mesh, run up to `until` with the filter's parameters.
+/// The PLY's normals when every vertex has a finite non-zero one (the plugin's rule for point
+/// clouds), else none.
+std::vector<double> usableNormals(const PlyMesh &mesh) {
+  if (!mesh.vertex.count("nx")) return {};
+  const auto &x = mesh.property("nx"), &y = mesh.property("ny"), &z = mesh.property("nz");
+  std::vector<double> normals;
+  normals.reserve(3 * mesh.vertexCount);
+  for (size_t i = 0; i < mesh.vertexCount; ++i) {
+    const double squared = x[i] * x[i] + y[i] * y[i] + z[i] * z[i];
+    if (!std::isfinite(squared) || squared == 0.0) return {};
+    normals.insert(normals.end(), {x[i], y[i], z[i]});
+  }
+  return normals;
+}
+
+/// gisd's analysis of the PLY's mesh (or point cloud, when it has no faces), run up to
+/// `until` with the filter's parameters.
 Analysis analyse(const PlyMesh &mesh, const Options &options, gisd_stage until) {
   const std::vector<double> xyz = positions(mesh);
   gisd_surface *surface = nullptr;
-  check(gisd_surface_from_mesh(xyz.data(), mesh.vertexCount, mesh.triangles.data(),
-                               mesh.triangles.size() / 3, &surface),
-        "gisd_surface_from_mesh");
+  if (mesh.triangles.empty()) {
+    const std::vector<double> normals = usableNormals(mesh);
+    check(gisd_surface_from_points(xyz.data(), normals.empty() ? nullptr : normals.data(),
+                                   mesh.vertexCount, &surface),
+          "gisd_surface_from_points");
+  } else {
+    check(gisd_surface_from_mesh(xyz.data(), mesh.vertexCount, mesh.triangles.data(),
+                                 mesh.triangles.size() / 3, &surface),
+          "gisd_surface_from_mesh");
+  }
   gisd_params params;
   check(gisd_params_default(options.preset, &params), "gisd_params_default");
   params.scale = options.scale;

@@ -20,7 +20,7 @@ shift 4
 rm -f "$output"
 log="$output.log"
 status=0
-xvfb-run -a "$meshlabserver" -i "$input" -o "$output" -m vc vq vf -s "$script" > "$log" 2>&1 ||
+xvfb-run -a "$meshlabserver" -i "$input" -o "$output" -m vc vq vf vn -s "$script" > "$log" 2>&1 ||
     status=$?
 # meshlabserver prints progress without newlines; show the log's lines, one per line.
 tr '\r' '\n' < "$log" | grep -v '^$' | tail -n 15
