@@ -5,8 +5,9 @@
 #   bash meshlab_plugin/private-meshlab.sh TREE PLUGIN.so...
 #   TREE/bin/meshlab           (or TREE/bin/meshlabserver)
 #
-# MeshLab 2020.09 has no plugin search path setting: it loads the plugins of
-# ../lib/<multiarch>/meshlab/plugins seen from the real path of its executable. So the
+# MeshLab 2020.09 has no plugin search path setting: Debian's build (its patch
+# 22_find-plugins) loads the plugins of ../lib/<multiarch>/meshlab/plugins seen from the real
+# path of its executable (qApp->applicationDirPath()). So the
 # executables are copied (a symlink would resolve to /usr/bin), libmeshlab-common.so and every
 # system plugin are symlinked, and the given plugins are symlinked next to them (a rebuilt
 # plugin is picked up without running this again). Idempotent.

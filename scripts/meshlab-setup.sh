@@ -6,7 +6,8 @@
 # 1. installs the Debian packages it needs when any is missing (MeshLab 2020.09 itself, Qt 5,
 #    GLEW, Eigen, Xvfb, dpkg-dev), as root or through sudo;
 # 2. makes apt know Debian's source packages when it does not yet: the system's deb822
-#    entry (/etc/apt/sources.list.d/debian.sources) is copied with `Types: deb-src`;
+#    entry (/etc/apt/sources.list.d/debian.sources) is copied with `Types: deb-src` (or the
+#    `deb` lines of a one-line /etc/apt/sources.list as `deb-src` lines);
 # 3. unpacks Debian's meshlab source package into DEST (default: build/meshlab-source in the
 #    repository, which git ignores): Debian ships MeshLab's program and libmeshlab-common.so
 #    but not its headers, which the plugin compiles against.
@@ -57,13 +58,20 @@ have_deb_src() {
 }
 need_update=$((${#missing[@]} > 0))
 if ! have_deb_src; then
-    if [[ ! -f "$sources_list" ]]; then
-        echo "meshlab-setup: no deb-src entry and no $sources_list to derive one from;" \
-            "add a deb-src line for Debian's main archive to apt's sources" >&2
+    if [[ -f "$sources_list" ]]; then
+        echo "meshlab-setup: adding $deb_src_list (a copy of $sources_list with Types: deb-src)"
+        sed -E 's/^Types:.*/Types: deb-src/' "$sources_list" |
+            as_root tee "$deb_src_list" > /dev/null
+    elif grep -qsE '^deb[[:space:]]' /etc/apt/sources.list; then
+        echo "meshlab-setup: adding ${deb_src_list%.sources}.list (the deb lines of" \
+            "/etc/apt/sources.list as deb-src)"
+        sed -nE 's/^deb([[:space:]])/deb-src\1/p' /etc/apt/sources.list |
+            as_root tee "${deb_src_list%.sources}.list" > /dev/null
+    else
+        echo "meshlab-setup: no deb-src entry and no apt source to derive one from;" \
+            "add a deb-src entry for Debian's main archive to apt's sources" >&2
         exit 1
     fi
-    echo "meshlab-setup: adding $deb_src_list (a copy of $sources_list with Types: deb-src)"
-    sed -E 's/^Types:.*/Types: deb-src/' "$sources_list" | as_root tee "$deb_src_list" > /dev/null
     need_update=1
 fi
 if ! apt-cache showsrc meshlab 2> /dev/null | grep -q '^Package: meshlab'; then
