@@ -14,6 +14,7 @@ set(_out "${CMAKE_CURRENT_BINARY_DIR}")
 set(_cgal_mesh "${GISD_CGAL_DATA_DIR}/meshes/fandisk_large.off")
 # elephant: an organic shape for the intrinsic preset's Gaussian-curvature peaks.
 set(_cgal_organic "${GISD_CGAL_DATA_DIR}/meshes/elephant.off")
+# relief-rigid: creases resolved at ε = 0.004 (what `gisd scene` prints), used by its scripts.
 set(_scene "${_out}/relief-rigid.ply")
 set(_scene_points "${_out}/relief-rigid-points.ply")
 
@@ -50,11 +51,11 @@ gisd_meshlab_test(meshlab_curvature_cgal "${_cgal_mesh}" curvature.mlx cgal_data
 gisd_meshlab_test(meshlab_features_cgal "${_cgal_mesh}" feature-lines.mlx cgal_data
   features)
 gisd_meshlab_test(meshlab_curvature_scene "${_scene}" curvature-crease.mlx meshlab_scene
-  curvature crease --preset isometric --seed 7)
+  curvature crease --preset isometric --scale 0.004 --seed 7 --mls-support 2.5)
 gisd_meshlab_test(meshlab_curvature_points "${_scene_points}" curvature.mlx meshlab_scene
   curvature k1)
-gisd_meshlab_test(meshlab_features_scene "${_scene}" feature-lines.mlx meshlab_scene
-  features)
+gisd_meshlab_test(meshlab_features_scene "${_scene}" feature-lines-scene.mlx meshlab_scene
+  features --scale 0.004 --crease-seed-factor 2.5 --line-width 0.75)
 gisd_meshlab_test(meshlab_peaks_cgal "${_cgal_organic}" feature-peaks.mlx cgal_data
   features --preset intrinsic)
 

@@ -5,6 +5,8 @@
 //   gisd_meshlab_check curvature OUT.ply QUALITY [OPTIONS]   QUALITY: k1, k2, gaussian, crease
 //   gisd_meshlab_check features OUT.ply [OPTIONS]
 //   OPTIONS: --preset generalized|isometric|intrinsic  --scale E  --seed S  --line-width W
+//            --mls-support X  --crease-threshold X  --crease-seed-factor X
+//            --gaussian-threshold X   (the .mlx script's values; 0 or absent = the preset's)
 //
 // curvature: every vertex quality must equal float(field) of gisd_analysis_vertex_curvature.
 // features: the selection flags and colours must be those the filter's rule gives, recomputed
@@ -132,11 +134,15 @@ PlyMesh readPly(const std::string &path) {
   return mesh;
 }
 
+/// The filter's parameters. MeshLab's float parameters are single precision: the plugin hands
+/// gisd double(float(value)), and so does this checker.
 struct Options {
   gisd_preset preset = GISD_PRESET_GENERALIZED;
   double scale = 0.0;
   uint64_t seed = 0;
   double lineWidth = 0.5;
+  /// gisd_params fields the script overrides, with their values.
+  std::vector<std::pair<double gisd_params::*, double>> overrides;
 };
 
 struct AnalysisDeleter {
@@ -196,6 +202,7 @@ Analysis analyse(const PlyMesh &mesh, const Options &options, gisd_stage until) 
   check(gisd_params_default(options.preset, &params), "gisd_params_default");
   params.scale = options.scale;
   params.seed = options.seed;
+  for (const auto &[field, value] : options.overrides) params.*field = value;
   gisd_analysis *analysis = nullptr;
   const gisd_status status = gisd_analysis_new(surface, &params, &analysis);
   gisd_surface_free(surface);
@@ -319,6 +326,12 @@ int checkFeatures(const PlyMesh &mesh, const Options &options) {
 }
 
 Options parseOptions(int argc, char **argv, int first) {
+  const std::map<std::string, double gisd_params::*> overridable{
+      {"--mls-support", &gisd_params::mls_support},
+      {"--crease-threshold", &gisd_params::crease_threshold},
+      {"--crease-seed-factor", &gisd_params::crease_seed_factor},
+      {"--gaussian-threshold", &gisd_params::gaussian_threshold}};
+  const auto asFloat = [](const std::string &text) { return double(std::stof(text)); };
   Options options;
   for (int i = first; i < argc; i += 2) {
     if (i + 1 >= argc) throw std::invalid_argument(std::string("no value for ") + argv[i]);
@@ -331,11 +344,14 @@ Options parseOptions(int argc, char **argv, int first) {
       if (it == presets.end()) throw std::invalid_argument("unknown preset " + value);
       options.preset = it->second;
     } else if (name == "--scale") {
-      options.scale = std::stod(value);
+      options.scale = asFloat(value);
     } else if (name == "--seed") {
       options.seed = std::stoull(value);
     } else if (name == "--line-width") {
-      options.lineWidth = std::stod(value);
+      options.lineWidth = asFloat(value);
+    } else if (overridable.count(name)) {
+      if (asFloat(value) != 0.0)
+        options.overrides.emplace_back(overridable.at(name), asFloat(value));
     } else {
       throw std::invalid_argument("unknown option " + name);
     }
