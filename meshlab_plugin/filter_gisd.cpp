@@ -4,6 +4,7 @@
 #include <vcg/complex/algorithms/update/color.h>
 #include <vcg/complex/algorithms/update/selection.h>
 
+#include <algorithm>
 #include <exception>
 
 #include "feature_style.h"
@@ -50,6 +51,9 @@ void overrideField(const RichParameterList &parameters, const char *name, double
   const float value = parameters.getFloat(name);
   if (value != 0.0f) field = value;
 }
+
+/// Largest line half-width, in ε (wider bands select most of any model anyway).
+constexpr float maxLineWidth = 10.0f;
 
 vcg::Point3d toPoint(const double xyz[3]) { return vcg::Point3d(xyz[0], xyz[1], xyz[2]); }
 
@@ -174,7 +178,7 @@ void FilterGisdPlugin::initParameterSet(QAction *action, MeshModel &,
       parameters.addParam(RichFloat("lineWidth", 0.5f, "Line half-width (\xce\xb5)",
                                     "Vertices closer than this to a crease line are "
                                     "selected, in \xce\xb5; graph vertices are painted over "
-                                    "twice this radius. > 0."));
+                                    "twice this radius. In (0, 10]."));
       break;
   }
 }
@@ -296,8 +300,10 @@ bool FilterGisdPlugin::applyFeatureLines(MeshModel &m, const RichParameterList &
   overrideField(parameters, "creaseSeedFactor", params.crease_seed_factor);
   overrideField(parameters, "gaussianThreshold", params.gaussian_threshold);
   const float lineWidth = parameters.getFloat("lineWidth");
-  if (!(lineWidth > 0.0f)) {
-    errorMessage = QString("gisd: the line half-width must be > 0, not %1").arg(lineWidth);
+  if (!(lineWidth > 0.0f && lineWidth <= maxLineWidth)) {
+    errorMessage = QString("gisd: the line half-width must be in (0, %1] (in epsilon), not %2")
+                       .arg(maxLineWidth)
+                       .arg(lineWidth);
     return false;
   }
   GisdMeshAnalysis analysis;
@@ -323,7 +329,8 @@ bool FilterGisdPlugin::applyFeatureLines(MeshModel &m, const RichParameterList &
 
   const double radius = lineWidth * gisd_analysis_scale(a);
   const double markerRadius = feature_style::markerWidthFactor * radius;
-  const VertexGrid grid(m.cm, markerRadius);
+  // Cells no smaller than ε/2: a thin line must not make a segment span millions of cells.
+  const VertexGrid grid(m.cm, std::max(markerRadius, 0.5 * gisd_analysis_scale(a)));
   int selected = 0;
   // The intrinsic preset's edges join peaks along geodesics: they are not creases.
   const size_t lineCount = params.preset == GISD_PRESET_INTRINSIC ? 0 : edgeCount;
