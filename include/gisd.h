@@ -144,6 +144,39 @@ typedef enum gisd_preset {
 } gisd_preset;
 
 /**
+ * How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
+ */
+typedef enum gisd_curvature_criterion {
+  /**
+   * Curvature is not compared.
+   */
+  GISD_CURVATURE_CRITERION_IGNORE = 0,
+  /**
+   * The values are compared.
+   */
+  GISD_CURVATURE_CRITERION_VALUE = 1,
+  /**
+   * Only opposite bending is penalised.
+   */
+  GISD_CURVATURE_CRITERION_SIGN = 2,
+} gisd_curvature_criterion;
+
+/**
+ * How instance sets are scored (`gisd_params.set_score`), nᵢ = the vertex plus edge
+ * correspondences of instance i.
+ */
+typedef enum gisd_set_score {
+  /**
+   * ∏ᵢ (1 − exp(−λ nᵢ)), the paper's formula.
+   */
+  GISD_SET_SCORE_PRODUCT = 0,
+  /**
+   * Σᵢ (1 − exp(−λ nᵢ)), the expected gain.
+   */
+  GISD_SET_SCORE_SUM = 1,
+} gisd_set_score;
+
+/**
  * One analysis of one surface with one parameter set: owns the results of the stages run
  * so far. Opaque; created by `gisd_analysis_new`, freed by `gisd_analysis_free`.
  */
@@ -155,16 +188,6 @@ typedef struct gisd_analysis gisd_analysis;
  * `gisd_surface_free`. Immutable once created.
  */
 typedef struct gisd_surface gisd_surface;
-
-/**
- * The C value of a `gisd_curvature_criterion`, as a plain integer (see [`RawPreset`]).
- */
-typedef int RawCurvatureCriterion;
-
-/**
- * The C value of a `gisd_set_score`, as a plain integer (see [`RawPreset`]).
- */
-typedef int RawSetScore;
 
 /**
  * Analysis parameters. Fill with `gisd_params_default`, then change fields.
@@ -364,7 +387,7 @@ typedef struct gisd_params {
    * `GISD_CURVATURE_CRITERION_SIGN` (generalized; `GISD_CURVATURE_CRITERION_VALUE` for the
    * other presets).
    */
-  RawCurvatureCriterion curvature_criterion;
+  gisd_curvature_criterion curvature_criterion;
   /**
    * Matching: σ of the curvature criterion, in 1/ε (κ·ε, dimensionless), > 0.
    * Default 0.01 (generalized; 0.02 for the other presets).
@@ -400,7 +423,7 @@ typedef struct gisd_params {
   /**
    * Matching: how instance sets are scored. Defaults to `GISD_SET_SCORE_SUM`.
    */
-  RawSetScore set_score;
+  gisd_set_score set_score;
   /**
    * Matching: inner-loop trials per extracted set, 1 to 1000000. Default 64.
    */

@@ -16,7 +16,7 @@ build="$repo/build"
 
 # Debian packages of the C++ side: compiler and build tools, the libraries the tests link
 # (OpenMesh, CGAL with Eigen, GoogleTest) and binutils for `nm`.
-packages=(g++ make cmake binutils libopenmesh-dev libcgal-dev libeigen3-dev libgtest-dev)
+packages=(g++ make cmake binutils pkg-config libopenmesh-dev libcgal-dev libeigen3-dev libgtest-dev)
 
 if [[ -t 1 ]]; then bold=$'\033[1m' plain=$'\033[0m'; else bold='' plain=''; fi
 section() {
