@@ -16,7 +16,7 @@ build="$repo/build"
 
 # Debian packages of the C++ side: compiler and build tools, the libraries the tests link
 # (OpenMesh, CGAL with Eigen, GoogleTest) and binutils for `nm`.
-packages=(g++ make cmake binutils libopenmesh-dev libcgal-dev libeigen3-dev libgtest-dev)
+packages=(g++ make cmake binutils pkg-config libopenmesh-dev libcgal-dev libeigen3-dev libgtest-dev)
 
 if [[ -t 1 ]]; then bold=$'\033[1m' plain=$'\033[0m'; else bold='' plain=''; fi
 section() {
@@ -83,11 +83,14 @@ cargo clippy --all-targets -- -D warnings
 finish_section
 
 section "cargo test --release"
-cargo test --release
+# The CGAL data was fetched above: tests that use it must not skip.
+GISD_REQUIRE_CGAL_DATA=1 cargo test --release
 finish_section
 
 section "CMake configure and build ($build)"
+bash scripts/meshlab-setup.sh "$build/meshlab-source"
 cmake -S "$repo" -B "$build" -DCMAKE_BUILD_TYPE=Release -DGISD_BUILD_TESTS=ON \
+    -DGISD_BUILD_MESHLAB_PLUGIN=ON \
     -DGISD_CGAL_DATA_DIR="$repo/data/cgal"
 cmake --build "$build" -j "$jobs"
 finish_section
@@ -95,5 +98,7 @@ finish_section
 section "ctest"
 ctest --test-dir "$build" --output-on-failure -j "$jobs"
 finish_section
+
+bash scripts/test-python.sh
 
 printf '\n%sAll tests passed.%s\n' "$bold" "$plain"
