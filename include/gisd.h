@@ -97,11 +97,11 @@ typedef enum gisd_stage {
    */
   GISD_STAGE_FEATURES = 2,
   /**
-   * Graph matching: discrete symmetries (not in this version).
+   * Graph matching: discrete symmetries.
    */
   GISD_STAGE_MATCHING = 3,
   /**
-   * Deformable alignment and region growing: dense symmetries (not in this version).
+   * Deformable alignment and region growing: dense symmetries.
    */
   GISD_STAGE_SYMMETRIES = 4,
 } gisd_stage;
@@ -433,6 +433,78 @@ typedef struct gisd_params {
    * >= 2. Default 2.
    */
   uint32_t min_instances;
+  /**
+   * Dense symmetries: thin-plate regulariser weight relative to the mean constraint
+   * weight per grid node (dimensionless), > 0. Default 1.
+   */
+  double lambda_reg;
+  /**
+   * Dense symmetries: grid spacing of the deformations, in ε, > 0. Default 2.
+   */
+  double grid_spacing;
+  /**
+   * Dense symmetries: conjugate gradients stop at this relative residual, in (0, 0.5].
+   * Default 0.0001.
+   */
+  double cg_tolerance;
+  /**
+   * Dense symmetries: conjugate-gradient iterations per solve at most, >= 1.
+   * Default 1000.
+   */
+  uint32_t cg_max_iterations;
+  /**
+   * Dense symmetries: ICP iterations at most, >= 1. Default 30.
+   */
+  uint32_t icp_iterations;
+  /**
+   * Dense symmetries: ICP converges when the RMS motion of the deformed samples between
+   * two iterations is below this, in ε, > 0. Default 0.01.
+   */
+  double icp_tolerance;
+  /**
+   * Dense symmetries: closest-point pairs farther apart are ignored, in ε, > 0.
+   * Default 3.
+   */
+  double max_pair_distance;
+  /**
+   * Dense symmetries: closest-point pairs whose normals differ by more are ignored, in
+   * degrees, in (0, 180]. Default 60.
+   */
+  double max_normal_angle_degrees;
+  /**
+   * Dense symmetries: total weight of the feature correspondences during ICP relative to
+   * all closest-point pairs, >= 0. Default 0.1.
+   */
+  double feature_weight;
+  /**
+   * Dense symmetries: region growing treats a point-to-plane distance above this as a
+   * mismatch, in ε, > 0. Default 0.5.
+   */
+  double residual_threshold;
+  /**
+   * Dense symmetries: region growing stops only where at least this fraction of the
+   * instances collide or mismatch, in (0, 1]. Default 0.2.
+   */
+  double collision_fraction;
+  /**
+   * Dense symmetries: instances reach at most this far beyond the matched features (and
+   * the holes they enclose), in ε, > 0. Default 2.
+   */
+  double tight_margin;
+  /**
+   * Dense symmetries: margin of the urshape's box around the matched features, and its
+   * growth step, in ε, > 0. Default 4.
+   */
+  double domain_margin;
+  /**
+   * Dense symmetries: domain growths at most per set, <= 100. Default 3.
+   */
+  uint32_t max_domain_growths;
+  /**
+   * Dense symmetries: instances smaller than this fraction of the urshape are dropped,
+   * in [0, 1]. Default 0.25.
+   */
+  double min_instance_fraction;
 } gisd_params;
 
 /**
@@ -772,8 +844,8 @@ enum gisd_status gisd_analysis_new(const struct gisd_surface *surface,
  *   once the call returns.
  *
  * Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `analysis`, an invalid handle, an unknown
- * `until`, or a stage this version does not implement (currently every stage after
- * `GISD_STAGE_MATCHING`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
+ * `until`, or a stage this version does not implement (currently none; nothing is run
+ * then); `GISD_STATUS_INVALID_GEOMETRY` when the
  * input cannot be analysed at this scale; `GISD_STATUS_CANCELLED` when the callback
  * cancelled. After an error or a cancellation, the stages completed before it are kept and
  * the analysis may be run again or freed.
@@ -1081,6 +1153,121 @@ enum gisd_status gisd_analysis_match_edges(const struct gisd_analysis *analysis,
                                            size_t instance,
                                            const struct gisd_match_edge **edges,
                                            size_t *count);
+
+/**
+ * Number of dense symmetries (best first); 0 before `GISD_STAGE_SYMMETRIES` has run, for
+ * NULL, or for an invalid handle.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis.
+ */
+size_t gisd_analysis_symmetry_count(const struct gisd_analysis *analysis);
+
+/**
+ * Number of instances of symmetry `symmetry` (at least 2; instance 0 is the start
+ * instance, from which the urshape was cut); 0 before `GISD_STAGE_SYMMETRIES` has run, for
+ * a symmetry out of range, for NULL, or for an invalid handle.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis.
+ */
+size_t gisd_analysis_instance_count(const struct gisd_analysis *analysis, size_t symmetry);
+
+/**
+ * `*score` = the score of the discrete match symmetry `symmetry` grew from (> 0; higher is
+ * more significant); 0 on failure.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a
+ * symmetry out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_SYMMETRIES` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `score` NULL or writable.
+ */
+enum gisd_status gisd_analysis_symmetry_score(const struct gisd_analysis *analysis,
+                                              size_t symmetry,
+                                              double *score);
+
+/**
+ * Instance `instance` of symmetry `symmetry`: `*mirrored` = 1 when it is a mirror image of
+ * the urshape, else 0; `*residual` = the RMS point-to-plane distance of the urshape
+ * mapped onto it, model units (0 for the start instance). Outputs are 0 on failure.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a
+ * symmetry or instance out of range; `GISD_STATUS_NOT_READY` before
+ * `GISD_STAGE_SYMMETRIES` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `mirrored` and `residual` NULL or writable.
+ */
+enum gisd_status gisd_analysis_instance(const struct gisd_analysis *analysis,
+                                        size_t symmetry,
+                                        size_t instance,
+                                        uint32_t *mirrored,
+                                        double *residual);
+
+/**
+ * The caller vertices of instance `instance` of symmetry `symmetry`: `*count` indices into
+ * the input's vertices (mesh vertices or points), ascending. The instances of one symmetry
+ * are disjoint; instances of different symmetries may overlap.
+ *
+ * Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+ * until it is freed. On failure the outputs are set to NULL and 0.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a
+ * symmetry or instance out of range; `GISD_STATUS_NOT_READY` before
+ * `GISD_STAGE_SYMMETRIES` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `indices` and `count` NULL or writable.
+ */
+enum gisd_status gisd_analysis_instance_vertices(const struct gisd_analysis *analysis,
+                                                 size_t symmetry,
+                                                 size_t instance,
+                                                 const uint32_t **indices,
+                                                 size_t *count);
+
+/**
+ * Evaluates the deformation of instance `instance` of symmetry `symmetry`, which maps the
+ * urshape onto the instance, at `count` points: `xyz` holds `count` × 3 doubles (model
+ * units), `out` receives `count` × 3 doubles, `f(p)` for each point. Defined everywhere:
+ * near the urshape it is the thin-plate deformation, farther out it continues constantly
+ * (see `Deformation::evaluate`); instance 0's is the identity. `out` may equal `xyz`
+ * (in place) but must not overlap it otherwise. `count` 0 is valid (pointers may then be
+ * NULL). Non-finite points give non-finite results.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument (with `count` > 0), an
+ * invalid handle, a symmetry or instance out of range, or a count overflowing the
+ * address space; `GISD_STATUS_NOT_READY` before `GISD_STAGE_SYMMETRIES` has run. On
+ * failure `out` is left unchanged.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `xyz` NULL or `count` × 3 readable doubles;
+ * `out` NULL or `count` × 3 writable doubles.
+ */
+enum gisd_status gisd_analysis_instance_deform(const struct gisd_analysis *analysis,
+                                               size_t symmetry,
+                                               size_t instance,
+                                               const double *xyz,
+                                               size_t count,
+                                               double *out);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -4,6 +4,7 @@
 //! works at every model size; `scale` itself is in model units.
 
 use crate::curvature::CurvatureOptions;
+use crate::deform::DeformOptions;
 use crate::error::{ensure_arg, Result};
 use crate::features::FeatureOptions;
 use crate::matching::{CurvatureCriterion, MatchingOptions};
@@ -43,6 +44,8 @@ pub struct Params {
     pub features: FeatureOptions,
     /// Graph matching (discrete symmetries); the preset sets its criteria.
     pub matching: MatchingOptions,
+    /// Dense symmetries: deformable ICP and region growing.
+    pub deform: DeformOptions,
 }
 
 impl Params {
@@ -57,6 +60,7 @@ impl Params {
             curvature: CurvatureOptions::default(),
             features: FeatureOptions::default(),
             matching: matching_preset(preset),
+            deform: DeformOptions::default(),
         }
     }
 
@@ -77,7 +81,8 @@ impl Params {
         self.sampling.validate()?;
         self.curvature.validate()?;
         self.features.validate()?;
-        self.matching.validate()
+        self.matching.validate()?;
+        self.deform.validate()
     }
 
     /// True when the feature stage extracts Gaussian-curvature peaks (the intrinsic graph)

@@ -9,11 +9,14 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::curvature::{self, Curvature};
+use crate::deform::{self, DenseSymmetry, InstanceInput, SymmetryInput};
 use crate::error::{Error, Result};
 use crate::features::{self, FeatureGraph};
-use crate::matching::{self, DiscreteSymmetries};
+use crate::matching::{self, DiscreteSymmetries, InstanceSet};
+use crate::output::{Instance, SymmetryReport, SymmetrySet};
 use crate::params::Params;
 use crate::progress::{Progress, ProgressFn, Stage};
+use crate::spatial::PointIndex;
 use crate::surface::{self, SampledSurface, SurfaceInput};
 
 /// Curvature stage output.
@@ -25,6 +28,23 @@ pub struct CurvatureResult {
     pub vertices: Vec<Curvature>,
 }
 
+/// One dense symmetry set of the Symmetries stage.
+#[derive(Debug, Clone)]
+pub struct Symmetry {
+    /// Score of the discrete match it grew from (see [`matching::SetScore`]).
+    pub score: f64,
+    /// Urshape, deformations and per-instance samples.
+    pub dense: DenseSymmetry,
+    /// Caller vertices of every instance, ascending (parallel to `dense.instances`).
+    pub vertices: Vec<Vec<u32>>,
+}
+
+/// Rounds of match → align → grow at most (see [`Analysis::symmetries`]).
+const MAX_SYMMETRY_PASSES: usize = 4;
+/// A feature edge is explained by the dense instances when at least this fraction of its
+/// samples lies in one.
+const EXPLAINED_FRACTION: f64 = 0.5;
+
 /// One analysis of one surface with one parameter set.
 pub struct Analysis {
     input: Arc<SurfaceInput>,
@@ -34,11 +54,12 @@ pub struct Analysis {
     curvature: Option<CurvatureResult>,
     features: Option<FeatureGraph>,
     matches: Option<DiscreteSymmetries>,
+    symmetries: Option<Vec<Symmetry>>,
     timings: BTreeMap<Stage, Duration>,
 }
 
 /// The last stage this version implements.
-pub const LAST_IMPLEMENTED_STAGE: Stage = Stage::Matching;
+pub const LAST_IMPLEMENTED_STAGE: Stage = Stage::Symmetries;
 
 impl Analysis {
     /// Validates `params` and prepares an analysis; no stage is run yet.
@@ -62,6 +83,7 @@ impl Analysis {
             curvature: None,
             features: None,
             matches: None,
+            symmetries: None,
             timings: BTreeMap::new(),
         })
     }
@@ -117,7 +139,7 @@ impl Analysis {
             Stage::Curvature => self.curvature.is_some(),
             Stage::Features => self.features.is_some(),
             Stage::Matching => self.matches.is_some(),
-            Stage::Symmetries => false,
+            Stage::Symmetries => self.symmetries.is_some(),
         }
     }
 
@@ -176,7 +198,8 @@ impl Analysis {
                 self.matches = Some(found);
             }
             Stage::Symmetries => {
-                unreachable!("rejected by run()")
+                let found = self.dense_symmetries(progress)?;
+                self.symmetries = Some(found);
             }
         }
         progress.report(1.0)
@@ -212,10 +235,138 @@ impl Analysis {
             .ok_or_else(|| not_ready(Stage::Matching))
     }
 
+    /// The dense symmetries, best first, or `NotReady` before `Stage::Symmetries` has run.
+    ///
+    /// Every discrete set is aligned and grown ([`deform::dense`]); sets left with fewer
+    /// than two instances are dropped. Then the feature edges the dense instances explain
+    /// (at least half of an edge's samples inside one) are removed and the matching runs
+    /// again on what is left, until it finds nothing or explains nothing new (at most four
+    /// passes), as the paper's overview repeats the whole pipeline.
+    pub fn symmetries(&self) -> Result<&[Symmetry]> {
+        self.symmetries
+            .as_deref()
+            .ok_or_else(|| not_ready(Stage::Symmetries))
+    }
+
+    /// The `gisd-symmetries/1` document of the dense symmetries (vertices are the caller's),
+    /// with the time of every stage run so far, or `NotReady` before `Stage::Symmetries`.
+    pub fn symmetry_report(&self) -> Result<SymmetryReport> {
+        let kind = if self.input.is_mesh() {
+            "mesh"
+        } else {
+            "points"
+        };
+        let mut report = SymmetryReport::empty(self.input.vertex_count(), kind);
+        report.symmetries = self
+            .symmetries()?
+            .iter()
+            .map(|s| SymmetrySet {
+                score: s.score,
+                instances: s
+                    .dense
+                    .instances
+                    .iter()
+                    .zip(&s.vertices)
+                    .map(|(inst, vertices)| Instance {
+                        vertices: vertices.clone(),
+                        mirrored: inst.mirrored,
+                        residual: inst.residual,
+                    })
+                    .collect(),
+            })
+            .collect();
+        report.timings_ms = self
+            .timings
+            .iter()
+            .map(|(stage, t)| (stage.name().to_string(), t.as_secs_f64() * 1e3))
+            .collect();
+        Ok(report)
+    }
+
+    /// The Symmetries stage (see [`Analysis::symmetries`]).
+    fn dense_symmetries(&self, progress: &mut Progress) -> Result<Vec<Symmetry>> {
+        let surface = self.samples()?;
+        let index = PointIndex::new(&surface.positions);
+        let mut graph = self.features()?.clone();
+        let mut discrete = self.matches()?.clone();
+        let mut out = Vec::new();
+        for pass in 0..MAX_SYMMETRY_PASSES {
+            let (lo, hi) = (pass as f64, (pass + 1) as f64);
+            let mut p = progress.sub(
+                lo / MAX_SYMMETRY_PASSES as f64,
+                hi / MAX_SYMMETRY_PASSES as f64,
+            );
+            let mut explained = vec![false; surface.len()];
+            let count = discrete.sets.len().max(1) as f64;
+            for (k, set) in discrete.sets.iter().enumerate() {
+                let mut sp = p.sub(0.8 * k as f64 / count, 0.8 * (k + 1) as f64 / count);
+                let input = symmetry_input(&graph, set);
+                let dense = deform::dense(surface, &index, &input, &self.params.deform, &mut sp)?;
+                if dense.instances.len() < 2 {
+                    continue;
+                }
+                for inst in &dense.instances {
+                    inst.samples
+                        .iter()
+                        .for_each(|&t| explained[t as usize] = true);
+                }
+                out.push(Symmetry {
+                    score: set.score,
+                    vertices: dense.instance_vertices(surface),
+                    dense,
+                });
+            }
+            let before = graph.edges.len();
+            graph.edges.retain(|e| {
+                let inside = e.path.iter().filter(|&&t| explained[t as usize]).count();
+                (inside as f64) < EXPLAINED_FRACTION * e.path.len() as f64
+            });
+            if graph.edges.len() == before || pass + 1 == MAX_SYMMETRY_PASSES {
+                break;
+            }
+            let seed = self.params.seed.wrapping_add(pass as u64 + 1);
+            discrete = matching::detect(
+                &graph,
+                surface,
+                &self.params.matching,
+                seed,
+                &mut p.sub(0.8, 1.0),
+            )?;
+            if discrete.sets.is_empty() {
+                break;
+            }
+        }
+        Ok(out)
+    }
+
     /// Wall-clock time of each stage run so far.
     pub fn timings(&self) -> &BTreeMap<Stage, Duration> {
         &self.timings
     }
+}
+
+/// The dense-stage input of a discrete set over `graph`: its correspondences as constraints,
+/// region growing seeded at the middle of the start instance's first matched edge.
+fn symmetry_input(graph: &FeatureGraph, set: &InstanceSet) -> SymmetryInput {
+    let instances = set
+        .instances
+        .iter()
+        .map(|i| {
+            let edges: Vec<(u32, u32, bool)> = i
+                .edges
+                .iter()
+                .map(|e| (e.start_edge, e.edge, e.reversed))
+                .collect();
+            InstanceInput::from_feature_match(graph, i.mirrored, &i.vertices, &edges)
+        })
+        .collect();
+    let seed = set
+        .instances
+        .first()
+        .and_then(|start| start.edges.first())
+        .and_then(|e| graph.edges.get(e.start_edge as usize))
+        .and_then(|e| e.polyline.get(e.polyline.len() / 2).copied());
+    SymmetryInput { instances, seed }
 }
 
 fn not_ready(stage: Stage) -> Error {

@@ -566,12 +566,6 @@ fn results_before_their_stage_are_not_ready() {
             "`milliseconds` is NULL",
         );
 
-        // Stages not implemented yet: a clear status, nothing run.
-        check(
-            run(a, gisd_stage::Symmetries),
-            gisd_status::InvalidArgument,
-            "not available",
-        );
         check(
             gisd_analysis_run(a, 17, None, null_mut()),
             gisd_status::InvalidArgument,

@@ -300,6 +300,21 @@ fn documented_defaults_are_the_real_ones() {
             "lambda" => p.lambda,
             "trials" => p.trials.into(),
             "min_instances" => p.min_instances.into(),
+            "lambda_reg" => p.lambda_reg,
+            "grid_spacing" => p.grid_spacing,
+            "cg_tolerance" => p.cg_tolerance,
+            "cg_max_iterations" => p.cg_max_iterations.into(),
+            "icp_iterations" => p.icp_iterations.into(),
+            "icp_tolerance" => p.icp_tolerance,
+            "max_pair_distance" => p.max_pair_distance,
+            "max_normal_angle_degrees" => p.max_normal_angle_degrees,
+            "feature_weight" => p.feature_weight,
+            "residual_threshold" => p.residual_threshold,
+            "collision_fraction" => p.collision_fraction,
+            "tight_margin" => p.tight_margin,
+            "domain_margin" => p.domain_margin,
+            "max_domain_growths" => p.max_domain_growths.into(),
+            "min_instance_fraction" => p.min_instance_fraction,
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -329,5 +344,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 43, "every tunable field documents its default");
+    assert_eq!(checked, 58, "every tunable field documents its default");
 }

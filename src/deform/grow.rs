@@ -141,6 +141,27 @@ pub struct DenseSymmetry {
     pub domain_growths: usize,
 }
 
+impl DenseSymmetry {
+    /// The caller vertices of every instance (those whose nearest sample, by
+    /// `surface.vertex_to_sample`, is in the instance), ascending.
+    pub fn instance_vertices(&self, surface: &SampledSurface) -> Vec<Vec<u32>> {
+        // Instances of one set are disjoint, so one label per sample suffices.
+        let mut label = vec![NONE; surface.len()];
+        for (k, inst) in self.instances.iter().enumerate() {
+            for &t in &inst.samples {
+                label[t as usize] = k as u32;
+            }
+        }
+        let mut out = vec![Vec::new(); self.instances.len()];
+        for (v, &t) in surface.vertex_to_sample.iter().enumerate() {
+            if let Some(k) = label.get(t as usize).filter(|&&k| k != NONE) {
+                out[*k as usize].push(v as u32);
+            }
+        }
+        out
+    }
+}
+
 /// Aligns and grows the symmetry set `input` on `surface` (indexed by `index`, built from
 /// `surface.positions`). Reports `progress`, ending with 1.0.
 ///

@@ -13,10 +13,14 @@
 //!    (ignored when farther than `max_pair_distance`·ε or when the deformed normal, from
 //!    `f(x + h n) − f(x)`, is more than `max_normal_angle_degrees` off `n_t`) gives the
 //!    point-to-plane constraint `x → p_t` with quadric `n_t n_tᵀ`, and its copy; the initial
-//!    pairs stay in, weighted by `feature_weight`, so features hold the tangential sliding
-//!    that point-to-plane terms leave free on flat parts. Each solve is warm-started.
+//!    pairs stay in, together weighing `feature_weight` times all closest-point pairs, so
+//!    features hold the tangential sliding that point-to-plane terms leave free on flat
+//!    parts. Each solve is warm-started.
 //! 3. *Convergence:* when the RMS motion of the deformed samples between two iterations is
-//!    below `icp_tolerance`·ε, or after `icp_iterations` iterations.
+//!    below `icp_tolerance`·ε, or when an iteration lowers the RMS point-to-plane residual by
+//!    less than 1% (the samples then only slide along the surface, which changes nothing
+//!    that matters; on flat parts point-to-plane terms cannot stop that sliding), or after
+//!    `icp_iterations` iterations.
 //! 4. *Final pass:* one solve with the last correspondences in the Wendland basis.
 //!
 //! The reported residual is the RMS point-to-plane distance `|n_t · (f(x) − p_t)|` of the
@@ -153,7 +157,7 @@ pub struct Alignment {
     pub matched: usize,
     /// ICP iterations run.
     pub iterations: usize,
-    /// True when the motion criterion was met before the iteration limit.
+    /// True when a convergence criterion was met before the iteration limit.
     pub converged: bool,
 }
 
@@ -265,7 +269,11 @@ pub fn align(
         set_features(&mut quadrics, 1.0);
         system.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d);
     }
-    set_features(&mut quadrics, opts.feature_weight);
+    // Features weigh `feature_weight` times all closest points together.
+    set_features(
+        &mut quadrics,
+        opts.feature_weight * ns as f64 / np.max(1) as f64,
+    );
 
     let first = 2 * np;
     let cos_max = opts.max_normal_angle_degrees.to_radians().cos();
@@ -307,7 +315,22 @@ pub fn align(
             }
         };
 
+    // RMS point-to-plane residual over the accepted pairs, and their number.
+    let residual = |c: &Correspondences| -> (f64, usize) {
+        let values: Vec<f64> = c
+            .target
+            .iter()
+            .zip(&c.deformed)
+            .filter_map(|(t, p)| {
+                let t = (*t)? as usize;
+                Some(target.normals[t].dot(&(p - target.positions[t])))
+            })
+            .collect();
+        (rms(values.iter().copied()), values.len())
+    };
+
     let mut current = correspond(&system, &d);
+    let mut current_residual = residual(&current).0;
     let mut iterations = 0;
     let mut converged = false;
     while iterations < opts.icp_iterations {
@@ -320,8 +343,11 @@ pub fn align(
             .iter()
             .zip(&current.deformed)
             .map(|(a, b)| (a - b).norm()));
+        let next_residual = residual(&next).0;
         current = next;
-        if motion <= opts.icp_tolerance * scale {
+        let stalled = next_residual > (1.0 - MIN_IMPROVEMENT) * current_residual;
+        current_residual = next_residual;
+        if motion <= opts.icp_tolerance * scale || stalled {
             converged = true;
             break;
         }
@@ -334,20 +360,10 @@ pub fn align(
     smooth.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d);
     let last = correspond(&smooth, &d);
     drop(smooth);
-    let matched: Vec<f64> = last
-        .target
-        .iter()
-        .zip(&last.deformed)
-        .filter_map(|(t, p)| {
-            t.map(|t| {
-                let t = t as usize;
-                target.normals[t].dot(&(p - target.positions[t]))
-            })
-        })
-        .collect();
+    let (residual, matched) = residual(&last);
     Ok(Alignment {
-        residual: rms(matched.iter().copied()),
-        matched: matched.len(),
+        residual,
+        matched,
         deformation: Deformation::new(grid, d, Basis::Wendland),
         iterations,
         converged,
@@ -381,6 +397,10 @@ fn fit_affine<'p>(
         });
     move |p: &Point3<f64>| Point3::from(a * (p.coords - cx) + cy)
 }
+
+/// ICP stops when an iteration improves the residual by less than this fraction (see the
+/// module docs).
+const MIN_IMPROVEMENT: f64 = 0.01;
 
 /// Root mean square of the values (0 for none).
 pub(crate) fn rms(values: impl Iterator<Item = f64>) -> f64 {

@@ -57,8 +57,10 @@ pub struct DeformOptions {
     /// Closest-point pairs whose deformed source normal and target normal differ by more
     /// than this are ignored, in degrees, in (0, 180]. Default 60.
     pub max_normal_angle_degrees: f64,
-    /// Weight of the initial feature constraints during the ICP iterations relative to one
-    /// closest-point constraint (dimensionless), ≥ 0. Default 1.
+    /// Total weight of the initial feature constraints during the ICP iterations relative
+    /// to all closest-point constraints together (dimensionless), ≥ 0. Default 0.1 (1 held
+    /// small partial instances from sliding but doubled the relief scenes' residuals, since
+    /// feature positions are only accurate to about ε/2).
     pub feature_weight: f64,
     /// Region growing: a sample whose image lies farther than this from the instance's
     /// surface (point-to-plane) is a mismatch, in ε, > 0. Default 0.5.
@@ -91,7 +93,7 @@ impl Default for DeformOptions {
             icp_tolerance: 0.01,
             max_pair_distance: 3.0,
             max_normal_angle_degrees: 60.0,
-            feature_weight: 1.0,
+            feature_weight: 0.1,
             residual_threshold: 0.5,
             collision_fraction: 0.2,
             tight_margin: 2.0,

@@ -12,10 +12,12 @@ use super::matching::{gisd_match_edge, InstanceArrays, MatchArrays};
 use super::params::{gisd_params, read_params};
 use super::status::gisd_status;
 use super::surface::gisd_surface;
-use super::{free_handle, handle_mut, handle_ref, into_handle, Handle, Out};
+use super::{
+    copy_triples, free_handle, handle_mut, handle_ref, input_array, into_handle, Handle, Out,
+};
 use crate::curvature::Curvature;
-use crate::error::{Error, Result};
-use crate::pipeline::Analysis;
+use crate::error::{ensure_arg, Error, Result};
+use crate::pipeline::{Analysis, Symmetry};
 use crate::progress::{ProgressFn, Stage};
 
 /// The pipeline's stages, in order; `gisd_analysis_run` runs every stage up to the one
@@ -31,9 +33,9 @@ pub enum gisd_stage {
     /// Feature lines (or Gaussian-curvature peaks for `GISD_PRESET_INTRINSIC`) and the
     /// feature graph.
     Features = 2,
-    /// Graph matching: discrete symmetries (not in this version).
+    /// Graph matching: discrete symmetries.
     Matching = 3,
-    /// Deformable alignment and region growing: dense symmetries (not in this version).
+    /// Deformable alignment and region growing: dense symmetries.
     Symmetries = 4,
 }
 
@@ -174,8 +176,8 @@ pub unsafe extern "C" fn gisd_analysis_new(
 ///   once the call returns.
 ///
 /// Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `analysis`, an invalid handle, an unknown
-/// `until`, or a stage this version does not implement (currently every stage after
-/// `GISD_STAGE_MATCHING`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
+/// `until`, or a stage this version does not implement (currently none; nothing is run
+/// then); `GISD_STATUS_INVALID_GEOMETRY` when the
 /// input cannot be analysed at this scale; `GISD_STATUS_CANCELLED` when the callback
 /// cancelled. After an error or a cancellation, the stages completed before it are kept and
 /// the analysis may be run again or freed.
@@ -744,5 +746,228 @@ pub unsafe extern "C" fn gisd_analysis_match_edges(
                 Ok(&match_instance(a, set, instance)?.1.edges)
             })
         }
+    })
+}
+
+/// Symmetry set `symmetry`, or `InvalidArgument` when out of range (`NotReady` before the
+/// Symmetries stage).
+fn symmetry(a: &Analysis, symmetry: usize) -> Result<&Symmetry> {
+    let all = a.symmetries()?;
+    all.get(symmetry).ok_or_else(|| {
+        Error::InvalidArgument(format!(
+            "symmetry {symmetry} out of range ({} symmetries)",
+            all.len()
+        ))
+    })
+}
+
+/// Instance `instance` of symmetry `symmetry` with its caller vertices, or
+/// `InvalidArgument` when out of range.
+fn symmetry_instance(
+    a: &Analysis,
+    symmetry_index: usize,
+    instance: usize,
+) -> Result<(&crate::deform::DenseInstance, &[u32])> {
+    let s = symmetry(a, symmetry_index)?;
+    let inst = s.dense.instances.get(instance).ok_or_else(|| {
+        Error::InvalidArgument(format!(
+            "instance {instance} out of range (symmetry {symmetry_index} has {} instances)",
+            s.dense.instances.len()
+        ))
+    })?;
+    Ok((inst, &s.vertices[instance]))
+}
+
+/// Number of dense symmetries (best first); 0 before `GISD_STAGE_SYMMETRIES` has run, for
+/// NULL, or for an invalid handle.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_symmetry_count(analysis: *const gisd_analysis) -> usize {
+    // SAFETY: NULL or a live analysis (contract above).
+    unsafe {
+        read(analysis, "gisd_analysis_symmetry_count", 0, |a| {
+            a.symmetries().map_or(0, <[Symmetry]>::len)
+        })
+    }
+}
+
+/// Number of instances of symmetry `symmetry` (at least 2; instance 0 is the start
+/// instance, from which the urshape was cut); 0 before `GISD_STAGE_SYMMETRIES` has run, for
+/// a symmetry out of range, for NULL, or for an invalid handle.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_instance_count(
+    analysis: *const gisd_analysis,
+    symmetry: usize,
+) -> usize {
+    // SAFETY: NULL or a live analysis (contract above).
+    unsafe {
+        read(analysis, "gisd_analysis_instance_count", 0, |a| {
+            a.symmetries()
+                .ok()
+                .and_then(|s| s.get(symmetry))
+                .map_or(0, |s| s.dense.instances.len())
+        })
+    }
+}
+
+/// `*score` = the score of the discrete match symmetry `symmetry` grew from (> 0; higher is
+/// more significant); 0 on failure.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a
+/// symmetry out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_SYMMETRIES` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `score` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_symmetry_score(
+    analysis: *const gisd_analysis,
+    symmetry: usize,
+    score: *mut f64,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_symmetry_score", {
+        // SAFETY: NULL or writable (contract above).
+        let score = unsafe { Out::new(score, "score", 0.0)? };
+        // SAFETY: NULL or a live analysis, only read here (contract above).
+        let a = unsafe { handle_ref(analysis, "analysis")? };
+        score.set(self::symmetry(&a.analysis, symmetry)?.score);
+        Ok(())
+    })
+}
+
+/// Instance `instance` of symmetry `symmetry`: `*mirrored` = 1 when it is a mirror image of
+/// the urshape, else 0; `*residual` = the RMS point-to-plane distance of the urshape
+/// mapped onto it, model units (0 for the start instance). Outputs are 0 on failure.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a
+/// symmetry or instance out of range; `GISD_STATUS_NOT_READY` before
+/// `GISD_STAGE_SYMMETRIES` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `mirrored` and `residual` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_instance(
+    analysis: *const gisd_analysis,
+    symmetry: usize,
+    instance: usize,
+    mirrored: *mut u32,
+    residual: *mut f64,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_instance", {
+        // SAFETY: NULL or writable (contract above).
+        let mirrored = unsafe { Out::new(mirrored, "mirrored", 0)? };
+        // SAFETY: NULL or writable (contract above).
+        let residual = unsafe { Out::new(residual, "residual", 0.0)? };
+        // SAFETY: NULL or a live analysis, only read here (contract above).
+        let a = unsafe { handle_ref(analysis, "analysis")? };
+        let (inst, _) = symmetry_instance(&a.analysis, symmetry, instance)?;
+        mirrored.set(u32::from(inst.mirrored));
+        residual.set(inst.residual);
+        Ok(())
+    })
+}
+
+/// The caller vertices of instance `instance` of symmetry `symmetry`: `*count` indices into
+/// the input's vertices (mesh vertices or points), ascending. The instances of one symmetry
+/// are disjoint; instances of different symmetries may overlap.
+///
+/// Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+/// until it is freed. On failure the outputs are set to NULL and 0.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a
+/// symmetry or instance out of range; `GISD_STATUS_NOT_READY` before
+/// `GISD_STAGE_SYMMETRIES` has run.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `indices` and `count` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_instance_vertices(
+    analysis: *const gisd_analysis,
+    symmetry: usize,
+    instance: usize,
+    indices: *mut *const u32,
+    count: *mut usize,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_instance_vertices", {
+        // SAFETY: forwarded contract.
+        unsafe {
+            array(analysis, indices, "indices", count, "count", |a| {
+                Ok(symmetry_instance(&a.analysis, symmetry, instance)?.1)
+            })
+        }
+    })
+}
+
+/// Evaluates the deformation of instance `instance` of symmetry `symmetry`, which maps the
+/// urshape onto the instance, at `count` points: `xyz` holds `count` × 3 doubles (model
+/// units), `out` receives `count` × 3 doubles, `f(p)` for each point. Defined everywhere:
+/// near the urshape it is the thin-plate deformation, farther out it continues constantly
+/// (see `Deformation::evaluate`); instance 0's is the identity. `out` may equal `xyz`
+/// (in place) but must not overlap it otherwise. `count` 0 is valid (pointers may then be
+/// NULL). Non-finite points give non-finite results.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument (with `count` > 0), an
+/// invalid handle, a symmetry or instance out of range, or a count overflowing the
+/// address space; `GISD_STATUS_NOT_READY` before `GISD_STAGE_SYMMETRIES` has run. On
+/// failure `out` is left unchanged.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `xyz` NULL or `count` × 3 readable doubles;
+/// `out` NULL or `count` × 3 writable doubles.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_instance_deform(
+    analysis: *const gisd_analysis,
+    symmetry: usize,
+    instance: usize,
+    xyz: *const f64,
+    count: usize,
+    out: *mut f64,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_instance_deform", {
+        // SAFETY: NULL or a live analysis, only read here (contract above).
+        let a = unsafe { handle_ref(analysis, "analysis")? };
+        let (inst, _) = symmetry_instance(&a.analysis, symmetry, instance)?;
+        if count == 0 {
+            return Ok(());
+        }
+        // SAFETY: NULL or `count` × 3 readable doubles (contract above); the slice is
+        // dropped before `out` is written, so `out == xyz` is fine.
+        let points = unsafe { input_array(xyz, count, 3, "xyz")? };
+        let mapped = copy_triples(points, |p| inst.deformation.evaluate(&Point3::from(p)))?;
+        // `input_array` checked that `count` × 3 doubles fit the address space.
+        ensure_arg(!out.is_null(), || "`out` is NULL".to_string())?;
+        ensure_arg(out.is_aligned(), || "`out` is misaligned".to_string())?;
+        for (k, p) in mapped.iter().enumerate() {
+            // SAFETY: `out` is non-NULL, aligned and holds `count` × 3 writable doubles
+            // (contract above).
+            unsafe {
+                out.add(3 * k).write(p.x);
+                out.add(3 * k + 1).write(p.y);
+                out.add(3 * k + 2).write(p.z);
+            }
+        }
+        Ok(())
     })
 }

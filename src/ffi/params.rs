@@ -6,6 +6,7 @@ use std::mem::offset_of;
 use super::status::gisd_status;
 use super::Out;
 use crate::curvature::CurvatureOptions;
+use crate::deform::DeformOptions;
 use crate::error::{ensure_arg, Error, Result};
 use crate::features::FeatureOptions;
 use crate::matching::{CurvatureCriterion, MatchingOptions, SetScore};
@@ -195,6 +196,48 @@ pub struct gisd_params {
     /// Matching: a set needs at least this many instances (the start instance included),
     /// >= 2. Default 2.
     pub min_instances: u32,
+    /// Dense symmetries: thin-plate regulariser weight relative to the mean constraint
+    /// weight per grid node (dimensionless), > 0. Default 1.
+    pub lambda_reg: f64,
+    /// Dense symmetries: grid spacing of the deformations, in ε, > 0. Default 2.
+    pub grid_spacing: f64,
+    /// Dense symmetries: conjugate gradients stop at this relative residual, in (0, 0.5].
+    /// Default 0.0001.
+    pub cg_tolerance: f64,
+    /// Dense symmetries: conjugate-gradient iterations per solve at most, >= 1.
+    /// Default 1000.
+    pub cg_max_iterations: u32,
+    /// Dense symmetries: ICP iterations at most, >= 1. Default 30.
+    pub icp_iterations: u32,
+    /// Dense symmetries: ICP converges when the RMS motion of the deformed samples between
+    /// two iterations is below this, in ε, > 0. Default 0.01.
+    pub icp_tolerance: f64,
+    /// Dense symmetries: closest-point pairs farther apart are ignored, in ε, > 0.
+    /// Default 3.
+    pub max_pair_distance: f64,
+    /// Dense symmetries: closest-point pairs whose normals differ by more are ignored, in
+    /// degrees, in (0, 180]. Default 60.
+    pub max_normal_angle_degrees: f64,
+    /// Dense symmetries: total weight of the feature correspondences during ICP relative to
+    /// all closest-point pairs, >= 0. Default 0.1.
+    pub feature_weight: f64,
+    /// Dense symmetries: region growing treats a point-to-plane distance above this as a
+    /// mismatch, in ε, > 0. Default 0.5.
+    pub residual_threshold: f64,
+    /// Dense symmetries: region growing stops only where at least this fraction of the
+    /// instances collide or mismatch, in (0, 1]. Default 0.2.
+    pub collision_fraction: f64,
+    /// Dense symmetries: instances reach at most this far beyond the matched features (and
+    /// the holes they enclose), in ε, > 0. Default 2.
+    pub tight_margin: f64,
+    /// Dense symmetries: margin of the urshape's box around the matched features, and its
+    /// growth step, in ε, > 0. Default 4.
+    pub domain_margin: f64,
+    /// Dense symmetries: domain growths at most per set, <= 100. Default 3.
+    pub max_domain_growths: u32,
+    /// Dense symmetries: instances smaller than this fraction of the urshape are dropped,
+    /// in [0, 1]. Default 0.25.
+    pub min_instance_fraction: f64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -246,6 +289,7 @@ impl gisd_params {
         let s = &p.sampling;
         let f = &p.features;
         let m = &p.matching;
+        let d = &p.deform;
         let mut feature_scales = [0.0; MAX_FEATURE_SCALES];
         for (c, &scale) in feature_scales.iter_mut().zip(&f.scales) {
             *c = scale;
@@ -299,6 +343,21 @@ impl gisd_params {
             set_score: m.set_score as RawSetScore,
             trials: to_u32(m.trials),
             min_instances: to_u32(m.min_instances),
+            lambda_reg: d.lambda_reg,
+            grid_spacing: d.grid_spacing,
+            cg_tolerance: d.cg_tolerance,
+            cg_max_iterations: to_u32(d.cg_max_iterations),
+            icp_iterations: to_u32(d.icp_iterations),
+            icp_tolerance: d.icp_tolerance,
+            max_pair_distance: d.max_pair_distance,
+            max_normal_angle_degrees: d.max_normal_angle_degrees,
+            feature_weight: d.feature_weight,
+            residual_threshold: d.residual_threshold,
+            collision_fraction: d.collision_fraction,
+            tight_margin: d.tight_margin,
+            domain_margin: d.domain_margin,
+            max_domain_growths: to_u32(d.max_domain_growths),
+            min_instance_fraction: d.min_instance_fraction,
         }
     }
 
@@ -365,6 +424,23 @@ impl gisd_params {
                 set_score: set_score(self.set_score)?,
                 trials: self.trials as usize,
                 min_instances: self.min_instances as usize,
+            },
+            deform: DeformOptions {
+                lambda_reg: self.lambda_reg,
+                grid_spacing: self.grid_spacing,
+                cg_tolerance: self.cg_tolerance,
+                cg_max_iterations: self.cg_max_iterations as usize,
+                icp_iterations: self.icp_iterations as usize,
+                icp_tolerance: self.icp_tolerance,
+                max_pair_distance: self.max_pair_distance,
+                max_normal_angle_degrees: self.max_normal_angle_degrees,
+                feature_weight: self.feature_weight,
+                residual_threshold: self.residual_threshold,
+                collision_fraction: self.collision_fraction,
+                tight_margin: self.tight_margin,
+                domain_margin: self.domain_margin,
+                max_domain_growths: self.max_domain_growths as usize,
+                min_instance_fraction: self.min_instance_fraction,
             },
         })
     }

@@ -1,13 +1,16 @@
-//! `gisd detect FILE --discrete-only -o result.json`: the discrete symmetries (graph
-//! matching over the feature graph).
+//! `gisd detect FILE -o result.json [--ply coloured.ply]`: the dense symmetries
+//! (`gisd-symmetries/1`), or with `--discrete-only` the discrete ones (graph matching over
+//! the feature graph, `gisd-discrete/1`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 use gisd::features::FeatureGraph;
-use gisd::io::FileError;
+use gisd::io::{label_color, write_ply, FileError, PlyOutput, VertexColors};
 use gisd::matching::DiscreteSymmetries;
+use gisd::output::SymmetryReport;
+use gisd::surface::SurfaceInput;
 use gisd::{Analysis, Stage};
 use serde::Serialize;
 
@@ -18,22 +21,25 @@ use crate::{load, CliError, CommonArgs};
 pub struct DetectArgs {
     /// Mesh or point cloud (.ply, .obj or .off)
     file: PathBuf,
-    /// Stop after the graph matching and write its instance sets (required: the dense
-    /// stage is not available yet)
+    /// Stop after the graph matching and write its instance sets
     #[arg(long)]
     discrete_only: bool,
-    /// Output JSON (`gisd-discrete/1`): the feature vertices (position, type), then per set
+    /// Output JSON: `gisd-symmetries/1` (per symmetry its score and per instance its
+    /// vertices, indices into FILE's vertices, mirrored bit and residual), or with
+    /// --discrete-only `gisd-discrete/1` (the feature vertices (position, type), then per set
     /// its score and per instance its mirrored bit, vertex correspondences [start-instance
-    /// vertex, vertex] and edge correspondences [start edge, edge, reversed]
+    /// vertex, vertex] and edge correspondences [start edge, edge, reversed])
     #[arg(short, long, value_name = "OUT.json")]
     output: PathBuf,
+    /// Also write FILE coloured by instance (one colour per instance of every symmetry,
+    /// the first symmetry's instances on top; grey elsewhere)
+    #[arg(long, value_name = "OUT.ply", conflicts_with = "discrete_only")]
+    ply: Option<PathBuf>,
 }
 
 pub fn run(args: &DetectArgs, common: &CommonArgs) -> Result<(), CliError> {
     if !args.discrete_only {
-        return Err(CliError::Usage(
-            "dense symmetries are not available yet: pass --discrete-only".to_string(),
-        ));
+        return run_dense(args, common);
     }
     let input = load(&args.file)?;
     let kind = if input.is_mesh() { "mesh" } else { "points" };
@@ -52,6 +58,62 @@ pub fn run(args: &DetectArgs, common: &CommonArgs) -> Result<(), CliError> {
         analysis.scale()
     ));
     Ok(())
+}
+
+/// `gisd detect` without `--discrete-only`: the whole pipeline.
+fn run_dense(args: &DetectArgs, common: &CommonArgs) -> Result<(), CliError> {
+    let input = load(&args.file)?;
+    let mut analysis = Analysis::new(input, common.params())?;
+    common.run(&mut analysis, Stage::Symmetries)?;
+    let report = analysis.symmetry_report()?;
+    let text = serde_json::to_vec_pretty(&report).map_err(|e| FileError::InvalidOutput {
+        path: args.output.clone(),
+        message: e.to_string(),
+    })?;
+    write_file(&args.output, &text)?;
+    let instances: usize = report.symmetries.iter().map(|s| s.instances.len()).sum();
+    common.status(format_args!(
+        "wrote {} ({} symmetries, {instances} instances, ε = {:.6})",
+        args.output.display(),
+        report.symmetries.len(),
+        analysis.scale()
+    ));
+    if let Some(path) = &args.ply {
+        write_coloured_ply(path, analysis.input(), &report)?;
+        common.status(format_args!("wrote {}", path.display()));
+    }
+    Ok(())
+}
+
+/// Writes the input with one colour per detected instance (grey elsewhere); where
+/// instances of several symmetries overlap, the earlier (better) symmetry's colour wins.
+fn write_coloured_ply(
+    path: &Path,
+    input: &SurfaceInput,
+    report: &SymmetryReport,
+) -> Result<(), FileError> {
+    const GREY: [u8; 3] = [160, 160, 160];
+    let mut colors = vec![GREY; input.vertex_count()];
+    let mut coloured = vec![false; input.vertex_count()];
+    let instances = report.symmetries.iter().flat_map(|s| &s.instances);
+    for (label, inst) in instances.enumerate() {
+        for &v in &inst.vertices {
+            if let Some(done) = coloured.get_mut(v as usize).filter(|d| !**d) {
+                *done = true;
+                colors[v as usize] = label_color(label as u32);
+            }
+        }
+    }
+    write_ply(
+        path,
+        &PlyOutput {
+            positions: &input.positions,
+            normals: input.normals.as_deref(),
+            colors: Some(VertexColors::Rgb(&colors)),
+            triangles: &input.triangles,
+            ..Default::default()
+        },
+    )
 }
 
 /// Value of the `format` key.
@@ -147,6 +209,11 @@ fn write_json(path: &Path, report: &Report) -> Result<(), FileError> {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
+    write_file(path, &text)
+}
+
+/// Writes `text` to `path`.
+fn write_file(path: &Path, text: &[u8]) -> Result<(), FileError> {
     std::fs::write(path, text).map_err(|source| FileError::Io {
         path: path.to_path_buf(),
         source,
