@@ -464,3 +464,152 @@ fn dense_rejects_bad_sets() {
     }
     assert!(!ok.instances[1].samples.is_empty());
 }
+
+/// The whole pipeline through the C API on relief-rigid (100 000 vertices, automatic ε, at
+/// which the matching finds the three leaves): recall and precision against the ground
+/// truth, and the deformations evaluated through `gisd_analysis_instance_deform`.
+#[test]
+fn c_api_detects_and_deforms_the_relief_leaves() {
+    use gisd::ffi::analysis::*;
+    use gisd::ffi::params::{gisd_params, gisd_params_default, gisd_preset};
+    use gisd::ffi::status::gisd_status;
+    use gisd::ffi::surface::{gisd_surface, gisd_surface_free, gisd_surface_from_mesh};
+    use std::ptr::{null, null_mut};
+
+    let scene = scenes::generate(
+        "relief-rigid",
+        &SceneOptions {
+            vertices: 100_000,
+            seed: 0,
+        },
+    )
+    .unwrap();
+    let xyz: Vec<f64> = scene
+        .positions
+        .iter()
+        .flat_map(|p| [p.x, p.y, p.z])
+        .collect();
+    let tri: Vec<u32> = scene.triangles.iter().flatten().copied().collect();
+    let mut s: *mut gisd_surface = null_mut();
+    let mut a: *mut gisd_analysis = null_mut();
+    let mut params = std::mem::MaybeUninit::<gisd_params>::uninit();
+    // SAFETY: valid arrays of the stated sizes and writable outputs throughout.
+    unsafe {
+        assert_eq!(
+            gisd_surface_from_mesh(
+                xyz.as_ptr(),
+                xyz.len() / 3,
+                tri.as_ptr(),
+                tri.len() / 3,
+                &mut s
+            ),
+            gisd_status::Ok
+        );
+        gisd_params_default(gisd_preset::Generalized as i32, params.as_mut_ptr());
+        assert_eq!(
+            gisd_analysis_new(s, params.as_ptr(), &mut a),
+            gisd_status::Ok
+        );
+        assert_eq!(
+            gisd_analysis_run(a, gisd_stage::Symmetries as i32, None, null_mut()),
+            gisd_status::Ok
+        );
+        assert!(gisd_analysis_symmetry_count(a) >= 1);
+        let n = gisd_analysis_instance_count(a, 0);
+        let mut report = SymmetryReport::empty(scene.positions.len(), "mesh");
+        let mut instances = Vec::new();
+        for k in 0..n {
+            let (mut ptr, mut count) = (null(), 0usize);
+            assert_eq!(
+                gisd_analysis_instance_vertices(a, 0, k, &mut ptr, &mut count),
+                gisd_status::Ok
+            );
+            let (mut mirrored, mut residual) = (0u32, 0.0f64);
+            assert_eq!(
+                gisd_analysis_instance(a, 0, k, &mut mirrored, &mut residual),
+                gisd_status::Ok
+            );
+            instances.push(Instance {
+                vertices: std::slice::from_raw_parts(ptr, count).to_vec(),
+                mirrored: mirrored == 1,
+                residual,
+            });
+        }
+        report.symmetries.push(SymmetrySet {
+            score: 1.0,
+            instances: instances.clone(),
+        });
+        let eval = evaluate(&scene.ground_truth, &report);
+        eprintln!("{eval}");
+        // Issue 7's targets for relief-rigid.
+        assert!(eval.groups[0].recall >= 0.95, "{eval}");
+        assert!(eval.groups[0].precision >= 0.9, "{eval}");
+
+        // f_k maps the start instance's vertices onto instance k: RMS point-to-plane
+        // distance to instance k's nearest vertex within 0.5% of the diagonal (issue 7),
+        // and every mapped vertex within 2 ε of instance k (it lands on the right leaf).
+        let diag = diagonal(&scene);
+        let scale = gisd_analysis_scale(a);
+        let start: Vec<f64> = instances[0]
+            .vertices
+            .iter()
+            .flat_map(|&v| {
+                let p = scene.positions[v as usize];
+                [p.x, p.y, p.z]
+            })
+            .collect();
+        for (k, inst) in instances.iter().enumerate().skip(1) {
+            let mut out = vec![0.0; start.len()];
+            assert_eq!(
+                gisd_analysis_instance_deform(
+                    a,
+                    0,
+                    k,
+                    start.as_ptr(),
+                    start.len() / 3,
+                    out.as_mut_ptr()
+                ),
+                gisd_status::Ok
+            );
+            let pts: Vec<Point3<f64>> = inst
+                .vertices
+                .iter()
+                .map(|&v| scene.positions[v as usize])
+                .collect();
+            let index = PointIndex::new(&pts);
+            let (mut sum, mut far) = (0.0, 0usize);
+            for q in out.chunks_exact(3) {
+                let q = Point3::new(q[0], q[1], q[2]);
+                let nb = index.nearest(&q).unwrap();
+                let v = inst.vertices[nb.index as usize] as usize;
+                sum += scene.normals[v].dot(&(q - scene.positions[v])).powi(2);
+                far += usize::from(nb.distance > 2.0 * scale);
+            }
+            let rms = (sum / (out.len() / 3) as f64).sqrt();
+            eprintln!(
+                "instance {k}: mapped RMS {rms:.5}, reported {:.5}, {far} far",
+                inst.residual
+            );
+            assert!(rms <= 0.005 * diag, "instance {k}: {rms}");
+            // Rim vertices of the urshape may map just beyond the grown instance.
+            assert!(
+                far * 20 <= out.len() / 3,
+                "instance {k}: {far} mapped vertices off it"
+            );
+        }
+        // Bad arguments get a status, not a crash.
+        let mut out = [0.0; 3];
+        assert_eq!(
+            gisd_analysis_instance_deform(a, 0, 0, null(), 1, out.as_mut_ptr()),
+            gisd_status::InvalidArgument
+        );
+        assert_eq!(
+            gisd_analysis_instance_deform(a, 99, 0, start.as_ptr(), 1, out.as_mut_ptr()),
+            gisd_status::InvalidArgument
+        );
+        assert_eq!(gisd_analysis_instance_count(a, 99), 0);
+        assert_eq!(gisd_analysis_symmetry_count(null()), 0);
+        gisd_analysis_free(a);
+        gisd_surface_free(s);
+    }
+}
