@@ -21,7 +21,8 @@
 //!    less than 1% (the samples then only slide along the surface, which changes nothing
 //!    that matters; on flat parts point-to-plane terms cannot stop that sliding), or after
 //!    `icp_iterations` iterations.
-//! 4. *Final pass:* one solve with the last correspondences in the Wendland basis.
+//! 4. *Final pass:* one solve with the last correspondences in the Wendland basis, to a
+//!    10 times tighter CG tolerance.
 //!
 //! The reported residual is the RMS point-to-plane distance `|n_t · (f(x) − p_t)|` of the
 //! final deformation over the accepted closest-point pairs.
@@ -357,7 +358,8 @@ pub fn align(
     let points = system.points().to_vec();
     drop(system);
     let smooth = System::new(&grid, Basis::Wendland, points);
-    smooth.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d);
+    let tight = (opts.cg_tolerance * FINAL_TOLERANCE, opts.cg_max_iterations);
+    smooth.solve(&targets, &quadrics, opts.lambda_reg, tight, &mut d);
     let last = correspond(&smooth, &d);
     drop(smooth);
     let (residual, matched) = residual(&last);
@@ -397,6 +399,10 @@ fn fit_affine<'p>(
         });
     move |p: &Point3<f64>| Point3::from(a * (p.coords - cx) + cy)
 }
+
+/// The final (Wendland) solve runs to this fraction of `cg_tolerance`: it is a single
+/// solve, while the iterations' inexact solves are corrected by the next iteration anyway.
+const FINAL_TOLERANCE: f64 = 0.1;
 
 /// ICP stops when an iteration improves the residual by less than this fraction (see the
 /// module docs).

@@ -41,9 +41,10 @@ pub struct DeformOptions {
     pub lambda_reg: f64,
     /// Grid spacing of the deformation, in ε, > 0. Default 2.
     pub grid_spacing: f64,
-    /// Conjugate gradients stop at a relative residual `|r|/|b|` below this, in (0, 0.5].
-    /// Default 1e-4 (on the relief scenes 1e-6 changes the ICP residuals by under 2% at
-    /// three to four times the cost).
+    /// Conjugate gradients stop at a relative residual `|r|/|b|` below this during the ICP
+    /// iterations (the final pass uses a tenth of it), in (0, 0.5]. Default 1e-3 (on the
+    /// relief scenes the residuals match those of 1e-6 within 5% at a fraction of the cost:
+    /// each iteration's inexact solve is corrected by the next).
     pub cg_tolerance: f64,
     /// Conjugate-gradient iterations per solve at most, ≥ 1. Default 1000.
     pub cg_max_iterations: usize,
@@ -87,7 +88,7 @@ impl Default for DeformOptions {
         DeformOptions {
             lambda_reg: 1.0,
             grid_spacing: 2.0,
-            cg_tolerance: 1e-4,
+            cg_tolerance: 1e-3,
             cg_max_iterations: 1000,
             icp_iterations: 30,
             icp_tolerance: 0.01,
