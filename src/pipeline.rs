@@ -288,6 +288,12 @@ impl Analysis {
         let surface = self.samples()?;
         let index = PointIndex::new(&surface.positions);
         let mut graph = self.features()?.clone();
+        // Every feature line: instances may grow over their motif's unmatched lines.
+        let detail: Vec<_> = graph
+            .edges
+            .iter()
+            .flat_map(|e| e.polyline.iter().copied())
+            .collect();
         let mut discrete = self.matches()?.clone();
         let mut out = Vec::new();
         for pass in 0..MAX_SYMMETRY_PASSES {
@@ -300,7 +306,8 @@ impl Analysis {
             let count = discrete.sets.len().max(1) as f64;
             for (k, set) in discrete.sets.iter().enumerate() {
                 let mut sp = p.sub(0.8 * k as f64 / count, 0.8 * (k + 1) as f64 / count);
-                let input = symmetry_input(&graph, set);
+                let mut input = symmetry_input(&graph, set);
+                input.detail.clone_from(&detail);
                 let dense = deform::dense(surface, &index, &input, &self.params.deform, &mut sp)?;
                 if dense.instances.len() < 2 {
                     continue;
@@ -366,7 +373,11 @@ fn symmetry_input(graph: &FeatureGraph, set: &InstanceSet) -> SymmetryInput {
         .and_then(|start| start.edges.first())
         .and_then(|e| graph.edges.get(e.start_edge as usize))
         .and_then(|e| e.polyline.get(e.polyline.len() / 2).copied());
-    SymmetryInput { instances, seed }
+    SymmetryInput {
+        instances,
+        seed,
+        detail: Vec::new(),
+    }
 }
 
 fn not_ready(stage: Stage) -> Error {

@@ -125,6 +125,7 @@ fn symmetry(s: &Setup) -> SymmetryInput {
             })
             .collect(),
         seed: Some(s.scene.positions[s.scene.landmarks[0][0][0] as usize]),
+        detail: Vec::new(),
     }
 }
 
@@ -429,6 +430,7 @@ fn dense_rejects_bad_sets() {
             })
             .collect(),
         seed,
+        detail: Vec::new(),
     };
     let none = InitialConstraints::default();
     let opts = DeformOptions::default();

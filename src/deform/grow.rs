@@ -17,8 +17,8 @@
 //!    surface, or normals more than `max_normal_angle_degrees` apart). The front stops at
 //!    `u` only when at least `collision_fraction` of the instances (at least one) are
 //!    affected; otherwise `u` is accepted, each unaffected instance claims its `t_k`, and the
-//!    front moves on. Only samples within `tight_margin`·ε of a matched feature are grown
-//!    into; afterwards the unclaimed pockets the grown region encloses (those not reaching
+//!    front moves on. Only samples within `tight_margin`·ε of a matched feature (or of a
+//!    given detail point: any feature line) are grown into; afterwards the unclaimed pockets the grown region encloses (those not reaching
 //!    the domain's border) are accepted under the same test (see the tight-instance note in
 //!    the module docs of [`crate::deform`]).
 //! 4. *Dense instances:* each instance's claimed samples are completed by the target samples
@@ -110,6 +110,11 @@ pub struct SymmetryInput {
     /// Where region growing starts (a point near the start edge, model units); `None`
     /// starts at the first matched feature.
     pub seed: Option<Point3<f64>>,
+    /// Further feature-line points of the surface (e.g. every feature-graph polyline),
+    /// model units: region growing may also claim samples within `tight_margin`·ε of these,
+    /// so an instance reaches its motif's unmatched lines (where all instances still agree)
+    /// but not the featureless background.
+    pub detail: Vec<Point3<f64>>,
 }
 
 /// A dense instance.
@@ -206,7 +211,16 @@ pub fn dense(
             .all(|p| p.coords.iter().all(|c| c.is_finite())),
         || "initial constraints must be finite".into(),
     )?;
-    let feature_index = PointIndex::new(&features);
+    ensure_arg(
+        input
+            .detail
+            .iter()
+            .all(|p| p.coords.iter().all(|c| c.is_finite())),
+        || "detail points must be finite".into(),
+    )?;
+    let mut near_features = features.clone();
+    near_features.extend_from_slice(&input.detail);
+    let feature_index = PointIndex::new(&near_features);
     let mut seeds: Vec<u32> = input.seed.iter().map(|p| nearest(index, p)).collect();
     seeds.extend(features.iter().map(|p| nearest(index, p)));
 

@@ -16,7 +16,8 @@
 //!
 //! **Tight instances** (the paper is silent): the region growing only claims urshape
 //! samples within `tight_margin`·ε of the matched features (the sources of the initial
-//! constraints) plus the holes they enclose. A flat or uniformly curved background shared by
+//! constraints) or of any other feature line (`SymmetryInput::detail`), plus the holes they
+//! enclose. A flat or uniformly curved background shared by
 //! every instance matches everywhere, so collisions and residuals alone would grow the
 //! instances into Voronoi cells of the whole plate; the margin keeps them to the motifs.
 //! Set `tight_margin` large to get the paper's behaviour (growth until fronts collide or the
