@@ -603,8 +603,20 @@ fn auto_scale_is_twice_the_typical_spacing() {
     let opts = SamplingOptions::default();
     // Median edge of the split quads: two sides 0.1 and one diagonal per triangle.
     assert!((surface::auto_scale(&mesh_input(&m), &opts) - 0.2).abs() < 1e-12);
+    // The grid's nodes as a cloud: the 8th nearest other node is a diagonal one, h·√2
+    // away, so the density spacing is h·√2·√(π/8) = h·√π/2 (the exact spacing is h).
     let cloud = SurfaceInput::from_points(m.positions.clone(), None).unwrap();
-    assert!((surface::auto_scale(&cloud, &opts) - 0.2).abs() < 1e-12);
+    let expected = 2.0 * 0.1 * std::f64::consts::PI.sqrt() / 2.0;
+    assert!((surface::auto_scale(&cloud, &opts) - expected).abs() < 1e-12);
+    // A random cloud: twice the density spacing 1/√ρ = √(4πr²/n), within 10% (the 8th
+    // neighbour distance of a Poisson process spreads by about 1/√8 = 35% per point; its
+    // median over 5000 points is far tighter).
+    let (n, r) = (5000, 1.0);
+    let points = surface_shapes::sphere_points(n, r, Point3::origin(), 3);
+    let cloud = SurfaceInput::from_points(points, None).unwrap();
+    let density_spacing = (4.0 * std::f64::consts::PI * r * r / n as f64).sqrt();
+    let got = surface::auto_scale(&cloud, &opts) / (2.0 * density_spacing);
+    assert!((got - 1.0).abs() < 0.1, "auto ε / (2/√ρ) = {got}");
 }
 
 /// Timing print for a mesh of about a million vertices (not an assertion; run with

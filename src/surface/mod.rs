@@ -26,10 +26,15 @@
 //!
 //! **Automatic scale** ([`auto_scale`]): ε = `auto_scale_factor` × the input's typical
 //! spacing, where the typical spacing is the median edge length of a mesh (over at most
-//! 20 000 evenly strided triangles, zero-length edges ignored) or the median
-//! nearest-neighbour distance of a point cloud (over at most 20 000 evenly strided points,
-//! duplicates ignored). With the defaults (factor 2, mesh spacing 0.5) a mesh is sampled at
-//! about its own vertex spacing.
+//! 20 000 evenly strided triangles, zero-length edges ignored) or, for a point cloud, its
+//! density spacing 1/√(points per area): the median over at most 20 000 evenly strided
+//! points of `r₈·√(π/8)`, `r₈` the distance to the 8th nearest other point (duplicates
+//! ignored), since 8 points of a uniform density ρ fill a disc of radius √(8/(πρ)). The
+//! nearest-neighbour distance would not do: on a random (not blue-noise) cloud its median
+//! is only 0.47/√ρ, and an ε from it leaves about a sixth of the points with fewer than 8
+//! neighbours in their MLS support (5000 random points on a sphere: 741 fell back to zero
+//! curvature). With the defaults (factor 2, mesh spacing 0.5) a mesh is sampled at about
+//! its own vertex spacing.
 
 mod geodesic;
 mod grid;
@@ -146,12 +151,16 @@ impl SampledSurface {
     }
 }
 
+/// The point-cloud spacing of [`auto_scale`] comes from the distance to this many nearest
+/// other points.
+const DENSITY_NEIGHBOURS: usize = 8;
+
 /// Largest number of triangles or points [`auto_scale`] looks at.
 const AUTO_SCALE_SUBSAMPLE: usize = 20_000;
 
 /// ε chosen automatically: `opts.auto_scale_factor` × the input's typical spacing (median
-/// edge length of a mesh, median nearest-neighbour distance of a point cloud; see the module
-/// docs). Returns 0 when every measured spacing is zero.
+/// edge length of a mesh, density spacing of a point cloud; see the module docs). Returns 0
+/// when every measured spacing is zero.
 pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
     let stride = |n: usize| n.div_ceil(AUTO_SCALE_SUBSAMPLE).max(1);
     let mut spacings: Vec<f64> = if input.is_mesh() {
@@ -174,10 +183,12 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
             .step_by(stride(pts.len()))
             .filter_map(|p| {
                 index
-                    .nearest_k(p, 8)
+                    .nearest_k(p, DENSITY_NEIGHBOURS + 8)
                     .into_iter()
                     .map(|nb| nb.distance)
-                    .find(|&d| d > 0.0)
+                    .filter(|&d| d > 0.0)
+                    .nth(DENSITY_NEIGHBOURS - 1)
+                    .map(|r| r * (std::f64::consts::PI / DENSITY_NEIGHBOURS as f64).sqrt())
             })
             .collect()
     };
