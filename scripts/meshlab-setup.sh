@@ -26,16 +26,8 @@ packages=(meshlab g++ cmake qtbase5-dev libqt5opengl5-dev libqt5xmlpatterns5-dev
 sources_list=/etc/apt/sources.list.d/debian.sources
 deb_src_list=/etc/apt/sources.list.d/gisd-deb-src.sources
 
-as_root() {
-    if [[ $(id -u) -eq 0 ]]; then
-        "$@"
-    elif command -v sudo > /dev/null; then
-        sudo "$@"
-    else
-        echo "meshlab-setup: '$*' needs root rights and sudo is not available" >&2
-        return 1
-    fi
-}
+# shellcheck source=lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
 missing=()
 for package in "${packages[@]}"; do

@@ -28,16 +28,8 @@ finish_section() {
     section_start=$SECONDS
 }
 
-as_root() {
-    if [[ $(id -u) -eq 0 ]]; then
-        "$@"
-    elif command -v sudo > /dev/null; then
-        sudo "$@"
-    else
-        echo "test.sh: '$*' needs root rights and sudo is not available" >&2
-        return 1
-    fi
-}
+# shellcheck source=lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
 section "Debian packages"
 missing=()

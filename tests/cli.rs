@@ -1,6 +1,8 @@
 //! The `gisd` binary end to end: info, curvature (PLY and CSV), scene, demo, and the exit
 //! codes and messages of bad invocations.
 
+#[path = "common/cgal_data.rs"]
+mod cgal_data;
 #[path = "common/surface_shapes.rs"]
 mod surface_shapes;
 
@@ -526,19 +528,9 @@ fn invalid_parameters_geometry_and_outputs_exit_with_their_codes() {
 /// `GISD_REQUIRE_CGAL_DATA` is set (as the test command does).
 #[test]
 fn info_on_cgal_data() {
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/cgal");
-    if !data.join("meshes/elephant.off").exists() {
-        assert!(
-            std::env::var_os("GISD_REQUIRE_CGAL_DATA").is_none(),
-            "no CGAL data in {} (run scripts/fetch-cgal-data.sh)",
-            data.display()
-        );
-        eprintln!(
-            "skipped: no CGAL data in {} (run scripts/fetch-cgal-data.sh)",
-            data.display()
-        );
+    let Some(data) = cgal_data::cgal_data("meshes/elephant.off") else {
         return;
-    }
+    };
     for file in [
         "meshes/elephant.off",
         "meshes/armadillo.off",

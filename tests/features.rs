@@ -1,6 +1,8 @@
 //! Feature-graph tests: analytic shapes with known crease networks, the relief scenes'
 //! motif instances, and the intrinsic graph under an isometric bend.
 
+#[path = "common/cgal_data.rs"]
+mod cgal_data;
 #[path = "common/surface_shapes.rs"]
 mod surface_shapes;
 
@@ -511,20 +513,10 @@ fn scales_are_combined_side_by_side() {
             pieces come and go"]
 fn fandisk_graph_is_stable_under_resampling_and_noise() {
     use rand::{RngExt, SeedableRng};
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/cgal/meshes/fandisk.off");
-    if !path.exists() {
-        assert!(
-            std::env::var_os("GISD_REQUIRE_CGAL_DATA").is_none(),
-            "no {} (run scripts/fetch-cgal-data.sh)",
-            path.display()
-        );
-        eprintln!(
-            "skipped: no {} (run scripts/fetch-cgal-data.sh)",
-            path.display()
-        );
+    let Some(data) = cgal_data::cgal_data("meshes/fandisk.off") else {
         return;
-    }
+    };
+    let path = data.join("meshes/fandisk.off");
     let mesh = gisd::io::read_mesh(&path).unwrap();
     let input = SurfaceInput::from_mesh(mesh.positions, mesh.triangles).unwrap();
     let scale = surface::auto_scale(&input, &SamplingOptions::default());
