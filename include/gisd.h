@@ -341,7 +341,7 @@ typedef struct gisd_params {
   uint32_t match_geodesics;
   /**
    * Matching: σ of the geodesic-distance criterion (root-mean-square difference), in ε,
-   * > 0. Default 2.
+   * > 0. Default 3.
    */
   double sigma_geodesic;
   /**
@@ -355,7 +355,7 @@ typedef struct gisd_params {
    */
   uint32_t match_angles;
   /**
-   * Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 15 for
+   * Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 20 for
    * the other presets).
    */
   double sigma_angle_degrees;

@@ -288,6 +288,17 @@ fn motif_set<'a>(b: &Builder, found: &'a DiscreteSymmetries) -> &'a InstanceSet 
         .expect("no set covers copy 0")
 }
 
+/// The isometric preset with σ_geodesic 2ε and σ_angle 15°: the test motif's edges are about
+/// 7ε long, half the relief scenes' (for which the preset's σ are chosen), so lengths in ε
+/// need tighter tolerances for the same strictness.
+fn strict() -> MatchingOptions {
+    MatchingOptions {
+        sigma_geodesic: 2.0,
+        sigma_angle_degrees: 15.0,
+        ..Params::preset(Preset::Isometric).matching
+    }
+}
+
 fn detect(b: &Builder, surface: &SampledSurface, opts: &MatchingOptions) -> DiscreteSymmetries {
     matching::detect(&b.graph, surface, opts, 3, &mut Progress::none()).unwrap()
 }
@@ -357,7 +368,7 @@ fn planted_copies_are_found_with_the_mirrored_bit() {
     let surface = plate();
     for seed in [1, 2, 3] {
         let b = scene(&surface, false, seed);
-        let found = detect(&b, &surface, &Params::preset(Preset::Isometric).matching);
+        let found = detect(&b, &surface, &strict());
         // Clutter never joins the motif's set (checked there).
         check_set(&b, motif_set(&b, &found), &[0, 1, 2], true);
     }
@@ -367,7 +378,7 @@ fn planted_copies_are_found_with_the_mirrored_bit() {
 fn strict_sigma_rejects_a_stretched_copy_the_generalized_preset_accepts_it() {
     let surface = plate();
     let b = scene(&surface, true, 4);
-    let strict = detect(&b, &surface, &Params::preset(Preset::Isometric).matching);
+    let strict = detect(&b, &surface, &strict());
     check_set(&b, motif_set(&b, &strict), &[0, 1, 2], true);
     let general = detect(&b, &surface, &Params::preset(Preset::Generalized).matching);
     check_set(&b, motif_set(&b, &general), &[0, 1, 2, 3], false);
@@ -383,8 +394,7 @@ fn results_do_not_depend_on_the_thread_count() {
             .build()
             .unwrap();
         let mut p = Progress::new(None, gisd::Stage::Matching, Some(Arc::new(pool)));
-        let opts = Params::preset(Preset::Isometric).matching;
-        matching::detect(&b.graph, &surface, &opts, 9, &mut p).unwrap()
+        matching::detect(&b.graph, &surface, &strict(), 9, &mut p).unwrap()
     };
     assert_eq!(run(1), run(2));
 }

@@ -155,7 +155,7 @@ pub struct gisd_params {
     /// 1 = yes). Default 0 (generalized; 1 for the other presets).
     pub match_geodesics: u32,
     /// Matching: σ of the geodesic-distance criterion (root-mean-square difference), in ε,
-    /// > 0. Default 2.
+    /// > 0. Default 3.
     pub sigma_geodesic: f64,
     /// Matching: geodesic distances are computed up to (and cut off at) this radius, in ε,
     /// > 0. Default 100.
@@ -163,7 +163,7 @@ pub struct gisd_params {
     /// Matching: compare the angles between outgoing and incoming tangents (0 = no,
     /// 1 = yes). Default 1.
     pub match_angles: u32,
-    /// Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 15 for
+    /// Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 20 for
     /// the other presets).
     pub sigma_angle_degrees: f64,
     /// Matching: how mean geodesic curvatures are compared. Defaults to

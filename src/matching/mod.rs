@@ -102,19 +102,20 @@ pub enum SetScore {
 pub struct MatchingOptions {
     /// Compare edge lengths. Default true.
     pub match_lengths: bool,
-    /// σ of the edge-length criterion, in ε, > 0. Default 3.
+    /// σ of the edge-length criterion, in ε, > 0. Default 2 (strict: relief-general's
+    /// leaves, warped by 0.78–1.25, are not grouped; the rigid and bent ones are).
     pub sigma_length: f64,
     /// Compare geodesic distances to the vertices already matched. Default true.
     pub match_geodesics: bool,
     /// σ of the geodesic-distance criterion (root-mean-square difference), in ε, > 0.
-    /// Default 4.
+    /// Default 3 (chosen with `sigma_length` on the relief scenes).
     pub sigma_geodesic: f64,
     /// Geodesic distances are computed up to (and cut off at) this radius, in ε, > 0.
     /// Default 100.
     pub geodesic_radius: f64,
     /// Compare the angles between outgoing and incoming tangents. Default true.
     pub match_angles: bool,
-    /// σ of the angle criterion, in degrees, > 0. Default 15.
+    /// σ of the angle criterion, in degrees, > 0. Default 20.
     pub sigma_angle_degrees: f64,
     /// How curvatures are compared. Default `Value`.
     pub curvature: CurvatureCriterion,
@@ -148,10 +149,10 @@ impl Default for MatchingOptions {
             match_lengths: true,
             sigma_length: 2.0,
             match_geodesics: true,
-            sigma_geodesic: 2.0,
+            sigma_geodesic: 3.0,
             geodesic_radius: 100.0,
             match_angles: true,
-            sigma_angle_degrees: 15.0,
+            sigma_angle_degrees: 20.0,
             curvature: CurvatureCriterion::Value,
             sigma_curvature: 0.02,
             match_structure: true,

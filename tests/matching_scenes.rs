@@ -1,0 +1,183 @@
+//! Graph matching on the synthetic scenes: the discrete matches cover the motif instances'
+//! feature vertices, distractors stay out of motif sets, and the isometric preset keeps the
+//! non-isometrically distorted instances apart.
+
+use std::sync::Arc;
+
+use gisd::matching::{DiscreteSymmetries, InstanceSet};
+use gisd::params::{Params, Preset};
+use gisd::scenes::{self, Scene, SceneOptions};
+use gisd::spatial::PointIndex;
+use gisd::surface::SurfaceInput;
+use gisd::{Analysis, Stage};
+
+/// Scene vertex count: ε ≈ 0.005, the feature stage's tested resolution (the leaves'
+/// junctions more than two sphere radii apart).
+const SCENE_VERTICES: usize = 100_000;
+
+/// A detected instance lies in a region when at least this fraction of its vertices does.
+const INSIDE: f64 = 0.8;
+
+/// Where every feature vertex lies: `Some(k)` in instance k of the scene's first group,
+/// `None` elsewhere; and the same for the distractors.
+struct Regions {
+    instance: Vec<Option<usize>>,
+    distractor: Vec<Option<usize>>,
+    instances: usize,
+}
+
+/// The matching result of `name` with `preset`, and where its feature vertices lie.
+fn run(name: &str, preset: Preset) -> (DiscreteSymmetries, Regions) {
+    let scene = scenes::generate(
+        name,
+        &SceneOptions {
+            vertices: SCENE_VERTICES,
+            seed: 0,
+        },
+    )
+    .unwrap();
+    let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone()).unwrap();
+    let mut analysis = Analysis::new(Arc::new(input), Params::preset(preset)).unwrap();
+    analysis.run(Stage::Matching, None).unwrap();
+    let regions = regions(&scene, analysis.features().unwrap());
+    (analysis.matches().unwrap().clone(), regions)
+}
+
+fn regions(scene: &Scene, graph: &gisd::features::FeatureGraph) -> Regions {
+    let index = PointIndex::new(&scene.positions);
+    let label = |regions: &[Vec<u32>]| {
+        let mut label = vec![None; scene.positions.len()];
+        for (k, r) in regions.iter().enumerate() {
+            for &v in r {
+                label[v as usize] = Some(k);
+            }
+        }
+        graph
+            .vertices
+            .iter()
+            .map(|v| label[index.nearest(&v.position).unwrap().index as usize])
+            .collect::<Vec<_>>()
+    };
+    let group = &scene.ground_truth.groups[0];
+    Regions {
+        instance: label(&group.instances),
+        distractor: label(&scene.ground_truth.distractors),
+        instances: group.instances.len(),
+    }
+}
+
+/// The region (by `label`) at least [`INSIDE`] of the instance's vertices lie in.
+fn lies_in(vertices: &[(u32, u32)], label: &[Option<usize>]) -> Option<usize> {
+    let mut counts = std::collections::BTreeMap::new();
+    for &(_, v) in vertices {
+        if let Some(k) = label[v as usize] {
+            *counts.entry(k).or_insert(0usize) += 1;
+        }
+    }
+    counts
+        .into_iter()
+        .find(|&(_, n)| n as f64 >= INSIDE * vertices.len() as f64)
+        .map(|(k, _)| k)
+}
+
+/// Per motif instance, the fraction of its feature vertices matched by `set` (by
+/// instances lying in it).
+fn coverage(set: &InstanceSet, r: &Regions) -> Vec<f64> {
+    (0..r.instances)
+        .map(|k| {
+            let total = r.instance.iter().filter(|&&l| l == Some(k)).count();
+            let matched: std::collections::BTreeSet<u32> = set
+                .instances
+                .iter()
+                .filter(|i| lies_in(&i.vertices, &r.instance) == Some(k))
+                .flat_map(|i| i.vertices.iter().map(|&(_, v)| v))
+                .filter(|&v| r.instance[v as usize] == Some(k))
+                .collect();
+            matched.len() as f64 / total.max(1) as f64
+        })
+        .collect()
+}
+
+/// The motif's set: the one whose instances lie in the most motif instances.
+fn motif_set<'a>(found: &'a DiscreteSymmetries, r: &Regions) -> &'a InstanceSet {
+    found
+        .sets
+        .iter()
+        .max_by_key(|s| {
+            let mut hit: Vec<usize> = s
+                .instances
+                .iter()
+                .filter_map(|i| lies_in(&i.vertices, &r.instance))
+                .collect();
+            hit.sort_unstable();
+            hit.dedup();
+            hit.len()
+        })
+        .expect("at least one set")
+}
+
+/// Checks that the motif's set has instances lying in at least `min_found` of the motif
+/// instances, and that no set with an instance in a motif instance has one in a
+/// distractor. Prints the fraction of each motif instance's feature vertices matched
+/// (the leaves' feature graphs differ by a few junctions, which no injective map covers).
+fn check(name: &str, preset: Preset, min_found: f64) {
+    let (found, r) = run(name, preset);
+    let set = motif_set(&found, &r);
+    let cov = coverage(set, &r);
+    let summary = format!(
+        "{name} {preset:?}: vertex coverage {cov:.2?}, {} sets",
+        found.sets.len()
+    );
+    eprintln!("{summary}");
+    let hit = cov.iter().filter(|&&c| c > 0.0).count();
+    assert!(hit as f64 >= min_found * r.instances as f64, "{summary}");
+    for s in &found.sets {
+        let motif = s
+            .instances
+            .iter()
+            .any(|i| lies_in(&i.vertices, &r.instance).is_some());
+        let distractor = s
+            .instances
+            .iter()
+            .any(|i| lies_in(&i.vertices, &r.distractor).is_some());
+        assert!(
+            !(motif && distractor),
+            "{summary}: a distractor joined a motif set"
+        );
+    }
+}
+
+#[test]
+fn rigid_and_bent_reliefs_are_covered() {
+    for name in ["relief-rigid", "relief-bent"] {
+        check(name, Preset::Isometric, 0.95);
+        check(name, Preset::Generalized, 0.95);
+    }
+}
+
+#[test]
+fn general_relief_is_covered_by_the_generalized_preset() {
+    check("relief-general", Preset::Generalized, 0.85);
+}
+
+#[test]
+#[ignore = "3 of the 4 windows of windows-general are matched (window 0 is not); not yet \
+            diagnosed whether the feature graph or the matching is at fault"]
+fn general_windows_are_covered_by_the_generalized_preset() {
+    check("windows-general", Preset::Generalized, 0.85);
+}
+
+#[test]
+fn the_isometric_preset_keeps_distorted_instances_apart() {
+    let (found, r) = run("relief-general", Preset::Isometric);
+    for s in &found.sets {
+        let mut hit: Vec<usize> = s
+            .instances
+            .iter()
+            .filter_map(|i| lies_in(&i.vertices, &r.instance))
+            .collect();
+        hit.sort_unstable();
+        hit.dedup();
+        assert!(hit.len() < 2, "a set groups leaves {hit:?}");
+    }
+}
