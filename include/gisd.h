@@ -385,7 +385,7 @@ typedef struct gisd_params {
   double min_edge_score;
   /**
    * Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
-   * Default 6 (generalized; 4, the paper's, for the other presets).
+   * Default 5 (generalized; 4, the paper's, for the other presets).
    */
   uint32_t min_instance_vertices;
   /**

@@ -95,7 +95,11 @@ impl Default for Params {
 
 /// The matching options of `preset`: strict σ on all five criteria for `Isometric` and
 /// `Intrinsic` ([`MatchingOptions::default`]); for `Generalized`, lengths and geodesic
-/// distances ignored, coarse angles (σ 30°) and the curvature sign only.
+/// distances ignored, coarse angles (σ 30°) and the curvature sign only (σ 0.01/ε: bends
+/// tighter than a radius of 100ε count), with k_min 5, since these weak criteria need more
+/// evidence (chosen on the scenes at 100 000 vertices: k_min 4 let 4-vertex pieces of the
+/// distractors join the leaves' set; 6 lost windows-general's first window, whose graph
+/// has only 6 vertices).
 fn matching_preset(preset: Preset) -> MatchingOptions {
     match preset {
         Preset::Isometric | Preset::Intrinsic => MatchingOptions::default(),
@@ -105,7 +109,7 @@ fn matching_preset(preset: Preset) -> MatchingOptions {
             sigma_angle_degrees: 30.0,
             curvature: CurvatureCriterion::Sign,
             sigma_curvature: 0.01,
-            k_min: 6,
+            k_min: 5,
             ..MatchingOptions::default()
         },
     }

@@ -156,15 +156,10 @@ fn rigid_and_bent_reliefs_are_covered() {
 }
 
 #[test]
-fn general_relief_is_covered_by_the_generalized_preset() {
-    check("relief-general", Preset::Generalized, 0.85);
-}
-
-#[test]
-#[ignore = "3 of the 4 windows of windows-general are matched (window 0 is not); not yet \
-            diagnosed whether the feature graph or the matching is at fault"]
-fn general_windows_are_covered_by_the_generalized_preset() {
-    check("windows-general", Preset::Generalized, 0.85);
+fn general_scenes_are_covered_by_the_generalized_preset() {
+    for name in ["relief-general", "windows-general"] {
+        check(name, Preset::Generalized, 0.85);
+    }
 }
 
 #[test]

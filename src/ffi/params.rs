@@ -181,7 +181,7 @@ pub struct gisd_params {
     /// Matching: matches scoring below this are ignored, in [0, 1]. Default 0.2.
     pub min_edge_score: f64,
     /// Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
-    /// Default 6 (generalized; 4, the paper's, for the other presets).
+    /// Default 5 (generalized; 4, the paper's, for the other presets).
     pub min_instance_vertices: u32,
     /// Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
     /// Default 3.
