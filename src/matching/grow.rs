@@ -71,6 +71,10 @@ pub(super) struct Hypothesis {
     pairs: Vec<(usize, EdgeCorrespondence)>,
     /// Per start-instance line: matched here.
     lines: Vec<bool>,
+    /// Incremented whenever the instance takes a line (invalidates cached scores).
+    version: u32,
+    /// (version, number of start-instance lines) at the last catch-up.
+    caught_up: (u32, usize),
 }
 
 impl Hypothesis {
@@ -80,6 +84,7 @@ impl Hypothesis {
             self.lines.resize(line + 1, false);
         }
         self.lines[line] = true;
+        self.version += 1;
         self.edges.extend(m.steps().iter().map(|s| s.edge));
         self.skipped.extend_from_slice(m.skipped());
         correspondences(c, m, |p| self.pairs.push((line, p)));
@@ -155,6 +160,8 @@ fn initial(ctx: &Context, starts: &[u32], c: &Chain, e: u32, forward: bool) -> V
                     skipped: Vec::new(),
                     pairs: Vec::new(),
                     lines: Vec::new(),
+                    version: 0,
+                    caught_up: (0, 0),
                 };
                 hyp.take(0, c, &m);
                 hyps.push(hyp);
@@ -163,6 +170,20 @@ fn initial(ctx: &Context, starts: &[u32], c: &Chain, e: u32, forward: bool) -> V
     }
     hyps
 }
+
+/// The best matches of one slot's candidate lines in every instance, kept while neither the
+/// candidates nor the instance change: a score depends only on the instance's own state and
+/// on start-instance slots it maps, which a new, unmatched slot does not change.
+#[derive(Default)]
+struct SlotCache {
+    candidates: Vec<Chain>,
+    /// Per instance: its version when computed (`NONE`: never) and, per candidate, the best
+    /// match.
+    per_hyp: Vec<(u32, Vec<BestMatch>)>,
+}
+
+/// A candidate's best match in one instance and its score, if any scores enough.
+type BestMatch = Option<(Chain, f64)>;
 
 /// A best match of a candidate line in one instance.
 struct Match {
@@ -178,16 +199,19 @@ fn grow(ctx: &Context, start: &mut StartInstance, hyps: &mut [Hypothesis]) {
     let mut benefit: Vec<f64> = Vec::new();
     let mut matches: Vec<Match> = Vec::new();
     let mut lines: Vec<Chain> = Vec::new();
+    let mut fresh: Vec<Chain> = Vec::new();
+    let mut caches: Vec<SlotCache> = Vec::new();
     loop {
         candidates.clear();
         benefit.clear();
         matches.clear();
-        for s in 0..start.slots.len() {
+        caches.resize_with(start.slots.len(), SlotCache::default);
+        for (s, cache) in caches.iter_mut().enumerate() {
             if !start.active[s] {
                 continue;
             }
             let v = start.slots[s];
-            let base = candidates.len();
+            fresh.clear();
             for h in ctx.adjacency.out_edges(v) {
                 if ctx.edge_usable(h.edge) && !start.edge_used[h.edge as usize] {
                     chains(
@@ -196,27 +220,44 @@ fn grow(ctx: &Context, start: &mut StartInstance, hyps: &mut [Hypothesis]) {
                         *h,
                         |e| !start.edge_used[e as usize],
                         |w| start.slot(w).is_none(),
-                        &mut candidates,
+                        &mut fresh,
                     );
                 }
             }
-            if candidates.len() == base {
+            if fresh.is_empty() {
                 continue;
             }
+            if cache.candidates != fresh {
+                cache.candidates.clone_from(&fresh);
+                cache.per_hyp.clear();
+            }
+            cache.per_hyp.resize(hyps.len(), (NONE, Vec::new()));
+            let base = candidates.len();
+            candidates.extend_from_slice(&fresh);
             benefit.resize(candidates.len(), 0.0);
             for (k, hyp) in hyps.iter().enumerate() {
                 let v2 = hyp.images[s];
                 if v2 == NONE {
                     continue;
                 }
-                match_lines(ctx, hyp, v2, &mut lines);
-                for (ci, c) in candidates.iter().enumerate().skip(base) {
-                    if let Some((m, p)) = best_match(ctx, start, hyp, s, c, &lines) {
-                        benefit[ci] += p;
+                let (version, best) = &mut cache.per_hyp[k];
+                if *version != hyp.version {
+                    match_lines(ctx, hyp, v2, &mut lines);
+                    best.clear();
+                    best.extend(
+                        fresh
+                            .iter()
+                            .map(|c| best_match(ctx, start, hyp, s, c, &lines)),
+                    );
+                    *version = hyp.version;
+                }
+                for (i, found) in best.iter().enumerate() {
+                    if let Some((m, p)) = found {
+                        benefit[base + i] += p;
                         matches.push(Match {
-                            candidate: ci,
+                            candidate: base + i,
                             hyp: k,
-                            chain: m,
+                            chain: *m,
                         });
                     }
                 }
@@ -268,10 +309,12 @@ fn grow(ctx: &Context, start: &mut StartInstance, hyps: &mut [Hypothesis]) {
 /// Matches in `hyp` the start instance's lines it has not matched yet but now can (one of
 /// their ends mapped), until none is left: a line taken while `hyp` could not reach it yet.
 fn catch_up(ctx: &Context, start: &StartInstance, hyp: &mut Hypothesis, buf: &mut Vec<Chain>) {
-    let mut progress = true;
-    while progress {
-        progress = false;
-        for (line, c) in start.chains.iter().enumerate() {
+    // Lines tried at the instance's current version failed and would fail again.
+    let (version, tried) = hyp.caught_up;
+    let mut first = if version == hyp.version { tried } else { 0 };
+    while first < start.chains.len() {
+        let before = hyp.version;
+        for (line, c) in start.chains.iter().enumerate().skip(first) {
             if hyp.lines.get(line).copied().unwrap_or(false) {
                 continue;
             }
@@ -291,12 +334,18 @@ fn catch_up(ctx: &Context, start: &StartInstance, hyp: &mut Hypothesis, buf: &mu
                         hyp.refs[end] = m.last_tangent;
                     }
                     hyp.take(line, &c, &m);
-                    progress = true;
                     break;
                 }
             }
         }
+        // Something was taken: the instance changed, so every line may match now.
+        first = if hyp.version == before {
+            start.chains.len()
+        } else {
+            0
+        };
     }
+    hyp.caught_up = (hyp.version, start.chains.len());
 }
 
 /// The lines `hyp` may still take from its vertex `v2`, into `out` (cleared first).
@@ -325,8 +374,8 @@ fn best_match(
     slot: usize,
     c: &Chain,
     lines: &[Chain],
-) -> Option<(Chain, f64)> {
-    let mut best: Option<(Chain, f64)> = None;
+) -> BestMatch {
+    let mut best: BestMatch = None;
     for m in lines {
         let p = extension(ctx, start, hyp, slot, c, m);
         let better = best
