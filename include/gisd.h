@@ -390,7 +390,7 @@ typedef struct gisd_params {
   uint32_t min_instance_vertices;
   /**
    * Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
-   * Default 3.
+   * Default 3 (0 for the intrinsic preset).
    */
   uint32_t max_skip;
   /**

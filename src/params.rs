@@ -93,8 +93,10 @@ impl Default for Params {
     }
 }
 
-/// The matching options of `preset`: strict σ on all five criteria for `Isometric` and
-/// `Intrinsic` ([`MatchingOptions::default`]); for `Generalized`, lengths and geodesic
+/// The matching options of `preset`: strict σ on all five criteria for `Isometric`
+/// ([`MatchingOptions::default`]) and `Intrinsic` (without feature skipping: the peak graph's
+/// geodesic edges are not crease lines broken by spurious crossings, and chains over its
+/// k-nearest-neighbour edges only multiply the candidates, 7× the time); for `Generalized`, lengths and geodesic
 /// distances ignored, coarse angles (σ 30°) and the curvature sign only (σ 0.01/ε: bends
 /// tighter than a radius of 100ε count), with k_min 5, since these weak criteria need more
 /// evidence (chosen on the scenes at 100 000 vertices: k_min 4 let 4-vertex pieces of the
@@ -102,7 +104,11 @@ impl Default for Params {
 /// has only 6 vertices).
 fn matching_preset(preset: Preset) -> MatchingOptions {
     match preset {
-        Preset::Isometric | Preset::Intrinsic => MatchingOptions::default(),
+        Preset::Isometric => MatchingOptions::default(),
+        Preset::Intrinsic => MatchingOptions {
+            max_skip: 0,
+            ..MatchingOptions::default()
+        },
         Preset::Generalized => MatchingOptions {
             match_lengths: false,
             match_geodesics: false,

@@ -310,8 +310,8 @@ const MIN_COPY_VERTICES: usize = 6;
 
 /// Checks that the instances of `set` with at least [`MIN_COPY_VERTICES`] vertices lie one
 /// in each copy of `copies`, with mirrored bits relative to the start instance's copy, and
-/// that their vertex correspondences are right; with `strict` all of them and no instance
-/// outside the copies, otherwise 80% (without lengths, the generalized criteria cannot tell
+/// that their vertex correspondences are right; with `strict` all of them, no instance
+/// outside the copies and one per copy, otherwise 80% (without lengths, the generalized criteria cannot tell
 /// the spur's junction from the vertex the spurred edge leads to, and random straight
 /// clutter matches parts of the motif's topology).
 fn check_set(b: &Builder, set: &InstanceSet, copies: &[usize], strict: bool) {
@@ -334,12 +334,18 @@ fn check_set(b: &Builder, set: &InstanceSet, copies: &[usize], strict: bool) {
         .filter_map(|(_, &c)| c)
         .collect();
     large.sort_unstable();
+    if !strict {
+        // The weak criteria also map parts of a copy onto itself (a self-symmetry).
+        large.dedup();
+    }
     assert_eq!(large, copies, "instances lie in copies {found:?}");
     let start = found[0].unwrap();
     let (mut right, mut total) = (0usize, 0usize);
-    for (inst, copy) in set.instances.iter().zip(&found) {
+    for (k, (inst, copy)) in set.instances.iter().zip(&found).enumerate() {
         let Some(copy) = *copy else { continue };
-        if inst.vertices.len() < MIN_COPY_VERTICES {
+        // A self-symmetry (an instance in the start instance's own copy) maps motif vertices
+        // onto others by design.
+        if inst.vertices.len() < MIN_COPY_VERTICES || (k > 0 && copy == start) {
             continue;
         }
         assert_eq!(

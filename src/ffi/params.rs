@@ -184,7 +184,7 @@ pub struct gisd_params {
     /// Default 5 (generalized; 4, the paper's, for the other presets).
     pub min_instance_vertices: u32,
     /// Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
-    /// Default 3.
+    /// Default 3 (0 for the intrinsic preset).
     pub max_skip: u32,
     /// Matching: λ of the set score, per graph element, > 0 and <= 100. Default 0.2.
     pub lambda: f64,

@@ -396,18 +396,22 @@ fn finish(ctx: &Context, start: &StartInstance, hyps: Vec<Hypothesis>) -> Option
         .into_iter()
         .filter(|h| h.mapped() >= opts.k_min)
         .collect();
-    // Larger first (stable: ties keep their order); instances are vertex-disjoint from
-    // the start instance and from each other (an overlapping one is another hypothesis about
-    // an already explained subgraph).
+    // Larger first (stable: ties keep their order). The other instances are vertex-disjoint
+    // from each other (an overlapping one is another hypothesis about an already explained
+    // subgraph); they may overlap the start instance (a subgraph symmetric to itself), but
+    // not as a map fixing more than half of their vertices (the identity, nearly).
     kept.sort_by_key(|h| std::cmp::Reverse(h.mapped() + h.pairs.len()));
     let mut taken = vec![false; ctx.graph.vertices.len()];
-    for &v in &start.slots {
-        taken[v as usize] = true;
-    }
     let mut accepted: Vec<Hypothesis> = Vec::new();
     for h in kept {
         let images = || h.images.iter().filter(|&&v| v != NONE);
-        if images().all(|&v| !taken[v as usize]) {
+        let fixed = h
+            .images
+            .iter()
+            .zip(&start.slots)
+            .filter(|(a, b)| a == b)
+            .count();
+        if 2 * fixed <= h.mapped() && images().all(|&v| !taken[v as usize]) {
             images().for_each(|&v| taken[v as usize] = true);
             accepted.push(h);
         }

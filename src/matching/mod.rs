@@ -11,9 +11,11 @@
 //! candidates are re-evaluated, now including the out-edges of the newly added vertex; when
 //! none matches any more, the out-edges of the start edge's other end join the candidates,
 //! and growing stops when nothing matches at all. Instances with fewer than `k_min` vertex
-//! correspondences are dropped, so are instances covering mostly the same vertices as a
-//! larger one (two hypotheses about one subgraph); elements of the start instance no
-//! remaining instance matched are dropped from it.
+//! correspondences are dropped; the others are taken largest first, each vertex-disjoint
+//! from those taken before (an overlapping one is another hypothesis about a subgraph
+//! already explained). An instance may overlap the start instance, as a self-symmetry, but
+//! not as a map fixing more than half of its vertices. Elements of the start instance that
+//! no remaining instance matched are dropped from it.
 //!
 //! **Feature skipping** (topological noise): a candidate, on the start instance's side as on
 //! the matched side, is not only a single edge but also the *chain* continuing it over up to
