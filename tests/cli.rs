@@ -562,3 +562,70 @@ fn info_on_cgal_data() {
         }
     }
 }
+
+#[test]
+fn detect_discrete_only_writes_the_instance_sets() {
+    let dir = scratch("detect");
+    let (mesh, gt, out) = (dir.join("r.ply"), dir.join("r.gt.json"), dir.join("r.json"));
+    let p = |p: &Path| p.to_str().unwrap().to_string();
+    assert_ok(&gisd(&[
+        "scene",
+        "relief-rigid",
+        "-o",
+        &p(&mesh),
+        "--gt",
+        &p(&gt),
+        "--vertices",
+        "100000",
+        "-q",
+    ]));
+    let run = |threads: &str| {
+        assert_ok(&gisd(&[
+            "detect",
+            &p(&mesh),
+            "--discrete-only",
+            "-o",
+            &p(&out),
+            "--preset",
+            "isometric",
+            "--seed",
+            "3",
+            "--threads",
+            threads,
+            "-q",
+        ]));
+        let text = std::fs::read_to_string(&out).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()
+    };
+    let json = run("1");
+    assert_eq!(json["format"], "gisd-discrete/1");
+    assert_eq!(json["input"]["kind"], "mesh");
+    let features = json["feature_vertices"].as_array().unwrap().len();
+    let sets = json["sets"].as_array().unwrap();
+    assert!(!sets.is_empty(), "the three leaves form a set");
+    for set in sets {
+        assert!(set["score"].as_f64().unwrap() > 0.0);
+        let instances = set["instances"].as_array().unwrap();
+        assert!(instances.len() >= 2);
+        for i in instances {
+            let pairs = i["vertices"].as_array().unwrap();
+            assert!(pairs.len() >= 4, "k_min is 4");
+            for pair in pairs {
+                assert!(pair
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .all(|v| (v.as_u64().unwrap() as usize) < features));
+            }
+            assert!(i["mirrored"].is_boolean());
+        }
+    }
+    // The same sets with two threads.
+    assert_eq!(run("2")["sets"], json["sets"]);
+    // The dense stage is not there yet: a usage error.
+    assert_fails(
+        &gisd(&["detect", &p(&mesh), "-o", &p(&out)]),
+        2,
+        &["--discrete-only"],
+    );
+}

@@ -1067,3 +1067,109 @@ fn box_and_sphere_features_through_the_c_api() {
         gisd_surface_free(s);
     }
 }
+
+#[test]
+fn box_matches_through_the_c_api() {
+    // The rounded box's feature graph (8 corners, 12 edges, all corners alike) maps onto
+    // itself by the cube's symmetries: matching finds self-symmetric instances, and every
+    // vertex correspondence preserves the distances between corners.
+    let (half, r) = (1.0, 0.06);
+    let m = surface_shapes::rounded_box(half, r, 12);
+    let xyz: Vec<f64> = m.positions.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    let tri: Vec<u32> = m.triangles.into_iter().flatten().collect();
+    let (status, s) = mesh(&xyz, &tri);
+    check(status, gisd_status::Ok, "");
+    let mut params = defaults(gisd_preset::Isometric);
+    params.scale = 0.05;
+    let (status, a) = new_analysis(s, &params);
+    check(status, gisd_status::Ok, "");
+    check(run(a, gisd_stage::Features), gisd_status::Ok, "");
+    let (mut mirrored, mut score) = (7, 7.0);
+    // SAFETY: live handles, writable outputs; the arrays are read before the analysis is
+    // freed.
+    unsafe {
+        assert_eq!(gisd_analysis_match_set_count(a), 0);
+        check(
+            gisd_analysis_match_instance(a, 0, 0, &mut mirrored, &mut score),
+            gisd_status::NotReady,
+            "matching",
+        );
+        check(run(a, gisd_stage::Matching), gisd_status::Ok, "");
+        let (vertices, _, _) = feature_graph(a);
+        let sets = gisd_analysis_match_set_count(a);
+        assert!(sets >= 1, "no instance set on the box");
+        for set in 0..sets {
+            let instances = gisd_analysis_match_instance_count(a, set);
+            assert!(instances >= 2, "set {set}: {instances} instances");
+            let mut set_score = None;
+            for instance in 0..instances {
+                check(
+                    gisd_analysis_match_instance(a, set, instance, &mut mirrored, &mut score),
+                    gisd_status::Ok,
+                    "",
+                );
+                assert!(mirrored <= 1 && score > 0.0);
+                assert_eq!(*set_score.get_or_insert(score), score, "one score per set");
+                let (mut pairs, mut count) = (null(), 0);
+                check(
+                    gisd_analysis_match_vertices(a, set, instance, &mut pairs, &mut count),
+                    gisd_status::Ok,
+                    "",
+                );
+                let pairs = copy(pairs, 2 * count);
+                assert!(count >= 4, "k_min is 4");
+                let pos = |v: u32| vertices[v as usize].position;
+                let dist = |p: [f64; 3], q: [f64; 3]| {
+                    (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>().sqrt()
+                };
+                for p in pairs.chunks(2) {
+                    assert!(p.iter().all(|&v| (v as usize) < vertices.len()));
+                    if instance == 0 {
+                        assert_eq!(p[0], p[1], "the start instance maps to itself");
+                    }
+                    for q in pairs.chunks(2) {
+                        // Corners sit within 2ε of the box corners (tests/features.rs), so
+                        // distances agree within 4ε; a wrong corner is ≥ 0.5 off.
+                        let d = dist(pos(p[0]), pos(q[0])) - dist(pos(p[1]), pos(q[1]));
+                        assert!(d.abs() < 4.0 * params.scale, "set {set}/{instance}: {d}");
+                    }
+                }
+                let (mut edges, mut count) = (null(), 0);
+                check(
+                    gisd_analysis_match_edges(a, set, instance, &mut edges, &mut count),
+                    gisd_status::Ok,
+                    "",
+                );
+                for e in copy(edges, count) {
+                    assert!(
+                        e.reversed <= 1 && (e.edge as usize) < 12 && (e.start_edge as usize) < 12
+                    );
+                    if instance == 0 {
+                        assert!(e.edge == e.start_edge && e.reversed == 0);
+                    }
+                }
+            }
+        }
+        // Out of range and NULL arguments.
+        assert_eq!(gisd_analysis_match_instance_count(a, sets), 0);
+        let (mut pairs, mut count) = (null(), 7);
+        check(
+            gisd_analysis_match_vertices(a, sets, 0, &mut pairs, &mut count),
+            gisd_status::InvalidArgument,
+            "out of range",
+        );
+        assert!(pairs.is_null() && count == 0);
+        check(
+            gisd_analysis_match_edges(a, 0, 0, null_mut(), &mut count),
+            gisd_status::InvalidArgument,
+            "`edges` is NULL",
+        );
+        check(
+            gisd_analysis_match_instance(a, 0, 0, null_mut(), &mut score),
+            gisd_status::InvalidArgument,
+            "`mirrored` is NULL",
+        );
+        gisd_analysis_free(a);
+        gisd_surface_free(s);
+    }
+}
