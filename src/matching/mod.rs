@@ -317,6 +317,8 @@ pub fn detect(
                     best = Some(f);
                 }
             }
+            // The fraction of edges removed so far, plus this round's trials counted as if
+            // the round removed half of the rest (the number of rounds is not known ahead).
             let within = end as f64 / opts.trials as f64;
             progress.report(0.2 + 0.8 * (done + (1.0 - done) * within * 0.5))?;
         }
