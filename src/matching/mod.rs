@@ -1,6 +1,6 @@
 //! Randomized graph matching: discrete symmetries between feature subgraphs (paper §5).
 //!
-//! **Inner loop** (one *trial*, [`grow`]): a random directed start edge (a random edge, a
+//! **Inner loop** (one *trial*, `grow.rs`): a random directed start edge (a random edge, a
 //! random direction) is compared with every other directed edge of the same scale, each
 //! with the mirrored bit off and on (the start edge itself only reversed or mirrored); every
 //! comparison scoring at least `min_edge_score` starts an instance. The start instance then
@@ -24,7 +24,7 @@
 //! instance; its length is the sum, its curvature the length-weighted mean of its edges'.
 //! Among equally good matches the shorter chain wins.
 //!
-//! **Edge score** P(e, e′) ([`score`]): a product of five criteria, each a Gaussian
+//! **Edge score** P(e, e′) (`score.rs`): a product of five criteria, each a Gaussian
 //! `exp(−½(Δ/σ)²)` normalised to [0, 1] and each switchable:
 //! - *structure*: the newly matched vertices have the same degree, and every edge between the
 //!   new vertex and a vertex already in the instance exists in both instances (subgraph
