@@ -288,6 +288,17 @@ fn motif_set<'a>(b: &Builder, found: &'a DiscreteSymmetries) -> &'a InstanceSet 
         .expect("no set covers copy 0")
 }
 
+/// The isometric preset with σ_geodesic 2ε and σ_angle 15°: the test motif's edges are about
+/// 7ε long, half the relief scenes' (for which the preset's σ are chosen), so lengths in ε
+/// need tighter tolerances for the same strictness.
+fn strict() -> MatchingOptions {
+    MatchingOptions {
+        sigma_geodesic: 2.0,
+        sigma_angle_degrees: 15.0,
+        ..Params::preset(Preset::Isometric).matching
+    }
+}
+
 fn detect(b: &Builder, surface: &SampledSurface, opts: &MatchingOptions) -> DiscreteSymmetries {
     matching::detect(&b.graph, surface, opts, 3, &mut Progress::none()).unwrap()
 }
@@ -299,8 +310,8 @@ const MIN_COPY_VERTICES: usize = 6;
 
 /// Checks that the instances of `set` with at least [`MIN_COPY_VERTICES`] vertices lie one
 /// in each copy of `copies`, with mirrored bits relative to the start instance's copy, and
-/// that their vertex correspondences are right; with `strict` all of them and no instance
-/// outside the copies, otherwise 80% (without lengths, the generalized criteria cannot tell
+/// that their vertex correspondences are right; with `strict` all of them, no instance
+/// outside the copies and one per copy, otherwise 80% (without lengths, the generalized criteria cannot tell
 /// the spur's junction from the vertex the spurred edge leads to, and random straight
 /// clutter matches parts of the motif's topology).
 fn check_set(b: &Builder, set: &InstanceSet, copies: &[usize], strict: bool) {
@@ -323,12 +334,18 @@ fn check_set(b: &Builder, set: &InstanceSet, copies: &[usize], strict: bool) {
         .filter_map(|(_, &c)| c)
         .collect();
     large.sort_unstable();
+    if !strict {
+        // The weak criteria also map parts of a copy onto itself (a self-symmetry).
+        large.dedup();
+    }
     assert_eq!(large, copies, "instances lie in copies {found:?}");
     let start = found[0].unwrap();
     let (mut right, mut total) = (0usize, 0usize);
-    for (inst, copy) in set.instances.iter().zip(&found) {
+    for (k, (inst, copy)) in set.instances.iter().zip(&found).enumerate() {
         let Some(copy) = *copy else { continue };
-        if inst.vertices.len() < MIN_COPY_VERTICES {
+        // A self-symmetry (an instance in the start instance's own copy) maps motif vertices
+        // onto others by design.
+        if inst.vertices.len() < MIN_COPY_VERTICES || (k > 0 && copy == start) {
             continue;
         }
         assert_eq!(
@@ -357,7 +374,7 @@ fn planted_copies_are_found_with_the_mirrored_bit() {
     let surface = plate();
     for seed in [1, 2, 3] {
         let b = scene(&surface, false, seed);
-        let found = detect(&b, &surface, &Params::preset(Preset::Isometric).matching);
+        let found = detect(&b, &surface, &strict());
         // Clutter never joins the motif's set (checked there).
         check_set(&b, motif_set(&b, &found), &[0, 1, 2], true);
     }
@@ -367,7 +384,7 @@ fn planted_copies_are_found_with_the_mirrored_bit() {
 fn strict_sigma_rejects_a_stretched_copy_the_generalized_preset_accepts_it() {
     let surface = plate();
     let b = scene(&surface, true, 4);
-    let strict = detect(&b, &surface, &Params::preset(Preset::Isometric).matching);
+    let strict = detect(&b, &surface, &strict());
     check_set(&b, motif_set(&b, &strict), &[0, 1, 2], true);
     let general = detect(&b, &surface, &Params::preset(Preset::Generalized).matching);
     check_set(&b, motif_set(&b, &general), &[0, 1, 2, 3], false);
@@ -383,8 +400,7 @@ fn results_do_not_depend_on_the_thread_count() {
             .build()
             .unwrap();
         let mut p = Progress::new(None, gisd::Stage::Matching, Some(Arc::new(pool)));
-        let opts = Params::preset(Preset::Isometric).matching;
-        matching::detect(&b.graph, &surface, &opts, 9, &mut p).unwrap()
+        matching::detect(&b.graph, &surface, &strict(), 9, &mut p).unwrap()
     };
     assert_eq!(run(1), run(2));
 }

@@ -155,7 +155,7 @@ pub struct gisd_params {
     /// 1 = yes). Default 0 (generalized; 1 for the other presets).
     pub match_geodesics: u32,
     /// Matching: σ of the geodesic-distance criterion (root-mean-square difference), in ε,
-    /// > 0. Default 2.
+    /// > 0. Default 3.
     pub sigma_geodesic: f64,
     /// Matching: geodesic distances are computed up to (and cut off at) this radius, in ε,
     /// > 0. Default 100.
@@ -163,7 +163,7 @@ pub struct gisd_params {
     /// Matching: compare the angles between outgoing and incoming tangents (0 = no,
     /// 1 = yes). Default 1.
     pub match_angles: u32,
-    /// Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 15 for
+    /// Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 20 for
     /// the other presets).
     pub sigma_angle_degrees: f64,
     /// Matching: how mean geodesic curvatures are compared. Defaults to
@@ -181,10 +181,10 @@ pub struct gisd_params {
     /// Matching: matches scoring below this are ignored, in [0, 1]. Default 0.2.
     pub min_edge_score: f64,
     /// Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
-    /// Default 6 (generalized; 4, the paper's, for the other presets).
+    /// Default 5 (generalized; 4, the paper's, for the other presets).
     pub min_instance_vertices: u32,
     /// Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
-    /// Default 3.
+    /// Default 3 (0 for the intrinsic preset).
     pub max_skip: u32,
     /// Matching: λ of the set score, per graph element, > 0 and <= 100. Default 0.2.
     pub lambda: f64,
