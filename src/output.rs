@@ -34,7 +34,8 @@ pub struct InputSummary {
 /// One symmetry set: instances of one urshape.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SymmetrySet {
-    /// Outer-loop score ∏(1 − exp(−λ nᵢ)) of the discrete match, in [0, 1].
+    /// Outer-loop score of the discrete match (`matching::SetScore`: by default the expected
+    /// gain Σ(1 − exp(−λ nᵢ)), in [0, number of instances]).
     pub score: f64,
     /// The instances of the set.
     pub instances: Vec<Instance>,

@@ -11,8 +11,8 @@ use gisd::spatial::PointIndex;
 use gisd::surface::SurfaceInput;
 use gisd::{Analysis, Stage};
 
-/// Scene vertex count: ε ≈ 0.005, the feature stage's tested resolution (the leaves'
-/// junctions more than two sphere radii apart).
+/// Scene vertex count: enough to resolve the ridges at the scene's ε (`Scene::scale`,
+/// 0.004), at which the scenes are analysed.
 const SCENE_VERTICES: usize = 100_000;
 
 /// A detected instance lies in a region when at least this fraction of its vertices does.
@@ -37,7 +37,11 @@ fn run(name: &str, preset: Preset) -> (DiscreteSymmetries, Regions) {
     )
     .unwrap();
     let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone()).unwrap();
-    let mut analysis = Analysis::new(Arc::new(input), Params::preset(preset)).unwrap();
+    let params = Params {
+        scale: scene.scale,
+        ..Params::preset(preset)
+    };
+    let mut analysis = Analysis::new(Arc::new(input), params).unwrap();
     analysis.run(Stage::Matching, None).unwrap();
     let regions = regions(&scene, analysis.features().unwrap());
     (analysis.matches().unwrap().clone(), regions)
