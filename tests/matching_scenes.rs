@@ -121,10 +121,10 @@ fn motif_set<'a>(found: &'a DiscreteSymmetries, r: &Regions) -> &'a InstanceSet 
 }
 
 /// Checks that the motif's set has instances lying in at least `min_found` of the motif
-/// instances, and that no set with an instance in a motif instance has one in a
-/// distractor. Prints the fraction of each motif instance's feature vertices matched
-/// (the leaves' feature graphs differ by a few junctions, which no injective map covers).
-fn check(name: &str, preset: Preset, min_found: f64) {
+/// instances, each of them with at least `min_coverage` of its feature vertices matched
+/// (the instances' feature graphs differ by a few junctions, which no injective map
+/// covers), and that no set with an instance in a motif instance has one in a distractor.
+fn check(name: &str, preset: Preset, min_found: f64, min_coverage: f64) {
     let (found, r) = run(name, preset);
     let set = motif_set(&found, &r);
     let cov = coverage(set, &r);
@@ -135,6 +135,10 @@ fn check(name: &str, preset: Preset, min_found: f64) {
     eprintln!("{summary}");
     let hit = cov.iter().filter(|&&c| c > 0.0).count();
     assert!(hit as f64 >= min_found * r.instances as f64, "{summary}");
+    assert!(
+        cov.iter().all(|&c| c == 0.0 || c >= min_coverage),
+        "{summary}"
+    );
     for s in &found.sets {
         let motif = s
             .instances
@@ -152,17 +156,19 @@ fn check(name: &str, preset: Preset, min_found: f64) {
 }
 
 #[test]
-fn rigid_and_bent_reliefs_are_covered() {
-    for name in ["relief-rigid", "relief-bent"] {
-        check(name, Preset::Isometric, 0.95);
-        check(name, Preset::Generalized, 0.95);
+fn rigid_and_bent_scenes_are_covered() {
+    for name in ["relief-rigid", "relief-bent", "windows-folded"] {
+        // Measured at 100k vertices: coverage 0.57–1.0 (windows-folded's folded window
+        // with the isometric preset is the lowest).
+        check(name, Preset::Isometric, 0.95, 0.5);
+        check(name, Preset::Generalized, 0.95, 0.5);
     }
 }
 
 #[test]
 fn general_scenes_are_covered_by_the_generalized_preset() {
     for name in ["relief-general", "windows-general"] {
-        check(name, Preset::Generalized, 0.85);
+        check(name, Preset::Generalized, 0.85, 0.0);
     }
 }
 
