@@ -195,8 +195,17 @@ CgalResult cgal_jet_fitting(const std::vector<double> &xyz,
   points.reserve(n);
   for (std::size_t i = 0; i < n; ++i) points.emplace_back(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
 
+  // Index of each position, to look up the normals of the neighbours the search returns.
+  std::map<std::tuple<double, double, double>, std::size_t> index_of;
+  for (std::size_t i = 0; i < n; ++i) index_of.emplace(std::make_tuple(points[i].x(), points[i].y(), points[i].z()), i);
+  const auto dot = [&normals](std::size_t a, std::size_t b) {
+    return normals[a][0] * normals[b][0] + normals[a][1] * normals[b][1] +
+           normals[a][2] * normals[b][2];
+  };
+
   CgalResult out;
   out.values.resize(n);
+  out.single_sheet.assign(n, true);
   const auto start = std::chrono::steady_clock::now();
   KnnSearch::Tree tree(points.begin(), points.end());
   tree.build();
@@ -233,6 +242,14 @@ CgalResult cgal_jet_fitting(const std::vector<double> &xyz,
   out.milliseconds =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   out.mean_radius = radius_sum / static_cast<double>(n);
+  // Outside the timing: the same neighbourhoods again, for the single-sheet flags.
+  for (std::size_t i = 0; i < n; ++i) {
+    KnnSearch search(tree, points[i], k);
+    for (const auto &[p, distance_sq] : search) {
+      const std::size_t j = index_of.at(std::make_tuple(p.x(), p.y(), p.z()));
+      if (dot(i, j) <= 0.0) out.single_sheet[i] = false;
+    }
+  }
   return out;
 }
 

@@ -49,6 +49,10 @@ struct CgalResult {
   std::vector<Principal> values;
   // Mean distance from a point to its k-th nearest point (itself being the first).
   double mean_radius = 0.0;
+  // Per point: every one of its k nearest points has a normal within 90° of its own, so
+  // the neighbourhood is one sheet over the fitted plane, as the Monge form assumes (not
+  // both sides of a thin part).
+  std::vector<bool> single_sheet;
   // Wall time of the k-d tree, the k-NN queries and the fits, milliseconds.
   double milliseconds = 0.0;
 };

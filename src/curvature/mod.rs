@@ -1,9 +1,13 @@
 //! MLS curvature estimation (paper §4.1 "Curvature computation", §4.2).
 //!
 //! For each point a quadratic height function `h(u, v)` is fitted by weighted least squares
-//! to the neighbours within `support`·ε, in a tangent frame of the input normal, with
-//! coordinates divided by ε and Gaussian weights `exp(−|x|²)` (a window of size ε, |x| the
-//! scaled 3D distance). Principal curvatures and directions are the eigen-pairs of the shape
+//! to the neighbours within `support`·ε, with coordinates divided by ε and Gaussian weights
+//! `exp(−|x|²)` (a window of size ε, |x| the scaled 3D distance), in the tangent frame of the
+//! neighbours' weighted mean normal. Neighbours whose normal is more than 120° from the
+//! centre's (the other side of a thin part) are left out. The mean normal, not the centre's
+//! own, makes the frame the bisector at a sharp edge, whose samples carry one face's normal:
+//! in that face's frame the other face is a vertical wall no height function describes
+//! (fandisk's 90° edges: correlation with CGAL 0.78 → 0.96). Principal curvatures and directions are the eigen-pairs of the shape
 //! operator I⁻¹·II of the fitted graph at the fit centre, so a tilted frame does not bias
 //! them; the normal is that of the fitted graph.
 //!
@@ -149,8 +153,15 @@ pub fn estimate(
     let n = samples.positions.len();
     let first = par_map(n, &mut progress.sub(0.0, 0.6), |k| {
         with_neighbourhood(|nb| {
-            nb.gather(&samples, &samples.positions[k], setup.radius, &setup);
-            setup.local(nb, &samples.normals[k])
+            let normal = &samples.normals[k];
+            nb.gather(
+                &samples,
+                &samples.positions[k],
+                normal,
+                setup.radius,
+                &setup,
+            );
+            setup.local(nb, normal)
         })
     })?;
     let k1_scaled: Vec<f64> = first.iter().map(|l| l.k1_scaled).collect();
@@ -160,7 +171,13 @@ pub fn estimate(
         };
         with_neighbourhood(|nb| {
             let p = &samples.positions[k];
-            nb.gather(&samples, p, setup.crease_radius, &setup);
+            nb.gather(
+                &samples,
+                p,
+                &samples.normals[k],
+                setup.crease_radius,
+                &setup,
+            );
             setup.crease(nb, &k1_scaled, &frame, k1_scaled[k])
         })
     })?;
@@ -221,8 +238,9 @@ pub fn evaluate_at(
             return sample_curvature[samples.order[nearest.index as usize] as usize];
         }
         with_neighbourhood(|nb| {
-            nb.gather(&samples, q, setup.radius, &setup);
-            let local = setup.local(nb, &samples.normals[nearest.index as usize]);
+            let normal = &samples.normals[nearest.index as usize];
+            nb.gather(&samples, q, normal, setup.radius, &setup);
+            let local = setup.local(nb, normal);
             let crease = match local.frame {
                 // The neighbours found for the first pass include the crease fit's
                 // support; `crease` keeps those of non-zero weight.
@@ -248,6 +266,12 @@ fn weight(r2: f64) -> f64 {
     (-r2).exp()
 }
 
+/// cos 120°: neighbours whose normal deviates more than 120° from the centre's are left out
+/// of the fits. They lie on the other side of a thin part (ears, fins, sheets thinner than
+/// the support), where the normal is opposite, not on the patch being fitted; 120° keeps
+/// both faces of any crease up to 120° sharp (fandisk's 90° edges included).
+const MIN_NORMAL_COSINE: f64 = -0.5;
+
 /// The samples around one fit centre, with their offsets from it in units of ε.
 #[derive(Default)]
 struct Neighbourhood {
@@ -258,24 +282,41 @@ struct Neighbourhood {
     /// The fits' Gaussian weight of each offset; 0 outside the support (inside it the weight
     /// is at least e⁻¹⁰⁰ > 0).
     weight: Vec<f64>,
+    /// Σ weight · unit normal over the neighbours: the direction of the fit frame.
+    normal_sum: Vector3<f64>,
 }
 
 impl Neighbourhood {
-    /// Replaces the contents by the samples within `radius` (model units) of `centre`.
-    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64, setup: &Setup) {
+    /// Replaces the contents by the samples within `radius` (model units) of `centre` whose
+    /// normal is within 120° of `facing` (unit, see [`MIN_NORMAL_COSINE`]).
+    fn gather(
+        &mut self,
+        samples: &Samples,
+        centre: &Point3<f64>,
+        facing: &Vector3<f64>,
+        radius: f64,
+        setup: &Setup,
+    ) {
         self.index.clear();
         self.offset.clear();
         self.weight.clear();
+        self.normal_sum = Vector3::zeros();
         samples.grid.for_each_within(centre, radius, |i, _| {
+            let normal = &samples.normals[i as usize];
+            if normal.dot(facing) < MIN_NORMAL_COSINE {
+                return;
+            }
             let d = (samples.positions[i as usize] - centre) * setup.inv_scale;
             let r2 = d.norm_squared();
-            self.index.push(i);
-            self.offset.push(d);
-            self.weight.push(if r2 <= setup.support_sq {
+            let w = if r2 <= setup.support_sq {
                 weight(r2)
             } else {
                 0.0
-            });
+            };
+            self.index.push(i);
+            self.offset.push(d);
+            self.weight.push(w);
+            self.normal_sum += normal * w;
         });
     }
 }
@@ -405,10 +446,12 @@ impl Setup {
         fit.solve().map(|c| fit::principal(&c, frame))
     }
 
-    /// First pass at the centre of `nb` with input normal `normal` (unit): surface fit
-    /// and square-window Gaussian curvature.
+    /// First pass at the centre of `nb` (gathered facing the unit input normal `normal`):
+    /// surface fit in the frame of the neighbours' weighted mean normal, and square-window
+    /// Gaussian curvature.
     fn local(&self, nb: &Neighbourhood, normal: &Vector3<f64>) -> Local {
-        let frame = Frame::around(*normal);
+        let mean = nb.normal_sum.try_normalize(1e-12).unwrap_or(*normal);
+        let frame = Frame::around(mean);
         let Some(p) = self.surface_fit(nb, &frame) else {
             return Local {
                 curvature: Curvature {
