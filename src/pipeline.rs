@@ -131,22 +131,13 @@ impl Analysis {
             }
             Stage::Curvature => {
                 let s = self.samples()?;
-                let opts = &self.params.curvature;
-                let samples = curvature::estimate(
+                let (samples, vertices) = curvature::estimate_with_queries(
                     &s.positions,
                     &s.normals,
-                    self.scale,
-                    opts,
-                    &mut progress.sub(0.0, 0.5),
-                )?;
-                let vertices = curvature::evaluate_at(
-                    &s.positions,
-                    &s.normals,
-                    &samples,
                     &self.input.positions,
                     self.scale,
-                    opts,
-                    &mut progress.sub(0.5, 1.0),
+                    &self.params.curvature,
+                    progress,
                 )?;
                 self.curvature = Some(CurvatureResult { samples, vertices });
             }

@@ -51,6 +51,7 @@ mod gaussian;
 mod project;
 
 use std::cell::RefCell;
+use std::sync::OnceLock;
 
 use nalgebra::{Point3, Vector3};
 
@@ -150,52 +151,14 @@ pub fn estimate(
 ) -> Result<Vec<Curvature>> {
     let setup = Setup::new(scale, opts)?;
     let samples = Samples::new(positions, normals, &setup)?;
-    let n = samples.positions.len();
-    let first = par_map(n, &mut progress.sub(0.0, 0.6), |k| {
-        with_neighbourhood(|nb| {
-            let normal = &samples.normals[k];
-            nb.gather(
-                &samples,
-                &samples.positions[k],
-                normal,
-                setup.radius,
-                &setup,
-            );
-            setup.local(nb, normal)
-        })
-    })?;
-    let k1_scaled: Vec<f64> = first.iter().map(|l| l.k1_scaled).collect();
-    let crease = par_map(n, &mut progress.sub(0.6, 1.0), |k| {
-        let Some(frame) = first[k].frame else {
-            return 0.0;
-        };
-        with_neighbourhood(|nb| {
-            let p = &samples.positions[k];
-            nb.gather(
-                &samples,
-                p,
-                &samples.normals[k],
-                setup.crease_radius,
-                &setup,
-            );
-            setup.crease(nb, &k1_scaled, &frame, k1_scaled[k])
-        })
-    })?;
-    let mut out = vec![Curvature::default(); n];
-    for (k, &i) in samples.order.iter().enumerate() {
-        out[i as usize] = Curvature {
-            crease: crease[k],
-            ..first[k].curvature
-        };
-    }
-    Ok(out)
+    Ok(samples.estimate(&setup, progress)?.in_input_order(&samples))
 }
 
 /// Curvature at arbitrary `queries` (e.g. the caller's vertices, model units), each fitted
-/// at the query position itself from the samples around it, in the frame of the nearest
-/// sample's normal; `sample_curvature` are the samples' values from [`estimate`] (their κ1
-/// feed the crease measure's second fit; a query at a sample's position takes that sample's
-/// value). Returns one [`Curvature`] per query, in order.
+/// at the query position itself from the samples around it (facing the nearest sample's
+/// normal); `sample_curvature` are the samples' values from [`estimate`] (their κ1 feed the
+/// crease measure's second fit; a query at a sample's position takes that sample's value).
+/// Returns one [`Curvature`] per query, in order.
 pub fn evaluate_at(
     positions: &[Point3<f64>],
     normals: &[Vector3<f64>],
@@ -214,56 +177,214 @@ pub fn evaluate_at(
         )
     })?;
     ensure_finite(queries, "query")?;
-    if queries.is_empty() {
-        progress.report(1.0)?;
-        return Ok(Vec::new());
-    }
-    ensure_geometry(!positions.is_empty(), || {
-        "curvature queries need at least one sample".to_string()
-    })?;
     let samples = Samples::new(positions, normals, &setup)?;
-    let k1_scaled: Vec<f64> = samples
-        .order
-        .iter()
-        .map(|&i| sample_curvature[i as usize].k1 * scale)
-        .collect();
-    let index = PointIndex::new(&samples.positions);
-    let order = morton_order(queries);
-    let values = par_map(queries.len(), progress, |k| {
-        let q = &queries[order[k] as usize];
-        let nearest = index.nearest(q).expect("the sample index is not empty");
-        if nearest.distance == 0.0 {
-            // A query on a sample (e.g. a point cloud's own points) repeats that sample's
-            // fit: same centre, neighbours and frame.
-            return sample_curvature[samples.order[nearest.index as usize] as usize];
-        }
-        with_neighbourhood(|nb| {
-            let normal = &samples.normals[nearest.index as usize];
-            nb.gather(&samples, q, normal, setup.radius, &setup);
-            let local = setup.local(nb, normal);
-            let crease = match local.frame {
-                // The neighbours found for the first pass include the crease fit's
-                // support; `crease` keeps those of non-zero weight.
-                Some(frame) => setup.crease(nb, &k1_scaled, &frame, local.k1_scaled),
-                None => 0.0,
-            };
-            Curvature {
-                crease,
-                ..local.curvature
-            }
-        })
-    })?;
-    let mut out = vec![Curvature::default(); queries.len()];
-    for (k, &i) in order.iter().enumerate() {
-        out[i as usize] = values[k];
-    }
-    Ok(out)
+    let values = SampleValues {
+        curvature: samples
+            .order
+            .iter()
+            .map(|&i| sample_curvature[i as usize])
+            .collect(),
+        k1_scaled: samples
+            .order
+            .iter()
+            .map(|&i| sample_curvature[i as usize].k1 * scale)
+            .collect(),
+    };
+    samples.evaluate_at(&values, queries, &setup, progress)
 }
 
-/// The Gaussian window `exp(−r²)` of the fits, for a squared scaled distance `r2`.
+/// [`estimate`] at the samples and [`evaluate_at`] the `queries` in one call, sharing the
+/// samples' spatial index: returns (per sample, per query), each in input order.
+pub fn estimate_with_queries(
+    positions: &[Point3<f64>],
+    normals: &[Vector3<f64>],
+    queries: &[Point3<f64>],
+    scale: f64,
+    opts: &CurvatureOptions,
+    progress: &mut Progress,
+) -> Result<(Vec<Curvature>, Vec<Curvature>)> {
+    let setup = Setup::new(scale, opts)?;
+    ensure_finite(queries, "query")?;
+    let samples = Samples::new(positions, normals, &setup)?;
+    let values = samples.estimate(&setup, &mut progress.sub(0.0, 0.6))?;
+    let at_queries = samples.evaluate_at(&values, queries, &setup, &mut progress.sub(0.6, 1.0))?;
+    Ok((values.in_input_order(&samples), at_queries))
+}
+
+/// Per-sample results in Morton order.
+struct SampleValues {
+    curvature: Vec<Curvature>,
+    /// κ1·ε of every sample (the crease fit's data).
+    k1_scaled: Vec<f64>,
+}
+
+impl SampleValues {
+    fn in_input_order(&self, samples: &Samples) -> Vec<Curvature> {
+        let mut out = vec![Curvature::default(); self.curvature.len()];
+        for (c, &i) in self.curvature.iter().zip(&samples.order) {
+            out[i as usize] = *c;
+        }
+        out
+    }
+}
+
+/// Samples per work item of the first pass, whose neighbour lists are kept for the second.
+const BLOCK: usize = 256;
+
+/// First pass at a block of samples: their fits and the support's neighbours of each.
+struct Block {
+    local: Vec<Local>,
+    /// Neighbour indices of all samples of the block, one after the other.
+    neighbours: Vec<u32>,
+    /// End of each sample's run in `neighbours`.
+    ends: Vec<u32>,
+}
+
+impl Samples {
+    /// Both passes at every sample.
+    fn estimate(&self, setup: &Setup, progress: &mut Progress) -> Result<SampleValues> {
+        let n = self.positions.len();
+        // The first pass keeps each sample's neighbours within the support (about 30 at
+        // the default spacing, 4 bytes each), so the crease pass refits them without a
+        // second neighbour search.
+        let blocks = par_map(n.div_ceil(BLOCK), &mut progress.sub(0.0, 0.7), |b| {
+            let range = b * BLOCK..((b + 1) * BLOCK).min(n);
+            let mut block = Block {
+                local: Vec::with_capacity(range.len()),
+                neighbours: Vec::new(),
+                ends: Vec::with_capacity(range.len()),
+            };
+            with_neighbourhood(|nb| {
+                for k in range {
+                    nb.gather(self, &self.positions[k], setup.radius, setup);
+                    nb.retain_facing(self, &self.normals[k]);
+                    block.local.push(setup.local(nb, &self.normals[k]));
+                    let supported = nb.index.iter().zip(&nb.weight).filter(|(_, &w)| w > 0.0);
+                    block.neighbours.extend(supported.map(|(&i, _)| i));
+                    block.ends.push(block.neighbours.len() as u32);
+                }
+            });
+            block
+        })?;
+        let k1_scaled: Vec<f64> = blocks
+            .iter()
+            .flat_map(|b| b.local.iter().map(|l| l.k1_scaled))
+            .collect();
+        let crease = par_map(n, &mut progress.sub(0.7, 1.0), |k| {
+            let block = &blocks[k / BLOCK];
+            let j = k % BLOCK;
+            let Some(frame) = block.local[j].frame else {
+                return 0.0;
+            };
+            let start = if j == 0 {
+                0
+            } else {
+                block.ends[j - 1] as usize
+            };
+            let neighbours = &block.neighbours[start..block.ends[j] as usize];
+            with_neighbourhood(|nb| {
+                nb.set(self, &self.positions[k], neighbours, setup);
+                setup.crease(nb, &k1_scaled, &frame, k1_scaled[k])
+            })
+        })?;
+        let curvature = blocks
+            .iter()
+            .flat_map(|b| &b.local)
+            .zip(&crease)
+            .map(|(l, &crease)| Curvature {
+                crease,
+                ..l.curvature
+            })
+            .collect();
+        Ok(SampleValues {
+            curvature,
+            k1_scaled,
+        })
+    }
+
+    /// The fits at `queries` from the samples and their `values`.
+    fn evaluate_at(
+        &self,
+        values: &SampleValues,
+        queries: &[Point3<f64>],
+        setup: &Setup,
+        progress: &mut Progress,
+    ) -> Result<Vec<Curvature>> {
+        if queries.is_empty() {
+            progress.report(1.0)?;
+            return Ok(Vec::new());
+        }
+        ensure_geometry(!self.positions.is_empty(), || {
+            "curvature queries need at least one sample".to_string()
+        })?;
+        // Only for queries with no sample in reach, to take the nearest one's normal.
+        let index = OnceLock::new();
+        let order = morton_order(queries);
+        let fitted = par_map(queries.len(), progress, |k| {
+            let q = &queries[order[k] as usize];
+            with_neighbourhood(|nb| {
+                nb.gather(self, q, setup.radius, setup);
+                let nearest = match nb.nearest() {
+                    Some((i, 0.0)) => {
+                        // A query on a sample (e.g. a point cloud's own points) repeats
+                        // that sample's fit: same centre, neighbours and frame.
+                        return values.curvature[i as usize];
+                    }
+                    Some((i, _)) => i,
+                    None => {
+                        let index = index.get_or_init(|| PointIndex::new(&self.positions));
+                        index.nearest(q).expect("there are samples").index
+                    }
+                };
+                let normal = &self.normals[nearest as usize];
+                nb.retain_facing(self, normal);
+                let local = setup.local(nb, normal);
+                let crease = match local.frame {
+                    // The neighbours found for the first pass include the crease fit's
+                    // support; `crease` keeps those of non-zero weight.
+                    Some(frame) => setup.crease(nb, &values.k1_scaled, &frame, local.k1_scaled),
+                    None => 0.0,
+                };
+                Curvature {
+                    crease,
+                    ..local.curvature
+                }
+            })
+        })?;
+        let mut out = vec![Curvature::default(); queries.len()];
+        for (k, &i) in order.iter().enumerate() {
+            out[i as usize] = fitted[k];
+        }
+        Ok(out)
+    }
+}
+
+/// The Gaussian window `exp(−r²)` of the fits, for a squared scaled distance `r2` in
+/// [0, 100] (the largest support is 10), to a relative error below 1e-8.
+///
+/// libm's `exp` was ~20% of the stage: here e^−r² = 2^−n · e^−t with n = round(r²·log₂e)
+/// and |t| ≤ ln2/2, e^−t by its degree-8 Taylor polynomial (remainder ≤ 0.35⁹/9! < 1e-8),
+/// 2^−n by building the exponent bits.
 #[inline]
 fn weight(r2: f64) -> f64 {
-    (-r2).exp()
+    debug_assert!((0.0..=100.0).contains(&r2));
+    // r2·log₂e ≥ 0, so truncating (x + ½) rounds to nearest; n ≤ 145 < 1023.
+    let n = (r2 * std::f64::consts::LOG2_E + 0.5) as u64;
+    let t = r2 - n as f64 * std::f64::consts::LN_2;
+    let mut p = 1.0 / 40320.0;
+    for c in [
+        -1.0 / 5040.0,
+        1.0 / 720.0,
+        -1.0 / 120.0,
+        1.0 / 24.0,
+        -1.0 / 6.0,
+        0.5,
+        -1.0,
+    ] {
+        p = p * t + c;
+    }
+    let e = p * t + 1.0; // e^−t
+    e * f64::from_bits((1023 - n) << 52)
 }
 
 /// cos 120°: neighbours whose normal deviates more than 120° from the centre's are left out
@@ -275,49 +396,87 @@ const MIN_NORMAL_COSINE: f64 = -0.5;
 /// The samples around one fit centre, with their offsets from it in units of ε.
 #[derive(Default)]
 struct Neighbourhood {
-    /// Sample indices (into the Morton-ordered arrays), ascending.
+    /// Sample indices (into the Morton-ordered arrays), in the grid's deterministic order.
     index: Vec<u32>,
     /// `(sample − centre) / ε`, one per index.
     offset: Vec<Vector3<f64>>,
     /// The fits' Gaussian weight of each offset; 0 outside the support (inside it the weight
     /// is at least e⁻¹⁰⁰ > 0).
     weight: Vec<f64>,
-    /// Σ weight · unit normal over the neighbours: the direction of the fit frame.
+    /// Σ weight · unit normal over the neighbours, set by `retain_facing`: the direction of
+    /// the fit frame.
     normal_sum: Vector3<f64>,
 }
 
 impl Neighbourhood {
-    /// Replaces the contents by the samples within `radius` (model units) of `centre` whose
-    /// normal is within 120° of `facing` (unit, see [`MIN_NORMAL_COSINE`]).
-    fn gather(
-        &mut self,
-        samples: &Samples,
-        centre: &Point3<f64>,
-        facing: &Vector3<f64>,
-        radius: f64,
-        setup: &Setup,
-    ) {
+    /// Replaces the contents by the samples within `radius` (model units) of `centre`.
+    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64, setup: &Setup) {
+        self.clear();
+        samples
+            .grid
+            .for_each_within(centre, radius, |i, _| self.push(samples, centre, i, setup));
+    }
+
+    /// Replaces the contents by the samples `indices`.
+    fn set(&mut self, samples: &Samples, centre: &Point3<f64>, indices: &[u32], setup: &Setup) {
+        self.clear();
+        for &i in indices {
+            self.push(samples, centre, i, setup);
+        }
+    }
+
+    fn clear(&mut self) {
         self.index.clear();
         self.offset.clear();
         self.weight.clear();
         self.normal_sum = Vector3::zeros();
-        samples.grid.for_each_within(centre, radius, |i, _| {
-            let normal = &samples.normals[i as usize];
-            if normal.dot(facing) < MIN_NORMAL_COSINE {
-                return;
-            }
-            let d = (samples.positions[i as usize] - centre) * setup.inv_scale;
+    }
+
+    #[inline]
+    fn push(&mut self, samples: &Samples, centre: &Point3<f64>, i: u32, setup: &Setup) {
+        let d = (samples.positions[i as usize] - centre) * setup.inv_scale;
+        let r2 = d.norm_squared();
+        let w = if r2 <= setup.support_sq {
+            weight(r2)
+        } else {
+            0.0
+        };
+        self.index.push(i);
+        self.offset.push(d);
+        self.weight.push(w);
+    }
+
+    /// The sample nearest to the centre and its squared scaled distance (the first of
+    /// equals), `None` when empty.
+    fn nearest(&self) -> Option<(u32, f64)> {
+        let mut best: Option<(u32, f64)> = None;
+        for (&i, d) in self.index.iter().zip(&self.offset) {
             let r2 = d.norm_squared();
-            let w = if r2 <= setup.support_sq {
-                weight(r2)
-            } else {
-                0.0
-            };
-            self.index.push(i);
-            self.offset.push(d);
-            self.weight.push(w);
-            self.normal_sum += normal * w;
-        });
+            if best.is_none_or(|(_, b)| r2 < b) {
+                best = Some((i, r2));
+            }
+        }
+        best
+    }
+
+    /// Keeps the samples whose normal is within 120° of `facing` (unit, see
+    /// [`MIN_NORMAL_COSINE`]).
+    fn retain_facing(&mut self, samples: &Samples, facing: &Vector3<f64>) {
+        let mut kept = 0;
+        self.normal_sum = Vector3::zeros();
+        for k in 0..self.index.len() {
+            let normal = &samples.normals[self.index[k] as usize];
+            if normal.dot(facing) >= MIN_NORMAL_COSINE {
+                self.index[kept] = self.index[k];
+                self.offset[kept] = self.offset[k];
+                self.weight[kept] = self.weight[k];
+                self.normal_sum += normal * self.weight[k];
+                kept += 1;
+            }
+        }
+        self.index.truncate(kept);
+        self.offset.truncate(kept);
+        self.weight.truncate(kept);
     }
 }
 
@@ -409,8 +568,6 @@ struct Setup {
     min_neighbours: usize,
     /// Query radius of the first pass (support and square window), model units.
     radius: f64,
-    /// Query radius of the crease pass (support only), model units.
-    crease_radius: f64,
 }
 
 impl Setup {
@@ -427,7 +584,6 @@ impl Setup {
             gaussian_window: opts.gaussian_window,
             min_neighbours: opts.min_neighbours,
             radius: reach * scale,
-            crease_radius: opts.support * scale,
         })
     }
 
@@ -493,5 +649,19 @@ impl Setup {
     fn crease(&self, nb: &Neighbourhood, k1_scaled: &[f64], frame: &Frame, k1: f64) -> f64 {
         crease::k1_second_derivative(nb, k1_scaled, frame, self.min_neighbours)
             .map_or(0.0, |d2| crease::crease_measure(k1, d2))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weight_matches_exp() {
+        for k in 0..=100_000 {
+            let r2 = k as f64 * 1e-3;
+            let exact = (-r2).exp();
+            assert!((weight(r2) - exact).abs() <= 1e-8 * exact, "{r2}");
+        }
     }
 }
