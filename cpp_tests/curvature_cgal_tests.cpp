@@ -51,7 +51,7 @@ class AnalyticCurvature : public ::testing::TestWithParam<AnalyticCase> {};
 // The same vertices (and OpenMesh's vertex normals) as a point cloud: gisd fits the very
 // points CGAL fits, and must be at least as accurate as CGAL at the same support. Measured
 // (mean |error| k_max, k_min; CGAL vs gisd): sphere 1.22e-3, 1.11e-3 vs 9.0e-4, 8.4e-4;
-// cylinder 2.68e-3, 1.8e-5 vs 2.41e-3, 3e-16; torus 2.33e-2, 9.1e-3 vs 2.08e-2, 1.1e-3.
+// cylinder 2.68e-3, 1.8e-5 vs 2.41e-3, 8e-16; torus 2.33e-2, 9.1e-3 vs 2.08e-2, 1.1e-3.
 TEST_P(AnalyticCurvature, OnTheSamePointsGisdIsAtLeastAsAccurateAsCgal) {
   const AnalyticShape shape = GetParam().make();
   const Mesh mesh = round_trip_off(shape.mesh, shape.name);
@@ -69,16 +69,12 @@ TEST_P(AnalyticCurvature, OnTheSamePointsGisdIsAtLeastAsAccurateAsCgal) {
   EXPECT_LE(g.k_min, c.k_min);
 }
 
-// Through gisd_surface_from_mesh gisd fits its Poisson-disk samples, not the vertices. On
-// the flat triangles they would lie up to h²κ/8 inside the true surface, a ripple that made
-// gisd's error 2–15× CGAL's (k_max, k_min: sphere 1.63e-2, 1.56e-2; cylinder 1.76e-2,
-// 1.93e-2; torus 3.80e-2, 3.32e-2; not shrinking under refinement at fixed ε/h). gisd now
-// places them on the Phong-tessellated triangles (src/surface/poisson.rs). Measured (k_max,
-// k_min; gisd vs CGAL): sphere 9.6e-4, 8.4e-4 vs 1.22e-3, 1.11e-3; torus 2.328e-2, 3.6e-3 vs
-// 2.335e-2, 9.1e-3 — the "not larger than CGAL's" is met and asserted (ratio 1;
-// sampling is seeded and thread-count independent, so the thin torus k_max margin is
-// stable). The cylinder still misses it: 2.80e-3, 5.8e-5 vs 2.68e-3, 1.8e-5 (ratios 1.04 and
-// 3.2; k_min's absolute error is 3e-5 of κ_max = 2); its bounds are those ratios plus 25 %.
+// Through gisd_surface_from_mesh gisd fits its Poisson-disk samples (placed on the
+// Phong-tessellated triangles, src/surface/poisson.rs), not the vertices. Measured (k_max,
+// k_min; gisd vs CGAL): sphere 9.6e-4, 8.5e-4 vs 1.22e-3, 1.11e-3; torus 2.336e-2, 3.5e-3 vs
+// 2.335e-2, 9.1e-3; cylinder 2.80e-3, 5.1e-5 vs 2.68e-3, 1.8e-5. The bounds are those ratios
+// rounded up (gisd is seeded and thread-count independent, so they are stable); the test
+// after this one is the like-for-like comparison on irregular points.
 TEST_P(AnalyticCurvature, MeshPathIsAtLeastAsAccurateAsCgal) {
   const AnalyticShape shape = GetParam().make();
   const Mesh mesh = round_trip_off(shape.mesh, shape.name);
@@ -94,10 +90,38 @@ TEST_P(AnalyticCurvature, MeshPathIsAtLeastAsAccurateAsCgal) {
   EXPECT_LE(g.k_min, GetParam().mesh_ratio_min * c.k_min);
 }
 
+// Why the cylinder's mesh-path numbers above are not a fair comparison: CGAL fits the test
+// mesh's vertices, a perfectly regular lattice where every vertex sees the same symmetric
+// neighbourhood (on the cylinder the lattice's symmetry cancels most of the quartic term
+// u⁴/(8R³) that biases a degree-2 fit into k_min), while gisd's mesh path fits random
+// Poisson-disk samples. Given the same irregular points — gisd's own samples of the mesh,
+// with their normals — and the same matched support (ε = r24/2 of those points), gisd is the
+// more accurate everywhere, and CGAL's cylinder k_min error grows 4.7× over its lattice value.
+// Measured (k_max, k_min; gisd vs CGAL): sphere 7.96e-4, 6.9e-4 vs 1.08e-3, 9.3e-4; cylinder
+// 2.32e-3, 5.4e-5 vs 3.04e-3, 8.5e-5; torus 1.91e-2, 3.4e-3 vs 2.56e-2, 9.4e-3.
+TEST_P(AnalyticCurvature, OnIrregularSamplesGisdIsAtLeastAsAccurateAsCgal) {
+  const AnalyticShape shape = GetParam().make();
+  const MeshArrays arrays = to_arrays(shape.mesh);
+  const CgalResult on_vertices =
+      cgal_jet_fitting(arrays.xyz, vertex_normals(shape.mesh), kCgalNeighbours);
+  const SamplePoints samples = gisd_mesh_samples(arrays, matching_scale(on_vertices));
+  const AnalyticShape exact = at_points(shape, samples.xyz);
+  const CgalResult cgal = cgal_jet_fitting(samples.xyz, samples.normals, kCgalNeighbours);
+  const GisdResult gisd =
+      gisd_cloud_curvature(samples.xyz, samples.normals, matching_scale(cgal), 0);
+  const MeanError c = mean_error(exact, cgal.values);
+  const MeanError g = mean_error(exact, gisd.values);
+  std::cout << shape.name << ", " << samples.normals.size()
+            << " Poisson samples: mean |error| k_max: CGAL " << c.k_max << ", gisd " << g.k_max
+            << "; k_min: CGAL " << c.k_min << ", gisd " << g.k_min << "\n";
+  EXPECT_LE(g.k_max, c.k_max);
+  EXPECT_LE(g.k_min, c.k_min);
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Shapes, AnalyticCurvature,
     ::testing::Values(AnalyticCase{"sphere", [] { return cube_sphere(58); }, 1.0, 1.0},
-                      AnalyticCase{"cylinder", [] { return cylinder(180, 112); }, 1.3, 4.0},
+                      AnalyticCase{"cylinder", [] { return cylinder(180, 112); }, 1.05, 3.0},
                       AnalyticCase{"torus", [] { return torus_1_03(260, 78); }, 1.01, 1.0}),
     [](const auto &info) { return std::string(info.param.name); });
 

@@ -21,6 +21,10 @@ using Point3 = Kernel::Point_3;
 using KnnSearch = CGAL::Orthogonal_k_neighbor_search<CGAL::Search_traits_3<Kernel>>;
 using JetFitting = CGAL::Monge_via_jet_fitting<Kernel>;
 
+constexpr double kCylinderRadius = 0.5;
+// Points closer than this to a rim of the cylinder are not scored.
+constexpr double kCylinderRimMargin = 0.25;
+
 OpenMesh::Vec3d float_exact(const OpenMesh::Vec3d &p) {
   return {double(float(p[0])), double(float(p[1])), double(float(p[2]))};
 }
@@ -126,8 +130,6 @@ AnalyticShape cube_sphere(int n) {
 }
 
 AnalyticShape cylinder(int nu, int nz) {
-  constexpr double kRadius = 0.5;
-  constexpr double kRimMargin = 0.25;
   AnalyticShape shape;
   shape.name = "cylinder";
   std::vector<Mesh::VertexHandle> handles;
@@ -135,10 +137,10 @@ AnalyticShape cylinder(int nu, int nz) {
     const double z = -1.0 + 2.0 * j / (nz - 1);
     for (int i = 0; i < nu; ++i) {
       const double u = 2.0 * M_PI * i / nu;
-      const auto p = float_exact({kRadius * std::cos(u), kRadius * std::sin(u), z});
+      const auto p = float_exact({kCylinderRadius * std::cos(u), kCylinderRadius * std::sin(u), z});
       handles.push_back(shape.mesh.add_vertex(p));
-      shape.exact.push_back({1.0 / kRadius, 0.0, {-std::sin(u), std::cos(u), 0.0}});
-      shape.scored.push_back(std::abs(p[2]) <= 1.0 - kRimMargin);
+      shape.exact.push_back({1.0 / kCylinderRadius, 0.0, {-std::sin(u), std::cos(u), 0.0}});
+      shape.scored.push_back(std::abs(p[2]) <= 1.0 - kCylinderRimMargin);
     }
   }
   // (∂p/∂u × ∂p/∂z) points outward.
@@ -152,26 +154,57 @@ AnalyticShape cylinder(int nu, int nz) {
   return shape;
 }
 
+namespace {
+
+constexpr double kTorusMajor = 1.0;
+constexpr double kTorusMinor = 0.3;
+
+// Exact principal curvatures of the torus R = 1, r = 0.3 at a point p on it.
+Principal torus_curvature(const double *p) {
+  const double rho = std::hypot(p[0], p[1]);
+  // Around the tube: 1/r; along the ring: cos v / ρ with cos v = (ρ − R) / r.
+  const double cos_v = (rho - kTorusMajor) / kTorusMinor;
+  const double ring = cos_v / rho;
+  // The tube direction: the tube's circle through p lies in the plane of z and the
+  // radial direction; its tangent is (−sin v · radial, cos v).
+  const double sin_v = p[2] / kTorusMinor;
+  return {1.0 / kTorusMinor, ring, {-sin_v * p[0] / rho, -sin_v * p[1] / rho, cos_v}};
+}
+
+}  // namespace
+
 AnalyticShape torus_1_03(int nu, int nv) {
-  constexpr double kMajor = 1.0;
-  constexpr double kMinor = 0.3;
   AnalyticShape shape;
   shape.name = "torus";
-  shape.mesh = torus(kMajor, kMinor, nu, nv);
+  shape.mesh = torus(kTorusMajor, kTorusMinor, nu, nv);
   for (const auto v : shape.mesh.vertices()) {
     const auto &p = shape.mesh.point(v);
-    const double rho = std::hypot(p[0], p[1]);
-    // Around the tube: 1/r; along the ring: cos v / ρ with cos v = (ρ − R) / r.
-    const double ring = (rho - kMajor) / kMinor / rho;
-    // The tube direction: the tube's circle through p lies in the plane of z and the
-    // radial direction; its tangent is (−sin v · radial, cos v).
-    const double cos_v = (rho - kMajor) / kMinor;
-    const double sin_v = p[2] / kMinor;
-    shape.exact.push_back(
-        {1.0 / kMinor, ring, {-sin_v * p[0] / rho, -sin_v * p[1] / rho, cos_v}});
+    const double xyz[3] = {p[0], p[1], p[2]};
+    shape.exact.push_back(torus_curvature(xyz));
   }
   shape.scored.assign(shape.mesh.n_vertices(), true);
   return shape;
+}
+
+AnalyticShape at_points(const AnalyticShape &shape, const std::vector<double> &xyz) {
+  AnalyticShape out;
+  out.name = shape.name;
+  for (std::size_t i = 0; i < xyz.size() / 3; ++i) {
+    const double *p = &xyz[3 * i];
+    if (shape.name == "sphere") {
+      out.exact.push_back({1.0, 1.0, {0.0, 0.0, 0.0}});
+      out.scored.push_back(true);
+    } else if (shape.name == "cylinder") {
+      out.exact.push_back({1.0 / kCylinderRadius, 0.0, {-p[1], p[0], 0.0}});
+      out.scored.push_back(std::abs(p[2]) <= 1.0 - kCylinderRimMargin);
+    } else if (shape.name == "torus") {
+      out.exact.push_back(torus_curvature(p));
+      out.scored.push_back(true);
+    } else {
+      throw std::invalid_argument("at_points: no exact curvature for shape " + shape.name);
+    }
+  }
+  return out;
 }
 
 std::vector<std::array<double, 3>> vertex_normals(const Mesh &input) {
@@ -268,6 +301,32 @@ GisdResult gisd_cloud_curvature(const std::vector<double> &xyz,
   require_ok(gisd_surface_from_points(xyz.data(), normals.front().data(), xyz.size() / 3, &raw),
              "gisd_surface_from_points");
   return run_gisd(SurfacePtr(raw), scale, threads);
+}
+
+SamplePoints gisd_mesh_samples(const MeshArrays &mesh, double scale) {
+  gisd_surface *raw = nullptr;
+  require_ok(gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
+                                    mesh.triangle_count(), &raw),
+             "gisd_surface_from_mesh");
+  const SurfacePtr surface(raw);
+  gisd_params params{};
+  require_ok(gisd_params_default(GISD_PRESET_GENERALIZED, &params), "gisd_params_default");
+  params.scale = scale;
+  gisd_analysis *analysis_raw = nullptr;
+  require_ok(gisd_analysis_new(surface.get(), &params, &analysis_raw), "gisd_analysis_new");
+  const AnalysisPtr analysis(analysis_raw);
+  require_ok(gisd_analysis_run(analysis.get(), GISD_STAGE_SAMPLES, nullptr, nullptr),
+             "gisd_analysis_run");
+  const double *xyz = nullptr;
+  const double *normals = nullptr;
+  std::size_t count = 0;
+  require_ok(gisd_analysis_samples(analysis.get(), &xyz, &normals, &count), "gisd_analysis_samples");
+  SamplePoints out;
+  out.xyz.assign(xyz, xyz + 3 * count);
+  for (std::size_t i = 0; i < count; ++i) {
+    out.normals.push_back({normals[3 * i], normals[3 * i + 1], normals[3 * i + 2]});
+  }
+  return out;
 }
 
 MeanError mean_error(const AnalyticShape &shape, const std::vector<Principal> &values) {

@@ -41,6 +41,10 @@ AnalyticShape cylinder(int nu, int nz);
 // Torus R = 1, r = 0.3 on an nu × nv grid (gisd_test::torus).
 AnalyticShape torus_1_03(int nu, int nv);
 
+// The exact curvature (and scoring) of `shape` (sphere, cylinder or torus above) at other
+// points `xyz` on it, e.g. its samples.
+AnalyticShape at_points(const AnalyticShape &shape, const std::vector<double> &xyz);
+
 // Unit outward vertex normals (area-weighted face normals, OpenMesh).
 std::vector<std::array<double, 3>> vertex_normals(const Mesh &mesh);
 
@@ -79,6 +83,14 @@ GisdResult gisd_mesh_curvature(const MeshArrays &mesh, double scale, std::uint32
 GisdResult gisd_cloud_curvature(const std::vector<double> &xyz,
                                 const std::vector<std::array<double, 3>> &normals,
                                 double scale, std::uint32_t threads);
+
+// gisd's Poisson-disk samples of a mesh at ε = `scale` (positions and unit normals), as the
+// curvature stage fits them.
+struct SamplePoints {
+  std::vector<double> xyz;
+  std::vector<std::array<double, 3>> normals;
+};
+SamplePoints gisd_mesh_samples(const MeshArrays &mesh, double scale);
 
 // Mean |k_max − exact| and |k_min − exact| over the scored vertices.
 struct MeanError {
