@@ -43,7 +43,9 @@
 //!
 //! Work is per point and parallel (`par_map`); points are processed in Morton order for
 //! memory locality and the results scattered back, so the output does not depend on the
-//! thread count, and inputs in random order are as fast as sorted ones.
+//! thread count, and inputs in random order are as fast as sorted ones. Each sample's
+//! neighbours are searched once: the first pass keeps their indices (4 bytes each, about 30
+//! per sample with the defaults) for the crease pass.
 
 mod crease;
 mod fit;
