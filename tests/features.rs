@@ -156,9 +156,8 @@ fn plane_and_sphere_have_no_lines() {
 /// apart) are more than two sphere radii apart.
 const SCENE_VERTICES: usize = 100_000;
 
-/// A relief scene, sampled at the automatic ε with sampling seed `seed`, with its
-/// curvature.
-fn scene(name: &str, seed: u64) -> (Scene, SampledSurface, Vec<curvature::Curvature>) {
+/// Scene `name` at [`SCENE_VERTICES`] vertices and its mesh as a surface.
+fn scene_input(name: &str) -> (Scene, SurfaceInput) {
     let scene = scenes::generate(
         name,
         &SceneOptions {
@@ -168,8 +167,23 @@ fn scene(name: &str, seed: u64) -> (Scene, SampledSurface, Vec<curvature::Curvat
     )
     .unwrap();
     let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone()).unwrap();
+    (scene, input)
+}
+
+/// A relief scene, sampled at the automatic ε with sampling seed `seed`, with its
+/// curvature.
+fn scene(name: &str, seed: u64) -> (Scene, SampledSurface, Vec<curvature::Curvature>) {
+    let (scene, input) = scene_input(name);
     let scale = surface::auto_scale(&input, &SamplingOptions::default());
     let (s, k) = prepare_seeded(&input, scale, seed);
+    (scene, s, k)
+}
+
+/// A relief scene, sampled at the scene's own ε ([`Scene::scale`]) with sampling seed
+/// `seed`, with its curvature.
+fn scene_at_its_scale(name: &str, seed: u64) -> (Scene, SampledSurface, Vec<curvature::Curvature>) {
+    let (scene, input) = scene_input(name);
+    let (s, k) = prepare_seeded(&input, scene.scale, seed);
     (scene, s, k)
 }
 
@@ -292,7 +306,7 @@ fn relief_leaves_give_similar_subgraphs_and_distractors_differ() {
         .into_iter()
         .flat_map(|name| [7, 0, 1].map(|seed| (name, seed)))
     {
-        let (scene, s, k) = scene(name, seed);
+        let (scene, s, k) = scene_at_its_scale(name, seed);
         let g =
             features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
         // Kinds follow degrees (gap closing joins lines to dead ends; a vertex left alone on
