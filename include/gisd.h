@@ -305,7 +305,7 @@ typedef struct gisd_params {
   double gap_extension;
   /**
    * Feature lines: edges shorter than this ending in a dead end are dropped, in ε, >= 0.
-   * Default 5.
+   * Default 6.
    */
   double min_spur_length;
   /**

@@ -125,7 +125,9 @@ pub struct FeatureOptions {
     /// broken vein or outline).
     pub gap_extension: f64,
     /// Edges shorter than this that end in a dead end (spurs, tiny isolated pieces) are
-    /// dropped, in ε, ≥ 0. Default 5 (the relief scenes' spurious spurs reach 4.3 ε).
+    /// dropped, in ε, ≥ 0. Default 6: at the scenes' ε the leaves' tips shed two spurs of
+    /// 5–6 ε (all 18 leaves of relief-rigid/-bent at three sampling seeds had them at 5, none
+    /// at 6–10), while the shortest real line end, a leaf's stem, is 11 ε.
     pub min_spur_length: f64,
     /// Arc length over which end tangents are taken (finite differences), in ε, > 0.
     /// Default 3.
@@ -156,7 +158,7 @@ impl Default for FeatureOptions {
             sphere_radius: 3.0,
             crossing_merge: 1.0,
             gap_extension: 8.0,
-            min_spur_length: 5.0,
+            min_spur_length: 6.0,
             tangent_length: 3.0,
             curve_window: 2.0,
             gaussian_threshold: 0.01,

@@ -120,7 +120,7 @@ pub struct gisd_params {
     /// (0 = no gap closing). Default 8.
     pub gap_extension: f64,
     /// Feature lines: edges shorter than this ending in a dead end are dropped, in ε, >= 0.
-    /// Default 5.
+    /// Default 6.
     pub min_spur_length: f64,
     /// Feature edges: arc length over which the end tangents are taken, in ε, > 0.
     /// Default 3.
