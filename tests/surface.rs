@@ -154,7 +154,7 @@ fn invalid_meshes_are_rejected_with_their_variant() {
 fn invalid_options_and_scales_are_rejected() {
     let input = mesh_input(&grid(1.0, 4));
     type Spoil = fn(&mut SamplingOptions);
-    let bad_options: [(&str, Spoil); 8] = [
+    let bad_options: [(&str, Spoil); 10] = [
         ("mesh_spacing", |o| o.mesh_spacing = 0.0),
         ("min_spacing", |o| o.min_spacing = f64::NAN),
         ("topology_k", |o| o.topology_k = 0),
@@ -165,6 +165,8 @@ fn invalid_options_and_scales_are_rejected() {
         ("crease_angle_degrees", |o| {
             o.crease_angle_degrees = f64::NAN
         }),
+        ("max_samples", |o| o.max_samples = 3),
+        ("max_samples", |o| o.max_samples = u32::MAX as usize),
     ];
     for (field, spoil) in bad_options {
         let mut opts = SamplingOptions::default();
@@ -178,13 +180,60 @@ fn invalid_options_and_scales_are_rejected() {
     }
     assert!(SamplingOptions::default().validate().is_ok());
     let opts = SamplingOptions::default();
-    for scale in [0.0, -1.0, f64::NAN, 1e-9, 100.0] {
+    for scale in [0.0, -1.0, f64::NAN, 100.0] {
         let r = surface::sample(&input, scale, 0, &opts, &mut Progress::none());
         assert!(
             matches!(r, Err(Error::InvalidArgument(_))),
             "scale {scale}: {r:?}"
         );
     }
+    // A scale so small that the samples would exhaust memory hits the sample limit.
+    let r = surface::sample(&input, 1e-9, 0, &opts, &mut Progress::none());
+    assert!(
+        matches!(&r, Err(Error::OutOfMemory(m)) if m.contains("max_samples")),
+        "{r:?}"
+    );
+}
+
+#[test]
+fn max_samples_is_checked_before_sampling() {
+    // The unit square at Poisson radius r gives about 1 / (1.78 r²) samples.
+    let input = mesh_input(&grid(1.0, 8));
+    let radius = 0.02; // about 1400 samples
+    let limited = |max_samples| SamplingOptions {
+        max_samples,
+        ..SamplingOptions::default()
+    };
+    let scale = scale_for_radius(radius);
+    let sample =
+        |opts: &SamplingOptions| surface::sample(&input, scale, 1, opts, &mut Progress::none());
+    let r = sample(&limited(1000));
+    assert!(
+        matches!(&r, Err(Error::OutOfMemory(m)) if m.contains("sampling.max_samples = 1000")),
+        "{r:?}"
+    );
+    // The check uses the expected count + 10 % (the measured bound of the estimate), so a
+    // limit that high always holds.
+    let expected = surface::expected_sample_count(1.0, radius);
+    let n = sample(&limited((expected * 1.1).ceil() as usize))
+        .unwrap()
+        .len();
+    assert!(
+        n as f64 <= expected * 1.1,
+        "{n} samples, expected {expected}"
+    );
+
+    // Point clouds: the count after resampling is checked.
+    let cloud =
+        SurfaceInput::from_points(sphere_points(2000, 1.0, Point3::origin(), 5), None).unwrap();
+    let kept = surface::sample(&cloud, 0.1, 0, &limited(2000), &mut Progress::none())
+        .unwrap()
+        .len();
+    assert!(kept < 2000, "resampling at 0.025 thins 2000 random points");
+    let exact = surface::sample(&cloud, 0.1, 0, &limited(kept), &mut Progress::none());
+    assert_eq!(exact.map(|s| s.len()), Ok(kept));
+    let r = surface::sample(&cloud, 0.1, 0, &limited(kept - 1), &mut Progress::none());
+    assert!(matches!(r, Err(Error::OutOfMemory(_))), "{r:?}");
 }
 
 /// Checks the Poisson-disk guarantees on `m` at radius `r`: spacing ≥ r, count within 10 %

@@ -224,6 +224,7 @@ impl gisd_params {
                 normal_k: self.normal_k as usize,
                 auto_scale_factor: self.auto_scale_factor,
                 crease_angle_degrees: self.crease_angle_degrees,
+                ..SamplingOptions::default()
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,

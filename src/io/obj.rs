@@ -119,7 +119,7 @@ fn resolve(
     };
     if index == 0 || resolved < 0 || resolved >= count_i {
         return Err(bad(format!(
-            "{what} index {index} out of range ({count} {what}s defined so far)"
+            "{what} index {index} out of range ({count} defined so far)"
         )));
     }
     u32::try_from(resolved).map_err(|_| bad(format!("{what} index {index} too large")))

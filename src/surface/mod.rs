@@ -46,7 +46,7 @@ pub use topology::TopologyGraph;
 
 use nalgebra::{Point3, Vector3};
 
-use crate::error::{ensure_arg, Result};
+use crate::error::{ensure_arg, Error, Result};
 use crate::progress::{par_map, Progress};
 use crate::spatial::{morton_order, PointIndex};
 
@@ -70,6 +70,12 @@ pub struct SamplingOptions {
     /// than this is a crease corner and not rounded by the Phong placement, in degrees, in
     /// [0, 90). Default 30.
     pub crease_angle_degrees: f64,
+    /// Resource limit: the most samples the stage may produce, in 4..=`u32::MAX − 1`;
+    /// checked before the samples are allocated (meshes: against the expected Poisson-disk
+    /// count plus 10 %; point clouds: against the points left after resampling), exceeding it fails
+    /// with `OutOfMemory`. About 0.5 kB of memory per sample through the feature stage.
+    /// Default 20 000 000.
+    pub max_samples: usize,
 }
 
 impl Default for SamplingOptions {
@@ -82,6 +88,7 @@ impl Default for SamplingOptions {
             normal_k: 12,
             auto_scale_factor: 2.0,
             crease_angle_degrees: 30.0,
+            max_samples: 20_000_000,
         }
     }
 }
@@ -110,6 +117,13 @@ impl SamplingOptions {
         })?;
         ensure_arg((3..=64).contains(&self.normal_k), || {
             format!("sampling.normal_k must be in 3..=64, got {}", self.normal_k)
+        })?;
+        let limit = u32::MAX as usize - 1;
+        ensure_arg((4..=limit).contains(&self.max_samples), || {
+            format!(
+                "sampling.max_samples must be in 4..={limit}, got {}",
+                self.max_samples
+            )
         })
     }
 }
@@ -190,6 +204,17 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
     opts.auto_scale_factor * *median
 }
 
+/// `OutOfMemory` when `count` samples exceed the `max_samples` limit.
+fn check_sample_limit(count: f64, max_samples: usize, scale: f64) -> Result<()> {
+    if count <= max_samples as f64 {
+        return Ok(());
+    }
+    Err(Error::OutOfMemory(format!(
+        "the scale {scale:e} would give about {count:.3e} samples, more than \
+         sampling.max_samples = {max_samples}; increase the scale or raise max_samples"
+    )))
+}
+
 /// Samples `input` at scale `scale` (ε, model units, > 0) with random seed `seed` (meshes
 /// only; point clouds are processed deterministically). Reports `progress` for
 /// `Stage::Samples`, ending with 1.0.
@@ -199,9 +224,10 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
 /// `r = max(mesh_spacing, min_spacing)·ε` (within a few percent); a point cloud gives at
 /// most its point count.
 ///
-/// Errors: `InvalidArgument` for bad options or scale, a scale so small that the mesh
-/// would need more than 10⁹ samples, or so large that fewer than 4 samples remain;
-/// `Cancelled` when the progress callback asks to stop.
+/// Errors: `InvalidArgument` for bad options or scale, a scale so large that fewer than 4
+/// samples remain, or so small that the sampling grid would exceed about 2·10⁶ cells per
+/// axis; `OutOfMemory` when more than `opts.max_samples` samples would result (checked
+/// before they are allocated); `Cancelled` when the progress callback asks to stop.
 pub fn sample(
     input: &SurfaceInput,
     scale: f64,
@@ -215,6 +241,8 @@ pub fn sample(
     })?;
     let (spacing, positions, normals, origin) = if input.is_mesh() {
         let radius = opts.mesh_spacing.max(opts.min_spacing) * scale;
+        let expected = expected_sample_count(input.area(), radius) * poisson::MAX_OVERSHOOT;
+        check_sample_limit(expected, opts.max_samples, scale)?;
         let s = poisson::sample_mesh(
             input,
             radius,
@@ -226,6 +254,7 @@ pub fn sample(
     } else {
         let spacing = opts.min_spacing * scale;
         let kept = resample::thin(&input.positions, spacing, &mut progress.sub(0.0, 0.2))?;
+        check_sample_limit(kept.len() as f64, opts.max_samples, scale)?;
         let positions = kept.iter().map(|&i| input.positions[i as usize]).collect();
         let normals = input
             .normals

@@ -54,7 +54,7 @@ use rayon::prelude::*;
 
 use super::grid::SpacingGrid;
 use super::SurfaceInput;
-use crate::error::{ensure_arg, Result};
+use crate::error::Result;
 use crate::progress::{par_map, Progress};
 
 /// Candidates per r² of surface area in one round.
@@ -70,8 +70,9 @@ pub const SAMPLE_AREA: f64 = 1.78;
 /// The Phong blend α between the flat point and the tangent-plane average (see the module
 /// docs).
 const PHONG_ALPHA: f64 = 0.5;
-/// Upper bound on the number of samples a single call may produce.
-const MAX_SAMPLES: f64 = 1.0e9;
+/// Bound on the ratio of the actual to the expected sample count (measured within 10 %,
+/// see [`SAMPLE_AREA`]), so a limit checked on the expected count before sampling holds.
+pub(crate) const MAX_OVERSHOOT: f64 = 1.1;
 /// Tile edge in cells (a power of two).
 const TILE: u64 = 32;
 /// Triangles per candidate-generation task (each with its own seeded random stream, so the
@@ -246,14 +247,8 @@ pub(crate) fn sample_mesh(
         .collect();
     let total_area: f64 = areas.iter().sum();
     let expected = expected_sample_count(total_area, radius);
-    ensure_arg(expected <= MAX_SAMPLES, || {
-        format!(
-            "the scale is too small for this mesh: sampling would produce about {expected:.3e} \
-             samples (limit {MAX_SAMPLES:e}); increase the scale"
-        )
-    })?;
     let (lo, hi) = input.bounding_box();
-    let capacity = (expected * 1.1) as usize + 16;
+    let capacity = (expected * MAX_OVERSHOOT) as usize + 16;
     let mut grid = SpacingGrid::new(lo, hi, radius, capacity)?;
     let mut triangles = Vec::with_capacity(capacity);
     let mut normals = Vec::with_capacity(capacity);
