@@ -26,8 +26,9 @@ fn scale_for(n: usize) -> f64 {
 /// CPU time (user + system) of the whole process so far, in ms. On a machine shared with
 /// other jobs the wall-clock time includes waiting for a core; the CPU time does not.
 fn cpu_ms() -> f64 {
-    // SAFETY: getrusage only writes the struct it is given.
+    // SAFETY: `rusage` is plain integers, for which all-zero bytes are a valid value.
     let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: getrusage only writes the struct it is given.
     unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
     let ms = |t: libc::timeval| t.tv_sec as f64 * 1e3 + t.tv_usec as f64 * 1e-3;
     ms(u.ru_utime) + ms(u.ru_stime)

@@ -109,12 +109,13 @@ fn defaults(preset: gisd_preset) -> gisd_params {
 
 #[test]
 fn version_and_status_names() {
-    // SAFETY: static NUL-terminated strings.
     let name = |s: c_int| {
+        // SAFETY: gisd_status_name returns a static NUL-terminated string.
         unsafe { CStr::from_ptr(gisd_status_name(s)) }
             .to_str()
             .unwrap()
     };
+    // SAFETY: gisd_version returns a static NUL-terminated string.
     let version = unsafe { CStr::from_ptr(gisd_version()) };
     assert_eq!(version.to_str().unwrap(), env!("CARGO_PKG_VERSION"));
     assert_eq!(name(gisd_status::Ok as c_int), "GISD_STATUS_OK");
