@@ -1,0 +1,417 @@
+//! Concurrency, determinism and cancellation through the C API (issue 10), over every stage
+//! up to `gisd::pipeline::LAST_IMPLEMENTED_STAGE`:
+//!
+//! - eight threads running analyses on distinct handles at once give bit-identical results
+//!   to sequential runs;
+//! - eight threads reading every result of one analysis at once (racing on the lazily built
+//!   C copies) see the same arrays;
+//! - the same input and seed give bit-identical results across runs and for 1 and 2 worker
+//!   threads;
+//! - a progress callback returning non-zero in the middle of any stage gives
+//!   `GISD_STATUS_CANCELLED`; the stages before it are kept, the analysis runs again to the
+//!   same results, and progress is monotone within each stage and ends at 1.0.
+//!
+//! When a later stage is implemented, add its arrays to [`results`].
+//! `examples/cancel_latency.rs` measures how fast each stage stops.
+
+#[path = "common/surface_shapes.rs"]
+mod surface_shapes;
+
+use std::ffi::{c_int, c_void, CStr};
+use std::ptr::{null, null_mut};
+use std::sync::{Arc, Barrier};
+
+use gisd::ffi::analysis::*;
+use gisd::ffi::params::*;
+use gisd::ffi::status::*;
+use gisd::ffi::surface::*;
+use gisd::pipeline::LAST_IMPLEMENTED_STAGE;
+use gisd::Stage;
+
+/// The stages this version runs, in order.
+fn stages() -> impl Iterator<Item = Stage> {
+    Stage::ALL
+        .into_iter()
+        .filter(|&s| s <= LAST_IMPLEMENTED_STAGE)
+}
+
+fn last_error() -> String {
+    // SAFETY: gisd returns a valid NUL-terminated string, read before the next gisd call.
+    unsafe { CStr::from_ptr(gisd_last_error_message()) }
+        .to_string_lossy()
+        .into_owned()
+}
+
+#[track_caller]
+fn ok(status: gisd_status) {
+    assert_eq!(status, gisd_status::Ok, "{}", last_error());
+}
+
+/// A handle shared between threads for the uses the header documents as thread-safe
+/// (reading a surface or a finished analysis).
+struct Shared<T>(*mut T);
+impl<T> Clone for Shared<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for Shared<T> {}
+// SAFETY: only used for the concurrent reads documented as safe.
+unsafe impl<T> Send for Shared<T> {}
+
+/// A rounded box: its rounded edges are crease lines, so every stage has a non-trivial
+/// result (about 21 000 samples at ε = 0.05).
+fn rounded_box() -> Shared<gisd_surface> {
+    let m = surface_shapes::rounded_box(1.0, 0.06, 12);
+    let xyz: Vec<f64> = m.positions.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    let tri: Vec<u32> = m.triangles.into_iter().flatten().collect();
+    let mut s = null_mut();
+    // SAFETY: arrays of the stated lengths, writable out-pointer.
+    ok(unsafe {
+        gisd_surface_from_mesh(
+            xyz.as_ptr(),
+            xyz.len() / 3,
+            tri.as_ptr(),
+            tri.len() / 3,
+            &mut s,
+        )
+    });
+    Shared(s)
+}
+
+fn params(threads: u32) -> gisd_params {
+    let mut p = std::mem::MaybeUninit::<gisd_params>::uninit();
+    // SAFETY: gisd_params_default writes every field of a writable struct.
+    let mut p = unsafe {
+        ok(gisd_params_default(
+            gisd_preset::Generalized as c_int,
+            p.as_mut_ptr(),
+        ));
+        p.assume_init()
+    };
+    p.scale = 0.05;
+    p.seed = 11;
+    p.threads = threads;
+    p
+}
+
+fn new_analysis(s: Shared<gisd_surface>, threads: u32) -> *mut gisd_analysis {
+    let mut a = null_mut();
+    // SAFETY: a live surface (only read), valid params, writable out-pointer.
+    ok(unsafe { gisd_analysis_new(s.0, &params(threads), &mut a) });
+    a
+}
+
+/// Appends the bit patterns of `values` to `out`.
+fn bits(out: &mut Vec<u64>, values: impl IntoIterator<Item = f64>) {
+    out.extend(values.into_iter().map(f64::to_bits));
+}
+
+/// Every result of every implemented stage, as bit patterns (so NaN, −0 and any last-bit
+/// difference count), read through the C accessors. `stage` arrays that are not ready yet
+/// are `None`.
+fn results(a: *const gisd_analysis) -> Vec<Option<Vec<u64>>> {
+    stages()
+        .map(|stage| {
+            let mut out = Vec::new();
+            // SAFETY: a live analysis that is not being run or freed; each array holds
+            // `count` records while it lives and is copied out here.
+            unsafe {
+                let mut count = 0;
+                let status = match stage {
+                    Stage::Samples => {
+                        let (mut xyz, mut normals, mut map) = (null(), null(), null());
+                        let s = gisd_analysis_samples(a, &mut xyz, &mut normals, &mut count);
+                        if s == gisd_status::Ok {
+                            bits(&mut out, slice(xyz, 3 * count).iter().copied());
+                            bits(&mut out, slice(normals, 3 * count).iter().copied());
+                            ok(gisd_analysis_vertex_to_sample(a, &mut map, &mut count));
+                            out.extend(slice(map, count).iter().map(|&m| u64::from(m)));
+                        }
+                        s
+                    }
+                    Stage::Curvature => {
+                        let mut c = null();
+                        let s = gisd_analysis_vertex_curvature(a, &mut c, &mut count);
+                        if s == gisd_status::Ok {
+                            let mut curvature = slice(c, count).to_vec();
+                            ok(gisd_analysis_sample_curvature(a, &mut c, &mut count));
+                            curvature.extend_from_slice(slice(c, count));
+                            for c in curvature {
+                                bits(&mut out, [c.k1, c.k2, c.crease, c.gaussian]);
+                                bits(&mut out, c.normal.into_iter().chain(c.dir1).chain(c.dir2));
+                            }
+                        }
+                        s
+                    }
+                    Stage::Features => {
+                        let (mut v, mut e, mut p) = (null(), null(), null());
+                        let s = gisd_analysis_feature_vertices(a, &mut v, &mut count);
+                        if s == gisd_status::Ok {
+                            for v in slice(v, count) {
+                                bits(&mut out, v.position.into_iter().chain(v.normal));
+                                out.extend([v.kind as u64, v.sign as u64, u64::from(v.sample)]);
+                            }
+                            ok(gisd_analysis_feature_edges(a, &mut e, &mut count));
+                            for e in slice(e, count) {
+                                out.extend([u64::from(e.from), u64::from(e.to)]);
+                                bits(&mut out, [e.length, e.curvature]);
+                                bits(&mut out, e.tangent_from.into_iter().chain(e.tangent_to));
+                                out.extend([e.polyline_offset as u64, e.polyline_count as u64]);
+                            }
+                            ok(gisd_analysis_feature_polylines(a, &mut p, &mut count));
+                            bits(&mut out, slice(p, 3 * count).iter().copied());
+                        }
+                        s
+                    }
+                    Stage::Matching | Stage::Symmetries => {
+                        panic!("{stage:?} is implemented now: add its arrays to results()")
+                    }
+                };
+                match status {
+                    gisd_status::Ok => Some(out),
+                    gisd_status::NotReady => None,
+                    other => panic!("{stage:?}: {other:?} {}", last_error()),
+                }
+            }
+        })
+        .collect()
+}
+
+/// A C array as a slice (empty for NULL).
+///
+/// # Safety
+/// `data` must be NULL or point to `len` records that outlive the slice's use.
+unsafe fn slice<'a, T>(data: *const T, len: usize) -> &'a [T] {
+    if data.is_null() {
+        &[]
+    } else {
+        // SAFETY: forwarded contract.
+        unsafe { std::slice::from_raw_parts(data, len) }
+    }
+}
+
+/// Runs a fresh analysis of `s` with `threads` workers to the last stage; its results.
+fn analyse(s: Shared<gisd_surface>, threads: u32) -> Vec<Option<Vec<u64>>> {
+    let a = new_analysis(s, threads);
+    // SAFETY: a live analysis, no callback; freed once after reading.
+    unsafe {
+        ok(gisd_analysis_run(
+            a,
+            gisd_stage::from(LAST_IMPLEMENTED_STAGE) as c_int,
+            None,
+            null_mut(),
+        ));
+        let r = results(a);
+        gisd_analysis_free(a);
+        r
+    }
+}
+
+#[test]
+fn runs_are_bit_identical_across_runs_thread_counts_and_concurrent_analyses() {
+    let s = rounded_box();
+    let reference = analyse(s, 1);
+    assert!(reference
+        .iter()
+        .all(|r| r.as_ref().is_some_and(|v| !v.is_empty())));
+    assert!(analyse(s, 1) == reference, "a second run differs");
+    assert!(analyse(s, 2) == reference, "2 worker threads differ from 1");
+    // Eight analyses at once on distinct handles (sharing the surface, read only), with
+    // 1 or 2 workers each; a barrier makes them start together.
+    let start = Arc::new(Barrier::new(8));
+    let workers: Vec<_> = (0..8)
+        .map(|i| {
+            let start = Arc::clone(&start);
+            std::thread::spawn(move || {
+                start.wait();
+                analyse(s, 1 + i % 2)
+            })
+        })
+        .collect();
+    for (i, w) in workers.into_iter().enumerate() {
+        assert!(
+            w.join().unwrap() == reference,
+            "concurrent analysis {i} differs"
+        );
+    }
+    // SAFETY: a live surface, freed once after every worker joined.
+    unsafe { gisd_surface_free(s.0) };
+}
+
+#[test]
+fn one_finished_analysis_is_read_by_eight_threads_at_once() {
+    let s = rounded_box();
+    let a = Shared(new_analysis(s, 0));
+    // SAFETY: live handles; the run finishes before any reader starts.
+    unsafe {
+        ok(gisd_analysis_run(
+            a.0,
+            gisd_stage::from(LAST_IMPLEMENTED_STAGE) as c_int,
+            None,
+            null_mut(),
+        ));
+        gisd_surface_free(s.0);
+    }
+    // The first reads race on building the cached C copies of the results.
+    let start = Arc::new(Barrier::new(8));
+    let readers: Vec<_> = (0..8)
+        .map(|_| {
+            let start = Arc::clone(&start);
+            std::thread::spawn(move || {
+                let a = a;
+                start.wait();
+                let r = results(a.0);
+                let mut first = null();
+                let mut count = 0;
+                // SAFETY: a live analysis, only read while the readers run.
+                ok(unsafe { gisd_analysis_vertex_curvature(a.0, &mut first, &mut count) });
+                (r, first as usize)
+            })
+        })
+        .collect();
+    let seen: Vec<_> = readers.into_iter().map(|r| r.join().unwrap()).collect();
+    assert!(
+        seen.iter().all(|r| r.0 == seen[0].0),
+        "readers saw different results"
+    );
+    assert!(
+        seen.iter().all(|r| r.1 == seen[0].1),
+        "one cached array for everyone"
+    );
+    // SAFETY: a live analysis, freed once after the readers joined.
+    unsafe { gisd_analysis_free(a.0) };
+}
+
+/// Progress as seen by the callback, and when to cancel.
+struct Recorder {
+    reports: Vec<(gisd_stage, f64)>,
+    /// Cancel at the first report of this stage at or past this fraction.
+    cancel: Option<(gisd_stage, f64)>,
+}
+
+unsafe extern "C" fn record(stage: gisd_stage, fraction: f64, user_data: *mut c_void) -> c_int {
+    // SAFETY: `user_data` is the `Recorder` the test passed, alive during the run.
+    let r = unsafe { &mut *user_data.cast::<Recorder>() };
+    r.reports.push((stage, fraction));
+    c_int::from(r.cancel.is_some_and(|(s, f)| s == stage && fraction >= f))
+}
+
+fn run_recorded(
+    a: *mut gisd_analysis,
+    cancel: Option<(gisd_stage, f64)>,
+) -> (gisd_status, Recorder) {
+    let mut r = Recorder {
+        reports: Vec::new(),
+        cancel,
+    };
+    // SAFETY: a live analysis; the recorder outlives the call.
+    let status = unsafe {
+        gisd_analysis_run(
+            a,
+            gisd_stage::from(LAST_IMPLEMENTED_STAGE) as c_int,
+            Some(record),
+            (&raw mut r).cast(),
+        )
+    };
+    (status, r)
+}
+
+/// Each stage's reports are in [0, 1], non-decreasing and end with 1.0; stages come in
+/// pipeline order.
+#[track_caller]
+fn check_progress(reports: &[(gisd_stage, f64)], expected: &[gisd_stage]) {
+    let mut order: Vec<gisd_stage> = reports.iter().map(|r| r.0).collect();
+    order.dedup();
+    assert_eq!(order, expected, "stages in order, each once");
+    for &stage in expected {
+        let f: Vec<f64> = reports
+            .iter()
+            .filter(|r| r.0 == stage)
+            .map(|r| r.1)
+            .collect();
+        assert!(
+            f.iter().all(|f| (0.0..=1.0).contains(f)),
+            "{stage:?}: {f:?}"
+        );
+        assert!(
+            f.windows(2).all(|w| w[0] <= w[1]),
+            "{stage:?} not monotone: {f:?}"
+        );
+        assert_eq!(f.last(), Some(&1.0), "{stage:?} does not end at 1.0");
+    }
+}
+
+#[test]
+fn cancelling_mid_stage_is_clean_and_the_analysis_runs_again() {
+    let s = rounded_box();
+    let reference = analyse(s, 0);
+    let all: Vec<gisd_stage> = stages().map(gisd_stage::from).collect();
+    for (k, stage) in stages().enumerate() {
+        let cancel_at = gisd_stage::from(stage);
+        let a = new_analysis(s, 0);
+        let (status, r) = run_recorded(a, Some((cancel_at, 0.5)));
+        assert_eq!(
+            status,
+            gisd_status::Cancelled,
+            "{stage:?}: {}",
+            last_error()
+        );
+        assert!(last_error().contains("cancelled"), "{}", last_error());
+        let &(last_stage, last_fraction) = r.reports.last().unwrap();
+        assert_eq!(last_stage, cancel_at, "nothing reported after the cancel");
+        assert!(
+            (0.5..1.0).contains(&last_fraction),
+            "{stage:?} cancelled at {last_fraction}"
+        );
+        // The stages before are kept, the cancelled one and later ones are not ready.
+        let partial = results(a);
+        assert!(
+            partial[..k] == reference[..k],
+            "{stage:?}: earlier stages kept"
+        );
+        assert!(
+            partial[k..].iter().all(Option::is_none),
+            "{stage:?}: nothing after"
+        );
+        // Run again: only the remaining stages run, to the same results.
+        let (status, r) = run_recorded(a, None);
+        assert_eq!(status, gisd_status::Ok, "{}", last_error());
+        check_progress(&r.reports, &all[k..]);
+        assert!(results(a) == reference, "{stage:?}: the re-run differs");
+        // SAFETY: a live analysis, freed once.
+        unsafe { gisd_analysis_free(a) };
+    }
+    // A cancelled analysis may be freed right away (leak and double-free checks: valgrind
+    // and ASan runs of the C++ tests, scripts/hardening.sh).
+    let a = new_analysis(s, 0);
+    assert_eq!(
+        run_recorded(a, Some((all[0], 0.0))).0,
+        gisd_status::Cancelled
+    );
+    // SAFETY: live handles, each freed once.
+    unsafe {
+        gisd_analysis_free(a);
+        gisd_surface_free(s.0);
+    }
+}
+
+#[test]
+fn progress_of_an_uncancelled_run_is_monotone_and_complete() {
+    let s = rounded_box();
+    let a = new_analysis(s, 2);
+    let (status, r) = run_recorded(a, None);
+    assert_eq!(status, gisd_status::Ok, "{}", last_error());
+    let all: Vec<gisd_stage> = stages().map(gisd_stage::from).collect();
+    check_progress(&r.reports, &all);
+    for &stage in &all {
+        // Cancellation granularity: every stage reports repeatedly, not only at its end.
+        let n = r.reports.iter().filter(|x| x.0 == stage).count();
+        assert!(n >= 5, "{stage:?} reports only {n} times");
+    }
+    // SAFETY: live handles, each freed once.
+    unsafe {
+        gisd_analysis_free(a);
+        gisd_surface_free(s.0);
+    }
+}
