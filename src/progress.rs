@@ -13,6 +13,7 @@
 use std::cell::Cell;
 use std::rc::Rc;
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
@@ -146,6 +147,11 @@ impl<'a, 'b> Progress<'a, 'b> {
     }
 }
 
+/// Time [`par_map`] aims at between two progress reports.
+const REPORT_INTERVAL: Duration = Duration::from_millis(20);
+/// Smallest chunk of [`par_map`]: enough elements that scheduling does not dominate.
+const MIN_CHUNK: usize = 256;
+
 /// Computes `f(i)` for every `i` in `0..n` in parallel, in chunks, reporting progress (and
 /// checking for cancellation) between chunks on the calling thread. The output is in index
 /// order and independent of the number of threads.
@@ -154,15 +160,23 @@ where
     T: Send,
     F: Fn(usize) -> T + Sync,
 {
-    // About a hundred reports over the whole range, but never chunks so small that
-    // scheduling dominates.
-    let chunk = (n / 100).max(2048);
+    // Chunks adapt to the work per element so that reports (and cancellation checks) come
+    // about every `REPORT_INTERVAL` whatever `n` and the cost of `f`; the output does not
+    // depend on the chunking.
+    let mut chunk = MIN_CHUNK;
     let mut out = Vec::with_capacity(n);
     let mut start = 0;
     progress.report(0.0)?;
     while start < n {
         let end = (start + chunk).min(n);
+        let began = Instant::now();
         progress.install(|| out.par_extend((start..end).into_par_iter().map(&f)));
+        let took = began.elapsed();
+        if took < REPORT_INTERVAL / 2 {
+            chunk *= 2;
+        } else if took > REPORT_INTERVAL {
+            chunk = (chunk / 2).max(MIN_CHUNK);
+        }
         start = end;
         progress.report(start as f64 / n as f64)?;
     }

@@ -205,12 +205,12 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
 }
 
 /// `OutOfMemory` when `count` samples exceed the `max_samples` limit.
-fn check_sample_limit(count: f64, max_samples: usize, scale: f64) -> Result<()> {
+pub(crate) fn check_sample_limit(count: f64, max_samples: usize) -> Result<()> {
     if count <= max_samples as f64 {
         return Ok(());
     }
     Err(Error::OutOfMemory(format!(
-        "the scale {scale:e} would give about {count:.3e} samples, more than \
+        "sampling at this scale would give about {count:.3e} samples, more than \
          sampling.max_samples = {max_samples}; increase the scale or raise max_samples"
     )))
 }
@@ -241,12 +241,11 @@ pub fn sample(
     })?;
     let (spacing, positions, normals, origin) = if input.is_mesh() {
         let radius = opts.mesh_spacing.max(opts.min_spacing) * scale;
-        let expected = expected_sample_count(input.area(), radius) * poisson::MAX_OVERSHOOT;
-        check_sample_limit(expected, opts.max_samples, scale)?;
         let s = poisson::sample_mesh(
             input,
             radius,
             opts.crease_angle_degrees,
+            opts.max_samples,
             seed,
             &mut progress.sub(0.0, 0.6),
         )?;
@@ -254,7 +253,7 @@ pub fn sample(
     } else {
         let spacing = opts.min_spacing * scale;
         let kept = resample::thin(&input.positions, spacing, &mut progress.sub(0.0, 0.2))?;
-        check_sample_limit(kept.len() as f64, opts.max_samples, scale)?;
+        check_sample_limit(kept.len() as f64, opts.max_samples)?;
         let positions = kept.iter().map(|&i| input.positions[i as usize]).collect();
         let normals = input
             .normals

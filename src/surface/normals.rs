@@ -69,6 +69,9 @@ impl PartialOrd for Edge {
     }
 }
 
+/// Samples added to the spanning tree between two progress reports (about 15 ms).
+const REPORT_EVERY: usize = 1 << 13;
+
 /// Flips normals so that they agree along the minimum spanning tree of every component of
 /// `graph` (Prim's algorithm), each component's root pointing away from its centroid.
 pub(crate) fn orient(
@@ -127,7 +130,7 @@ pub(crate) fn orient(
                 }
             }
             reached += 1;
-            if reached.is_multiple_of(1 << 16) {
+            if reached.is_multiple_of(REPORT_EVERY) {
                 progress.report(reached as f64 / n as f64)?;
             }
         }

@@ -72,14 +72,16 @@ pub const SAMPLE_AREA: f64 = 1.78;
 const PHONG_ALPHA: f64 = 0.5;
 /// Bound on the ratio of the actual to the expected sample count (measured within 10 %,
 /// see [`SAMPLE_AREA`]), so a limit checked on the expected count before sampling holds.
-pub(crate) const MAX_OVERSHOOT: f64 = 1.1;
+const MAX_OVERSHOOT: f64 = 1.1;
 /// Tile edge in cells (a power of two).
 const TILE: u64 = 32;
 /// Triangles per candidate-generation task (each with its own seeded random stream, so the
 /// candidates do not depend on the thread count).
 const CHUNK: usize = 4096;
-/// Generation tasks between two progress reports.
-const CHUNKS_PER_REPORT: usize = 64;
+/// Generation tasks between two progress reports (about 20 ms on one core).
+const CHUNKS_PER_REPORT: usize = 8;
+/// Triangles whose corner angles are summed between two progress reports (a few ms).
+const TRIANGLES_PER_REPORT: usize = 1 << 15;
 /// Candidates tested between two progress reports.
 const REPORT_EVERY: usize = 1 << 16;
 
@@ -186,34 +188,39 @@ struct Shading<'a> {
 
 impl<'a> Shading<'a> {
     /// The normals of `input` (a mesh) for a crease angle of `crease_angle_degrees`.
-    fn new(input: &'a SurfaceInput, crease_angle_degrees: f64) -> Self {
-        let faces: Vec<Vector3<f64>> = (0..input.triangle_count())
-            .map(|t| {
-                let [a, b, c] = input.triangle_corners(t);
-                (b - a)
-                    .cross(&(c - a))
-                    .try_normalize(0.0)
-                    .unwrap_or_default()
-            })
-            .collect();
+    fn new(
+        input: &'a SurfaceInput,
+        crease_angle_degrees: f64,
+        progress: &mut Progress,
+    ) -> Result<Self> {
+        let faces = par_map(input.triangle_count(), &mut progress.sub(0.0, 0.3), |t| {
+            let [a, b, c] = input.triangle_corners(t);
+            (b - a)
+                .cross(&(c - a))
+                .try_normalize(0.0)
+                .unwrap_or_default()
+        })?;
         let mut sums = vec![Vector3::zeros(); input.vertex_count()];
-        for (tri, face) in input.triangles.iter().zip(&faces) {
+        let mut step = progress.sub(0.3, 0.8);
+        for (t, (tri, face)) in input.triangles.iter().zip(&faces).enumerate() {
             let p = tri.map(|v| input.positions[v as usize]);
             for i in 0..3 {
                 let (u, w) = (p[(i + 1) % 3] - p[i], p[(i + 2) % 3] - p[i]);
                 sums[tri[i] as usize] += face * u.angle(&w);
             }
+            if t % TRIANGLES_PER_REPORT == TRIANGLES_PER_REPORT - 1 {
+                step.report(t as f64 / faces.len() as f64)?;
+            }
         }
-        let vertices = sums
-            .into_iter()
-            .map(|n| n.try_normalize(0.0).unwrap_or_default())
-            .collect();
-        Shading {
+        let vertices = par_map(sums.len(), &mut progress.sub(0.8, 1.0), |v| {
+            sums[v].try_normalize(0.0).unwrap_or_default()
+        })?;
+        Ok(Shading {
             input,
             faces,
             vertices,
             min_cos: crease_angle_degrees.to_radians().cos(),
-        }
+        })
     }
 
     /// The corners of triangle `t` and their normals: each vertex normal, or the face normal
@@ -234,32 +241,35 @@ impl<'a> Shading<'a> {
 
 /// Samples `input` (a mesh) on its Phong-tessellated triangles (see the module docs) so
 /// that no two samples are closer than `radius`; corners whose vertex normal deviates from
-/// the face normal by more than `crease_angle_degrees` are not displaced.
+/// the face normal by more than `crease_angle_degrees` are not displaced. Fails with
+/// `OutOfMemory` before allocating the samples when more than `max_samples` could result.
 pub(crate) fn sample_mesh(
     input: &SurfaceInput,
     radius: f64,
     crease_angle_degrees: f64,
+    max_samples: usize,
     seed: u64,
     progress: &mut Progress,
 ) -> Result<MeshSamples> {
-    let areas: Vec<f64> = (0..input.triangle_count())
-        .map(|t| input.triangle_area(t))
-        .collect();
+    let areas = par_map(input.triangle_count(), &mut progress.sub(0.0, 0.01), |t| {
+        input.triangle_area(t)
+    })?;
     let total_area: f64 = areas.iter().sum();
     let expected = expected_sample_count(total_area, radius);
+    super::check_sample_limit(expected * MAX_OVERSHOOT, max_samples)?;
     let (lo, hi) = input.bounding_box();
     let capacity = (expected * MAX_OVERSHOOT) as usize + 16;
     let mut grid = SpacingGrid::new(lo, hi, radius, capacity)?;
     let mut triangles = Vec::with_capacity(capacity);
     let mut normals = Vec::with_capacity(capacity);
-    let shading = Shading::new(input, crease_angle_degrees);
+    let shading = Shading::new(input, crease_angle_degrees, &mut progress.sub(0.01, 0.05))?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let density = ROUND_DENSITY / (radius * radius);
     let mut candidates = Vec::new();
     for round in 0..ROUNDS {
         let mut step = progress.sub(
-            round as f64 / ROUNDS as f64,
-            (round + 1) as f64 / ROUNDS as f64,
+            0.05 + 0.95 * round as f64 / ROUNDS as f64,
+            0.05 + 0.95 * (round + 1) as f64 / ROUNDS as f64,
         );
         let mut tile_rank: [u64; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
         tile_rank.shuffle(&mut rng);

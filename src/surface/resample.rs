@@ -8,8 +8,8 @@ use super::input::bounding_box;
 use crate::error::Result;
 use crate::progress::Progress;
 
-/// Points tested between two progress reports.
-const REPORT_EVERY: usize = 1 << 16;
+/// Points tested between two progress reports (a few ms).
+const REPORT_EVERY: usize = 1 << 14;
 
 /// Greedy thinning in input order: point `i` is kept when no point kept before it lies
 /// closer than `spacing`. Returns the indices of the kept points, ascending. Deterministic,

@@ -10,8 +10,9 @@ use crate::spatial::PointIndex;
 
 /// Marks an empty slot of a k-nearest-neighbour row.
 const NONE: u32 = u32::MAX;
-/// Samples queried between two progress reports.
-const BLOCK: usize = 1 << 15;
+/// Samples processed between two progress reports (about 20 ms of k-NN queries on one
+/// core, so a cancellation is seen quickly).
+const BLOCK: usize = 1 << 12;
 
 /// Symmetric k-nearest-neighbour graph over the samples, in compressed sparse rows.
 ///
