@@ -21,6 +21,19 @@ endif()
 
 option(GISD_BUILD_TESTS "Build the C++ tests (needs OpenMesh, CGAL, Eigen3, GoogleTest)" ON)
 
+# Sanitizers for the C++ code (tests, and anything else built in this tree), e.g.
+# -DGISD_SANITIZE=address,undefined (scripts/hardening.sh). The Rust library is linked in
+# uninstrumented (stable Rust cannot build it with sanitizers), but AddressSanitizer still
+# checks every access the C++ side makes to gisd's arrays and LeakSanitizer sees the Rust
+# allocations too (they go through malloc). UndefinedBehaviorSanitizer findings abort.
+set(GISD_SANITIZE "" CACHE STRING
+  "Comma-separated -fsanitize= list for the C++ code, e.g. address,undefined (empty: off)")
+if(GISD_SANITIZE)
+  add_compile_options(-fsanitize=${GISD_SANITIZE} -fno-sanitize-recover=all
+    -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${GISD_SANITIZE})
+endif()
+
 list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
 include(GisdRust)
 

@@ -96,4 +96,5 @@ section "ctest"
 ctest --test-dir "$build" --output-on-failure -j "$jobs"
 finish_section
 
+bash scripts/hardening.sh
 printf '\n%sAll tests passed.%s\n' "$bold" "$plain"

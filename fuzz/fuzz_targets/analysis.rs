@@ -1,0 +1,71 @@
+//! A small end-to-end analysis: up to 48 vertices (mesh or point cloud) from the bytes, a
+//! scale, seed and preset from the bytes too, run through every stage up to the last
+//! implemented one with one worker thread and at most 20 000 samples. Must succeed or fail
+//! with an error; every value it returns must be finite.
+#![no_main]
+
+use std::sync::Arc;
+
+use gisd::pipeline::LAST_IMPLEMENTED_STAGE;
+use gisd::surface::SurfaceInput;
+use gisd::{Analysis, Params, Preset};
+use libfuzzer_sys::fuzz_target;
+use nalgebra::Point3;
+
+fuzz_target!(|data: &[u8]| {
+    if data.len() < 10 {
+        return;
+    }
+    let (head, rest) = data.split_at(10);
+    let mesh = head[0] & 1 == 1;
+    let preset = [Preset::Generalized, Preset::Isometric, Preset::Intrinsic][head[0] as usize % 3];
+    // ε: 0 (automatic) or 2^k for k in −16..16 times the byte's mantissa.
+    let scale = match head[1] {
+        0 => 0.0,
+        b => f64::from(b) / 64.0 * 2f64.powi(i32::from(head[2] % 32) - 16),
+    };
+    let seed = u64::from_le_bytes(head[2..10].try_into().unwrap());
+    // Coordinates: small integers (i8 / 16) make coincident, collinear and coplanar
+    // configurations likely.
+    let n = (rest.len() / 3).min(48);
+    let positions: Vec<Point3<f64>> = rest[..3 * n]
+        .chunks_exact(3)
+        .map(|c| Point3::new(c[0] as i8 as f64, c[1] as i8 as f64, c[2] as i8 as f64) / 16.0)
+        .collect();
+    let triangles: Vec<[u32; 3]> = rest[3 * n..]
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]].map(|v| u32::from(v) % n.max(1) as u32))
+        .collect();
+    let input = if mesh {
+        SurfaceInput::from_mesh(positions, triangles)
+    } else {
+        SurfaceInput::from_points(positions, None)
+    };
+    let Ok(input) = input else {
+        return;
+    };
+    let mut params = Params::preset(preset);
+    params.scale = scale;
+    params.seed = seed;
+    params.threads = 1;
+    params.sampling.max_samples = 20_000;
+    let Ok(mut analysis) = Analysis::new(Arc::new(input), params) else {
+        return;
+    };
+    if analysis.run(LAST_IMPLEMENTED_STAGE, None).is_err() {
+        return;
+    }
+    let samples = analysis.samples().unwrap();
+    assert!(samples.positions.iter().all(|p| p.iter().all(|c| c.is_finite())));
+    let curvature = analysis.curvature().unwrap();
+    assert!(curvature
+        .samples
+        .iter()
+        .chain(&curvature.vertices)
+        .all(|c| [c.k1, c.k2, c.crease, c.gaussian].iter().all(|v| v.is_finite())));
+    let graph = analysis.features().unwrap();
+    assert!(graph
+        .edges
+        .iter()
+        .all(|e| e.length.is_finite() && e.curvature.is_finite()));
+});
