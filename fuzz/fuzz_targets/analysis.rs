@@ -56,13 +56,18 @@ fuzz_target!(|data: &[u8]| {
         return;
     }
     let samples = analysis.samples().unwrap();
-    assert!(samples.positions.iter().all(|p| p.iter().all(|c| c.is_finite())));
+    assert!(samples
+        .positions
+        .iter()
+        .all(|p| p.iter().all(|c| c.is_finite())));
     let curvature = analysis.curvature().unwrap();
     assert!(curvature
         .samples
         .iter()
         .chain(&curvature.vertices)
-        .all(|c| [c.k1, c.k2, c.crease, c.gaussian].iter().all(|v| v.is_finite())));
+        .all(|c| [c.k1, c.k2, c.crease, c.gaussian]
+            .iter()
+            .all(|v| v.is_finite())));
     let graph = analysis.features().unwrap();
     assert!(graph
         .edges
