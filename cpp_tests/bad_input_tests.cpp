@@ -331,3 +331,128 @@ TEST(Progress, ReportsFractionsAndCancels) {
       << gisd_last_error_message();
   EXPECT_GT(gisd_analysis_sample_count(analysis.get()), 0u);
 }
+
+namespace {
+
+// Runs `mesh` through every stage this version implements (the last one is the one before
+// the first stage that reports INVALID_ARGUMENT as unimplemented) and reads every result
+// array, touching each value, so the sanitizer and valgrind runs check the whole path.
+// Returns the status of the first failing call.
+gisd_status run_and_read_everything(const MeshArrays &mesh, double scale) {
+  gisd_surface *raw_surface = nullptr;
+  if (const gisd_status s =
+          gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
+                                 mesh.triangle_count(), &raw_surface))
+    return s;
+  SurfacePtr surface(raw_surface);
+  gisd_params params;
+  EXPECT_EQ(gisd_params_default(GISD_PRESET_GENERALIZED, &params), GISD_STATUS_OK);
+  params.scale = scale;
+  gisd_analysis *raw = nullptr;
+  if (const gisd_status s = gisd_analysis_new(surface.get(), &params, &raw)) return s;
+  AnalysisPtr analysis(raw);
+  for (const gisd_stage stage : {GISD_STAGE_SAMPLES, GISD_STAGE_CURVATURE, GISD_STAGE_FEATURES}) {
+    if (const gisd_status s = gisd_analysis_run(analysis.get(), stage, nullptr, nullptr)) return s;
+  }
+  double sum = 0.0;  // every value read; finite when the library kept its promise
+  const double *xyz = nullptr;
+  const double *normals = nullptr;
+  std::size_t n = 0;
+  EXPECT_EQ(gisd_analysis_samples(analysis.get(), &xyz, &normals, &n), GISD_STATUS_OK);
+  for (std::size_t i = 0; i < 3 * n; ++i) sum += xyz[i] * 0.0 + normals[i] * 0.0;
+  const gisd_curvature *curvature = nullptr;
+  EXPECT_EQ(gisd_analysis_vertex_curvature(analysis.get(), &curvature, &n), GISD_STATUS_OK);
+  EXPECT_EQ(n, mesh.vertex_count());
+  for (std::size_t i = 0; i < n; ++i) sum += curvature[i].k1 * 0.0 + curvature[i].gaussian * 0.0;
+  const gisd_feature_edge *edges = nullptr;
+  EXPECT_EQ(gisd_analysis_feature_edges(analysis.get(), &edges, &n), GISD_STATUS_OK);
+  const double *points = nullptr;
+  std::size_t n_points = 0;
+  EXPECT_EQ(gisd_analysis_feature_polylines(analysis.get(), &points, &n_points), GISD_STATUS_OK);
+  for (std::size_t e = 0; e < n; ++e) {
+    EXPECT_LE(edges[e].polyline_offset + edges[e].polyline_count, n_points);
+    sum += edges[e].length * 0.0;
+  }
+  for (std::size_t i = 0; i < 3 * n_points; ++i) sum += points[i] * 0.0;
+  EXPECT_EQ(sum, 0.0) << "a returned value is not finite";
+  return GISD_STATUS_OK;
+}
+
+}  // namespace
+
+// The valid-but-unusual inputs of the README's "Bad input" table, through every stage.
+TEST(BadInput, UnusualButValidMeshesRunEveryStage) {
+  const MeshArrays sphere = to_arrays(icosphere(2));
+  const std::uint32_t n = sphere.vertex_count();
+  std::vector<std::pair<std::string, MeshArrays>> cases;
+  cases.emplace_back("as is", sphere);
+  MeshArrays inverted = sphere;
+  for (std::size_t t = 0; t < inverted.triangles.size(); t += 3)
+    std::swap(inverted.triangles[t + 1], inverted.triangles[t + 2]);
+  cases.emplace_back("all faces inverted", inverted);
+  MeshArrays fin = sphere;
+  fin.xyz.insert(fin.xyz.end(), {0.0, 0.0, 3.0});
+  fin.triangles.insert(fin.triangles.end(), {fin.triangles[0], fin.triangles[1], n});
+  cases.emplace_back("non-manifold fin", fin);
+  MeshArrays isolated = sphere;
+  isolated.xyz.insert(isolated.xyz.end(), {50.0, 0.0, 0.0, 7.0, 7.0, 7.0});
+  cases.emplace_back("isolated vertices", isolated);
+  MeshArrays twice = sphere;
+  twice.triangles.insert(twice.triangles.end(), sphere.triangles.begin(), sphere.triangles.end());
+  cases.emplace_back("every triangle twice", twice);
+  for (const double factor : {1e30, 1e-30}) {
+    MeshArrays scaled = sphere;
+    for (double &c : scaled.xyz) c *= factor;
+    cases.emplace_back("scaled by " + std::to_string(factor), scaled);
+  }
+  for (const auto &[name, mesh] : cases) {
+    EXPECT_EQ(run_and_read_everything(mesh, 0.0), GISD_STATUS_OK)
+        << name << ": " << gisd_last_error_message();
+  }
+}
+
+TEST(BadInput, ScaleExtremes) {
+  const MeshArrays sphere = to_arrays(icosphere(2));
+  EXPECT_FAILS_WITH(run_and_read_everything(sphere, 1e6), GISD_STATUS_INVALID_ARGUMENT);
+  EXPECT_FAILS_WITH(run_and_read_everything(sphere, 1e-6), GISD_STATUS_OUT_OF_MEMORY);
+  EXPECT_FAILS_WITH(run_and_read_everything(sphere, -1.0), GISD_STATUS_INVALID_ARGUMENT);
+  EXPECT_EQ(run_and_read_everything(sphere, 1.0), GISD_STATUS_OK) << gisd_last_error_message();
+}
+
+namespace {
+
+// Cancels at the first report of `stage` at or past half way.
+struct CancelAt {
+  gisd_stage stage;
+  bool cancelled = false;
+};
+
+int cancel_at(gisd_stage stage, double fraction, void *user_data) {
+  auto *c = static_cast<CancelAt *>(user_data);
+  c->cancelled |= stage == c->stage && fraction >= 0.5;
+  return c->cancelled ? 1 : 0;
+}
+
+}  // namespace
+
+// Cancel in the middle of each stage, then run again or free: no leak, no stale state.
+TEST(Progress, CancelMidStageThenRunAgainOrFree) {
+  const MeshArrays mesh = to_arrays(icosphere(3));
+  for (const gisd_stage stage : {GISD_STAGE_SAMPLES, GISD_STAGE_CURVATURE, GISD_STAGE_FEATURES}) {
+    for (const bool again : {true, false}) {
+      const AnalysisPtr analysis = analysis_of(mesh);
+      CancelAt c{stage};
+      EXPECT_FAILS_WITH(gisd_analysis_run(analysis.get(), GISD_STAGE_FEATURES, cancel_at, &c),
+                        GISD_STATUS_CANCELLED);
+      EXPECT_TRUE(c.cancelled);
+      if (again) {
+        EXPECT_EQ(gisd_analysis_run(analysis.get(), GISD_STAGE_FEATURES, nullptr, nullptr),
+                  GISD_STATUS_OK)
+            << gisd_last_error_message();
+        const gisd_feature_vertex *v = nullptr;
+        std::size_t n = 0;
+        EXPECT_EQ(gisd_analysis_feature_vertices(analysis.get(), &v, &n), GISD_STATUS_OK);
+      }
+    }
+  }
+}

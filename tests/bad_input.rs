@@ -1109,3 +1109,45 @@ fn malformed_files_through_the_cli() {
         );
     }
 }
+
+/// Regression (found by the C++ bad-input tests: RAII owners freed the handles before the
+/// test read the message): `gisd_*_free` and the count queries return no status, so a
+/// success of theirs must not erase the reason of the call that failed before them.
+#[test]
+fn the_last_error_survives_frees_and_counts() {
+    let (xyz, tri) = sphere_mesh();
+    let mut s = null_mut();
+    // SAFETY: valid arrays, writable out-pointers; every handle freed once.
+    unsafe {
+        assert_eq!(
+            gisd_surface_from_mesh(
+                xyz.as_ptr(),
+                xyz.len() / 3,
+                tri.as_ptr(),
+                tri.len() / 3,
+                &mut s
+            ),
+            gisd_status::Ok
+        );
+        let mut params = default_params();
+        params.scale = -1.0;
+        let mut a = null_mut();
+        assert_eq!(
+            gisd_analysis_new(s, &params, &mut a),
+            gisd_status::InvalidArgument
+        );
+        let reason = last_error();
+        assert!(reason.contains("scale"), "{reason}");
+        assert_eq!(gisd_surface_vertex_count(s), xyz.len() / 3);
+        assert_eq!(gisd_analysis_sample_count(a), 0);
+        gisd_analysis_free(a);
+        gisd_surface_free(s);
+        assert_eq!(last_error(), reason);
+        // A call returning a status clears it on success.
+        assert_eq!(
+            gisd_params_default(gisd_preset::Generalized as c_int, &mut params),
+            gisd_status::Ok
+        );
+        assert_eq!(last_error(), "");
+    }
+}

@@ -9,7 +9,8 @@
 //! Conventions shared by every entry point:
 //! - the body runs inside `ffi_boundary!`: no panic crosses the boundary (it becomes
 //!   `GISD_STATUS_INTERNAL` with the panic message), and the thread's last error message is
-//!   set ("" on success);
+//!   set on failure; calls returning a `gisd_status` set it to "" on success, the others
+//!   (`gisd_*_free`, counts) leave it alone then;
 //! - NULL or misaligned pointers, unknown enumerator values and overflowing counts are
 //!   `GISD_STATUS_INVALID_ARGUMENT`, checked before any work; enumerators are received as
 //!   plain integers so an out-of-range value is an error, not undefined behaviour;
@@ -22,16 +23,19 @@
 /// `ffi_boundary!("name", { body })` — `body` evaluates to `Result<()>`; the macro yields the
 /// `gisd_status`. `ffi_boundary!("name", default = v, { body })` — `body` evaluates to
 /// `Result<T>`; the macro yields the value, or `v` on error or panic (for entry points that
-/// return a count or nothing).
+/// return a count or nothing). Only the first form clears the last error message on
+/// success: a host's destructor (`gisd_*_free`) or count query between a failing call and
+/// `gisd_last_error_message` must not erase the reason.
 macro_rules! ffi_boundary {
     ($function:expr, $body:block) => {
         $crate::ffi::status::status_of($crate::ffi::status::guard(
             $function,
+            true,
             || -> $crate::error::Result<()> { $body },
         ))
     };
     ($function:expr, default = $default:expr, $body:block) => {
-        $crate::ffi::status::guard($function, || $body).unwrap_or($default)
+        $crate::ffi::status::guard($function, false, || $body).unwrap_or($default)
     };
 }
 

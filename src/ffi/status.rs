@@ -103,10 +103,15 @@ fn panic_text(payload: &(dyn Any + Send)) -> &str {
     }
 }
 
-/// Runs `body` for the entry point `function`, catching any panic. Records the outcome as
-/// the thread's last error message ("" on success, "`function`: reason" otherwise) and
-/// returns `Ok(value)` or the error. Use it through [`ffi_boundary!`](crate::ffi).
-pub(crate) fn guard<T>(function: &str, body: impl FnOnce() -> Result<T>) -> Result<T> {
+/// Runs `body` for the entry point `function`, catching any panic. Records a failure as the
+/// thread's last error message ("`function`: reason"), a success as "" when
+/// `clear_on_success` (entry points returning a `gisd_status`), and returns `Ok(value)` or
+/// the error. Use it through [`ffi_boundary!`](crate::ffi).
+pub(crate) fn guard<T>(
+    function: &str,
+    clear_on_success: bool,
+    body: impl FnOnce() -> Result<T>,
+) -> Result<T> {
     let outcome = panic::catch_unwind(AssertUnwindSafe(body)).unwrap_or_else(|payload| {
         Err(Error::Internal(format!(
             "panic inside gisd: {}",
@@ -114,7 +119,8 @@ pub(crate) fn guard<T>(function: &str, body: impl FnOnce() -> Result<T>) -> Resu
         )))
     });
     match &outcome {
-        Ok(_) => set_last_error(""),
+        Ok(_) if clear_on_success => set_last_error(""),
+        Ok(_) => {}
         Err(e) => set_last_error(&format!("{function}: {e}")),
     }
     outcome
