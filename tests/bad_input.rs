@@ -1151,3 +1151,49 @@ fn the_last_error_survives_frees_and_counts() {
         assert_eq!(last_error(), "");
     }
 }
+
+/// The documented result of an inverted mesh: inward normals and negated curvature (the
+/// sign convention follows the normals), i.e. the unit sphere reads as κ1 = κ2 = −1.
+#[test]
+fn inverted_faces_give_inward_normals_and_negative_curvature() {
+    let (xyz, mut tri) = sphere_mesh();
+    for f in tri.chunks_mut(3) {
+        f.swap(1, 2);
+    }
+    let (mut s, mut a) = (null_mut(), null_mut());
+    // SAFETY: valid arrays and out-pointers; the returned array holds `count` records while
+    // the analysis lives; every handle freed once.
+    unsafe {
+        assert_eq!(
+            gisd_surface_from_mesh(
+                xyz.as_ptr(),
+                xyz.len() / 3,
+                tri.as_ptr(),
+                tri.len() / 3,
+                &mut s
+            ),
+            gisd_status::Ok
+        );
+        assert_eq!(gisd_analysis_new(s, null(), &mut a), gisd_status::Ok);
+        let until = gisd_stage::Curvature as c_int;
+        assert_eq!(
+            gisd_analysis_run(a, until, None, null_mut()),
+            gisd_status::Ok
+        );
+        let (mut c, mut count) = (null(), 0);
+        assert_eq!(
+            gisd_analysis_vertex_curvature(a, &mut c, &mut count),
+            gisd_status::Ok
+        );
+        for (v, c) in slice(c, count).iter().enumerate() {
+            let p = &xyz[3 * v..3 * v + 3];
+            let inward = -(0..3).map(|k| c.normal[k] * p[k]).sum::<f64>();
+            // The coarse level-2 icosphere at its automatic ε measures κ between −1.08 and
+            // −1.37 and normal·(−radial) ≥ 0.991: the signs are checked with that margin.
+            assert!(inward > 0.98, "vertex {v}: normal·(−radial) = {inward}");
+            assert!(c.k1 < -0.9 && c.k2 < -0.9, "vertex {v}: {c:?}");
+        }
+        gisd_analysis_free(a);
+        gisd_surface_free(s);
+    }
+}
