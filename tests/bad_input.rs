@@ -113,6 +113,13 @@ fn sphere_faces(f: impl Fn(&mut Vec<f64>, &mut Vec<u32>)) -> Input {
     mesh(xyz, tri)
 }
 
+/// Reverses the winding of every `k`-th triangle (the first of each run of `k`).
+fn invert_every(triangles: &mut [u32], k: usize) {
+    for f in triangles.chunks_mut(3 * k) {
+        f.swap(1, 2);
+    }
+}
+
 /// 600 random points on the unit sphere.
 fn sphere_cloud() -> Vec<f64> {
     flat(&surface_shapes::sphere_points(
@@ -370,21 +377,13 @@ fn cases() -> Vec<Case> {
         ),
         case(
             "all faces inverted",
-            sphere_faces(|_, t| {
-                for f in t.chunks_mut(3) {
-                    f.swap(1, 2);
-                }
-            }),
+            sphere_faces(|_, t| invert_every(t, 1)),
             0.0,
             Valid,
         ),
         case(
             "every other face inverted",
-            sphere_faces(|_, t| {
-                for f in t.chunks_mut(6) {
-                    f.swap(1, 2);
-                }
-            }),
+            sphere_faces(|_, t| invert_every(t, 2)),
             0.0,
             Valid,
         ),
@@ -1157,9 +1156,7 @@ fn the_last_error_survives_frees_and_counts() {
 #[test]
 fn inverted_faces_give_inward_normals_and_negative_curvature() {
     let (xyz, mut tri) = sphere_mesh();
-    for f in tri.chunks_mut(3) {
-        f.swap(1, 2);
-    }
+    invert_every(&mut tri, 1);
     let (mut s, mut a) = (null_mut(), null_mut());
     // SAFETY: valid arrays and out-pointers; the returned array holds `count` records while
     // the analysis lives; every handle freed once.
