@@ -144,6 +144,39 @@ typedef enum gisd_preset {
 } gisd_preset;
 
 /**
+ * How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
+ */
+typedef enum gisd_curvature_criterion {
+  /**
+   * Curvature is not compared.
+   */
+  GISD_CURVATURE_CRITERION_IGNORE = 0,
+  /**
+   * The values are compared.
+   */
+  GISD_CURVATURE_CRITERION_VALUE = 1,
+  /**
+   * Only opposite bending is penalised.
+   */
+  GISD_CURVATURE_CRITERION_SIGN = 2,
+} gisd_curvature_criterion;
+
+/**
+ * How instance sets are scored (`gisd_params.set_score`), nᵢ = the vertex plus edge
+ * correspondences of instance i.
+ */
+typedef enum gisd_set_score {
+  /**
+   * ∏ᵢ (1 − exp(−λ nᵢ)), the paper's formula.
+   */
+  GISD_SET_SCORE_PRODUCT = 0,
+  /**
+   * Σᵢ (1 − exp(−λ nᵢ)), the expected gain.
+   */
+  GISD_SET_SCORE_SUM = 1,
+} gisd_set_score;
+
+/**
  * One analysis of one surface with one parameter set: owns the results of the stages run
  * so far. Opaque; created by `gisd_analysis_new`, freed by `gisd_analysis_free`.
  */
@@ -257,7 +290,7 @@ typedef struct gisd_params {
   uint32_t shrink_iterations;
   /**
    * Feature lines: radius of the sphere-crossing test that classifies line points, in ε,
-   * > 0. Default 4.
+   * > 0. Default 3.
    */
   double sphere_radius;
   /**
@@ -315,6 +348,91 @@ typedef struct gisd_params {
    * pruning; >= 1 (1 = plain thresholding). Default 3.
    */
   double crease_seed_factor;
+  /**
+   * Matching: compare edge lengths (0 = no, 1 = yes). Default 0 (generalized; 1 for the
+   * other presets).
+   */
+  uint32_t match_lengths;
+  /**
+   * Matching: σ of the edge-length criterion, in ε, > 0. Default 2.
+   */
+  double sigma_length;
+  /**
+   * Matching: compare geodesic distances to the vertices already matched (0 = no,
+   * 1 = yes). Default 0 (generalized; 1 for the other presets).
+   */
+  uint32_t match_geodesics;
+  /**
+   * Matching: σ of the geodesic-distance criterion (root-mean-square difference), in ε,
+   * > 0. Default 2.
+   */
+  double sigma_geodesic;
+  /**
+   * Matching: geodesic distances are computed up to (and cut off at) this radius, in ε,
+   * > 0. Default 100.
+   */
+  double geodesic_radius;
+  /**
+   * Matching: compare the angles between outgoing and incoming tangents (0 = no,
+   * 1 = yes). Default 1.
+   */
+  uint32_t match_angles;
+  /**
+   * Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 15 for
+   * the other presets).
+   */
+  double sigma_angle_degrees;
+  /**
+   * Matching: how mean geodesic curvatures are compared. Defaults to
+   * `GISD_CURVATURE_CRITERION_SIGN` (generalized; `GISD_CURVATURE_CRITERION_VALUE` for the
+   * other presets).
+   */
+  gisd_curvature_criterion curvature_criterion;
+  /**
+   * Matching: σ of the curvature criterion, in 1/ε (κ·ε, dimensionless), > 0.
+   * Default 0.01 (generalized; 0.02 for the other presets).
+   */
+  double sigma_curvature;
+  /**
+   * Matching: check the graph structure, degrees and subgraph isomorphy (0 = no,
+   * 1 = yes). Default 1.
+   */
+  uint32_t match_structure;
+  /**
+   * Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25.
+   */
+  double structure_penalty;
+  /**
+   * Matching: matches scoring below this are ignored, in [0, 1]. Default 0.2.
+   */
+  double min_edge_score;
+  /**
+   * Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
+   * Default 6 (generalized; 4, the paper's, for the other presets).
+   */
+  uint32_t min_instance_vertices;
+  /**
+   * Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
+   * Default 3.
+   */
+  uint32_t max_skip;
+  /**
+   * Matching: λ of the set score, per graph element, > 0 and <= 100. Default 0.2.
+   */
+  double lambda;
+  /**
+   * Matching: how instance sets are scored. Defaults to `GISD_SET_SCORE_SUM`.
+   */
+  gisd_set_score set_score;
+  /**
+   * Matching: inner-loop trials per extracted set, 1 to 1000000. Default 64.
+   */
+  uint32_t trials;
+  /**
+   * Matching: a set needs at least this many instances (the start instance included),
+   * >= 2. Default 2.
+   */
+  uint32_t min_instances;
 } gisd_params;
 
 /**
@@ -442,6 +560,25 @@ typedef struct gisd_feature_edge {
    */
   size_t polyline_count;
 } gisd_feature_edge;
+
+/**
+ * An edge correspondence of a matched instance.
+ */
+typedef struct gisd_match_edge {
+  /**
+   * The start instance's feature edge (index into `gisd_analysis_feature_edges`).
+   */
+  uint32_t start_edge;
+  /**
+   * This instance's feature edge it maps to.
+   */
+  uint32_t edge;
+  /**
+   * 1 when `edge` runs opposite to `start_edge` (its `from` end corresponds to the start
+   * edge's `to` end), else 0.
+   */
+  uint32_t reversed;
+} gisd_match_edge;
 
 #ifdef __cplusplus
 extern "C" {
@@ -631,11 +768,12 @@ enum gisd_status gisd_analysis_new(const struct gisd_surface *surface,
  *
  * - `progress_or_null`: NULL, or a callback receiving progress (see `gisd_progress_fn`);
  *   a non-zero return cancels.
- * - `user_data`: passed unchanged to the callback.
+ * - `user_data`: passed unchanged to the callback. gisd keeps neither it nor the callback
+ *   once the call returns.
  *
  * Errors: `GISD_STATUS_INVALID_ARGUMENT` for NULL `analysis`, an invalid handle, an unknown
  * `until`, or a stage this version does not implement (currently every stage after
- * `GISD_STAGE_FEATURES`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
+ * `GISD_STAGE_MATCHING`; nothing is run then); `GISD_STATUS_INVALID_GEOMETRY` when the
  * input cannot be analysed at this scale; `GISD_STATUS_CANCELLED` when the callback
  * cancelled. After an error or a cancellation, the stages completed before it are kept and
  * the analysis may be run again or freed.
@@ -851,6 +989,98 @@ enum gisd_status gisd_analysis_feature_edges(const struct gisd_analysis *analysi
 enum gisd_status gisd_analysis_feature_polylines(const struct gisd_analysis *analysis,
                                                  const double **xyz,
                                                  size_t *point_count);
+
+/**
+ * Number of instance sets found by the graph matching (best first); 0 before
+ * `GISD_STAGE_MATCHING` has run, for NULL, or for an invalid handle.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis.
+ */
+size_t gisd_analysis_match_set_count(const struct gisd_analysis *analysis);
+
+/**
+ * Number of instances of set `set` (at least 2; instance 0 is the start instance); 0 before
+ * `GISD_STAGE_MATCHING` has run, for a set out of range, for NULL, or for an invalid
+ * handle.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis.
+ */
+size_t gisd_analysis_match_instance_count(const struct gisd_analysis *analysis, size_t set);
+
+/**
+ * Instance `instance` of set `set`: `*mirrored` = 1 when it maps the start instance with
+ * reversed orientation (a reflection), else 0; `*score` = the set's score (> 0; higher is
+ * more significant). Outputs are 0 on failure.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a set
+ * or instance out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_MATCHING` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `mirrored` and `score` NULL or writable.
+ */
+enum gisd_status gisd_analysis_match_instance(const struct gisd_analysis *analysis,
+                                              size_t set,
+                                              size_t instance,
+                                              uint32_t *mirrored,
+                                              double *score);
+
+/**
+ * The vertex correspondences of instance `instance` of set `set`: `*count` pairs of
+ * `uint32_t` (`*count` × 2 values), each (start-instance feature vertex, this instance's
+ * feature vertex), indices into `gisd_analysis_feature_vertices`, ascending by the first.
+ * For instance 0 (the start instance) both are equal.
+ *
+ * Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+ * until it is freed. On failure the outputs are set to NULL and 0.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a set
+ * or instance out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_MATCHING` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `pairs` and `count` NULL or writable.
+ */
+enum gisd_status gisd_analysis_match_vertices(const struct gisd_analysis *analysis,
+                                              size_t set,
+                                              size_t instance,
+                                              const uint32_t **pairs,
+                                              size_t *count);
+
+/**
+ * The edge correspondences of instance `instance` of set `set`: `*count` records,
+ * ascending by (`start_edge`, `edge`). Feature skipping may pair one edge with several
+ * (a line broken by a spurious junction in one instance).
+ *
+ * Ownership and lifetime: the array belongs to the analysis and stays valid and unchanged
+ * until it is freed. On failure the outputs are set to NULL and 0.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument, an invalid handle, or a set
+ * or instance out of range; `GISD_STATUS_NOT_READY` before `GISD_STAGE_MATCHING` has run.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `edges` and `count` NULL or writable.
+ */
+enum gisd_status gisd_analysis_match_edges(const struct gisd_analysis *analysis,
+                                           size_t set,
+                                           size_t instance,
+                                           const struct gisd_match_edge **edges,
+                                           size_t *count);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -23,6 +23,8 @@ set -euo pipefail
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
+# shellcheck source=lib.sh
+source scripts/lib.sh
 jobs="${GISD_JOBS:-2}"
 tests=(bad_input_tests mesh_tests)
 export GISD_CGAL_DATA="$repo/data/cgal"
@@ -59,8 +61,7 @@ done_step
 
 step "C++ tests under valgrind memcheck"
 if ! command -v valgrind > /dev/null; then
-    if [[ $(id -u) -eq 0 ]]; then sudo=(); else sudo=(sudo); fi
-    "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends valgrind
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends valgrind
 fi
 cmake --build "$repo/build" -j "$jobs" --target "${tests[@]}"
 for t in "${tests[@]}"; do

@@ -644,7 +644,57 @@ fn check_stage(name: &str, a: *const gisd_analysis, stage: Stage, vertices: usiz
                     );
                 }
             }
-            Stage::Matching | Stage::Symmetries => {
+            Stage::Matching => {
+                let (mut v, mut e) = (null(), null());
+                assert_eq!(
+                    gisd_analysis_feature_vertices(a, &mut v, &mut count),
+                    gisd_status::Ok
+                );
+                let n_vertices = count as u32;
+                assert_eq!(
+                    gisd_analysis_feature_edges(a, &mut e, &mut count),
+                    gisd_status::Ok
+                );
+                let n_edges = count as u32;
+                for set in 0..gisd_analysis_match_set_count(a) {
+                    let instances = gisd_analysis_match_instance_count(a, set);
+                    assert!(
+                        instances >= 2,
+                        "{name}: set {set} has {instances} instances"
+                    );
+                    for i in 0..instances {
+                        let (mut mirrored, mut score) = (7, f64::NAN);
+                        assert_eq!(
+                            gisd_analysis_match_instance(a, set, i, &mut mirrored, &mut score),
+                            gisd_status::Ok
+                        );
+                        assert!(
+                            mirrored <= 1 && score.is_finite() && score > 0.0,
+                            "{name}: {score}"
+                        );
+                        let (mut pairs, mut edges) = (null(), null());
+                        assert_eq!(
+                            gisd_analysis_match_vertices(a, set, i, &mut pairs, &mut count),
+                            gisd_status::Ok
+                        );
+                        assert!(
+                            slice(pairs, 2 * count).iter().all(|&v| v < n_vertices),
+                            "{name}"
+                        );
+                        assert_eq!(
+                            gisd_analysis_match_edges(a, set, i, &mut edges, &mut count),
+                            gisd_status::Ok
+                        );
+                        assert!(
+                            slice(edges, count).iter().all(|e| e.start_edge < n_edges
+                                && e.edge < n_edges
+                                && e.reversed <= 1),
+                            "{name}"
+                        );
+                    }
+                }
+            }
+            Stage::Symmetries => {
                 panic!("{stage:?} is implemented now: add its checks to check_stage")
             }
         }
@@ -764,7 +814,13 @@ fn cli_command(stage: Stage, dir: &Path) -> Vec<String> {
                 dir.join("f.ply").display().to_string(),
             ]
         }
-        Stage::Matching | Stage::Symmetries => {
+        Stage::Matching => vec![
+            "detect".into(),
+            "--discrete-only".into(),
+            "-o".into(),
+            dir.join("m.json").display().to_string(),
+        ],
+        Stage::Symmetries => {
             panic!("{stage:?} is implemented now: add its subcommand to cli_command")
         }
     }

@@ -164,7 +164,48 @@ fn results(a: *const gisd_analysis) -> Vec<Option<Vec<u64>>> {
                         }
                         s
                     }
-                    Stage::Matching | Stage::Symmetries => {
+                    Stage::Matching => {
+                        let sets = gisd_analysis_match_set_count(a);
+                        let (mut mirrored, mut score) = (0, 0.0);
+                        // Ready: instance 0 of set 0 exists, or there is no set (an index
+                        // out of range, not NOT_READY).
+                        let s = gisd_analysis_match_instance(a, 0, 0, &mut mirrored, &mut score);
+                        if s == gisd_status::Ok || (sets == 0 && s == gisd_status::InvalidArgument)
+                        {
+                            for set in 0..sets {
+                                for i in 0..gisd_analysis_match_instance_count(a, set) {
+                                    ok(gisd_analysis_match_instance(
+                                        a,
+                                        set,
+                                        i,
+                                        &mut mirrored,
+                                        &mut score,
+                                    ));
+                                    out.push(u64::from(mirrored));
+                                    bits(&mut out, [score]);
+                                    let (mut pairs, mut edges) = (null(), null());
+                                    ok(gisd_analysis_match_vertices(
+                                        a, set, i, &mut pairs, &mut count,
+                                    ));
+                                    out.extend(
+                                        slice(pairs, 2 * count).iter().map(|&v| u64::from(v)),
+                                    );
+                                    ok(gisd_analysis_match_edges(
+                                        a, set, i, &mut edges, &mut count,
+                                    ));
+                                    for e in slice(edges, count) {
+                                        out.extend(
+                                            [e.start_edge, e.edge, e.reversed].map(u64::from),
+                                        );
+                                    }
+                                }
+                            }
+                            gisd_status::Ok
+                        } else {
+                            s
+                        }
+                    }
+                    Stage::Symmetries => {
                         panic!("{stage:?} is implemented now: add its arrays to results()")
                     }
                 };
@@ -212,7 +253,10 @@ fn analyse(s: Shared<gisd_surface>, threads: u32) -> Vec<Option<Vec<u64>>> {
 fn runs_are_bit_identical_across_runs_thread_counts_and_concurrent_analyses() {
     let s = rounded_box();
     let reference = analyse(s, 1);
-    assert!(reference
+    // Every stage ran; those up to the feature graph have something to compare (the
+    // matching's instance sets may be empty).
+    assert!(reference.iter().all(Option::is_some));
+    assert!(reference[..=Stage::Features as usize]
         .iter()
         .all(|r| r.as_ref().is_some_and(|v| !v.is_empty())));
     assert!(analyse(s, 1) == reference, "a second run differs");
@@ -361,7 +405,7 @@ fn cancelling_mid_stage_is_clean_and_the_analysis_runs_again() {
         let &(last_stage, last_fraction) = r.reports.last().unwrap();
         assert_eq!(last_stage, cancel_at, "nothing reported after the cancel");
         assert!(
-            (0.5..1.0).contains(&last_fraction),
+            (0.5..=1.0).contains(&last_fraction),
             "{stage:?} cancelled at {last_fraction}"
         );
         // The stages before are kept, the cancelled one and later ones are not ready.
@@ -404,8 +448,10 @@ fn progress_of_an_uncancelled_run_is_monotone_and_complete() {
     assert_eq!(status, gisd_status::Ok, "{}", last_error());
     let all: Vec<gisd_stage> = stages().map(gisd_stage::from).collect();
     check_progress(&r.reports, &all);
-    for &stage in &all {
-        // Cancellation granularity: every stage reports repeatedly, not only at its end.
+    // Cancellation granularity: the per-sample stages report repeatedly, not only at their
+    // end (the matching's work depends on the graph and may be tiny; its cancellation is
+    // tested in tests/matching.rs).
+    for &stage in &all[..=Stage::Features as usize] {
         let n = r.reports.iter().filter(|x| x.0 == stage).count();
         assert!(n >= 5, "{stage:?} reports only {n} times");
     }

@@ -51,6 +51,8 @@ pub mod curvature;
 
 pub mod features;
 
+pub mod matching;
+
 pub mod analysis;
 
 use std::ffi::c_char;
