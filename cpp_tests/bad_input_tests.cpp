@@ -330,13 +330,13 @@ gisd_status run_and_read_everything(const MeshArrays &mesh, double scale) {
           gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
                                  mesh.triangle_count(), &raw_surface))
     return s;
-  SurfacePtr surface(raw_surface);
+  const gisd::Surface surface(raw_surface);
   gisd_params params;
   EXPECT_EQ(gisd_params_default(GISD_PRESET_GENERALIZED, &params), GISD_STATUS_OK);
   params.scale = scale;
   gisd_analysis *raw = nullptr;
   if (const gisd_status s = gisd_analysis_new(surface.get(), &params, &raw)) return s;
-  AnalysisPtr analysis(raw);
+  gisd::Analysis analysis(raw);
   for (const gisd_stage stage : {GISD_STAGE_SAMPLES, GISD_STAGE_CURVATURE, GISD_STAGE_FEATURES}) {
     if (const gisd_status s = gisd_analysis_run(analysis.get(), stage, nullptr, nullptr)) return s;
   }
@@ -426,7 +426,7 @@ TEST(Progress, CancelMidStageThenRunAgainOrFree) {
   const MeshArrays mesh = to_arrays(icosphere(3));
   for (const gisd_stage stage : {GISD_STAGE_SAMPLES, GISD_STAGE_CURVATURE, GISD_STAGE_FEATURES}) {
     for (const bool again : {true, false}) {
-      const AnalysisPtr analysis = analysis_of(mesh);
+      gisd::Analysis analysis = analysis_of(mesh);
       CancelAt c{stage};
       EXPECT_FAILS_WITH(gisd_analysis_run(analysis.get(), GISD_STAGE_FEATURES, cancel_at, &c),
                         GISD_STATUS_CANCELLED);
