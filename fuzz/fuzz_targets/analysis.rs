@@ -1,7 +1,7 @@
 //! A small end-to-end analysis: up to 48 vertices (mesh or point cloud) from the bytes, a
 //! scale, seed and preset from the bytes too, run through every stage up to the last
-//! implemented one with one worker thread and at most 20 000 samples. Must succeed or fail
-//! with an error; every value it returns must be finite.
+//! implemented one with one worker thread and at most 2 000 samples (so that one run takes
+//! milliseconds). Must succeed or fail with an error; every value it returns must be finite.
 #![no_main]
 
 use std::sync::Arc;
@@ -48,7 +48,7 @@ fuzz_target!(|data: &[u8]| {
     params.scale = scale;
     params.seed = seed;
     params.threads = 1;
-    params.sampling.max_samples = 20_000;
+    params.sampling.max_samples = 2_000;
     let Ok(mut analysis) = Analysis::new(Arc::new(input), params) else {
         return;
     };
