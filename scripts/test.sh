@@ -93,4 +93,5 @@ finish_section
 
 bash scripts/test-python.sh
 
+bash scripts/hardening.sh
 printf '\n%sAll tests passed.%s\n' "$bold" "$plain"
