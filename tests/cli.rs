@@ -620,10 +620,4 @@ fn detect_discrete_only_writes_the_instance_sets() {
     }
     // The same sets with two threads.
     assert_eq!(run("2")["sets"], json["sets"]);
-    // The dense stage is not there yet: a usage error.
-    assert_fails(
-        &gisd(&["detect", &p(&mesh), "-o", &p(&out)]),
-        2,
-        &["--discrete-only"],
-    );
 }
