@@ -319,8 +319,8 @@ typedef struct gisd_params {
    */
   double curve_window;
   /**
-   * Intrinsic peaks (`GISD_PRESET_INTRINSIC`): |K|·ε² (dimensionless) must exceed this,
-   * > 0. Default 0.01.
+   * Intrinsic peaks (`GISD_PRESET_INTRINSIC`): |K|·ε² (dimensionless) averaged over a
+   * disc of radius 2ε must exceed this, > 0. Default 0.01.
    */
   double gaussian_threshold;
   /**

@@ -579,3 +579,64 @@ fn fandisk_graph_is_stable_under_resampling_and_noise() {
         );
     }
 }
+
+#[test]
+fn rounded_box_intrinsic_peaks_are_its_corners() {
+    // The 8 corners carry π/2 of total curvature each (Gauss–Bonnet), the rounded edges
+    // and the faces none; the pointwise K of the square-window fit shows phantom curvature
+    // on the edges (measured: 70–77 peaks when it decided them). Two sampling seeds.
+    let (a, r, scale) = (1.0, 0.06, 0.05);
+    let input = rounded_box(a, r);
+    for seed in [7, 8] {
+        let (s, k) = prepare_seeded(&input, scale, seed);
+        let opts = FeatureOptions::default();
+        let g = features::intrinsic(&s, &k, &opts, &mut Progress::none()).unwrap();
+        assert_eq!(g.vertices.len(), 8, "seed {seed}: {}", summary(&g));
+        // Each peak elliptic and within r of its corner's surface point (inner + r/√3 per
+        // axis): the corner's curvature is spread over its sphere patch of radius ~r.
+        let corner = a - r + r / 3f64.sqrt();
+        for v in &g.vertices {
+            assert_eq!(
+                (v.kind, v.sign),
+                (VertexKind::Peak, 1),
+                "seed {seed}: {v:?}"
+            );
+            let expect = v.position.coords.map(|x| corner.copysign(x));
+            assert!(
+                (v.position.coords - expect).norm() < r,
+                "seed {seed}: {:?}",
+                v.position
+            );
+        }
+        // 8 peaks, each joined to all 7 others (peak_neighbours = 8).
+        assert_eq!(g.edges.len(), 28, "seed {seed}: {}", summary(&g));
+    }
+}
+
+#[test]
+fn plane_and_cylinder_have_no_intrinsic_peaks() {
+    let scale = 0.05;
+    // 60 × 60 vertices 1/30 apart.
+    let plane = {
+        let m = surface_shapes::grid(59.0 / 30.0, 59);
+        SurfaceInput::from_mesh(m.positions, m.triangles).unwrap()
+    };
+    // An open tube of radius 3ε (κ·ε = 1/3) and length 2: the shared grid wrapped around
+    // the z axis.
+    let radius = 3.0 * scale;
+    let cylinder = {
+        let mut m = surface_shapes::grid(1.0, 60);
+        for p in &mut m.positions {
+            let phi = std::f64::consts::TAU * p.x;
+            *p = Point3::new(radius * phi.cos(), radius * phi.sin(), 2.0 * p.y);
+        }
+        SurfaceInput::from_mesh(m.positions, m.triangles).unwrap()
+    };
+    for (name, input) in [("plane", plane), ("cylinder", cylinder)] {
+        let (s, k) = prepare(&input, scale);
+        let g =
+            features::intrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
+        assert!(g.vertices.is_empty(), "{name}: {}", summary(&g));
+        assert!(g.edges.is_empty(), "{name}");
+    }
+}

@@ -1,14 +1,46 @@
 //! The intrinsic feature graph (paper §4.2): Gaussian-curvature peaks joined to their
 //! nearest peaks by geodesic paths over the topology graph.
+//!
+//! **Peaks from integrated curvature.** A peak is decided by the total Gaussian curvature of
+//! the disc of radius [`DISC_RADIUS`]·ε around a sample (the samples within that Euclidean
+//! distance, a geodesic disc up to the chord/arc difference), not by the pointwise K of the
+//! curvature stage. The total is the signed area of the Gauss image of the disc's rim
+//! (Gauss–Bonnet): the rim samples (a band [`RING_WIDTH`]·ε wide about the disc's radius) are ordered by
+//! angle in the centre's tangent plane and the solid angles of the spherical triangles
+//! (centre normal, rim normal k, rim normal k+1) are summed. Only first-order information
+//! (the fitted normals) enters, so a rounded edge, whose rim normals go out along one great
+//! circle and back, carries ~0 however badly a quadric fits its cross-section, while a
+//! rounded box corner carries π/2. Measured on the rounded box (a = 1, r = 0.06, ε = 0.05,
+//! two sampling seeds): the pointwise square-window K exceeds the threshold on 62% of the
+//! edge samples (median |K|·ε² = 0.014) and gives 70–77 peaks; the disc totals give the 8
+//! corners for disc radii 1.5–3 ε. (A quadric with extra u³…u⁶ terms along the first
+//! principal direction cut the phantom K on the edges 3–7×, but not below the threshold,
+//! biased K on a torus by 30% and is singular on regular grids, so the curvature stage keeps
+//! its quadric.) The strength compared with `gaussian_threshold` is the disc's mean
+//! |K|·ε² = |total| / (π·DISC_RADIUS²); its sign is the peak's sign. A disc whose rim has
+//! an angular gap over [`MAX_RIM_GAP`] (at a surface border, or too few samples) carries 0.
 
 use super::annotate::Line;
 use super::{annotate, par_chunks, Context, FeatureEdge, FeatureGraph, FeatureOptions};
 use super::{FeatureVertex, VertexKind};
 use crate::error::Result;
 use crate::progress::Progress;
-use crate::spatial::PointIndex;
+use crate::spatial::{Neighbour, PointIndex};
 use crate::surface::Dijkstra;
 
+/// Radius of the disc whose total Gaussian curvature decides a peak, in ε: it must hold a
+/// whole rounded corner (on the rounded box of the tests, 1.2 ε of arc) and stay small
+/// against the spacing of real features. On the relief scenes 2 found peaks that move least
+/// under the isometric bend (of 1, 1.5 and 2).
+const DISC_RADIUS: f64 = 2.0;
+/// Width of the disc's rim, the samples within `RING_WIDTH`/2 of distance `DISC_RADIUS` from
+/// the centre, in ε (about one sample spacing; some 14 rim samples at the default sampling).
+/// Centred on the radius, so the rim polygon encloses about the disc of that radius.
+const RING_WIDTH: f64 = 0.5;
+/// Largest angular gap between consecutive rim samples of a closed rim, radians.
+const MAX_RIM_GAP: f64 = std::f64::consts::FRAC_PI_2;
+/// Samples per parallel task of the disc totals.
+const SAMPLE_CHUNK: usize = 4096;
 /// Peaks per parallel task (each task sets up one Dijkstra over the whole surface).
 const PEAK_CHUNK: usize = 16;
 /// The geodesic search around a peak reaches this multiple of the Euclidean distance to its
@@ -23,7 +55,20 @@ pub(super) fn graph(
     progress: &mut Progress,
 ) -> Result<FeatureGraph> {
     let surface = ctx.surface;
-    let strength = |i: usize| ctx.curvature[i].gaussian.abs() * ctx.scale * ctx.scale;
+    let totals: Vec<f64> = par_chunks(
+        surface.len(),
+        SAMPLE_CHUNK,
+        &mut progress.sub(0.0, 0.1),
+        |range| {
+            let mut rim = Rim::default();
+            range.map(|i| rim.total(ctx, i)).collect::<Vec<f64>>()
+        },
+    )?
+    .into_iter()
+    .flatten()
+    .collect();
+    let disc_area = std::f64::consts::PI * DISC_RADIUS * DISC_RADIUS;
+    let strength = |i: usize| totals[i].abs() / disc_area;
     let candidates: Vec<u32> = (0..surface.len())
         .filter(|&i| strength(i) > opts.gaussian_threshold)
         .map(|i| i as u32)
@@ -34,7 +79,7 @@ pub(super) fn graph(
     let keep = par_chunks(
         candidates.len(),
         4096,
-        &mut progress.sub(0.0, 0.2),
+        &mut progress.sub(0.1, 0.2),
         |range| {
             let mut buffer = Vec::new();
             range
@@ -66,7 +111,7 @@ pub(super) fn graph(
                 position: surface.positions[s as usize],
                 sample: s,
                 kind: VertexKind::Peak,
-                sign: if c.gaussian > 0.0 { 1 } else { -1 },
+                sign: if totals[s as usize] > 0.0 { 1 } else { -1 },
                 normal: c.normal,
                 scale: ctx.scale,
             }
@@ -84,6 +129,63 @@ pub(super) fn graph(
         line_points: Vec::new(),
         line_positions: Vec::new(),
     })
+}
+
+/// Scratch space of [`Rim::total`], reused between samples.
+#[derive(Default)]
+struct Rim {
+    near: Vec<Neighbour>,
+    /// (angle in the centre's tangent plane, sample) of the rim samples.
+    ring: Vec<(f64, u32)>,
+}
+
+impl Rim {
+    /// Total Gaussian curvature (dimensionless, the Gauss image's signed solid angle) of the
+    /// disc of radius `DISC_RADIUS`·ε around sample `i`; 0 when its rim is not closed.
+    fn total(&mut self, ctx: &Context, i: usize) -> f64 {
+        let centre = &ctx.curvature[i];
+        let p = ctx.surface.positions[i];
+        let outer = (DISC_RADIUS + 0.5 * RING_WIDTH) * ctx.scale;
+        let inner = (DISC_RADIUS - 0.5 * RING_WIDTH) * ctx.scale;
+        ctx.mls.index.within_into(&p, outer, &mut self.near);
+        self.ring.clear();
+        self.ring.extend(
+            self.near
+                .iter()
+                .filter(|nb| nb.distance >= inner)
+                .map(|nb| {
+                    let d = ctx.surface.positions[nb.index as usize] - p;
+                    (d.dot(&centre.dir2).atan2(d.dot(&centre.dir1)), nb.index)
+                }),
+        );
+        // Ties by sample index, for determinism.
+        self.ring
+            .sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let (Some(first), Some(last)) = (self.ring.first(), self.ring.last()) else {
+            return 0.0;
+        };
+        let closing = first.0 + std::f64::consts::TAU - last.0;
+        let gap = self
+            .ring
+            .windows(2)
+            .map(|w| w[1].0 - w[0].0)
+            .fold(closing, f64::max);
+        if gap > MAX_RIM_GAP {
+            return 0.0;
+        }
+        // Signed solid angle of the spherical triangle (a, b, c) of unit vectors (Van
+        // Oosterom & Strackee 1983), positive when b → c turns counter-clockwise about a.
+        let a = centre.normal;
+        let normal = |k: usize| ctx.curvature[self.ring[k % self.ring.len()].1 as usize].normal;
+        (0..self.ring.len())
+            .map(|k| {
+                let (b, c) = (normal(k), normal(k + 1));
+                2.0 * a
+                    .dot(&b.cross(&c))
+                    .atan2(1.0 + a.dot(&b) + b.dot(&c) + c.dot(&a))
+            })
+            .sum()
+    }
 }
 
 /// Edges from every peak to its `peak_neighbours` geodesically nearest peaks (each pair
@@ -153,4 +255,120 @@ fn nearest_peak_edges(
             annotate::edge(ctx, opts, [a, b], line, length)
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::curvature::{self, CurvatureOptions, MlsSurface};
+    use crate::surface::{self, SamplingOptions, SurfaceInput};
+    use nalgebra::{Point3, Vector3};
+
+    /// Every sample of the point cloud `points` (exact `normals`) at scale `scale`, with the
+    /// total Gaussian curvature of its disc.
+    fn totals(
+        points: Vec<Point3<f64>>,
+        normals: Vec<Vector3<f64>>,
+        scale: f64,
+    ) -> Vec<(Point3<f64>, f64)> {
+        let input = SurfaceInput::from_points(points, Some(normals)).unwrap();
+        let s = surface::sample(
+            &input,
+            scale,
+            0,
+            &SamplingOptions::default(),
+            &mut Progress::none(),
+        )
+        .unwrap();
+        let opts = CurvatureOptions::default();
+        let k = curvature::estimate(
+            &s.positions,
+            &s.normals,
+            scale,
+            &opts,
+            &mut Progress::none(),
+        )
+        .unwrap();
+        let index = PointIndex::new(&s.positions);
+        let ctx = Context {
+            surface: &s,
+            curvature: &k,
+            scale,
+            mls: MlsSurface {
+                positions: &s.positions,
+                index: &index,
+                scale,
+                support: opts.support,
+                min_neighbours: opts.min_neighbours,
+            },
+        };
+        let mut rim = Rim::default();
+        (0..s.len())
+            .map(|i| (s.positions[i], rim.total(&ctx, i)))
+            .collect()
+    }
+
+    #[test]
+    fn disc_totals_integrate_gaussian_curvature() {
+        // Sphere of radius 1 (Fibonacci points, ~0.35 ε apart at ε = 0.05): the ball of
+        // radius ρ = 2ε cuts a cap of area πρ² (Archimedes), so every disc carries
+        // πρ²·K = 0.0314, and the mean share over the sphere's 4π/(πρ²) discs is 4π.
+        let n = 40_000;
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let points: Vec<Point3<f64>> = (0..n)
+            .map(|i| {
+                let z = 1.0 - (2 * i + 1) as f64 / n as f64;
+                let (s, phi) = ((1.0 - z * z).sqrt(), golden * i as f64);
+                Point3::new(s * phi.cos(), s * phi.sin(), z)
+            })
+            .collect();
+        let normals = points.iter().map(|p| p.coords).collect();
+        let scale = 0.05;
+        let t = totals(points, normals, scale);
+        let expected = std::f64::consts::PI * (DISC_RADIUS * scale).powi(2);
+        // 6% per disc (measured at most 4.1%): the rim is ~25 samples at slightly different
+        // radii, so the polygon's Gauss image loses or gains a sliver of the cap.
+        for &(_, x) in &t {
+            assert!((x / expected - 1.0).abs() < 0.06, "{x} vs {expected}");
+        }
+        let mean = t.iter().map(|x| x.1).sum::<f64>() / t.len() as f64;
+        // 1% for the whole sphere (measured 0.5%): the per-disc errors average out.
+        let whole = mean / expected * 4.0 * std::f64::consts::PI;
+        assert!(
+            (whole / (4.0 * std::f64::consts::PI) - 1.0).abs() < 0.01,
+            "{whole}"
+        );
+    }
+
+    #[test]
+    fn saddle_discs_are_hyperbolic() {
+        // z = c(x² − y²) has K = −4c² at the origin; grid points 0.02 apart, ε = 0.05.
+        let c = 2.0;
+        let mut points = Vec::new();
+        let mut normals = Vec::new();
+        for i in -25..=25 {
+            for j in -25..=25 {
+                let (x, y) = (i as f64 * 0.02, j as f64 * 0.02);
+                points.push(Point3::new(x, y, c * (x * x - y * y)));
+                normals.push(Vector3::new(-2.0 * c * x, 2.0 * c * y, 1.0).normalize());
+            }
+        }
+        let scale = 0.05;
+        let t = totals(points, normals, scale);
+        let at = |x: f64, y: f64| {
+            t.iter()
+                .find(|(p, _)| (p.x - x).abs() < 1e-9 && (p.y - y).abs() < 1e-9)
+                .unwrap()
+                .1
+        };
+        // Over the disc of radius R about the origin (in the xy plane),
+        // ∫K dA = −2π(1 − 1/√(1 + 4c²R²)) (the Gauss image's solid angle). 5%: the ball of
+        // radius R cuts a disc up to 2% smaller (the surface rises by up to cR²); measured 2.9%.
+        let r2 = (DISC_RADIUS * scale).powi(2);
+        let expected = -std::f64::consts::TAU * (1.0 - 1.0 / (1.0 + 4.0 * c * c * r2).sqrt());
+        let k = at(0.0, 0.0);
+        assert!((k / expected - 1.0).abs() < 0.05, "{k} vs {expected}");
+        // A corner's disc has a rim open over 3π/2: no total.
+        assert_eq!(at(0.5, 0.5), 0.0);
+    }
 }

@@ -51,10 +51,13 @@
 //! A closed line without any junction or end (a lone circle) has no vertex and gives no
 //! edge.
 //!
-//! **Intrinsic** ([`intrinsic`]): samples whose scale-normalised Gaussian curvature |K|·ε²
-//! exceeds `gaussian_threshold` and is the largest within `peak_separation`·ε are peaks
-//! (sign +1 elliptic, −1 hyperbolic); each peak is joined to its `peak_neighbours` nearest
-//! peaks in geodesic (topology-graph Dijkstra) distance, by the Dijkstra path.
+//! **Intrinsic** ([`intrinsic`]): samples whose disc of radius 2ε has a mean scale-normalised
+//! Gaussian curvature |K|·ε² (its total curvature, the area of the Gauss image of its rim,
+//! over its area) above `gaussian_threshold`, the largest within `peak_separation`·ε, are
+//! peaks (sign of the total: +1 elliptic, −1 hyperbolic); each peak is joined to its
+//! `peak_neighbours` nearest peaks in geodesic (topology-graph Dijkstra) distance, by the
+//! Dijkstra path. The total, not the pointwise K, decides: rounded edges show phantom
+//! pointwise K but carry no total curvature.
 //!
 //! **Annotation** (both): an edge's `length` is its Dijkstra length; its `curvature` the mean
 //! signed geodesic curvature of its interior (all but `sphere_radius`·ε, at most a quarter
@@ -133,8 +136,8 @@ pub struct FeatureOptions {
     /// Half window (arc length) of the quadratic curve fits whose tangents give the geodesic
     /// curvature, in ε, > 0. Default 2.
     pub curve_window: f64,
-    /// Intrinsic peaks: scale-normalised |K|·ε² (dimensionless) must exceed this, > 0.
-    /// Default 0.01.
+    /// Intrinsic peaks: the scale-normalised |K|·ε² (dimensionless) averaged over a disc of
+    /// radius 2ε must exceed this, > 0. Default 0.01 (a rounded box corner gives 0.125).
     pub gaussian_threshold: f64,
     /// Intrinsic peaks: non-maximum suppression radius, in ε, > 0. Default 3.
     pub peak_separation: f64,

@@ -128,8 +128,8 @@ pub struct gisd_params {
     /// Feature edges: half window (arc length) of the curve fits giving the geodesic
     /// curvature, in ε, > 0. Default 2.
     pub curve_window: f64,
-    /// Intrinsic peaks (`GISD_PRESET_INTRINSIC`): |K|·ε² (dimensionless) must exceed this,
-    /// > 0. Default 0.01.
+    /// Intrinsic peaks (`GISD_PRESET_INTRINSIC`): |K|·ε² (dimensionless) averaged over a
+    /// disc of radius 2ε must exceed this, > 0. Default 0.01.
     pub gaussian_threshold: f64,
     /// Intrinsic peaks: non-maximum suppression radius, in ε, > 0. Default 3.
     pub peak_separation: f64,
