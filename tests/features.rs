@@ -191,41 +191,64 @@ fn bent_relief_preserves_intrinsic_edge_lengths() {
     let rigid = features::intrinsic(&rigid_s, &rigid_k, &opts, &mut Progress::none()).unwrap();
     assert!(rigid.vertices.len() > 50, "{}", summary(&rigid));
     assert!(rigid.edges.len() >= rigid.vertices.len() * opts.peak_neighbours / 2);
-    let rigid_at = scene_vertices(&rigid_scene, &rigid);
+    // Each peak's material point on the bent scene: its sample's barycentric coordinates in
+    // the flat triangle it was drawn from, applied to the same triangle of the bent mesh
+    // (snapping it to the nearest bent sample instead moves each end by up to a sample
+    // spacing, 0.5ε: measured mean 1.6%, p90 3.6% for that alone).
+    let bent_point = |sample: u32| {
+        let t = rigid_scene.triangles[rigid_s.origin[sample as usize] as usize];
+        let [a, b, c] = t.map(|v| rigid_scene.positions[v as usize]);
+        let (e0, e1, d) = (b - a, c - a, rigid_s.positions[sample as usize] - a);
+        let (m00, m01, m11) = (e0.dot(&e0), e0.dot(&e1), e1.dot(&e1));
+        let det = m00 * m11 - m01 * m01;
+        let v = (m11 * d.dot(&e0) - m01 * d.dot(&e1)) / det;
+        let w = (m00 * d.dot(&e1) - m01 * d.dot(&e0)) / det;
+        let [a, b, c] = t.map(|v| bent_scene.positions[v as usize].coords);
+        Point3::from(a * (1.0 - v - w) + b * v + c * w)
+    };
     let bent_index = PointIndex::new(&bent_s.positions);
-    let bent_sample: Vec<u32> = rigid_at
-        .iter()
-        .map(|&v| {
-            bent_index
-                .nearest(&bent_scene.positions[v as usize])
-                .unwrap()
-                .index
-        })
-        .collect();
+    let bent_mls = curvature::MlsSurface {
+        positions: &bent_s.positions,
+        index: &bent_index,
+        scale: bent_s.scale,
+        support: CurvatureOptions::default().support,
+        min_neighbours: CurvatureOptions::default().min_neighbours,
+    };
     let mut dijkstra = Dijkstra::new(&bent_s.topology);
-    // Edges of at least 20ε: the two ends are located to about a sample spacing (0.5ε) in
-    // each scene, which must stay small against the length.
+    // Edges of at least 10ε: the ends' material points are found to a fraction of a
+    // sample spacing, which must stay small against the length.
     let min_length = 10.0 * rigid_s.scale;
     let mut errors: Vec<f64> = rigid
         .edges
         .iter()
         .filter(|e| e.length >= min_length)
         .map(|e| {
-            let (a, b) = (bent_sample[e.from as usize], bent_sample[e.to as usize]);
-            let d = dijkstra.distance_between(a, b, f64::INFINITY).unwrap();
-            (d / e.length - 1.0).abs()
+            // The bent geodesic the way the graph measures its own: the Dijkstra path
+            // between the nearest samples, ends moved onto the material points, straightened
+            // on the surface.
+            let ends = [e.path[0], e.path[e.path.len() - 1]].map(bent_point);
+            let [a, b] = ends.map(|p| bent_index.nearest(&p).unwrap().index);
+            dijkstra.run(&[a], 2.0 * e.length);
+            let path = dijkstra.path_to(b).unwrap();
+            let mut points: Vec<Point3<f64>> =
+                path.iter().map(|&s| bent_s.positions[s as usize]).collect();
+            let normals: Vec<_> = path.iter().map(|&s| bent_s.normals[s as usize]).collect();
+            let n = points.len();
+            (points[0], points[n - 1]) = (ends[0], ends[1]);
+            features::straighten(&bent_mls, &mut points, &normals, 4);
+            let length: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            (length / e.length - 1.0).abs()
         })
         .collect();
     errors.sort_by(f64::total_cmp);
     assert!(errors.len() >= 50, "{} edges compared", errors.len());
     let mean = errors.iter().sum::<f64>() / errors.len() as f64;
     let p90 = errors[errors.len() * 9 / 10];
-    // The issue asks for 2%; measured: mean 2.5%, p90 5.2%. Both lengths are Dijkstra
-    // lengths over 12-NN graphs of two independent samplings, each overestimating the
-    // geodesic by its own zig-zag (a few percent, see `surface::geodesic`), and each end is
-    // located only to about a sample spacing (0.5ε against ≥ 10ε); so 3% on average and
-    // 6% for the 90th percentile.
-    assert!(mean < 0.03 && p90 < 0.06, "mean {mean}, p90 {p90}");
+    // The issue's 2% for 90% of the edges, 1% on average. Measured at sampling seeds 7, 0,
+    // 1: mean 0.50–0.53%, p90 1.0–1.1%, worst 2.2–2.9% (with raw Dijkstra lengths between
+    // nearest samples on both sides: mean 1.6%, p90 3.6%); what is left is the ridge tops'
+    // stretch and the two samplings' remaining wiggle.
+    assert!(mean < 0.01 && p90 < 0.02, "mean {mean}, p90 {p90}");
 }
 
 /// The feature subgraph inside one ground-truth region: degree histogram (degrees in the

@@ -19,14 +19,22 @@
 //! its quadric.) The strength compared with `gaussian_threshold` is the disc's mean
 //! |K|·ε² = |total| / (π·DISC_RADIUS²); its sign is the peak's sign. A disc whose rim has
 //! an angular gap over [`MAX_RIM_GAP`] (at a surface border, or too few samples) carries 0.
+//!
+//! **Edge lengths.** An edge's path is the Dijkstra path over the topology graph; its length
+//! is that of the path straightened on the MLS surface ([`straighten`]), since the graph's
+//! zig-zag makes Dijkstra lengths a few percent too long, by an amount that differs between
+//! samplings (and so between instances of an isometric symmetry). The polyline stays the
+//! samples of the path.
 
 use super::annotate::Line;
 use super::{annotate, par_chunks, Context, FeatureEdge, FeatureGraph, FeatureOptions};
 use super::{FeatureVertex, VertexKind};
+use crate::curvature::MlsSurface;
 use crate::error::Result;
 use crate::progress::Progress;
 use crate::spatial::{Neighbour, PointIndex};
 use crate::surface::Dijkstra;
+use nalgebra::{Point3, Vector3};
 
 /// Radius of the disc whose total Gaussian curvature decides a peak, in ε: it must hold a
 /// whole rounded corner (on the rounded box of the tests, 1.2 ε of arc) and stay small
@@ -41,6 +49,11 @@ const RING_WIDTH: f64 = 0.5;
 const MAX_RIM_GAP: f64 = std::f64::consts::FRAC_PI_2;
 /// Samples per parallel task of the disc totals.
 const SAMPLE_CHUNK: usize = 4096;
+/// Rounds of [`straighten`] for an edge's length. Measured on the relief scenes' edges
+/// (10–60 ε): 4 rounds shorten the Dijkstra lengths by 1.5% on average and the bent
+/// scene's lengths then agree with the flat one's within 0.5% on average; 16 rounds
+/// change neither by more than 0.2%, for 1.5 times the edge time.
+const STRAIGHTEN_ITERATIONS: usize = 4;
 /// Peaks per parallel task (each task sets up one Dijkstra over the whole surface).
 const PEAK_CHUNK: usize = 16;
 /// The geodesic search around a peak reaches this multiple of the Euclidean distance to its
@@ -209,6 +222,7 @@ fn nearest_peak_edges(
     let k = opts.peak_neighbours;
     let parts = par_chunks(peaks.len(), PEAK_CHUNK, progress, |range| {
         let mut dijkstra = Dijkstra::new(&surface.topology);
+        let (mut points, mut normals) = (Vec::new(), Vec::new());
         let mut out = Vec::new();
         for a in range {
             let near = index.nearest_k(&positions[a], k + 1);
@@ -223,11 +237,11 @@ fn nearest_peak_edges(
             for b in found.collect::<Vec<_>>() {
                 let target = peaks[b as usize];
                 let mut path = dijkstra.path_to(target).expect("b was settled");
-                let length = dijkstra.distance(target).expect("b was settled");
                 let (lo, hi) = (a.min(b as usize) as u32, a.max(b as usize) as u32);
                 if lo as usize != a {
                     path.reverse();
                 }
+                let length = path_length(ctx, &path, &mut points, &mut normals);
                 out.push((lo, hi, length, path));
             }
         }
@@ -257,12 +271,52 @@ fn nearest_peak_edges(
         .collect())
 }
 
+/// Geodesic length (model units) of the sample `path`: its polyline straightened on the MLS
+/// surface ([`straighten`], `STRAIGHTEN_ITERATIONS` rounds). `points` and `normals` are
+/// scratch space.
+fn path_length(
+    ctx: &Context,
+    path: &[u32],
+    points: &mut Vec<Point3<f64>>,
+    normals: &mut Vec<Vector3<f64>>,
+) -> f64 {
+    points.clear();
+    points.extend(path.iter().map(|&s| ctx.surface.positions[s as usize]));
+    normals.clear();
+    normals.extend(path.iter().map(|&s| ctx.curvature[s as usize].normal));
+    straighten(&ctx.mls, points, normals, STRAIGHTEN_ITERATIONS);
+    points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// Straightens the polyline `points` (model units; `normals[i]` a unit surface normal near
+/// point i) on the MLS surface `mls`, ends fixed: `iterations` rounds in which every
+/// interior point moves to the midpoint of its neighbours and is projected back onto the
+/// surface (a point whose projection fails stays). This removes the zig-zag of a
+/// topology-graph path, whose length overestimates the geodesic by a few percent.
+pub fn straighten(
+    mls: &MlsSurface,
+    points: &mut [Point3<f64>],
+    normals: &[Vector3<f64>],
+    iterations: usize,
+) {
+    let mut previous = points.to_vec();
+    let mut buffer = Vec::new();
+    for _ in 0..iterations {
+        for i in 1..points.len().saturating_sub(1) {
+            let mid = Point3::from((previous[i - 1].coords + previous[i + 1].coords) * 0.5);
+            if let Some((p, _)) = mls.project(&mid, &normals[i], &mut buffer) {
+                points[i] = p;
+            }
+        }
+        previous.copy_from_slice(points);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::curvature::{self, CurvatureOptions, MlsSurface};
+    use crate::curvature::{self, CurvatureOptions};
     use crate::surface::{self, SamplingOptions, SurfaceInput};
-    use nalgebra::{Point3, Vector3};
 
     /// Every sample of the point cloud `points` (exact `normals`) at scale `scale`, with the
     /// total Gaussian curvature of its disc.

@@ -56,10 +56,11 @@
 //! over its area) above `gaussian_threshold`, the largest within `peak_separation`·ε, are
 //! peaks (sign of the total: +1 elliptic, −1 hyperbolic); each peak is joined to its
 //! `peak_neighbours` nearest peaks in geodesic (topology-graph Dijkstra) distance, by the
-//! Dijkstra path. The total, not the pointwise K, decides: rounded edges show phantom
+//! Dijkstra path; the edge's length is that of the path straightened on the MLS surface
+//! ([`straighten`]). The total, not the pointwise K, decides: rounded edges show phantom
 //! pointwise K but carry no total curvature.
 //!
-//! **Annotation** (both): an edge's `length` is its Dijkstra length; its `curvature` the mean
+//! **Annotation** (both): an edge's `length` is its Dijkstra length (intrinsic: straightened); its `curvature` the mean
 //! signed geodesic curvature of its interior (all but `sphere_radius`·ε, at most a quarter
 //! of the edge, at each end, where the line bends into its vertex): the total turning of
 //! the tangents of quadratic curve fits in the tangent plane at the interior polyline points
@@ -84,6 +85,8 @@ mod gaps;
 mod graph;
 mod intrinsic;
 mod lines;
+
+pub use intrinsic::straighten;
 
 use std::ops::Range;
 
@@ -262,7 +265,8 @@ pub struct FeatureEdge {
     pub from: u32,
     /// Index of the end vertex.
     pub to: u32,
-    /// Length along the line (its Dijkstra length), model units.
+    /// Length along the line (its Dijkstra length; intrinsic edges: the Dijkstra path
+    /// straightened on the surface), model units.
     pub length: f64,
     /// Mean signed geodesic curvature, 1/model units; positive = turning left, towards
     /// `n × t` for travel direction `t` (from → to) and outward normal `n`.
