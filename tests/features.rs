@@ -644,9 +644,10 @@ fn plane_and_cylinder_have_no_intrinsic_peaks() {
         let m = surface_shapes::grid(59.0 / 30.0, 59);
         SurfaceInput::from_mesh(m.positions, m.triangles).unwrap()
     };
-    // An open tube of radius 3ε (κ·ε = 1/3) and length 2: the shared grid wrapped around
-    // the z axis.
-    let radius = 3.0 * scale;
+    // An open tube of radius 2ε (κ·ε = 1/2) and length 2: the shared grid wrapped around
+    // the z axis. Thin enough for the pointwise square-window K to show phantom peaks
+    // (measured: 4 when it decided them; 9 at radius 1.5ε).
+    let radius = 2.0 * scale;
     let cylinder = {
         let mut m = surface_shapes::grid(1.0, 60);
         for p in &mut m.positions {

@@ -19,6 +19,9 @@
 //! its quadric.) The strength compared with `gaussian_threshold` is the disc's mean
 //! |K|·ε² = |total| / (π·DISC_RADIUS²); its sign is the peak's sign. A disc whose rim has
 //! an angular gap over [`MAX_RIM_GAP`] (at a surface border, or too few samples) carries 0.
+//! The disc must be a disc: on a tube of radius below ~0.7·DISC_RADIUS·ε the ball's rim
+//! wraps more than a quarter turn around it and folds in the tangent plane (measured: a
+//! tube of radius 1.2ε gives 2 spurious peaks, 1.5ε none).
 //!
 //! **Edge lengths.** An edge's path is the Dijkstra path over the topology graph; its length
 //! is that of the path straightened on the MLS surface ([`straighten`]), since the graph's
