@@ -5,15 +5,16 @@
 //! the disc of radius [`DISC_RADIUS`]·ε around a sample (the samples within that Euclidean
 //! distance, a geodesic disc up to the chord/arc difference), not by the pointwise K of the
 //! curvature stage. The total is the signed area of the Gauss image of the disc's rim
-//! (Gauss–Bonnet): the rim samples (a band [`RING_WIDTH`]·ε wide about the disc's radius) are ordered by
-//! angle in the centre's tangent plane and the solid angles of the spherical triangles
-//! (centre normal, rim normal k, rim normal k+1) are summed. Only first-order information
+//! (Gauss–Bonnet): the rim samples (a band [`RING_WIDTH`]·ε wide about the disc's radius)
+//! are ordered by angle in the centre's tangent plane and the solid angles of the spherical
+//! triangles (centre normal, rim normal k, rim normal k+1) are summed. Only first-order information
 //! (the fitted normals) enters, so a rounded edge, whose rim normals go out along one great
 //! circle and back, carries ~0 however badly a quadric fits its cross-section, while a
 //! rounded box corner carries π/2. Measured on the rounded box (a = 1, r = 0.06, ε = 0.05,
 //! two sampling seeds): the pointwise square-window K exceeds the threshold on 62% of the
-//! edge samples (median |K|·ε² = 0.014) and gives 70–77 peaks; the disc totals give the 8
-//! corners for disc radii 1.5–3 ε. (A quadric with extra u³…u⁶ terms along the first
+//! edge samples (median |K|·ε² = 0.014) and gives 70–77 peaks; the disc totals give exactly
+//! the 8 corners (also with disc radii 1.5, 2.5 and 3 ε, measured with the rim band just
+//! inside the radius). (A quadric with extra u³…u⁶ terms along the first
 //! principal direction cut the phantom K on the edges 3–7×, but not below the threshold,
 //! biased K on a torus by 30% and is singular on regular grids, so the curvature stage keeps
 //! its quadric.) The strength compared with `gaussian_threshold` is the disc's mean
@@ -420,7 +421,8 @@ mod tests {
         };
         // Over the disc of radius R about the origin (in the xy plane),
         // ∫K dA = −2π(1 − 1/√(1 + 4c²R²)) (the Gauss image's solid angle). 5%: the ball of
-        // radius R cuts a disc up to 2% smaller (the surface rises by up to cR²); measured 2.9%.
+        // radius R cuts a disc up to 2% smaller (the surface rises by up to cR²); measured
+        // 2.9%.
         let r2 = (DISC_RADIUS * scale).powi(2);
         let expected = -std::f64::consts::TAU * (1.0 - 1.0 / (1.0 + 4.0 * c * c * r2).sqrt());
         let k = at(0.0, 0.0);

@@ -60,7 +60,8 @@
 //! ([`straighten`]). The total, not the pointwise K, decides: rounded edges show phantom
 //! pointwise K but carry no total curvature.
 //!
-//! **Annotation** (both): an edge's `length` is its Dijkstra length (intrinsic: straightened); its `curvature` the mean
+//! **Annotation** (both): an edge's `length` is its Dijkstra length (intrinsic: straightened,
+//! see above); its `curvature` the mean
 //! signed geodesic curvature of its interior (all but `sphere_radius`·ε, at most a quarter
 //! of the edge, at each end, where the line bends into its vertex): the total turning of
 //! the tangents of quadratic curve fits in the tangent plane at the interior polyline points
