@@ -51,12 +51,17 @@
 //! A closed line without any junction or end (a lone circle) has no vertex and gives no
 //! edge.
 //!
-//! **Intrinsic** ([`intrinsic`]): samples whose scale-normalised Gaussian curvature |K|·ε²
-//! exceeds `gaussian_threshold` and is the largest within `peak_separation`·ε are peaks
-//! (sign +1 elliptic, −1 hyperbolic); each peak is joined to its `peak_neighbours` nearest
-//! peaks in geodesic (topology-graph Dijkstra) distance, by the Dijkstra path.
+//! **Intrinsic** ([`intrinsic`]): samples whose disc of radius 2ε has a mean scale-normalised
+//! Gaussian curvature |K|·ε² (its total curvature, the area of the Gauss image of its rim,
+//! over its area) above `gaussian_threshold`, the largest within `peak_separation`·ε, are
+//! peaks (sign of the total: +1 elliptic, −1 hyperbolic); each peak is joined to its
+//! `peak_neighbours` nearest peaks in geodesic (topology-graph Dijkstra) distance, by the
+//! Dijkstra path; the edge's length is that of the path straightened on the MLS surface
+//! ([`straighten`]). The total, not the pointwise K, decides: rounded edges show phantom
+//! pointwise K but carry no total curvature.
 //!
-//! **Annotation** (both): an edge's `length` is its Dijkstra length; its `curvature` the mean
+//! **Annotation** (both): an edge's `length` is its Dijkstra length (intrinsic: straightened,
+//! see above); its `curvature` the mean
 //! signed geodesic curvature of its interior (all but `sphere_radius`·ε, at most a quarter
 //! of the edge, at each end, where the line bends into its vertex): the total turning of
 //! the tangents of quadratic curve fits in the tangent plane at the interior polyline points
@@ -81,6 +86,8 @@ mod gaps;
 mod graph;
 mod intrinsic;
 mod lines;
+
+pub use intrinsic::straighten;
 
 use std::ops::Range;
 
@@ -135,8 +142,8 @@ pub struct FeatureOptions {
     /// Half window (arc length) of the quadratic curve fits whose tangents give the geodesic
     /// curvature, in ε, > 0. Default 2.
     pub curve_window: f64,
-    /// Intrinsic peaks: scale-normalised |K|·ε² (dimensionless) must exceed this, > 0.
-    /// Default 0.01.
+    /// Intrinsic peaks: the scale-normalised |K|·ε² (dimensionless) averaged over a disc of
+    /// radius 2ε must exceed this, > 0. Default 0.01 (a rounded box corner gives 0.125).
     pub gaussian_threshold: f64,
     /// Intrinsic peaks: non-maximum suppression radius, in ε, > 0. Default 3.
     pub peak_separation: f64,
@@ -261,7 +268,8 @@ pub struct FeatureEdge {
     pub from: u32,
     /// Index of the end vertex.
     pub to: u32,
-    /// Length along the line (its Dijkstra length), model units.
+    /// Length along the line (its Dijkstra length; intrinsic edges: the Dijkstra path
+    /// straightened on the surface), model units.
     pub length: f64,
     /// Mean signed geodesic curvature, 1/model units; positive = turning left, towards
     /// `n × t` for travel direction `t` (from → to) and outward normal `n`.
