@@ -305,7 +305,7 @@ typedef struct gisd_params {
   double gap_extension;
   /**
    * Feature lines: edges shorter than this ending in a dead end are dropped, in ε, >= 0.
-   * Default 5.
+   * Default 6.
    */
   double min_spur_length;
   /**
@@ -319,8 +319,8 @@ typedef struct gisd_params {
    */
   double curve_window;
   /**
-   * Intrinsic peaks (`GISD_PRESET_INTRINSIC`): |K|·ε² (dimensionless) must exceed this,
-   * > 0. Default 0.01.
+   * Intrinsic peaks (`GISD_PRESET_INTRINSIC`): |K|·ε² (dimensionless) averaged over a
+   * disc of radius 2ε must exceed this, > 0. Default 0.01.
    */
   double gaussian_threshold;
   /**
@@ -364,7 +364,7 @@ typedef struct gisd_params {
   uint32_t match_geodesics;
   /**
    * Matching: σ of the geodesic-distance criterion (root-mean-square difference), in ε,
-   * > 0. Default 2.
+   * > 0. Default 3.
    */
   double sigma_geodesic;
   /**
@@ -378,7 +378,7 @@ typedef struct gisd_params {
    */
   uint32_t match_angles;
   /**
-   * Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 15 for
+   * Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 20 for
    * the other presets).
    */
   double sigma_angle_degrees;
@@ -408,12 +408,12 @@ typedef struct gisd_params {
   double min_edge_score;
   /**
    * Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
-   * Default 6 (generalized; 4, the paper's, for the other presets).
+   * Default 5 (generalized; 4, the paper's, for the other presets).
    */
   uint32_t min_instance_vertices;
   /**
    * Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
-   * Default 3.
+   * Default 3 (0 for the intrinsic preset).
    */
   uint32_t max_skip;
   /**

@@ -51,12 +51,17 @@
 //! A closed line without any junction or end (a lone circle) has no vertex and gives no
 //! edge.
 //!
-//! **Intrinsic** ([`intrinsic`]): samples whose scale-normalised Gaussian curvature |K|·ε²
-//! exceeds `gaussian_threshold` and is the largest within `peak_separation`·ε are peaks
-//! (sign +1 elliptic, −1 hyperbolic); each peak is joined to its `peak_neighbours` nearest
-//! peaks in geodesic (topology-graph Dijkstra) distance, by the Dijkstra path.
+//! **Intrinsic** ([`intrinsic`]): samples whose disc of radius 2ε has a mean scale-normalised
+//! Gaussian curvature |K|·ε² (its total curvature, the area of the Gauss image of its rim,
+//! over its area) above `gaussian_threshold`, the largest within `peak_separation`·ε, are
+//! peaks (sign of the total: +1 elliptic, −1 hyperbolic); each peak is joined to its
+//! `peak_neighbours` nearest peaks in geodesic (topology-graph Dijkstra) distance, by the
+//! Dijkstra path; the edge's length is that of the path straightened on the MLS surface
+//! ([`straighten`]). The total, not the pointwise K, decides: rounded edges show phantom
+//! pointwise K but carry no total curvature.
 //!
-//! **Annotation** (both): an edge's `length` is its Dijkstra length; its `curvature` the mean
+//! **Annotation** (both): an edge's `length` is its Dijkstra length (intrinsic: straightened,
+//! see above); its `curvature` the mean
 //! signed geodesic curvature of its interior (all but `sphere_radius`·ε, at most a quarter
 //! of the edge, at each end, where the line bends into its vertex): the total turning of
 //! the tangents of quadratic curve fits in the tangent plane at the interior polyline points
@@ -81,6 +86,8 @@ mod gaps;
 mod graph;
 mod intrinsic;
 mod lines;
+
+pub use intrinsic::straighten;
 
 use std::ops::Range;
 
@@ -125,7 +132,9 @@ pub struct FeatureOptions {
     /// broken vein or outline).
     pub gap_extension: f64,
     /// Edges shorter than this that end in a dead end (spurs, tiny isolated pieces) are
-    /// dropped, in ε, ≥ 0. Default 5 (the relief scenes' spurious spurs reach 4.3 ε).
+    /// dropped, in ε, ≥ 0. Default 6: at the scenes' ε the leaves' tips shed two spurs of
+    /// 5–6 ε (all 18 leaves of relief-rigid/-bent at three sampling seeds had them at 5, none
+    /// at 6–10), while the shortest real line end, a leaf's stem, is 11 ε.
     pub min_spur_length: f64,
     /// Arc length over which end tangents are taken (finite differences), in ε, > 0.
     /// Default 3.
@@ -133,8 +142,8 @@ pub struct FeatureOptions {
     /// Half window (arc length) of the quadratic curve fits whose tangents give the geodesic
     /// curvature, in ε, > 0. Default 2.
     pub curve_window: f64,
-    /// Intrinsic peaks: scale-normalised |K|·ε² (dimensionless) must exceed this, > 0.
-    /// Default 0.01.
+    /// Intrinsic peaks: the scale-normalised |K|·ε² (dimensionless) averaged over a disc of
+    /// radius 2ε must exceed this, > 0. Default 0.01 (a rounded box corner gives 0.125).
     pub gaussian_threshold: f64,
     /// Intrinsic peaks: non-maximum suppression radius, in ε, > 0. Default 3.
     pub peak_separation: f64,
@@ -156,7 +165,7 @@ impl Default for FeatureOptions {
             sphere_radius: 3.0,
             crossing_merge: 1.0,
             gap_extension: 8.0,
-            min_spur_length: 5.0,
+            min_spur_length: 6.0,
             tangent_length: 3.0,
             curve_window: 2.0,
             gaussian_threshold: 0.01,
@@ -259,7 +268,8 @@ pub struct FeatureEdge {
     pub from: u32,
     /// Index of the end vertex.
     pub to: u32,
-    /// Length along the line (its Dijkstra length), model units.
+    /// Length along the line (its Dijkstra length; intrinsic edges: the Dijkstra path
+    /// straightened on the surface), model units.
     pub length: f64,
     /// Mean signed geodesic curvature, 1/model units; positive = turning left, towards
     /// `n × t` for travel direction `t` (from → to) and outward normal `n`.

@@ -121,7 +121,7 @@ pub struct gisd_params {
     /// (0 = no gap closing). Default 8.
     pub gap_extension: f64,
     /// Feature lines: edges shorter than this ending in a dead end are dropped, in ε, >= 0.
-    /// Default 5.
+    /// Default 6.
     pub min_spur_length: f64,
     /// Feature edges: arc length over which the end tangents are taken, in ε, > 0.
     /// Default 3.
@@ -129,8 +129,8 @@ pub struct gisd_params {
     /// Feature edges: half window (arc length) of the curve fits giving the geodesic
     /// curvature, in ε, > 0. Default 2.
     pub curve_window: f64,
-    /// Intrinsic peaks (`GISD_PRESET_INTRINSIC`): |K|·ε² (dimensionless) must exceed this,
-    /// > 0. Default 0.01.
+    /// Intrinsic peaks (`GISD_PRESET_INTRINSIC`): |K|·ε² (dimensionless) averaged over a
+    /// disc of radius 2ε must exceed this, > 0. Default 0.01.
     pub gaussian_threshold: f64,
     /// Intrinsic peaks: non-maximum suppression radius, in ε, > 0. Default 3.
     pub peak_separation: f64,
@@ -156,7 +156,7 @@ pub struct gisd_params {
     /// 1 = yes). Default 0 (generalized; 1 for the other presets).
     pub match_geodesics: u32,
     /// Matching: σ of the geodesic-distance criterion (root-mean-square difference), in ε,
-    /// > 0. Default 2.
+    /// > 0. Default 3.
     pub sigma_geodesic: f64,
     /// Matching: geodesic distances are computed up to (and cut off at) this radius, in ε,
     /// > 0. Default 100.
@@ -164,7 +164,7 @@ pub struct gisd_params {
     /// Matching: compare the angles between outgoing and incoming tangents (0 = no,
     /// 1 = yes). Default 1.
     pub match_angles: u32,
-    /// Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 15 for
+    /// Matching: σ of the angle criterion, in degrees, > 0. Default 30 (generalized; 20 for
     /// the other presets).
     pub sigma_angle_degrees: f64,
     /// Matching: how mean geodesic curvatures are compared. Defaults to
@@ -182,10 +182,10 @@ pub struct gisd_params {
     /// Matching: matches scoring below this are ignored, in [0, 1]. Default 0.2.
     pub min_edge_score: f64,
     /// Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
-    /// Default 6 (generalized; 4, the paper's, for the other presets).
+    /// Default 5 (generalized; 4, the paper's, for the other presets).
     pub min_instance_vertices: u32,
     /// Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
-    /// Default 3.
+    /// Default 3 (0 for the intrinsic preset).
     pub max_skip: u32,
     /// Matching: λ of the set score, per graph element, > 0 and <= 100. Default 0.2.
     pub lambda: f64,
@@ -383,6 +383,7 @@ impl gisd_params {
                 normal_k: self.normal_k as usize,
                 auto_scale_factor: self.auto_scale_factor,
                 crease_angle_degrees: self.crease_angle_degrees,
+                ..SamplingOptions::default()
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,

@@ -1,6 +1,6 @@
 //! Randomized graph matching: discrete symmetries between feature subgraphs (paper §5).
 //!
-//! **Inner loop** (one *trial*, [`grow`]): a random directed start edge (a random edge, a
+//! **Inner loop** (one *trial*, `grow.rs`): a random directed start edge (a random edge, a
 //! random direction) is compared with every other directed edge of the same scale, each
 //! with the mirrored bit off and on (the start edge itself only reversed or mirrored); every
 //! comparison scoring at least `min_edge_score` starts an instance. The start instance then
@@ -11,9 +11,11 @@
 //! candidates are re-evaluated, now including the out-edges of the newly added vertex; when
 //! none matches any more, the out-edges of the start edge's other end join the candidates,
 //! and growing stops when nothing matches at all. Instances with fewer than `k_min` vertex
-//! correspondences are dropped, so are instances covering mostly the same vertices as a
-//! larger one (two hypotheses about one subgraph); elements of the start instance no
-//! remaining instance matched are dropped from it.
+//! correspondences are dropped; the others are taken largest first, each vertex-disjoint
+//! from those taken before (an overlapping one is another hypothesis about a subgraph
+//! already explained). An instance may overlap the start instance, as a self-symmetry, but
+//! not as a map fixing more than half of its vertices. Elements of the start instance that
+//! no remaining instance matched are dropped from it.
 //!
 //! **Feature skipping** (topological noise): a candidate, on the start instance's side as on
 //! the matched side, is not only a single edge but also the *chain* continuing it over up to
@@ -22,7 +24,7 @@
 //! instance; its length is the sum, its curvature the length-weighted mean of its edges'.
 //! Among equally good matches the shorter chain wins.
 //!
-//! **Edge score** P(e, e′) ([`score`]): a product of five criteria, each a Gaussian
+//! **Edge score** P(e, e′) (`score.rs`): a product of five criteria, each a Gaussian
 //! `exp(−½(Δ/σ)²)` normalised to [0, 1] and each switchable:
 //! - *structure*: the newly matched vertices have the same degree, and every edge between the
 //!   new vertex and a vertex already in the instance exists in both instances (subgraph
@@ -102,19 +104,20 @@ pub enum SetScore {
 pub struct MatchingOptions {
     /// Compare edge lengths. Default true.
     pub match_lengths: bool,
-    /// σ of the edge-length criterion, in ε, > 0. Default 3.
+    /// σ of the edge-length criterion, in ε, > 0. Default 2 (strict: relief-general's
+    /// leaves, warped by 0.78–1.25, are not grouped; the rigid and bent ones are).
     pub sigma_length: f64,
     /// Compare geodesic distances to the vertices already matched. Default true.
     pub match_geodesics: bool,
     /// σ of the geodesic-distance criterion (root-mean-square difference), in ε, > 0.
-    /// Default 4.
+    /// Default 3 (chosen with `sigma_length` on the relief scenes).
     pub sigma_geodesic: f64,
     /// Geodesic distances are computed up to (and cut off at) this radius, in ε, > 0.
     /// Default 100.
     pub geodesic_radius: f64,
     /// Compare the angles between outgoing and incoming tangents. Default true.
     pub match_angles: bool,
-    /// σ of the angle criterion, in degrees, > 0. Default 15.
+    /// σ of the angle criterion, in degrees, > 0. Default 20.
     pub sigma_angle_degrees: f64,
     /// How curvatures are compared. Default `Value`.
     pub curvature: CurvatureCriterion,
@@ -148,10 +151,10 @@ impl Default for MatchingOptions {
             match_lengths: true,
             sigma_length: 2.0,
             match_geodesics: true,
-            sigma_geodesic: 2.0,
+            sigma_geodesic: 3.0,
             geodesic_radius: 100.0,
             match_angles: true,
-            sigma_angle_degrees: 15.0,
+            sigma_angle_degrees: 20.0,
             curvature: CurvatureCriterion::Value,
             sigma_curvature: 0.02,
             match_structure: true,
@@ -314,6 +317,8 @@ pub fn detect(
                     best = Some(f);
                 }
             }
+            // The fraction of edges removed so far, plus this round's trials counted as if
+            // the round removed half of the rest (the number of rounds is not known ahead).
             let within = end as f64 / opts.trials as f64;
             progress.report(0.2 + 0.8 * (done + (1.0 - done) * within * 0.5))?;
         }

@@ -26,10 +26,15 @@
 //!
 //! **Automatic scale** ([`auto_scale`]): ε = `auto_scale_factor` × the input's typical
 //! spacing, where the typical spacing is the median edge length of a mesh (over at most
-//! 20 000 evenly strided triangles, zero-length edges ignored) or the median
-//! nearest-neighbour distance of a point cloud (over at most 20 000 evenly strided points,
-//! duplicates ignored). With the defaults (factor 2, mesh spacing 0.5) a mesh is sampled at
-//! about its own vertex spacing.
+//! 20 000 evenly strided triangles, zero-length edges ignored) or, for a point cloud, its
+//! density spacing 1/√(points per area): the median over at most 20 000 evenly strided
+//! points of `r₈·√(π/8)`, `r₈` the distance to the 8th nearest other point (duplicates
+//! ignored), since 8 points of a uniform density ρ fill a disc of radius √(8/(πρ)). The
+//! nearest-neighbour distance would not do: on a random (not blue-noise) cloud its median
+//! is only 0.47/√ρ, and an ε from it leaves about a sixth of the points with fewer than 8
+//! neighbours in their MLS support (5000 random points on a sphere: 741 fell back to zero
+//! curvature). With the defaults (factor 2, mesh spacing 0.5) a mesh is sampled at about
+//! its own vertex spacing.
 
 mod geodesic;
 mod grid;
@@ -46,7 +51,7 @@ pub use topology::TopologyGraph;
 
 use nalgebra::{Point3, Vector3};
 
-use crate::error::{ensure_arg, Result};
+use crate::error::{ensure_arg, Error, Result};
 use crate::progress::{par_map, Progress};
 use crate::spatial::{morton_order, PointIndex};
 
@@ -70,6 +75,12 @@ pub struct SamplingOptions {
     /// than this is a crease corner and not rounded by the Phong placement, in degrees, in
     /// [0, 90). Default 30.
     pub crease_angle_degrees: f64,
+    /// Resource limit: the most samples the stage may produce, in 4..=`u32::MAX − 1`;
+    /// checked before the samples are allocated (meshes: against the expected Poisson-disk
+    /// count plus 10 %; point clouds: against the points left after resampling), exceeding it fails
+    /// with `OutOfMemory`. About 0.5 kB of memory per sample through the feature stage.
+    /// Default 20 000 000.
+    pub max_samples: usize,
 }
 
 impl Default for SamplingOptions {
@@ -82,6 +93,7 @@ impl Default for SamplingOptions {
             normal_k: 12,
             auto_scale_factor: 2.0,
             crease_angle_degrees: 30.0,
+            max_samples: 20_000_000,
         }
     }
 }
@@ -110,6 +122,13 @@ impl SamplingOptions {
         })?;
         ensure_arg((3..=64).contains(&self.normal_k), || {
             format!("sampling.normal_k must be in 3..=64, got {}", self.normal_k)
+        })?;
+        let limit = u32::MAX as usize - 1;
+        ensure_arg((4..=limit).contains(&self.max_samples), || {
+            format!(
+                "sampling.max_samples must be in 4..={limit}, got {}",
+                self.max_samples
+            )
         })
     }
 }
@@ -146,12 +165,16 @@ impl SampledSurface {
     }
 }
 
+/// The point-cloud spacing of [`auto_scale`] comes from the distance to this many nearest
+/// other points.
+const DENSITY_NEIGHBOURS: usize = 8;
+
 /// Largest number of triangles or points [`auto_scale`] looks at.
 const AUTO_SCALE_SUBSAMPLE: usize = 20_000;
 
 /// ε chosen automatically: `opts.auto_scale_factor` × the input's typical spacing (median
-/// edge length of a mesh, median nearest-neighbour distance of a point cloud; see the module
-/// docs). Returns 0 when every measured spacing is zero.
+/// edge length of a mesh, density spacing of a point cloud; see the module docs). Returns 0
+/// when every measured spacing is zero.
 pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
     let stride = |n: usize| n.div_ceil(AUTO_SCALE_SUBSAMPLE).max(1);
     let mut spacings: Vec<f64> = if input.is_mesh() {
@@ -174,10 +197,12 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
             .step_by(stride(pts.len()))
             .filter_map(|p| {
                 index
-                    .nearest_k(p, 8)
+                    .nearest_k(p, DENSITY_NEIGHBOURS + 8)
                     .into_iter()
                     .map(|nb| nb.distance)
-                    .find(|&d| d > 0.0)
+                    .filter(|&d| d > 0.0)
+                    .nth(DENSITY_NEIGHBOURS - 1)
+                    .map(|r| r * (std::f64::consts::PI / DENSITY_NEIGHBOURS as f64).sqrt())
             })
             .collect()
     };
@@ -190,6 +215,17 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
     opts.auto_scale_factor * *median
 }
 
+/// `OutOfMemory` when `count` samples exceed the `max_samples` limit.
+pub(crate) fn check_sample_limit(count: f64, max_samples: usize) -> Result<()> {
+    if count <= max_samples as f64 {
+        return Ok(());
+    }
+    Err(Error::OutOfMemory(format!(
+        "sampling at this scale would give about {count:.3e} samples, more than \
+         sampling.max_samples = {max_samples}; increase the scale or raise max_samples"
+    )))
+}
+
 /// Samples `input` at scale `scale` (ε, model units, > 0) with random seed `seed` (meshes
 /// only; point clouds are processed deterministically). Reports `progress` for
 /// `Stage::Samples`, ending with 1.0.
@@ -199,9 +235,10 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
 /// `r = max(mesh_spacing, min_spacing)·ε` (within a few percent); a point cloud gives at
 /// most its point count.
 ///
-/// Errors: `InvalidArgument` for bad options or scale, a scale so small that the mesh
-/// would need more than 10⁹ samples, or so large that fewer than 4 samples remain;
-/// `Cancelled` when the progress callback asks to stop.
+/// Errors: `InvalidArgument` for bad options or scale, a scale so large that fewer than 4
+/// samples remain, or so small that the sampling grid would exceed about 2·10⁶ cells per
+/// axis; `OutOfMemory` when more than `opts.max_samples` samples would result (checked
+/// before they are allocated); `Cancelled` when the progress callback asks to stop.
 pub fn sample(
     input: &SurfaceInput,
     scale: f64,
@@ -219,6 +256,7 @@ pub fn sample(
             input,
             radius,
             opts.crease_angle_degrees,
+            opts.max_samples,
             seed,
             &mut progress.sub(0.0, 0.6),
         )?;
@@ -226,6 +264,7 @@ pub fn sample(
     } else {
         let spacing = opts.min_spacing * scale;
         let kept = resample::thin(&input.positions, spacing, &mut progress.sub(0.0, 0.2))?;
+        check_sample_limit(kept.len() as f64, opts.max_samples)?;
         let positions = kept.iter().map(|&i| input.positions[i as usize]).collect();
         let normals = input
             .normals
