@@ -516,36 +516,42 @@ fn c_api_detects_and_deforms_the_relief_leaves() {
             gisd_analysis_run(a, gisd_stage::Symmetries as i32, None, null_mut()),
             gisd_status::Ok
         );
-        assert!(gisd_analysis_symmetry_count(a) >= 1);
-        let n = gisd_analysis_instance_count(a, 0);
+        let sets = gisd_analysis_symmetry_count(a);
+        assert!(sets >= 1);
         let mut report = SymmetryReport::empty(scene.positions.len(), "mesh");
-        let mut instances = Vec::new();
-        for k in 0..n {
-            let (mut ptr, mut count) = (null(), 0usize);
+        for set in 0..sets {
+            let mut instances = Vec::new();
+            for k in 0..gisd_analysis_instance_count(a, set) {
+                let (mut ptr, mut count) = (null(), 0usize);
+                assert_eq!(
+                    gisd_analysis_instance_vertices(a, set, k, &mut ptr, &mut count),
+                    gisd_status::Ok
+                );
+                let (mut mirrored, mut residual) = (0u32, 0.0f64);
+                assert_eq!(
+                    gisd_analysis_instance(a, set, k, &mut mirrored, &mut residual),
+                    gisd_status::Ok
+                );
+                instances.push(Instance {
+                    vertices: std::slice::from_raw_parts(ptr, count).to_vec(),
+                    mirrored: mirrored == 1,
+                    residual,
+                });
+            }
+            let mut score = 0.0;
             assert_eq!(
-                gisd_analysis_instance_vertices(a, 0, k, &mut ptr, &mut count),
+                gisd_analysis_symmetry_score(a, set, &mut score),
                 gisd_status::Ok
             );
-            let (mut mirrored, mut residual) = (0u32, 0.0f64);
-            assert_eq!(
-                gisd_analysis_instance(a, 0, k, &mut mirrored, &mut residual),
-                gisd_status::Ok
-            );
-            instances.push(Instance {
-                vertices: std::slice::from_raw_parts(ptr, count).to_vec(),
-                mirrored: mirrored == 1,
-                residual,
-            });
+            report.symmetries.push(SymmetrySet { score, instances });
         }
-        report.symmetries.push(SymmetrySet {
-            score: 1.0,
-            instances: instances.clone(),
-        });
         let eval = evaluate(&scene.ground_truth, &report);
         eprintln!("{eval}");
         // Issue 7's targets for relief-rigid.
         assert!(eval.groups[0].recall >= 0.95, "{eval}");
         assert!(eval.groups[0].precision >= 0.9, "{eval}");
+        let chosen = eval.groups[0].chosen_set.unwrap();
+        let instances = &report.symmetries[chosen].instances;
 
         // f_k maps the start instance's vertices onto instance k: RMS point-to-plane
         // distance to instance k's nearest vertex within 0.5% of the diagonal (issue 7),

@@ -17,7 +17,9 @@
 //!    surface, or normals more than `max_normal_angle_degrees` apart). The front stops at
 //!    `u` only when at least `collision_fraction` of the instances (at least one) are
 //!    affected; otherwise `u` is accepted, each unaffected instance claims its `t_k`, and the
-//!    front moves on. Only samples within `tight_margin`·ε of a matched feature (or of a
+//!    front moves on. An instance whose images mostly land on those of an earlier one (a
+//!    duplicate hypothesis of the discrete match) is dropped first, or every front would
+//!    collide at once. Only samples within `tight_margin`·ε of a matched feature (or of a
 //!    given detail point: any feature line) are grown into; afterwards the unclaimed pockets the grown region encloses (those not reaching
 //!    the domain's border) are accepted under the same test (see the tight-instance note in
 //!    the module docs of [`crate::deform`]).
@@ -348,12 +350,11 @@ fn grow(
     opts: &DeformOptions,
 ) -> Grown {
     let k_count = deformations.len();
-    let need = ((opts.collision_fraction * k_count as f64).ceil() as usize).max(1);
     let mut local = vec![NONE; surface.len()];
     for (i, &s) in domain.iter().enumerate() {
         local[s as usize] = i as u32;
     }
-    let images = images(surface, target, domain, deformations, opts);
+    let mut images = images(surface, target, domain, deformations, opts);
     // Samples within the tight margin of a matched feature, by domain index.
     let near = opts.tight_margin * surface.scale;
     let core: Vec<bool> = domain
@@ -364,6 +365,8 @@ fn grow(
                 .is_some_and(|nb| nb.distance <= near)
         })
         .collect();
+    let active = drop_duplicates(&mut images, &core, domain, k_count);
+    let need = ((opts.collision_fraction * active as f64).ceil() as usize).max(1);
     let mut owner = vec![NONE; surface.len()];
     let mut state = vec![State::Open; domain.len()];
     let mut pairs: Vec<Vec<(u32, u32, f64)>> = vec![Vec::new(); k_count];
@@ -377,6 +380,7 @@ fn grow(
             .enumerate()
             .filter(|(k, im)| match im {
                 None => true,
+                Some((DROPPED, _)) => false,
                 Some((t, _)) => owner[*t as usize] != NONE && owner[*t as usize] != *k as u32,
             })
             .count();
@@ -384,7 +388,7 @@ fn grow(
             return false;
         }
         for (k, im) in image.iter().enumerate() {
-            if let Some((t, r)) = *im {
+            if let Some((t, r)) = im.filter(|&(t, _)| t != DROPPED) {
                 let o = &mut owner[t as usize];
                 if *o == NONE || *o == k as u32 {
                     *o = k as u32;
@@ -469,6 +473,52 @@ fn grow(
         pairs,
         touched_border,
     }
+}
+
+/// Marks a dropped instance in the image table: it neither claims samples nor counts as
+/// affected.
+const DROPPED: u32 = NONE - 1;
+
+/// Duplicate hypotheses (two instances of the discrete match on one motif, or one on the
+/// start instance itself) make every front collide at once. An instance whose images of the
+/// core samples land, for more than half of them, on the images of an earlier instance
+/// (the start instance first) is dropped: its entries become the [`DROPPED`] marker.
+/// Returns the number of instances left.
+fn drop_duplicates(
+    images: &mut [Option<(u32, f64)>],
+    core: &[bool],
+    domain: &[u32],
+    k_count: usize,
+) -> usize {
+    let cover = |images: &[Option<(u32, f64)>], k: usize| -> Vec<u32> {
+        let mut c: Vec<u32> = (0..domain.len())
+            .filter(|&i| core[i])
+            .filter_map(|i| images[i * k_count + k].map(|(t, _)| t))
+            .filter(|&t| t != DROPPED)
+            .collect();
+        c.sort_unstable();
+        c.dedup();
+        c
+    };
+    let mut kept: Vec<Vec<u32>> = vec![cover(images, 0)];
+    for k in 1..k_count {
+        let mine = cover(images, k);
+        let duplicate = kept.iter().any(|other| {
+            let shared = mine
+                .iter()
+                .filter(|t| other.binary_search(t).is_ok())
+                .count();
+            2 * shared > mine.len()
+        });
+        if duplicate {
+            for i in 0..domain.len() {
+                images[i * k_count + k] = Some((DROPPED, 0.0));
+            }
+        } else {
+            kept.push(mine);
+        }
+    }
+    kept.len()
 }
 
 /// Per domain sample and instance (row-major, instance fastest): the snapped image and its
@@ -578,7 +628,7 @@ fn finish(
     let mut k = 0;
     instances.retain(|inst| {
         k += 1;
-        k == 1 || inst.samples.len() as f64 >= min
+        k == 1 || (!inst.samples.is_empty() && inst.samples.len() as f64 >= min)
     });
     DenseSymmetry {
         urshape: instances[0].samples.clone(),
