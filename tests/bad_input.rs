@@ -694,10 +694,126 @@ fn check_stage(name: &str, a: *const gisd_analysis, stage: Stage, vertices: usiz
                     }
                 }
             }
-            Stage::Symmetries => {
-                panic!("{stage:?} is implemented now: add its checks to check_stage")
-            }
+            Stage::Symmetries => check_symmetries(name, a, vertices),
         }
+    }
+}
+
+/// The dense symmetries pass their sanity checks: counts consistent, each instance's
+/// vertices ascending, in range and disjoint from the other instances of its symmetry,
+/// scores and residuals finite, deformations finite on samples and far away; indices out of
+/// range and NULL out-pointers are rejected. Panics with `name` otherwise.
+///
+/// # Safety
+/// `a` must be a live analysis that has run `Stage::Symmetries`.
+unsafe fn check_symmetries(name: &str, a: *const gisd_analysis, vertices: usize) {
+    use gisd_status::{InvalidArgument, Ok};
+    // SAFETY: forwarded contract; every array holds the counts passed or returned.
+    unsafe {
+        let (mut xyz, mut normals, mut samples) = (null(), null(), 0);
+        assert_eq!(
+            gisd_analysis_samples(a, &mut xyz, &mut normals, &mut samples),
+            Ok
+        );
+        let xyz = slice(xyz, 3 * samples);
+        // Three samples and one point far outside the model (where the deformation
+        // continues constantly).
+        let probe: Vec<f64> = [0, samples / 2, samples - 1]
+            .iter()
+            .flat_map(|&i| xyz[3 * i..3 * i + 3].to_vec())
+            .chain([1e3, -1e3, 1e3])
+            .collect();
+        let points = probe.len() / 3;
+        let symmetries = gisd_analysis_symmetry_count(a);
+        for sym in 0..symmetries {
+            let mut score = f64::NAN;
+            assert_eq!(gisd_analysis_symmetry_score(a, sym, &mut score), Ok);
+            assert!(score.is_finite() && score > 0.0, "{name}: score {score}");
+            let instances = gisd_analysis_instance_count(a, sym);
+            assert!(instances >= 2, "{name}: {instances} instances");
+            let mut owner = vec![usize::MAX; vertices];
+            for i in 0..instances {
+                let (mut mirrored, mut residual) = (7, f64::NAN);
+                assert_eq!(
+                    gisd_analysis_instance(a, sym, i, &mut mirrored, &mut residual),
+                    Ok
+                );
+                assert!(mirrored <= 1, "{name}: mirrored {mirrored}");
+                assert!(
+                    residual.is_finite() && residual >= 0.0 && (i > 0 || residual == 0.0),
+                    "{name}: instance {i} residual {residual}"
+                );
+                let (mut indices, mut count) = (null(), 0);
+                assert_eq!(
+                    gisd_analysis_instance_vertices(a, sym, i, &mut indices, &mut count),
+                    Ok
+                );
+                let indices = slice(indices, count);
+                assert!(!indices.is_empty(), "{name}: empty instance {i}");
+                assert!(
+                    indices.windows(2).all(|w| w[0] < w[1]),
+                    "{name}: instance {i} not ascending"
+                );
+                for &v in indices {
+                    let v = v as usize;
+                    assert!(v < vertices, "{name}: vertex {v} of {vertices}");
+                    assert_eq!(owner[v], usize::MAX, "{name}: vertex {v} in two instances");
+                    owner[v] = i;
+                }
+                let mut out = vec![f64::NAN; probe.len()];
+                assert_eq!(
+                    gisd_analysis_instance_deform(
+                        a,
+                        sym,
+                        i,
+                        probe.as_ptr(),
+                        points,
+                        out.as_mut_ptr()
+                    ),
+                    Ok
+                );
+                assert!(finite(&out), "{name}: deformation {out:?}");
+                if i == 0 {
+                    assert_eq!(out, probe, "{name}: instance 0 is the identity");
+                }
+                // In place gives the same values.
+                let mut in_place = probe.clone();
+                let p = in_place.as_mut_ptr();
+                assert_eq!(gisd_analysis_instance_deform(a, sym, i, p, points, p), Ok);
+                assert_eq!(in_place, out, "{name}: in place");
+            }
+            let (mut mirrored, mut residual) = (0, 0.0);
+            assert_eq!(
+                gisd_analysis_instance(a, sym, instances, &mut mirrored, &mut residual),
+                InvalidArgument,
+                "{name}: instance out of range"
+            );
+        }
+        // Out of range symmetries; NULL out-pointers (for symmetry 0, which may also be out of
+        // range: either way the status is INVALID_ARGUMENT).
+        let n = symmetries;
+        let (mut score, mut mirrored, mut residual) = (0.0, 0, 0.0);
+        let (mut indices, mut count) = (null(), 0);
+        let mut out = vec![0.0; probe.len()];
+        assert_eq!(gisd_analysis_instance_count(a, n), 0, "{name}");
+        let rejected = [
+            gisd_analysis_symmetry_score(a, n, &mut score),
+            gisd_analysis_instance(a, n, 0, &mut mirrored, &mut residual),
+            gisd_analysis_instance_vertices(a, n, 0, &mut indices, &mut count),
+            gisd_analysis_instance_deform(a, n, 0, probe.as_ptr(), points, out.as_mut_ptr()),
+            gisd_analysis_symmetry_score(a, 0, null_mut()),
+            gisd_analysis_instance(a, 0, 0, null_mut(), &mut residual),
+            gisd_analysis_instance(a, 0, 0, &mut mirrored, null_mut()),
+            gisd_analysis_instance_vertices(a, 0, 0, null_mut(), &mut count),
+            gisd_analysis_instance_vertices(a, 0, 0, &mut indices, null_mut()),
+            gisd_analysis_instance_deform(a, 0, 0, null(), points, out.as_mut_ptr()),
+            gisd_analysis_instance_deform(a, 0, 0, probe.as_ptr(), points, null_mut()),
+        ];
+        assert!(
+            rejected.iter().all(|&s| s == InvalidArgument),
+            "{name}: {rejected:?}"
+        );
+        assert!(indices.is_null() && count == 0, "{name}: outputs cleared");
     }
 }
 
@@ -820,9 +936,13 @@ fn cli_command(stage: Stage, dir: &Path) -> Vec<String> {
             "-o".into(),
             dir.join("m.json").display().to_string(),
         ],
-        Stage::Symmetries => {
-            panic!("{stage:?} is implemented now: add its subcommand to cli_command")
-        }
+        Stage::Symmetries => vec![
+            "detect".into(),
+            "-o".into(),
+            dir.join("s.json").display().to_string(),
+            "--ply".into(),
+            dir.join("s.ply").display().to_string(),
+        ],
     }
 }
 

@@ -206,7 +206,57 @@ fn results(a: *const gisd_analysis) -> Vec<Option<Vec<u64>>> {
                         }
                     }
                     Stage::Symmetries => {
-                        panic!("{stage:?} is implemented now: add its arrays to results()")
+                        let symmetries = gisd_analysis_symmetry_count(a);
+                        let mut score = 0.0;
+                        // Ready: symmetry 0 exists, or there is none (an index out of range,
+                        // not NOT_READY).
+                        let s = gisd_analysis_symmetry_score(a, 0, &mut score);
+                        if s == gisd_status::Ok
+                            || (symmetries == 0 && s == gisd_status::InvalidArgument)
+                        {
+                            // The deformations at a few points on and one far off the model.
+                            let probe = [
+                                0.5, 0.0, 0.0, -0.3, 0.5, 0.2, 0.1, -0.2, -0.5, 9.0, 9.0, 9.0,
+                            ];
+                            let mut moved = [0.0; 12];
+                            for sym in 0..symmetries {
+                                ok(gisd_analysis_symmetry_score(a, sym, &mut score));
+                                bits(&mut out, [score]);
+                                for i in 0..gisd_analysis_instance_count(a, sym) {
+                                    let (mut mirrored, mut residual) = (0, 0.0);
+                                    ok(gisd_analysis_instance(
+                                        a,
+                                        sym,
+                                        i,
+                                        &mut mirrored,
+                                        &mut residual,
+                                    ));
+                                    out.push(u64::from(mirrored));
+                                    bits(&mut out, [residual]);
+                                    let mut indices = null();
+                                    ok(gisd_analysis_instance_vertices(
+                                        a,
+                                        sym,
+                                        i,
+                                        &mut indices,
+                                        &mut count,
+                                    ));
+                                    out.extend(slice(indices, count).iter().map(|&v| u64::from(v)));
+                                    ok(gisd_analysis_instance_deform(
+                                        a,
+                                        sym,
+                                        i,
+                                        probe.as_ptr(),
+                                        probe.len() / 3,
+                                        moved.as_mut_ptr(),
+                                    ));
+                                    bits(&mut out, moved);
+                                }
+                            }
+                            gisd_status::Ok
+                        } else {
+                            s
+                        }
                     }
                 };
                 match status {
@@ -259,6 +309,11 @@ fn runs_are_bit_identical_across_runs_thread_counts_and_concurrent_analyses() {
     assert!(reference[..=Stage::Features as usize]
         .iter()
         .all(|r| r.as_ref().is_some_and(|v| !v.is_empty())));
+    // The dense stage grows a symmetry on the box (one of two instances at this ε), so the
+    // comparison covers instances and deformations, not an empty list.
+    assert!(reference[Stage::Symmetries as usize]
+        .as_ref()
+        .is_some_and(|v| !v.is_empty()));
     assert!(analyse(s, 1) == reference, "a second run differs");
     assert!(analyse(s, 2) == reference, "2 worker threads differ from 1");
     // Eight analyses at once on distinct handles (sharing the surface, read only), with
@@ -389,12 +444,28 @@ fn check_progress(reports: &[(gisd_stage, f64)], expected: &[gisd_stage]) {
 #[test]
 fn cancelling_mid_stage_is_clean_and_the_analysis_runs_again() {
     let s = rounded_box();
-    let reference = analyse(s, 0);
+    let a = new_analysis(s, 0);
+    let (status, uncancelled) = run_recorded(a, None);
+    assert_eq!(status, gisd_status::Ok, "{}", last_error());
+    let reference = results(a);
+    // SAFETY: a live analysis, freed once.
+    unsafe { gisd_analysis_free(a) };
     let all: Vec<gisd_stage> = stages().map(gisd_stage::from).collect();
     for (k, stage) in stages().enumerate() {
         let cancel_at = gisd_stage::from(stage);
+        // The middle one of the stage's reports strictly inside (0, 1): a stage's progress
+        // may jump (the Symmetries stage from its first pass to 1.0 when no second pass is
+        // needed), and cancelling at the final 1.0 is not mid-stage.
+        let inside: Vec<f64> = uncancelled
+            .reports
+            .iter()
+            .filter(|r| r.0 == cancel_at && r.1 > 0.0 && r.1 < 1.0)
+            .map(|r| r.1)
+            .collect();
+        assert!(!inside.is_empty(), "{stage:?} reports nothing mid-stage");
+        let fraction = inside[inside.len() / 2];
         let a = new_analysis(s, 0);
-        let (status, r) = run_recorded(a, Some((cancel_at, 0.5)));
+        let (status, r) = run_recorded(a, Some((cancel_at, fraction)));
         assert_eq!(
             status,
             gisd_status::Cancelled,
@@ -405,7 +476,7 @@ fn cancelling_mid_stage_is_clean_and_the_analysis_runs_again() {
         let &(last_stage, last_fraction) = r.reports.last().unwrap();
         assert_eq!(last_stage, cancel_at, "nothing reported after the cancel");
         assert!(
-            (0.5..=1.0).contains(&last_fraction),
+            (fraction..1.0).contains(&last_fraction),
             "{stage:?} cancelled at {last_fraction}"
         );
         // The stages before are kept, the cancelled one and later ones are not ready.
