@@ -912,6 +912,41 @@ fn every_case_through_the_c_api() {
     });
 }
 
+/// The table's surfaces grow no dense symmetry, so [`check_symmetries`] is also run where
+/// one is found: a rounded box at ε = 0.05 (its rounded edges are congruent crease lines).
+#[test]
+fn dense_symmetries_of_a_rounded_box_pass_their_checks() {
+    let m = surface_shapes::rounded_box(1.0, 0.06, 12);
+    let xyz = flat(&m.positions);
+    let triangles: Vec<u32> = m.triangles.into_iter().flatten().collect();
+    let mut params = default_params();
+    params.scale = 0.05;
+    let (mut s, mut a) = (null_mut(), null_mut());
+    // SAFETY: arrays of the stated lengths, valid params, writable out-pointers; each
+    // handle is freed once.
+    unsafe {
+        let ok = |status| assert_eq!(status, gisd_status::Ok, "{}", last_error());
+        ok(gisd_surface_from_mesh(
+            xyz.as_ptr(),
+            xyz.len() / 3,
+            triangles.as_ptr(),
+            triangles.len() / 3,
+            &mut s,
+        ));
+        ok(gisd_analysis_new(s, &params, &mut a));
+        gisd_surface_free(s);
+        ok(gisd_analysis_run(
+            a,
+            gisd_stage::from(Stage::Symmetries) as c_int,
+            None,
+            null_mut(),
+        ));
+        assert!(gisd_analysis_symmetry_count(a) >= 1, "no symmetry to check");
+        check_symmetries("rounded box", a, xyz.len() / 3);
+        gisd_analysis_free(a);
+    }
+}
+
 /// The CLI subcommand that runs every stage up to `stage` on a file and writes its result.
 fn cli_command(stage: Stage, dir: &Path) -> Vec<String> {
     match stage {
