@@ -1,7 +1,11 @@
 //! A small end-to-end analysis: up to 48 vertices (mesh or point cloud) from the bytes, a
 //! scale, seed and preset from the bytes too, run through every stage up to the last
-//! implemented one with one worker thread and at most 2 000 samples (so that one run takes
-//! milliseconds). Must succeed or fail with an error; every value it returns must be finite.
+//! implemented one with one worker thread, at most 2 000 samples and a capped dense stage
+//! (2 ICP iterations of at most 50 conjugate-gradient steps on a 4 ε grid, no domain growth:
+//! with 5, 200, 2 ε and one growth a 48-vertex input took 0.9 s in release and over 10 s in
+//! the instrumented build), so that one run takes at most ~100 ms in release. Must succeed
+//! or fail with an error; every value it returns must be finite, and every dense instance's
+//! vertices ascending and in range.
 #![no_main]
 
 use std::sync::Arc;
@@ -49,6 +53,10 @@ fuzz_target!(|data: &[u8]| {
     params.seed = seed;
     params.threads = 1;
     params.sampling.max_samples = 2_000;
+    params.deform.icp_iterations = 2;
+    params.deform.cg_max_iterations = 50;
+    params.deform.grid_spacing = 4.0;
+    params.deform.max_domain_growths = 0;
     let Ok(mut analysis) = Analysis::new(Arc::new(input), params) else {
         return;
     };
@@ -73,4 +81,19 @@ fuzz_target!(|data: &[u8]| {
         .edges
         .iter()
         .all(|e| e.length.is_finite() && e.curvature.is_finite()));
+    let vertices = analysis.input().vertex_count();
+    let finite = |p: &Point3<f64>| p.iter().all(|c| c.is_finite());
+    for symmetry in analysis.symmetries().unwrap() {
+        assert!(symmetry.score.is_finite() && symmetry.score > 0.0);
+        assert_eq!(symmetry.vertices.len(), symmetry.dense.instances.len());
+        for (instance, indices) in symmetry.dense.instances.iter().zip(&symmetry.vertices) {
+            assert!(instance.residual.is_finite() && instance.residual >= 0.0);
+            assert!(indices.windows(2).all(|w| w[0] < w[1]));
+            assert!(indices.iter().all(|&v| (v as usize) < vertices));
+            assert!(samples
+                .positions
+                .iter()
+                .all(|p| finite(&instance.deformation.evaluate(p))));
+        }
+    }
 });
