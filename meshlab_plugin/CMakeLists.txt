@@ -43,7 +43,7 @@ foreach(_config IN ITEMS RELEASE RELWITHDEBINFO MINSIZEREL)
 endforeach()
 
 add_library(filter_gisd MODULE filter_gisd.cpp filter_gisd.h gisd_mesh.cpp gisd_mesh.h
-  vertex_grid.cpp vertex_grid.h)
+  vertex_grid.cpp vertex_grid.h feature_style.h symmetry_style.h)
 set_target_properties(filter_gisd PROPERTIES
   AUTOMOC ON
   # MeshLab 2020.09 and vcglib are C++14 code with GNU extensions.

@@ -9,6 +9,7 @@
 
 #include "feature_style.h"
 #include "gisd_mesh.h"
+#include "symmetry_style.h"
 #include "vertex_grid.h"
 
 namespace {
@@ -52,6 +53,14 @@ void overrideField(const RichParameterList &parameters, const char *name, double
   if (value != 0.0f) field = value;
 }
 
+/// The crease threshold parameter of the feature-lines and symmetry filters.
+RichFloat creaseThreshold() {
+  return presetFloat("creaseThreshold", "Crease threshold",
+                     "Samples whose crease measure exceeds this are line candidates "
+                     "(dimensionless).",
+                     &gisd_params::crease_threshold);
+}
+
 /// Largest line half-width, in ε (wider bands select most of any model anyway).
 constexpr float maxLineWidth = 10.0f;
 
@@ -66,7 +75,7 @@ vcg::Color4b toColor(feature_style::Rgb c) { return vcg::Color4b(c.r, c.g, c.b, 
 }  // namespace
 
 FilterGisdPlugin::FilterGisdPlugin() {
-  typeList << FP_CURVATURE << FP_FEATURE_LINES;
+  typeList << FP_CURVATURE << FP_FEATURE_LINES << FP_DETECT_SYMMETRIES;
   for (FilterIDType id : types()) actionList << new QAction(filterName(id), this);
 }
 
@@ -78,6 +87,8 @@ QString FilterGisdPlugin::filterName(FilterIDType filter) const {
       return "gisd: principal curvature (MLS)";
     case FP_FEATURE_LINES:
       return "gisd: feature lines";
+    case FP_DETECT_SYMMETRIES:
+      return "gisd: detect symmetries";
   }
   return QString();
 }
@@ -105,6 +116,16 @@ QString FilterGisdPlugin::filterInfo(FilterIDType filter) const {
                  "mesh is coloured by its kind: crossing blue, dead end green, elliptic "
                  "peak orange, hyperbolic peak purple.") +
              reference.arg(gisd_version());
+    case FP_DETECT_SYMMETRIES:
+      return QString(
+                 "gisd's dense symmetry detection: the feature graph is matched against "
+                 "itself, and each set of matching parts grown into regions by deformable "
+                 "alignment. Every instance gets its own colour (grey: in no instance); the "
+                 "per-vertex float attributes gisd_symmetry and gisd_instance hold the "
+                 "vertex's set and instance (-1 for none; where sets overlap, the better "
+                 "one wins). The log lists each set's instances, score, mirrored instances "
+                 "and alignment residuals.") +
+             reference.arg(gisd_version());
   }
   return QString();
 }
@@ -115,6 +136,8 @@ FilterGisdPlugin::FilterClass FilterGisdPlugin::getClass(QAction *action) {
       return FilterClass(Normal | Quality | VertexColoring);
     case FP_FEATURE_LINES:
       return FilterClass(Selection | VertexColoring);
+    case FP_DETECT_SYMMETRIES:
+      return VertexColoring;
   }
   return Generic;
 }
@@ -131,6 +154,8 @@ int FilterGisdPlugin::postCondition(QAction *action) const {
       return MeshModel::MM_VERTQUALITY | MeshModel::MM_VERTCURVDIR | MeshModel::MM_VERTCOLOR;
     case FP_FEATURE_LINES:
       return MeshModel::MM_VERTFLAGSELECT | MeshModel::MM_VERTCOLOR;
+    case FP_DETECT_SYMMETRIES:
+      return MeshModel::MM_VERTCOLOR;
   }
   return MeshModel::MM_NONE;
 }
@@ -163,10 +188,7 @@ void FilterGisdPlugin::initParameterSet(QAction *action, MeshModel &,
                                    "ramp between the 5th and 95th percentiles)."));
       break;
     case FP_FEATURE_LINES:
-      parameters.addParam(presetFloat("creaseThreshold", "Crease threshold",
-                                      "Samples whose crease measure exceeds this are line "
-                                      "candidates (dimensionless).",
-                                      &gisd_params::crease_threshold));
+      parameters.addParam(creaseThreshold());
       parameters.addParam(presetFloat("creaseSeedFactor", "Crease seed factor",
                                       "Hysteresis: a line piece is kept only where a sample "
                                       "exceeds this multiple of the crease threshold, >= 1.",
@@ -179,6 +201,21 @@ void FilterGisdPlugin::initParameterSet(QAction *action, MeshModel &,
                                     "Vertices closer than this to a crease line are "
                                     "selected, in \xce\xb5; graph vertices are painted over "
                                     "twice this radius. In (0, 10]."));
+      break;
+    case FP_DETECT_SYMMETRIES:
+      parameters.addParam(creaseThreshold());
+      parameters.addParam(presetFloat("minEdgeScore", "Least match score",
+                                      "Matching: feature-edge matches scoring below this are "
+                                      "ignored, in [0, 1].",
+                                      &gisd_params::min_edge_score));
+      parameters.addParam(presetFloat("residualThreshold", "Residual threshold (\xce\xb5)",
+                                      "Region growing: a point-to-plane distance above this "
+                                      "is a mismatch, in \xce\xb5.",
+                                      &gisd_params::residual_threshold));
+      parameters.addParam(presetFloat("minInstanceFraction", "Least instance size",
+                                      "Instances smaller than this fraction of the urshape "
+                                      "are dropped, in (0, 1].",
+                                      &gisd_params::min_instance_fraction));
       break;
   }
 }
@@ -198,6 +235,9 @@ bool FilterGisdPlugin::applyFilter(QAction *action, MeshDocument &md,
           break;
         case FP_FEATURE_LINES:
           ok = applyFeatureLines(*m, parameters, cb);
+          break;
+        case FP_DETECT_SYMMETRIES:
+          ok = applySymmetries(*m, parameters, cb);
           break;
       }
     }
@@ -363,6 +403,86 @@ bool FilterGisdPlugin::applyFeatureLines(MeshModel &m, const RichParameterList &
       "selected",
       counts[GISD_FEATURE_KIND_CROSSING], counts[GISD_FEATURE_KIND_DEAD_END],
       counts[GISD_FEATURE_KIND_PEAK], edgeCount, selected);
+  return true;
+}
+
+bool FilterGisdPlugin::applySymmetries(MeshModel &m, const RichParameterList &parameters,
+                                       vcg::CallBackPos *cb) {
+  gisd_params params;
+  if (!gisdParams(parameters, params)) return false;
+  overrideField(parameters, "creaseThreshold", params.crease_threshold);
+  overrideField(parameters, "minEdgeScore", params.min_edge_score);
+  overrideField(parameters, "residualThreshold", params.residual_threshold);
+  overrideField(parameters, "minInstanceFraction", params.min_instance_fraction);
+  // Float attributes: the only per-vertex kind MeshLab's PLY exporter can write.
+  using Handle = CMeshO::PerVertexAttributeHandle<float>;
+  for (const char *name : {symmetry_style::setAttribute, symmetry_style::instanceAttribute}) {
+    const Handle h = vcg::tri::Allocator<CMeshO>::FindPerVertexAttribute<float>(m.cm, name);
+    if (vcg::tri::HasPerVertexAttribute(m.cm, name) &&
+        !vcg::tri::Allocator<CMeshO>::IsValidHandle<float>(m.cm, h)) {
+      errorMessage =
+          QString("gisd: the mesh has a per-vertex attribute %1 that is not a float").arg(name);
+      return false;
+    }
+  }
+  GisdMeshAnalysis analysis;
+  if (!analysis.run(m.cm, params, GISD_STAGE_SYMMETRIES, cb, errorMessage)) return false;
+  const gisd_analysis *a = analysis.analysis();
+
+  // gisd's vertex g is MeshLab's vertex meshlabVertex[g].
+  std::vector<size_t> meshlabVertex;
+  meshlabVertex.reserve(size_t(m.cm.vn));
+  for (size_t i = 0; i < m.cm.vert.size(); ++i)
+    if (analysis.gisdVertex(i) != GisdMeshAnalysis::NO_VERTEX) meshlabVertex.push_back(i);
+
+  const auto attribute = [&m](const char *name) {
+    Handle h = vcg::tri::Allocator<CMeshO>::GetPerVertexAttribute<float>(m.cm, name);
+    for (CVertexO &v : m.cm.vert) h[v] = -1.0f;
+    return h;
+  };
+  Handle setId = attribute(symmetry_style::setAttribute);
+  Handle instanceId = attribute(symmetry_style::instanceAttribute);
+  m.updateDataMask(MeshModel::MM_VERTCOLOR);
+  vcg::tri::UpdateColor<CMeshO>::PerVertexConstant(m.cm, toColor(symmetry_style::background));
+
+  const size_t symmetryCount = gisd_analysis_symmetry_count(a);
+  uint32_t label = 0;
+  for (size_t s = 0; s < symmetryCount; ++s) {
+    double score = 0.0;
+    gisd_status status = gisd_analysis_symmetry_score(a, s, &score);
+    const size_t instanceCount = gisd_analysis_instance_count(a, s);
+    QString mirrored, residuals;
+    size_t painted = 0;
+    for (size_t i = 0; i < instanceCount && status == GISD_STATUS_OK; ++i, ++label) {
+      uint32_t isMirrored = 0;
+      double residual = 0.0;
+      const uint32_t *vertices = nullptr;
+      size_t count = 0;
+      status = gisd_analysis_instance(a, s, i, &isMirrored, &residual);
+      if (status == GISD_STATUS_OK)
+        status = gisd_analysis_instance_vertices(a, s, i, &vertices, &count);
+      mirrored += isMirrored ? '1' : '0';
+      residuals += QString(i ? " / %1" : "%1").arg(residual, 0, 'g', 3);
+      const vcg::Color4b color = toColor(symmetry_style::labelColor(label));
+      for (size_t k = 0; k < count; ++k) {
+        CVertexO &v = m.cm.vert[meshlabVertex[vertices[k]]];
+        if (setId[v] >= 0.0f) continue;
+        setId[v] = float(s);
+        instanceId[v] = float(i);
+        v.C() = color;
+        ++painted;
+      }
+    }
+    if (status != GISD_STATUS_OK) {
+      errorMessage = GisdMeshAnalysis::lastError(status);
+      return false;
+    }
+    Log("gisd: symmetry %zu: %zu instances, score %.4g, mirrored %s, residuals %s (model "
+        "units), %zu vertices coloured",
+        s, instanceCount, score, qUtf8Printable(mirrored), qUtf8Printable(residuals), painted);
+  }
+  logAnalysis(analysis, GISD_STAGE_SYMMETRIES);
+  Log("gisd: %zu symmetries, %u instances", symmetryCount, label);
   return true;
 }
 

@@ -1,5 +1,5 @@
-// gisd's MeshLab filters (MeshLab 2020.09, MeshFilterInterface): MLS principal curvature and
-// feature lines, computed by gisd's C API on the current mesh.
+// gisd's MeshLab filters (MeshLab 2020.09, MeshFilterInterface): MLS principal curvature,
+// feature lines and dense symmetries, computed by gisd's C API on the current mesh.
 #ifndef GISD_MESHLAB_FILTER_GISD_H
 #define GISD_MESHLAB_FILTER_GISD_H
 
@@ -18,7 +18,7 @@ class FilterGisdPlugin : public QObject, public MeshFilterInterface {
 
  public:
   /// The filters, in menu order.
-  enum FilterId { FP_CURVATURE, FP_FEATURE_LINES };
+  enum FilterId { FP_CURVATURE, FP_FEATURE_LINES, FP_DETECT_SYMMETRIES };
 
   FilterGisdPlugin();
 
@@ -39,6 +39,7 @@ class FilterGisdPlugin : public QObject, public MeshFilterInterface {
   bool gisdParams(const RichParameterList &parameters, gisd_params &out);
   bool applyCurvature(MeshModel &m, const RichParameterList &parameters, vcg::CallBackPos *cb);
   bool applyFeatureLines(MeshModel &m, const RichParameterList &parameters, vcg::CallBackPos *cb);
+  bool applySymmetries(MeshModel &m, const RichParameterList &parameters, vcg::CallBackPos *cb);
   /// Logs ε, the sample count and each stage's time of a finished analysis.
   void logAnalysis(const GisdMeshAnalysis &analysis, gisd_stage until);
 };

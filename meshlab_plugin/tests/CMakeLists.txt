@@ -26,7 +26,14 @@ add_test(NAME meshlab_scene
 add_test(NAME meshlab_scene_points
   COMMAND "${GISD_RUST_LIBRARY_DIR}/gisd" --quiet scene relief-rigid-points
           -o "${_scene_points}" --gt "${_out}/relief-rigid-points.gt.json")
-set_tests_properties(meshlab_scene meshlab_scene_points PROPERTIES FIXTURES_SETUP meshlab_scene)
+# The symmetry test's scene: 100 000 vertices, three rigid leaves on a relief.
+set(_scene_large "${_out}/relief-rigid-100k.ply")
+set(_scene_large_truth "${_out}/relief-rigid-100k.gt.json")
+add_test(NAME meshlab_scene_large
+  COMMAND "${GISD_RUST_LIBRARY_DIR}/gisd" --quiet scene relief-rigid --vertices 100000
+          -o "${_scene_large}" --gt "${_scene_large_truth}")
+set_tests_properties(meshlab_scene meshlab_scene_points meshlab_scene_large
+  PROPERTIES FIXTURES_SETUP meshlab_scene)
 
 # name, input, script, fixtures, check arguments (after "gisd_meshlab_check MODE OUT.ply")
 function(gisd_meshlab_test name input script fixture)
@@ -58,6 +65,8 @@ gisd_meshlab_test(meshlab_features_scene "${_scene}" feature-lines-scene.mlx mes
   features --scale 0.004 --crease-seed-factor 2.5 --line-width 0.75)
 gisd_meshlab_test(meshlab_peaks_cgal "${_cgal_organic}" feature-peaks.mlx cgal_data
   features --preset intrinsic)
+gisd_meshlab_test(meshlab_symmetries_scene "${_scene_large}" detect-symmetries.mlx meshlab_scene
+  symmetries "${_scene_large_truth}" --scale 0.004)
 
 # gisd's errors end the filter cleanly with the message in MeshLab's log.
 add_test(NAME meshlab_gisd_error

@@ -4,13 +4,20 @@
 //
 //   gisd_meshlab_check curvature OUT.ply QUALITY [OPTIONS]   QUALITY: k1, k2, gaussian, crease
 //   gisd_meshlab_check features OUT.ply [OPTIONS]
+//   gisd_meshlab_check symmetries OUT.ply GT.json [OPTIONS]
 //   OPTIONS: --preset generalized|isometric|intrinsic  --scale E  --seed S  --line-width W
 //            --mls-support X  --crease-threshold X  --crease-seed-factor X
-//            --gaussian-threshold X   (the .mlx script's values; 0 or absent = the preset's)
+//            --gaussian-threshold X  --min-edge-score X  --residual-threshold X
+//            --min-instance-fraction X   (the .mlx script's values; 0 or absent = the preset's)
 //
 // curvature: every vertex quality must equal float(field) of gisd_analysis_vertex_curvature.
 // features: the selection flags and colours must be those the filter's rule gives, recomputed
 // here by brute force (every vertex against every polyline segment and graph vertex).
+// symmetries: the colours must be those of the C API's instances, the quality must hold the
+// attributes as the .mlx script copies them (q = gisd_symmetry * 1024 + gisd_instance), and
+// every instance must lie in one part of the scene (a ground-truth instance or a distractor
+// of GT.json, written by `gisd scene`), and the best set must reach every ground-truth
+// instance.
 // Exit status 0 when all agree, 1 on a mismatch, 2 on bad arguments or input.
 #include <gisd.h>
 
@@ -20,6 +27,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <memory>
 #include <sstream>
@@ -28,6 +36,7 @@
 #include <vector>
 
 #include "feature_style.h"
+#include "symmetry_style.h"
 
 namespace {
 
@@ -325,12 +334,141 @@ int checkFeatures(const PlyMesh &mesh, const Options &options) {
   return wrongSelection == 0 && wrongColor == 0 && painted > 0 ? 0 : 1;
 }
 
+/// The vertex lists under `key` in a `gisd scene` JSON file: every array of integer arrays
+/// following a "key" (the instances of each group, or the distractors).
+std::vector<std::vector<uint32_t>> readParts(const std::string &text, const std::string &key) {
+  std::vector<std::vector<uint32_t>> parts;
+  const std::string quoted = "\"" + key + "\"";
+  for (size_t at = text.find(quoted); at != std::string::npos; at = text.find(quoted, at)) {
+    at = text.find('[', at + quoted.size());
+    if (at == std::string::npos) throw std::runtime_error("no list after " + quoted);
+    int depth = 0;
+    std::string number;
+    for (; at < text.size(); ++at) {
+      const char c = text[at];
+      if (c >= '0' && c <= '9') {
+        number += c;
+        continue;
+      }
+      if (!number.empty()) {
+        if (depth != 2) throw std::runtime_error("a number outside a vertex list of " + quoted);
+        parts.back().push_back(uint32_t(std::stoul(number)));
+        number.clear();
+      }
+      if (c == '[' && ++depth == 2) parts.emplace_back();
+      if (c == '[' && depth > 2) throw std::runtime_error(quoted + " nested too deep");
+      if (c == ']' && --depth == 0) break;
+    }
+  }
+  return parts;
+}
+
+/// Least share of a found instance's vertices in one scene part (a ground-truth instance or
+/// a distractor): instances may reach tight_margin (2 ε) past a part's border onto the base.
+/// Measured: 100% for 16 of the 17 instances, 98% for the other.
+constexpr double minPurity = 0.8;
+
+int checkSymmetries(const PlyMesh &mesh, const std::string &gtPath, const Options &options) {
+  const Analysis analysis = analyse(mesh, options, GISD_STAGE_SYMMETRIES);
+  const gisd_analysis *a = analysis.get();
+  // The plugin's rule: the first set containing a vertex wins; instances are labelled
+  // through all sets in order.
+  constexpr int none = -1;
+  std::vector<int> setOf(mesh.vertexCount, none), instanceOf(mesh.vertexCount, none);
+  std::vector<symmetry_style::Rgb> color(mesh.vertexCount, symmetry_style::background);
+  const size_t symmetryCount = gisd_analysis_symmetry_count(a);
+  uint32_t label = 0;
+  for (size_t s = 0; s < symmetryCount; ++s) {
+    for (size_t i = 0; i < gisd_analysis_instance_count(a, s); ++i, ++label) {
+      const uint32_t *vertices = nullptr;
+      size_t count = 0;
+      check(gisd_analysis_instance_vertices(a, s, i, &vertices, &count), "instance vertices");
+      for (size_t k = 0; k < count; ++k) {
+        const uint32_t v = vertices[k];
+        if (setOf[v] != none) continue;
+        setOf[v] = int(s);
+        instanceOf[v] = int(i);
+        color[v] = symmetry_style::labelColor(label);
+      }
+    }
+  }
+
+  const auto &red = mesh.property("red"), &green = mesh.property("green"),
+             &blue = mesh.property("blue"), &quality = mesh.property("quality");
+  // The .mlx script's quality: exact in float for ids below 1024.
+  constexpr int idBase = 1024;
+  size_t wrongColor = 0, wrongAttribute = 0, labelled = 0;
+  // Found groups (set, instance) → their vertices, from the PLY.
+  std::map<std::pair<int, int>, std::vector<uint32_t>> groups;
+  for (size_t v = 0; v < mesh.vertexCount; ++v) {
+    const symmetry_style::Rgb c{uint8_t(red[v]), uint8_t(green[v]), uint8_t(blue[v])};
+    wrongColor += !(c == color[v]);
+    wrongAttribute += quality[v] != double(setOf[v] * idBase + instanceOf[v]);
+    if (setOf[v] == none) continue;
+    ++labelled;
+    groups[{setOf[v], instanceOf[v]}].push_back(uint32_t(v));
+  }
+  if (label >= uint32_t(idBase)) throw std::runtime_error("too many instances for the check");
+
+  std::ifstream in(gtPath);
+  if (!in) throw std::runtime_error("cannot open " + gtPath);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // Scene parts 0 .. truthCount - 1 are the ground-truth instances, then the distractors.
+  std::vector<std::vector<uint32_t>> parts = readParts(text, "instances");
+  const size_t truthCount = parts.size();
+  for (auto &distractor : readParts(text, "distractors")) parts.push_back(std::move(distractor));
+  if (truthCount < 2) throw std::runtime_error(gtPath + " has fewer than two instances");
+  std::vector<int> partOf(mesh.vertexCount, none);
+  for (size_t t = 0; t < parts.size(); ++t)
+    for (uint32_t v : parts[t]) {
+      if (v >= mesh.vertexCount) throw std::runtime_error("a ground-truth vertex out of range");
+      partOf[v] = int(t);
+    }
+
+  size_t impure = 0, inDistractors = 0;
+  std::map<int, std::vector<bool>> truthFoundBySet;  // set → ground-truth instances it hits
+  for (const auto &[id, vertices] : groups) {
+    std::map<int, size_t> counts;
+    for (uint32_t v : vertices) ++counts[partOf[v]];
+    int dominant = none;
+    size_t best = 0;
+    for (const auto &[t, n] : counts)
+      if (t != none && n > best) dominant = t, best = n;
+    const double purity = double(best) / double(vertices.size());
+    const bool distractor = dominant >= int(truthCount);
+    impure += purity < minPurity;
+    inDistractors += distractor;
+    std::vector<bool> &found = truthFoundBySet[id.first];
+    found.resize(truthCount, false);
+    if (dominant != none && !distractor && purity >= minPurity) found[size_t(dominant)] = true;
+    std::printf("symmetry %d instance %d: %zu vertices, %.1f%% in %s %d\n", id.first, id.second,
+                vertices.size(), 100.0 * purity,
+                distractor ? "distractor" : "ground-truth instance",
+                distractor ? dominant - int(truthCount) : dominant);
+  }
+  const std::vector<bool> &best = truthFoundBySet[0];
+  const size_t bestCovers = size_t(std::count(best.begin(), best.end(), true));
+  std::printf(
+      "symmetries: %zu sets, %u instances, %zu of %zu vertices labelled; %zu wrong colours, "
+      "%zu wrong attributes; %zu instances below %.0f%% in one scene part, %zu in "
+      "distractors; the best set has instances in %zu of the %zu ground-truth instances\n",
+      symmetryCount, label, labelled, mesh.vertexCount, wrongColor, wrongAttribute, impure,
+      100.0 * minPurity, inDistractors, bestCovers, truthCount);
+  // Several instances of one set may lie in one ground-truth instance (the leaves are
+  // mirror-symmetric themselves, and gisd finds their halves), so distinctness is not
+  // required; the best set must reach every ground-truth instance.
+  return wrongColor == 0 && wrongAttribute == 0 && impure == 0 && bestCovers == truthCount ? 0 : 1;
+}
+
 Options parseOptions(int argc, char **argv, int first) {
   const std::map<std::string, double gisd_params::*> overridable{
       {"--mls-support", &gisd_params::mls_support},
       {"--crease-threshold", &gisd_params::crease_threshold},
       {"--crease-seed-factor", &gisd_params::crease_seed_factor},
-      {"--gaussian-threshold", &gisd_params::gaussian_threshold}};
+      {"--gaussian-threshold", &gisd_params::gaussian_threshold},
+      {"--min-edge-score", &gisd_params::min_edge_score},
+      {"--residual-threshold", &gisd_params::residual_threshold},
+      {"--min-instance-fraction", &gisd_params::min_instance_fraction}};
   const auto asFloat = [](const std::string &text) { return double(std::stof(text)); };
   Options options;
   for (int i = first; i < argc; i += 2) {
@@ -367,10 +505,13 @@ int main(int argc, char **argv) {
     if (mode == "curvature" && argc > 3)
       return checkCurvature(readPly(argv[2]), argv[3], parseOptions(argc, argv, 4));
     if (mode == "features") return checkFeatures(readPly(argv[2]), parseOptions(argc, argv, 3));
+    if (mode == "symmetries" && argc > 3)
+      return checkSymmetries(readPly(argv[2]), argv[3], parseOptions(argc, argv, 4));
     std::fprintf(stderr,
                  "usage: %s curvature OUT.ply k1|k2|gaussian|crease [OPTIONS]\n"
-                 "       %s features OUT.ply [OPTIONS]\n",
-                 argv[0], argv[0]);
+                 "       %s features OUT.ply [OPTIONS]\n"
+                 "       %s symmetries OUT.ply GT.json [OPTIONS]\n",
+                 argv[0], argv[0], argv[0]);
   } catch (const std::exception &e) {
     std::fprintf(stderr, "gisd_meshlab_check: %s\n", e.what());
   }
