@@ -282,27 +282,18 @@ GisdResult gisd_cloud_curvature(const std::vector<double> &xyz,
 }
 
 SamplePoints gisd_mesh_samples(const MeshArrays &mesh, double scale) {
-  gisd_surface *raw = nullptr;
-  require_ok(gisd_surface_from_mesh(mesh.xyz.data(), mesh.vertex_count(), mesh.triangles.data(),
-                                    mesh.triangle_count(), &raw),
-             "gisd_surface_from_mesh");
-  const SurfacePtr surface(raw);
-  gisd_params params{};
-  require_ok(gisd_params_default(GISD_PRESET_GENERALIZED, &params), "gisd_params_default");
+  gisd::Params params = gisd::default_params();
   params.scale = scale;
-  gisd_analysis *analysis_raw = nullptr;
-  require_ok(gisd_analysis_new(surface.get(), &params, &analysis_raw), "gisd_analysis_new");
-  const AnalysisPtr analysis(analysis_raw);
-  require_ok(gisd_analysis_run(analysis.get(), GISD_STAGE_SAMPLES, nullptr, nullptr),
-             "gisd_analysis_run");
-  const double *xyz = nullptr;
-  const double *normals = nullptr;
-  std::size_t count = 0;
-  require_ok(gisd_analysis_samples(analysis.get(), &xyz, &normals, &count), "gisd_analysis_samples");
+  gisd::Analysis analysis(gisd::Surface::from_mesh(mesh.xyz, mesh.triangles), params);
+  analysis.run(GISD_STAGE_SAMPLES);
+  const gisd::Points positions = analysis.sample_positions();
+  const gisd::Points normals = analysis.sample_normals();
   SamplePoints out;
-  out.xyz.assign(xyz, xyz + 3 * count);
-  for (std::size_t i = 0; i < count; ++i) {
-    out.normals.push_back({normals[3 * i], normals[3 * i + 1], normals[3 * i + 2]});
+  const gisd::Span<const double> flat = positions.flat();
+  out.xyz.assign(flat.begin(), flat.end());
+  for (std::size_t i = 0; i < normals.size(); ++i) {
+    const gisd::Vec3 n = normals[i];
+    out.normals.push_back({n[0], n[1], n[2]});
   }
   return out;
 }

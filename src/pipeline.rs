@@ -193,7 +193,19 @@ impl Analysis {
                 self.symmetries = Some(found);
             }
         }
-        progress.report(1.0)
+        // A cancel on the final report cancels the stage: nothing of it is kept.
+        progress.report(1.0).inspect_err(|_| self.discard(stage))
+    }
+
+    /// Drops the result of `stage` (and only that one).
+    fn discard(&mut self, stage: Stage) {
+        match stage {
+            Stage::Samples => self.samples = None,
+            Stage::Curvature => self.curvature = None,
+            Stage::Features => self.features = None,
+            Stage::Matching => self.matches = None,
+            Stage::Symmetries => self.symmetries = None,
+        }
     }
 
     /// The sampled surface, or `NotReady` before `Stage::Samples` has run.

@@ -532,3 +532,23 @@ fn progress_of_an_uncancelled_run_is_monotone_and_complete() {
         gisd_surface_free(s.0);
     }
 }
+
+/// A cancel on a stage's final progress report (fraction 1.0) cancels that stage: the run
+/// returns `Cancelled` and the stage counts as not run (regression: its result used to be
+/// kept without a timing).
+#[test]
+fn cancelling_on_the_final_report_keeps_nothing_of_the_stage() {
+    let m = surface_shapes::icosphere(1.0, 3);
+    let input = gisd::surface::SurfaceInput::from_mesh(m.positions, m.triangles).unwrap();
+    let mut analysis = gisd::Analysis::new(Arc::new(input), gisd::Params::default()).unwrap();
+    let mut cancel_at_end =
+        |stage: gisd::Stage, fraction: f64| !(stage == gisd::Stage::Curvature && fraction >= 1.0);
+    let result = analysis.run(gisd::Stage::Curvature, Some(&mut cancel_at_end));
+    assert!(matches!(result, Err(gisd::Error::Cancelled)), "{result:?}");
+    assert!(analysis.has_run(gisd::Stage::Samples));
+    assert!(!analysis.has_run(gisd::Stage::Curvature));
+    assert!(!analysis.timings().contains_key(&gisd::Stage::Curvature));
+    // Run again without cancelling: the stage completes.
+    analysis.run(gisd::Stage::Curvature, None).unwrap();
+    assert!(analysis.has_run(gisd::Stage::Curvature));
+}
