@@ -114,3 +114,34 @@ TEST(Wrapper, PolylinesJoinTheirEdgesVertices) {
   }
   EXPECT_EQ(points, analysis.feature_polylines().size());
 }
+
+TEST(Wrapper, SymmetryAccessorsReportTheirErrors) {
+  // A sphere has no crease lines, so the pipeline runs through quickly and finds nothing:
+  // every per-symmetry call is then out of range.
+  gisd::Analysis analysis(gisd::surface_from_openmesh(icosphere(2)));
+  const std::vector<double> origin = {0.0, 0.0, 0.0};
+  EXPECT_EQ(error_of([&] { analysis.symmetry_score(0); }).status(), GISD_STATUS_NOT_READY);
+  EXPECT_EQ(error_of([&] { analysis.instance(0, 0); }).status(), GISD_STATUS_NOT_READY);
+  EXPECT_EQ(error_of([&] { analysis.instance_deform(0, 0, origin); }).status(),
+            GISD_STATUS_NOT_READY);
+  EXPECT_EQ(error_of([&] { analysis.match_instance(0, 0); }).status(), GISD_STATUS_NOT_READY);
+
+  analysis.run(GISD_STAGE_SYMMETRIES);
+  EXPECT_EQ(analysis.match_set_count(), 0u);
+  EXPECT_EQ(analysis.symmetry_count(), 0u);
+  EXPECT_EQ(analysis.instance_count(0), 0u);
+  EXPECT_EQ(analysis.match_instance_count(0), 0u);
+  EXPECT_EQ(error_of([&] { analysis.symmetry_score(0); }).status(), GISD_STATUS_INVALID_ARGUMENT);
+  EXPECT_EQ(error_of([&] { analysis.instance(0, 0); }).status(), GISD_STATUS_INVALID_ARGUMENT);
+  EXPECT_EQ(error_of([&] { analysis.instance_vertices(0, 0); }).status(),
+            GISD_STATUS_INVALID_ARGUMENT);
+  EXPECT_EQ(error_of([&] { analysis.instance_deform(0, 0, origin); }).status(),
+            GISD_STATUS_INVALID_ARGUMENT);
+  EXPECT_EQ(error_of([&] { analysis.match_vertices(0, 0); }).status(),
+            GISD_STATUS_INVALID_ARGUMENT);
+  EXPECT_EQ(error_of([&] { analysis.match_edges(0, 0); }).status(), GISD_STATUS_INVALID_ARGUMENT);
+  // The shape check happens on the C++ side, before the C call.
+  const gisd::Error shape =
+      error_of([&] { analysis.instance_deform(0, 0, std::vector<double>(4)); });
+  EXPECT_NE(std::string(shape.what()).find("% 3"), std::string::npos) << shape.what();
+}

@@ -54,6 +54,7 @@ using Curvature = gisd_curvature;
 using FeatureKind = gisd_feature_kind;
 using FeatureVertex = gisd_feature_vertex;
 using FeatureEdge = gisd_feature_edge;
+using MatchEdge = gisd_match_edge;
 /** A point or vector (x, y, z), model units. */
 using Vec3 = std::array<double, 3>;
 
@@ -166,6 +167,23 @@ class Points {
   const double *xyz_ = nullptr;
   std::size_t count_ = 0;
 };
+
+/** How an instance of a matched set or dense symmetry maps the start instance. */
+struct InstanceInfo {
+  /** True when the instance is a mirror image (reversed orientation). */
+  bool mirrored;
+  /** Dense symmetries: RMS point-to-plane distance of the urshape mapped onto the
+   *  instance, model units (0 for the start instance). Matched sets: the set's score. */
+  double value;
+};
+
+/** A vertex correspondence of a matched instance: (start-instance feature vertex, this
+ *  instance's feature vertex), indices into Analysis::feature_vertices(). */
+struct VertexPair {
+  std::uint32_t start;
+  std::uint32_t vertex;
+};
+static_assert(sizeof(VertexPair) == 2 * sizeof(std::uint32_t), "VertexPair must be two uint32_t");
 
 /** The defaults of `preset` (gisd_params_default); change fields, then pass to Analysis. */
 inline Params default_params(Preset preset = GISD_PRESET_GENERALIZED) {
@@ -312,6 +330,79 @@ class Analysis {
   /** The polyline of `edge` (from its `from` to its `to` vertex); GISD_STAGE_FEATURES. */
   Points polyline(const FeatureEdge &edge) const {
     return feature_polylines().subrange(edge.polyline_offset, edge.polyline_count);
+  }
+
+  /** Number of instance sets of the graph matching, best first (0 before
+   *  GISD_STAGE_MATCHING). */
+  std::size_t match_set_count() const noexcept { return gisd_analysis_match_set_count(get()); }
+  /** Number of instances of matched set `set` (instance 0 is the start instance; 0 for a set
+   *  out of range). */
+  std::size_t match_instance_count(std::size_t set) const noexcept {
+    return gisd_analysis_match_instance_count(get(), set);
+  }
+  /** Whether matched instance `instance` of `set` is mirrored, and the set's score (> 0);
+   *  GISD_STAGE_MATCHING. */
+  InstanceInfo match_instance(std::size_t set, std::size_t instance) const {
+    std::uint32_t mirrored = 0;
+    double score = 0.0;
+    detail::check(gisd_analysis_match_instance(get(), set, instance, &mirrored, &score));
+    return {mirrored != 0, score};
+  }
+  /** The vertex correspondences of a matched instance, ascending by `start`;
+   *  GISD_STAGE_MATCHING. */
+  Span<const VertexPair> match_vertices(std::size_t set, std::size_t instance) const {
+    const std::uint32_t *pairs = nullptr;
+    std::size_t count = 0;
+    detail::check(gisd_analysis_match_vertices(get(), set, instance, &pairs, &count));
+    return Span<const VertexPair>(reinterpret_cast<const VertexPair *>(pairs), count);
+  }
+  /** The edge correspondences of a matched instance; GISD_STAGE_MATCHING. */
+  Span<const MatchEdge> match_edges(std::size_t set, std::size_t instance) const {
+    const MatchEdge *edges = nullptr;
+    std::size_t count = 0;
+    detail::check(gisd_analysis_match_edges(get(), set, instance, &edges, &count));
+    return Span<const MatchEdge>(edges, count);
+  }
+
+  /** Number of dense symmetries, best first (0 before GISD_STAGE_SYMMETRIES). */
+  std::size_t symmetry_count() const noexcept { return gisd_analysis_symmetry_count(get()); }
+  /** Number of instances of dense symmetry `symmetry` (instance 0 is the start instance, the
+   *  urshape's; 0 for a symmetry out of range). */
+  std::size_t instance_count(std::size_t symmetry) const noexcept {
+    return gisd_analysis_instance_count(get(), symmetry);
+  }
+  /** The score of the matched set `symmetry` grew from (> 0); GISD_STAGE_SYMMETRIES. */
+  double symmetry_score(std::size_t symmetry) const {
+    double score = 0.0;
+    detail::check(gisd_analysis_symmetry_score(get(), symmetry, &score));
+    return score;
+  }
+  /** Whether instance `instance` of `symmetry` is a mirror image of the urshape, and its
+   *  residual (model units); GISD_STAGE_SYMMETRIES. */
+  InstanceInfo instance(std::size_t symmetry, std::size_t instance) const {
+    std::uint32_t mirrored = 0;
+    double residual = 0.0;
+    detail::check(gisd_analysis_instance(get(), symmetry, instance, &mirrored, &residual));
+    return {mirrored != 0, residual};
+  }
+  /** The caller vertices of an instance, ascending (disjoint within one symmetry);
+   *  GISD_STAGE_SYMMETRIES. */
+  Span<const std::uint32_t> instance_vertices(std::size_t symmetry, std::size_t instance) const {
+    const std::uint32_t *indices = nullptr;
+    std::size_t count = 0;
+    detail::check(gisd_analysis_instance_vertices(get(), symmetry, instance, &indices, &count));
+    return Span<const std::uint32_t>(indices, count);
+  }
+  /** The deformation mapping the urshape onto instance `instance` of `symmetry`, applied to
+   *  `xyz` (x, y, z consecutive, model units); returns the mapped points in the same layout.
+   *  GISD_STAGE_SYMMETRIES. */
+  std::vector<double> instance_deform(std::size_t symmetry, std::size_t instance,
+                                      Span<const double> xyz) const {
+    if (xyz.size() % 3 != 0) detail::invalid("gisd::Analysis::instance_deform: xyz.size() % 3 != 0");
+    std::vector<double> out(xyz.size());
+    detail::check(gisd_analysis_instance_deform(get(), symmetry, instance, xyz.data(),
+                                                xyz.size() / 3, out.data()));
+    return out;
   }
 
   /** The C handle, still owned by this object (NULL after a move). */
