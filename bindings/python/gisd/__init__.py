@@ -8,6 +8,7 @@ A thin layer over the C library ``libgisd`` (through ctypes), with numpy arrays 
     a.run("features", progress=lambda stage, fraction: print(stage.name, fraction))
     a.vertex_curvature.k1                      # (V,) principal curvature, 1/model units
     a.feature_graph.edges                      # (E, 2) feature-graph edges
+    a.run("symmetries"); a.symmetries[0].instances[1].vertices  # dense symmetries
 
 Conventions (those of ``gisd.h``): coordinates are float64 in model units; triangles are
 0-based vertex indices, counter-clockwise seen from outside; normals point outward;
@@ -46,10 +47,12 @@ __all__ = [
     "InternalError",
     "InvalidArgument",
     "InvalidGeometry",
+    "Instance",
     "NotReady",
     "OutOfMemory",
     "Preset",
     "Stage",
+    "Symmetry",
     "curvature",
     "default_params",
 ]
@@ -310,6 +313,42 @@ class FeatureGraph:
     polylines: List[np.ndarray]
 
 
+@dataclass(frozen=True)
+class Instance:
+    """One instance of a dense symmetry."""
+
+    #: (n,) int64 input-vertex indices, ascending.
+    vertices: np.ndarray
+    #: True when the instance is a mirror image of the urshape.
+    mirrored: bool
+    #: RMS point-to-plane distance of the urshape mapped onto it, model units (0 for the
+    #: start instance).
+    residual: float
+
+
+@dataclass(frozen=True)
+class Symmetry:
+    """One dense symmetry: instances of one urshape (instance 0 is the start instance, from
+    which the urshape was cut; the instances are disjoint)."""
+
+    #: Score of the matched set it grew from (> 0; higher is more significant).
+    score: float
+    #: Its instances, at least 2.
+    instances: List[Instance]
+
+
+def _nearest(points, queries, chunk=2048):
+    """Index into ``points`` of the nearest point to each of ``queries`` (brute force in
+    chunks: O(len(points) · len(queries)) time, O(chunk · len(points)) memory)."""
+    result = np.empty(len(queries), dtype=np.int64)
+    norms = np.einsum("ij,ij->i", points, points)
+    for start in range(0, len(queries), chunk):
+        q = queries[start : start + chunk]
+        # |p - q|² up to the per-query constant |q|².
+        result[start : start + chunk] = np.argmin(norms[None, :] - 2.0 * q @ points.T, axis=1)
+    return result
+
+
 class Analysis:
     """One analysis of one surface with one parameter set (``gisd_analysis``).
 
@@ -361,6 +400,9 @@ class Analysis:
             _c.gisd_surface_free(surface)
         self._handle = handle
         self._vertex_count = xyz.shape[0]
+        # Kept (read-only) for transfer().
+        self._vertices = xyz.copy()
+        self._vertices.flags.writeable = False
         self._lock = threading.RLock()
         self._running = False
 
@@ -490,6 +532,99 @@ class Analysis:
             ),
             polylines=[points[o : o + c].copy() for o, c in zip(offsets, counts)],
         )
+
+    @property
+    def symmetries(self) -> List[Symmetry]:
+        """The dense symmetries, best first (:class:`Symmetry` with its :class:`Instance`
+        s; copies). Empty before the symmetries stage or when none was found."""
+        result = []
+        with self._lock:
+            if self._running:
+                raise RuntimeError("gisd.Analysis: results read from its own progress callback")
+            for s in range(_c.gisd_analysis_symmetry_count(self._handle)):
+                score = ctypes.c_double()
+                _check(_c.gisd_analysis_symmetry_score(self._handle, s, ctypes.byref(score)))
+                instances = []
+                for i in range(_c.gisd_analysis_instance_count(self._handle, s)):
+                    mirrored = ctypes.c_uint32()
+                    residual = ctypes.c_double()
+                    _check(
+                        _c.gisd_analysis_instance(
+                            self._handle, s, i, ctypes.byref(mirrored), ctypes.byref(residual)
+                        )
+                    )
+                    p = ctypes.POINTER(ctypes.c_uint32)()
+                    n = ctypes.c_size_t()
+                    _check(
+                        _c.gisd_analysis_instance_vertices(
+                            self._handle, s, i, ctypes.byref(p), ctypes.byref(n)
+                        )
+                    )
+                    vertices = _view(self, p, n.value, ctypes.c_uint32, (n.value,))
+                    instances.append(
+                        Instance(vertices.astype(np.int64), bool(mirrored.value), residual.value)
+                    )
+                result.append(Symmetry(score.value, instances))
+        return result
+
+    def deform(self, symmetry: int, instance: int, points) -> np.ndarray:
+        """The deformation mapping the urshape of ``symmetry`` onto its instance
+        ``instance``, applied to ``points`` ((N, 3), model units): a new (N, 3) array.
+        Defined everywhere (constant continuation far from the urshape); instance 0's is
+        the identity. Raises :class:`NotReady` before the symmetries stage and
+        :class:`InvalidArgument` for an index out of range or a bad shape."""
+        xyz = _points(points, "points")
+        if symmetry < 0 or instance < 0:
+            raise InvalidArgument("deform: symmetry and instance must be >= 0")
+        out = np.empty_like(xyz)
+        with self._lock:
+            if self._running:
+                raise RuntimeError("gisd.Analysis: deform called from its own progress callback")
+            _check(
+                _c.gisd_analysis_instance_deform(
+                    self._handle,
+                    symmetry,
+                    instance,
+                    _as_ptr(xyz, ctypes.c_double),
+                    xyz.shape[0],
+                    _as_ptr(out, ctypes.c_double),
+                )
+            )
+        return out
+
+    def transfer(self, symmetry: int, values, target: int, source: int = 0) -> np.ndarray:
+        """Carries per-vertex ``values`` of instance ``source`` of ``symmetry`` (an array
+        whose first axis follows ``symmetries[symmetry].instances[source].vertices``) over
+        to instance ``target``: returns the values on the target's vertices, in their order.
+
+        Implemented here, not in the library: the source vertices are mapped to the urshape
+        (identity for the start instance 0; otherwise each source vertex takes the urshape
+        point that ``deform`` maps nearest to it), through :meth:`deform` onto the target,
+        and each target vertex takes the value of the nearest mapped source vertex
+        (nearest-vertex lookup, brute force over the two instances: O(n_source · n_target)).
+        """
+        symmetries = self.symmetries
+        instances = symmetries[symmetry].instances if 0 <= symmetry < len(symmetries) else []
+        if not 0 <= target < len(instances) or not 0 <= source < len(instances):
+            raise InvalidArgument(
+                f"transfer: symmetry {symmetry}, instances {source} -> {target} out of range"
+            )
+        values = np.asarray(values)
+        src = instances[source].vertices
+        if values.shape[:1] != src.shape:
+            raise InvalidArgument(
+                f"transfer: values have {values.shape[:1]} rows, instance {source} has "
+                f"{len(src)} vertices"
+            )
+        urshape = self._vertices[instances[0].vertices]
+        if source == 0:
+            origin = self._vertices[src]
+        else:
+            # Pull the source back: the urshape point mapped closest to each source vertex.
+            mapped = self.deform(symmetry, source, urshape)
+            origin = urshape[_nearest(mapped, self._vertices[src])]
+        landed = self.deform(symmetry, target, origin)
+        return values[_nearest(landed, self._vertices[instances[target].vertices])]
 
     def stage_time(self, stage) -> float:
         """Wall-clock milliseconds ``stage`` took; :class:`NotReady` before it ran."""

@@ -78,6 +78,21 @@ class Params(Structure):
         ("set_score", c_int),
         ("trials", c_uint32),
         ("min_instances", c_uint32),
+        ("lambda_reg", c_double),
+        ("grid_spacing", c_double),
+        ("cg_tolerance", c_double),
+        ("cg_max_iterations", c_uint32),
+        ("icp_iterations", c_uint32),
+        ("icp_tolerance", c_double),
+        ("max_pair_distance", c_double),
+        ("max_normal_angle_degrees", c_double),
+        ("feature_weight", c_double),
+        ("residual_threshold", c_double),
+        ("collision_fraction", c_double),
+        ("tight_margin", c_double),
+        ("domain_margin", c_double),
+        ("max_domain_growths", c_uint32),
+        ("min_instance_fraction", c_double),
     ]
 
 
@@ -159,6 +174,21 @@ _PROTOTYPES = {
     ),
     "gisd_analysis_feature_edges": (c_int, [c_void_p, _P(_P(FeatureEdge)), _P(c_size_t)]),
     "gisd_analysis_feature_polylines": (c_int, [c_void_p, _P(_P(c_double)), _P(c_size_t)]),
+    "gisd_analysis_symmetry_count": (c_size_t, [c_void_p]),
+    "gisd_analysis_instance_count": (c_size_t, [c_void_p, c_size_t]),
+    "gisd_analysis_symmetry_score": (c_int, [c_void_p, c_size_t, _P(c_double)]),
+    "gisd_analysis_instance": (
+        c_int,
+        [c_void_p, c_size_t, c_size_t, _P(c_uint32), _P(c_double)],
+    ),
+    "gisd_analysis_instance_vertices": (
+        c_int,
+        [c_void_p, c_size_t, c_size_t, _P(_P(c_uint32)), _P(c_size_t)],
+    ),
+    "gisd_analysis_instance_deform": (
+        c_int,
+        [c_void_p, c_size_t, c_size_t, _P(c_double), c_size_t, _P(c_double)],
+    ),
 }
 
 

@@ -5,7 +5,9 @@ Run by scripts/test-python.sh (``python -m pytest bindings/python/tests``).
 
 import ctypes
 import gc
+import json
 import re
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -419,3 +421,139 @@ def test_an_exception_in_the_callback_cancels_and_propagates():
     with pytest.raises(RuntimeError, match="own progress callback"):
         analysis.run("curvature", progress=reenter)
     analysis.run("curvature")  # still usable
+
+
+# ---- dense symmetries on a generated scene ------------------------------------------------
+
+CLI = ROOT / "target" / "release" / "gisd"
+#: The relief-rigid scene's own analysis scale (the CLI prints it with the scene).
+SCENE_SCALE = 0.004
+
+
+def read_binary_ply(path):
+    """(vertices (V, 3), triangles (T, 3)) of a binary little-endian PLY whose vertices
+    are float properties and whose faces are one `list uchar uint` of triangles."""
+    data = Path(path).read_bytes()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    header = data[:end].decode().splitlines()
+    assert "format binary_little_endian 1.0" in header
+    counts = {l.split()[1]: int(l.split()[2]) for l in header if l.startswith("element")}
+    properties = [l.split()[2] for l in header if l.startswith("property float")]
+    assert "property list uchar uint vertex_indices" in header
+    nv, nt = counts["vertex"], counts["face"]
+    vertex = np.frombuffer(data, dtype="<f4", count=nv * len(properties), offset=end)
+    vertex = vertex.reshape(nv, len(properties))
+    xyz = vertex[:, [properties.index(c) for c in "xyz"]].astype(np.float64)
+    face = np.dtype([("n", "u1"), ("v", "<u4", 3)])
+    faces = np.frombuffer(data, dtype=face, count=nt, offset=end + vertex.nbytes)
+    assert np.all(faces["n"] == 3), "triangles only"
+    return xyz, faces["v"].astype(np.uint32)
+
+
+@pytest.fixture(scope="module")
+def rigid_scene(tmp_path_factory):
+    """The relief-rigid scene (100 000 vertices) analysed through the symmetries stage, with
+    its ground-truth instances (sets of vertex indices)."""
+    if not CLI.exists():
+        pytest.skip(f"{CLI} not built (cargo build --release --features cli)")
+    folder = tmp_path_factory.mktemp("scene")
+    ply, gt = folder / "s.ply", folder / "s.gt.json"
+    subprocess.run(
+        [CLI, "scene", "relief-rigid", "--vertices", "100000", "-o", ply, "--gt", gt],
+        check=True,
+        capture_output=True,
+    )
+    vertices, triangles = read_binary_ply(ply)
+    truth = [set(i) for g in json.loads(gt.read_text())["groups"] for i in g["instances"]]
+    analysis = gisd.Analysis(vertices, triangles, scale=SCENE_SCALE)
+    analysis.run("symmetries")
+    return analysis, vertices, truth
+
+
+def coverage(found, truth):
+    """Fraction of the ground-truth instance `truth` the best found instance covers."""
+    return max((len(truth & set(i.vertices.tolist())) / len(truth) for i in found), default=0.0)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured 2026-12-12: recall 0.0 - the 17 found instances lie on the leaves but "
+    "each covers at most ~10% of one (99-570 of ~5980 vertices); region growing stops early",
+)
+def test_detection_recall_on_the_rigid_scene(rigid_scene):
+    analysis, _, truth = rigid_scene
+    found = [i for s in analysis.symmetries for i in s.instances]
+    recall = np.mean([coverage(found, t) >= 0.5 for t in truth])
+    # Every leaf is an exact rigid copy: all should be found; 0.9 leaves room for one miss
+    # in a scene with more leaves.
+    assert recall >= 0.9
+
+
+def test_found_symmetries_lie_on_the_ground_truth(rigid_scene):
+    analysis, vertices, truth = rigid_scene
+    symmetries = analysis.symmetries
+    assert symmetries, "the scene's leaves are found at all"
+    scores = [s.score for s in symmetries]
+    assert scores == sorted(scores, reverse=True) and scores[-1] > 0
+    inside = np.array(
+        [max(len(t & set(i.vertices.tolist())) for t in truth) / len(i.vertices)
+         for s in symmetries for i in s.instances]
+    )
+    # Precision: most found instances lie (≥ 90% of their vertices) within one leaf; the
+    # detection may add an instance elsewhere (measured: 15 of 17 at ≥ 90%), so 0.75 of them.
+    assert np.mean(inside >= 0.9) >= 0.75, inside
+    for s in symmetries:
+        assert len(s.instances) >= 2
+        assert s.instances[0].residual == 0.0 and all(i.residual >= 0 for i in s.instances)
+        everything = np.concatenate([i.vertices for i in s.instances])
+        assert len(np.unique(everything)) == len(everything), "instances are disjoint"
+        urshape = vertices[s.instances[0].vertices]
+        np.testing.assert_array_equal(analysis.deform(0, 0, urshape), urshape)
+
+
+def test_deform_and_transfer_land_on_the_instances(rigid_scene):
+    analysis, vertices, _ = rigid_scene
+    best = analysis.symmetries[0]
+    urshape = vertices[best.instances[0].vertices]
+    eps = analysis.scale
+    for j, instance in enumerate(best.instances[1:], start=1):
+        mapped = analysis.deform(0, j, urshape)
+        target = vertices[instance.vertices]
+        gap = np.sqrt(((mapped[:, None, :] - target[None, :, :]) ** 2).sum(-1).min(1))
+        # Mapped urshape points land on the instance's vertices: median within 1 ε
+        # (measured 0.32-0.42 ε: about half the vertex spacing, plus the residual).
+        assert np.median(gap) <= eps, (j, np.median(gap), instance.residual)
+    positions = urshape.copy()
+    np.testing.assert_array_equal(analysis.transfer(0, positions, target=0), positions)
+    # Transferring the start instance's own positions to instance 1, then deforming them,
+    # gives points on instance 1 near each target vertex: median within 1 ε (measured
+    # 0.36 ε: the nearest-vertex lookup's half spacing plus the deformation's residual).
+    carried = analysis.transfer(0, positions, target=1)
+    target = vertices[best.instances[1].vertices]
+    assert carried.shape == target.shape
+    distance = np.linalg.norm(analysis.deform(0, 1, carried) - target, axis=1)
+    assert np.median(distance) <= eps, np.median(distance)
+    back = analysis.transfer(0, np.arange(len(target)), target=0, source=1)
+    assert back.shape == (len(urshape),) and back.min() >= 0
+
+
+def test_symmetry_calls_report_their_errors(rigid_scene):
+    analysis, vertices, _ = rigid_scene
+    fresh = gisd.Analysis(fibonacci_sphere(500), normals=fibonacci_sphere(500))
+    assert fresh.symmetries == []
+    with raises(gisd.NotReady, "gisd_analysis_instance_deform"):
+        fresh.deform(0, 0, np.zeros((1, 3)))
+    n = len(analysis.symmetries)
+    with raises(gisd.InvalidArgument, "gisd_analysis_instance_deform"):
+        analysis.deform(n, 0, np.zeros((1, 3)))
+    with raises(gisd.InvalidArgument, "gisd_analysis_instance_deform"):
+        analysis.deform(0, len(analysis.symmetries[0].instances), np.zeros((1, 3)))
+    with raises(gisd.InvalidArgument, "must be >= 0"):
+        analysis.deform(-1, 0, np.zeros((1, 3)))
+    with raises(gisd.InvalidArgument, "expected an (N, 3) array"):
+        analysis.deform(0, 0, np.zeros(3))
+    with raises(gisd.InvalidArgument, "out of range"):
+        analysis.transfer(n, np.zeros(1), target=0)
+    with raises(gisd.InvalidArgument, "rows"):
+        analysis.transfer(0, np.zeros(1), target=1)
+    assert analysis.deform(0, 1, np.zeros((0, 3))).shape == (0, 3)
