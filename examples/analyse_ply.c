@@ -1,6 +1,7 @@
 /*
  * analyse_ply: runs gisd's pipeline on a PLY file through the C API and prints what it
- * found: the scale, the samples, the curvature range and the feature graph.
+ * found: the scale, the samples, the curvature range, the feature graph and the dense
+ * symmetries with their instances.
  *
  *   analyse_ply FILE.ply [generalized|isometric|intrinsic]
  *
@@ -320,6 +321,38 @@ static void print_features(const gisd_analysis *analysis) {
   if (n_e > 10) printf("  ... %lu more edges\n", (unsigned long)(n_e - 10));
 }
 
+/* The dense symmetries, best first, with each instance's size, orientation and residual. */
+static int print_symmetries(const gisd_analysis *analysis) {
+  const size_t n_s = gisd_analysis_symmetry_count(analysis);
+  size_t s, i;
+  printf("symmetries: %lu\n", (unsigned long)n_s);
+  for (s = 0; s < n_s; ++s) {
+    const size_t n_i = gisd_analysis_instance_count(analysis, s);
+    double score = 0.0;
+    if (!ok(gisd_analysis_symmetry_score(analysis, s, &score), "gisd_analysis_symmetry_score")) {
+      return 0;
+    }
+    printf("  symmetry %lu: score %g, %lu instances\n", (unsigned long)s, score,
+           (unsigned long)n_i);
+    for (i = 0; i < n_i; ++i) {
+      const uint32_t *vertices = NULL;
+      size_t n_v = 0;
+      uint32_t mirrored = 0;
+      double residual = 0.0;
+      if (!ok(gisd_analysis_instance(analysis, s, i, &mirrored, &residual),
+              "gisd_analysis_instance") ||
+          !ok(gisd_analysis_instance_vertices(analysis, s, i, &vertices, &n_v),
+              "gisd_analysis_instance_vertices")) {
+        return 0;
+      }
+      printf("    instance %lu: %lu vertices (first %lu)%s, residual %g model units\n",
+             (unsigned long)i, (unsigned long)n_v, n_v ? (unsigned long)vertices[0] : 0UL,
+             mirrored ? ", mirrored" : "", residual);
+    }
+  }
+  return 1;
+}
+
 int main(int argc, char **argv) {
   static const char *const presets[] = {"generalized", "isometric", "intrinsic"};
   gisd_preset preset = GISD_PRESET_GENERALIZED;
@@ -363,7 +396,7 @@ int main(int argc, char **argv) {
   free(m.triangles);
   memset(&m, 0, sizeof m);
 
-  if (!ok(gisd_analysis_run(analysis, GISD_STAGE_FEATURES, report, &last_stage),
+  if (!ok(gisd_analysis_run(analysis, GISD_STAGE_SYMMETRIES, report, &last_stage),
           "gisd_analysis_run")) {
     goto done;
   }
@@ -371,7 +404,7 @@ int main(int argc, char **argv) {
          (unsigned long)gisd_analysis_sample_count(analysis));
   print_curvature(analysis);
   print_features(analysis);
-  status = 0;
+  if (print_symmetries(analysis)) status = 0;
 done:
   gisd_analysis_free(analysis);
   gisd_surface_free(surface);
