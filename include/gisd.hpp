@@ -168,13 +168,21 @@ class Points {
   std::size_t count_ = 0;
 };
 
-/** How an instance of a matched set or dense symmetry maps the start instance. */
-struct InstanceInfo {
-  /** True when the instance is a mirror image (reversed orientation). */
+/** An instance of a graph-matching set. */
+struct MatchInstance {
+  /** True when it maps the start instance with reversed orientation (a reflection). */
   bool mirrored;
-  /** Dense symmetries: RMS point-to-plane distance of the urshape mapped onto the
-   *  instance, model units (0 for the start instance). Matched sets: the set's score. */
-  double value;
+  /** The set's score (> 0; higher is more significant). */
+  double score;
+};
+
+/** An instance of a dense symmetry. */
+struct Instance {
+  /** True when it is a mirror image of the urshape. */
+  bool mirrored;
+  /** RMS point-to-plane distance of the urshape mapped onto it, model units (0 for the
+   *  start instance). */
+  double residual;
 };
 
 /** A vertex correspondence of a matched instance: (start-instance feature vertex, this
@@ -342,7 +350,7 @@ class Analysis {
   }
   /** Whether matched instance `instance` of `set` is mirrored, and the set's score (> 0);
    *  GISD_STAGE_MATCHING. */
-  InstanceInfo match_instance(std::size_t set, std::size_t instance) const {
+  MatchInstance match_instance(std::size_t set, std::size_t instance) const {
     std::uint32_t mirrored = 0;
     double score = 0.0;
     detail::check(gisd_analysis_match_instance(get(), set, instance, &mirrored, &score));
@@ -379,7 +387,7 @@ class Analysis {
   }
   /** Whether instance `instance` of `symmetry` is a mirror image of the urshape, and its
    *  residual (model units); GISD_STAGE_SYMMETRIES. */
-  InstanceInfo instance(std::size_t symmetry, std::size_t instance) const {
+  Instance instance(std::size_t symmetry, std::size_t instance) const {
     std::uint32_t mirrored = 0;
     double residual = 0.0;
     detail::check(gisd_analysis_instance(get(), symmetry, instance, &mirrored, &residual));

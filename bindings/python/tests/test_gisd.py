@@ -496,8 +496,11 @@ def test_found_symmetries_lie_on_the_ground_truth(rigid_scene):
     scores = [s.score for s in symmetries]
     assert scores == sorted(scores, reverse=True) and scores[-1] > 0
     inside = np.array(
-        [max(len(t & set(i.vertices.tolist())) for t in truth) / len(i.vertices)
-         for s in symmetries for i in s.instances]
+        [
+            max(len(t & set(i.vertices.tolist())) for t in truth) / len(i.vertices)
+            for s in symmetries
+            for i in s.instances
+        ]
     )
     # Precision: most found instances lie (≥ 90% of their vertices) within one leaf; the
     # detection may add an instance elsewhere (measured: 15 of 17 at ≥ 90%), so 0.75 of them.
