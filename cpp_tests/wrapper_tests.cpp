@@ -3,6 +3,7 @@
 // move, and the views agree with the C arrays they wrap.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -144,4 +145,53 @@ TEST(Wrapper, SymmetryAccessorsReportTheirErrors) {
   const gisd::Error shape =
       error_of([&] { analysis.instance_deform(0, 0, std::vector<double>(4)); });
   EXPECT_NE(std::string(shape.what()).find("% 3"), std::string::npos) << shape.what();
+}
+
+TEST(Wrapper, SymmetryViewsOfAPointCloud) {
+  // b9 (a point cloud of 22 300 points) has one dense symmetry at its automatic scale.
+  const MeshArrays b9 = to_arrays(read_mesh(cgal_data("meshes/b9.ply")));
+  gisd::Analysis analysis(gisd::Surface::from_points(b9.xyz));
+  analysis.run(GISD_STAGE_SYMMETRIES);
+  ASSERT_GE(analysis.symmetry_count(), 1u);
+  const std::size_t n = b9.xyz.size() / 3;
+  const double eps = analysis.scale();
+  EXPECT_GT(analysis.symmetry_score(0), 0.0);
+  ASSERT_GE(analysis.instance_count(0), 2u);
+  EXPECT_EQ(analysis.instance(0, 0).residual, 0.0);
+  std::vector<bool> taken(n, false);
+  for (std::size_t i = 0; i < analysis.instance_count(0); ++i) {
+    const gisd::Span<const std::uint32_t> vertices = analysis.instance_vertices(0, i);
+    ASSERT_FALSE(vertices.empty());
+    EXPECT_GE(analysis.instance(0, i).residual, 0.0);
+    for (std::size_t k = 0; k < vertices.size(); ++k) {
+      ASSERT_LT(vertices[k], n);
+      if (k > 0) {
+        EXPECT_LT(vertices[k - 1], vertices[k]) << "ascending";
+      }
+      EXPECT_FALSE(taken[vertices[k]]) << "the instances of one symmetry are disjoint";
+      taken[vertices[k]] = true;
+    }
+  }
+  // Instance 0's deformation is the identity; instance 1's takes the urshape (instance 0's
+  // points) onto instance 1: their median distance to its nearest point is below ε
+  // (measured 0.23 ε: about half the point spacing plus the residual).
+  std::vector<double> urshape;
+  for (const std::uint32_t v : analysis.instance_vertices(0, 0)) {
+    urshape.insert(urshape.end(), {b9.xyz[3 * v], b9.xyz[3 * v + 1], b9.xyz[3 * v + 2]});
+  }
+  EXPECT_EQ(analysis.instance_deform(0, 0, urshape), urshape);
+  const std::vector<double> mapped = analysis.instance_deform(0, 1, urshape);
+  const gisd::Span<const std::uint32_t> target = analysis.instance_vertices(0, 1);
+  std::vector<double> gaps;
+  for (std::size_t p = 0; p < mapped.size(); p += 3) {
+    double best = std::numeric_limits<double>::infinity();
+    for (const std::uint32_t v : target) {
+      double d = 0.0;
+      for (int k = 0; k < 3; ++k) d += std::pow(mapped[p + k] - b9.xyz[3 * v + k], 2);
+      best = std::min(best, d);
+    }
+    gaps.push_back(std::sqrt(best));
+  }
+  std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
+  EXPECT_LT(gaps[gaps.size() / 2], eps);
 }
