@@ -349,15 +349,12 @@ def test_stages_and_results_out_of_order():
     assert analysis.sample_count == 500  # the failed calls left the results alone
 
 
-def test_unimplemented_stage_is_an_invalid_argument():
+def test_a_surface_without_features_has_no_symmetries():
     unit = fibonacci_sphere(500)
     analysis = gisd.Analysis(unit, normals=unit)
-    try:
-        analysis.run(gisd.Stage.SYMMETRIES)
-    except gisd.InvalidArgument as e:
-        assert "not available" in str(e)
-    else:  # a library with every stage: the symmetries are then readable
-        assert analysis.sample_count == 500
+    analysis.run(gisd.Stage.SYMMETRIES)
+    assert analysis.symmetries == []
+    assert analysis.sample_count == 500
 
 
 def test_a_panic_in_the_library_is_an_internal_error():
