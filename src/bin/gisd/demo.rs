@@ -10,12 +10,14 @@ use std::time::Duration;
 use clap::builder::PossibleValuesParser;
 use clap::Args;
 use gisd::curvature::Curvature;
+use gisd::evaluation::evaluate;
 use gisd::pipeline::LAST_IMPLEMENTED_STAGE;
 use gisd::scenes::{self, Scene, SceneOptions, SCENE_NAMES};
 use gisd::surface::SurfaceInput;
 use gisd::{Analysis, Stage};
 
 use crate::curvature::{write_curvature_ply, Quality};
+use crate::detect::write_coloured_ply;
 use crate::features::{kind_name, write_graph_ply};
 use crate::{output_path, CliError, CommonArgs};
 
@@ -90,6 +92,19 @@ pub fn run(args: &DemoArgs, common: &CommonArgs) -> Result<(), CliError> {
         let path = output_path(args.out_dir.as_deref(), "demo-features.ply");
         write_graph_ply(&path, graph)?;
         println!("wrote {}", path.display());
+    }
+    if analysis.has_run(Stage::Symmetries) {
+        let report = analysis.symmetry_report()?;
+        let instances: usize = report.symmetries.iter().map(|s| s.instances.len()).sum();
+        println!();
+        println!(
+            "symmetries  {} sets, {instances} instances; against the scene's ground truth:",
+            report.symmetries.len()
+        );
+        print!("{}", evaluate(&scene.ground_truth, &report));
+        let path = output_path(args.out_dir.as_deref(), "demo-symmetries.ply");
+        write_coloured_ply(&path, analysis.input(), &report)?;
+        println!("wrote {} (one colour per instance)", path.display());
     }
     Ok(())
 }

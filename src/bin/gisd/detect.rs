@@ -87,7 +87,7 @@ fn run_dense(args: &DetectArgs, common: &CommonArgs) -> Result<(), CliError> {
 
 /// Writes the input with one colour per detected instance (grey elsewhere); where
 /// instances of several symmetries overlap, the earlier (better) symmetry's colour wins.
-fn write_coloured_ply(
+pub(crate) fn write_coloured_ply(
     path: &Path,
     input: &SurfaceInput,
     report: &SymmetryReport,
