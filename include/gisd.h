@@ -505,6 +505,12 @@ typedef struct gisd_params {
    * in [0, 1]. Default 0.25.
    */
   double min_instance_fraction;
+  /**
+   * Resource limit: the most samples sampling may produce, in [4, 2^32 − 2]; checked
+   * before the samples are allocated (about 0.5 kB of memory per sample through the
+   * feature stage), exceeding it fails with GISD_STATUS_OUT_OF_MEMORY. Default 20000000.
+   */
+  uint32_t max_samples;
 } gisd_params;
 
 /**

@@ -426,7 +426,7 @@ fn params_defaults_and_versioning() {
     }
     // Every field reaches its option: an invalid value in each is rejected by name.
     type Spoil = fn(&mut gisd_params);
-    let fields: [(Spoil, &str); 26] = [
+    let fields: [(Spoil, &str); 27] = [
         (|p| p.threads = 5000, "threads"),
         (|p| p.sample_spacing = 0.0, "mesh_spacing"),
         (|p| p.min_spacing = -1.0, "min_spacing"),
@@ -442,6 +442,7 @@ fn params_defaults_and_versioning() {
         (|p| p.shrink_radius = f64::NAN, "shrink_radius"),
         (|p| p.shrink_iterations = 101, "shrink_iterations"),
         (|p| p.sphere_radius = -1.0, "sphere_radius"),
+        (|p| p.max_samples = 3, "max_samples"),
         (|p| p.crossing_merge = 0.0, "crossing_merge"),
         (|p| p.gap_extension = -1.0, "gap_extension"),
         (|p| p.min_spur_length = f64::INFINITY, "min_spur_length"),
@@ -1165,6 +1166,33 @@ fn box_matches_through_the_c_api() {
             "`mirrored` is NULL",
         );
         gisd_analysis_free(a);
+        gisd_surface_free(s);
+    }
+}
+
+/// `gisd_params.max_samples`: an input that would need more samples fails with
+/// OUT_OF_MEMORY and a message naming the limit, before anything is allocated; a limit
+/// above the need changes nothing.
+#[test]
+fn max_samples_limits_the_sampling() {
+    let s = sphere_surface();
+    let mut p = defaults(gisd_preset::Generalized);
+    p.max_samples = 100;
+    let (status, a) = new_analysis(s, &p);
+    check(status, gisd_status::Ok, "");
+    check(
+        run(a, gisd_stage::Samples),
+        gisd_status::OutOfMemory,
+        "max_samples",
+    );
+    p.max_samples = 10_000_000;
+    let (status, b) = new_analysis(s, &p);
+    check(status, gisd_status::Ok, "");
+    check(run(b, gisd_stage::Samples), gisd_status::Ok, "");
+    // SAFETY: handles made above, each freed once.
+    unsafe {
+        gisd_analysis_free(a);
+        gisd_analysis_free(b);
         gisd_surface_free(s);
     }
 }

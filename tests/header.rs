@@ -315,6 +315,7 @@ fn documented_defaults_are_the_real_ones() {
             "domain_margin" => p.domain_margin,
             "max_domain_growths" => p.max_domain_growths.into(),
             "min_instance_fraction" => p.min_instance_fraction,
+            "max_samples" => p.max_samples.into(),
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -344,5 +345,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 58, "every tunable field documents its default");
+    assert_eq!(checked, 59, "every tunable field documents its default");
 }

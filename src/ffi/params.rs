@@ -238,6 +238,10 @@ pub struct gisd_params {
     /// Dense symmetries: instances smaller than this fraction of the urshape are dropped,
     /// in [0, 1]. Default 0.25.
     pub min_instance_fraction: f64,
+    /// Resource limit: the most samples sampling may produce, in [4, 2^32 − 2]; checked
+    /// before the samples are allocated (about 0.5 kB of memory per sample through the
+    /// feature stage), exceeding it fails with GISD_STATUS_OUT_OF_MEMORY. Default 20000000.
+    pub max_samples: u32,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -358,6 +362,7 @@ impl gisd_params {
             domain_margin: d.domain_margin,
             max_domain_growths: to_u32(d.max_domain_growths),
             min_instance_fraction: d.min_instance_fraction,
+            max_samples: to_u32(s.max_samples),
         }
     }
 
@@ -383,7 +388,7 @@ impl gisd_params {
                 normal_k: self.normal_k as usize,
                 auto_scale_factor: self.auto_scale_factor,
                 crease_angle_degrees: self.crease_angle_degrees,
-                ..SamplingOptions::default()
+                max_samples: self.max_samples as usize,
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,

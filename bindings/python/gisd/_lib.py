@@ -93,6 +93,7 @@ class Params(Structure):
         ("domain_margin", c_double),
         ("max_domain_growths", c_uint32),
         ("min_instance_fraction", c_double),
+        ("max_samples", c_uint32),
     ]
 
 
