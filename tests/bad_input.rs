@@ -913,10 +913,11 @@ fn every_case_through_the_c_api() {
 }
 
 /// The table's surfaces grow no dense symmetry, so [`check_symmetries`] is also run where
-/// one is found: a rounded box at ε = 0.05 (its rounded edges are congruent crease lines).
+/// one is found: two rounded boxes at ε = 0.05 (their rounded edges are congruent crease
+/// lines; a single box maps onto itself as a whole, which is not reported).
 #[test]
 fn dense_symmetries_of_a_rounded_box_pass_their_checks() {
-    let m = surface_shapes::rounded_box(1.0, 0.06, 12);
+    let m = surface_shapes::two_rounded_boxes(1.0, 0.06, 12);
     let xyz = flat(&m.positions);
     let triangles: Vec<u32> = m.triangles.into_iter().flatten().collect();
     let mut params = default_params();

@@ -59,10 +59,10 @@ impl<T> Copy for Shared<T> {}
 // SAFETY: only used for the concurrent reads documented as safe.
 unsafe impl<T> Send for Shared<T> {}
 
-/// A rounded box: its rounded edges are crease lines, so every stage has a non-trivial
-/// result (about 21 000 samples at ε = 0.05).
+/// Two rounded boxes: their rounded edges are crease lines and the boxes repeat, so every
+/// stage has a non-trivial result (about 42 000 samples at ε = 0.05).
 fn rounded_box() -> Shared<gisd_surface> {
-    let m = surface_shapes::rounded_box(1.0, 0.06, 12);
+    let m = surface_shapes::two_rounded_boxes(1.0, 0.06, 12);
     let xyz: Vec<f64> = m.positions.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
     let tri: Vec<u32> = m.triangles.into_iter().flatten().collect();
     let mut s = null_mut();

@@ -183,6 +183,25 @@ pub fn torus_tube_centre(p: &Point3<f64>, big: f64) -> Point3<f64> {
     Point3::from(radial * big)
 }
 
+/// Two [`rounded_box`]es, the second translated by 3a along x: a repeated part (one box
+/// alone maps onto itself as a whole, which the dense stage does not report as a symmetry).
+pub fn two_rounded_boxes(a: f64, r: f64, fine: usize) -> Mesh {
+    let m = rounded_box(a, r, fine);
+    let n = m.positions.len() as u32;
+    let mut positions = m.positions.clone();
+    positions.extend(
+        m.positions
+            .iter()
+            .map(|p| p + Vector3::new(3.0 * a, 0.0, 0.0)),
+    );
+    let mut triangles = m.triangles.clone();
+    triangles.extend(m.triangles.iter().map(|t| t.map(|v| v + n)));
+    Mesh {
+        positions,
+        triangles,
+    }
+}
+
 /// The box [−a, a]³ with edges and corners rounded by radius `r`, each face a grid that is
 /// `fine` steps per rounding band and 24 steps in between: the cube point `p` maps to
 /// `c + r·(p − c)/|p − c|`, `c` its clamp to [−(a − r), a − r]³. Faces share their border
