@@ -102,21 +102,24 @@ fn coverage(set: &InstanceSet, r: &Regions) -> Vec<f64> {
         .collect()
 }
 
+/// The motif instances (ascending, once each) that the set's instances lie in.
+fn motif_instances_hit(set: &InstanceSet, r: &Regions) -> Vec<usize> {
+    let mut hit: Vec<usize> = set
+        .instances
+        .iter()
+        .filter_map(|i| lies_in(&i.vertices, &r.instance))
+        .collect();
+    hit.sort_unstable();
+    hit.dedup();
+    hit
+}
+
 /// The motif's set: the one whose instances lie in the most motif instances.
 fn motif_set<'a>(found: &'a DiscreteSymmetries, r: &Regions) -> &'a InstanceSet {
     found
         .sets
         .iter()
-        .max_by_key(|s| {
-            let mut hit: Vec<usize> = s
-                .instances
-                .iter()
-                .filter_map(|i| lies_in(&i.vertices, &r.instance))
-                .collect();
-            hit.sort_unstable();
-            hit.dedup();
-            hit.len()
-        })
+        .max_by_key(|s| motif_instances_hit(s, r).len())
         .expect("at least one set")
 }
 
@@ -188,13 +191,7 @@ fn general_scenes_are_covered_by_the_generalized_preset() {
 fn the_isometric_preset_keeps_distorted_instances_apart() {
     let (found, r) = run("relief-general", Preset::Isometric);
     for s in &found.sets {
-        let mut hit: Vec<usize> = s
-            .instances
-            .iter()
-            .filter_map(|i| lies_in(&i.vertices, &r.instance))
-            .collect();
-        hit.sort_unstable();
-        hit.dedup();
+        let hit = motif_instances_hit(s, &r);
         assert!(hit.len() < 2, "a set groups leaves {hit:?}");
     }
 }
