@@ -148,8 +148,19 @@ TEST(Wrapper, SymmetryAccessorsReportTheirErrors) {
 }
 
 TEST(Wrapper, SymmetryViewsOfAPointCloud) {
-  // b9 (a point cloud of 22 300 points) has one dense symmetry at its automatic scale.
-  const MeshArrays b9 = to_arrays(read_mesh(cgal_data("meshes/b9.ply")));
+  // Two copies of b9 (a point cloud of 22 300 points), the second moved along x by twice
+  // its width, have one dense symmetry at the automatic scale (one b9 alone maps onto
+  // itself as a whole, which the dense stage does not report).
+  MeshArrays b9 = to_arrays(read_mesh(cgal_data("meshes/b9.ply")));
+  double lo = b9.xyz[0], hi = b9.xyz[0];
+  for (std::size_t i = 0; i < b9.xyz.size(); i += 3) {
+    lo = std::min(lo, b9.xyz[i]);
+    hi = std::max(hi, b9.xyz[i]);
+  }
+  const std::size_t single = b9.xyz.size();
+  for (std::size_t i = 0; i < single; i += 3) {
+    b9.xyz.insert(b9.xyz.end(), {b9.xyz[i] + 2.0 * (hi - lo), b9.xyz[i + 1], b9.xyz[i + 2]});
+  }
   gisd::Analysis analysis(gisd::Surface::from_points(b9.xyz));
   analysis.run(GISD_STAGE_SYMMETRIES);
   ASSERT_GE(analysis.symmetry_count(), 1u);
