@@ -975,19 +975,33 @@ fn feature_graph(
     }
 }
 
-#[test]
-fn box_and_sphere_features_through_the_c_api() {
-    // A rounded box gives one crossing per corner and one edge per box edge.
-    let (half, r) = (1.0, 0.06);
+/// ε of the rounded-box analyses.
+const BOX_SCALE: f64 = 0.05;
+
+/// A surface of the rounded box of half-size `half` and rounding `r` and a new analysis of
+/// it at ε = [`BOX_SCALE`] with `preset` (not run yet).
+fn rounded_box_analysis(
+    half: f64,
+    r: f64,
+    preset: gisd_preset,
+) -> (*mut gisd_surface, *mut gisd_analysis) {
     let m = surface_shapes::rounded_box(half, r, 12);
     let xyz: Vec<f64> = m.positions.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
     let tri: Vec<u32> = m.triangles.into_iter().flatten().collect();
     let (status, s) = mesh(&xyz, &tri);
     check(status, gisd_status::Ok, "");
-    let mut params = defaults(gisd_preset::Generalized);
-    params.scale = 0.05;
+    let mut params = defaults(preset);
+    params.scale = BOX_SCALE;
     let (status, a) = new_analysis(s, &params);
     check(status, gisd_status::Ok, "");
+    (s, a)
+}
+
+#[test]
+fn box_and_sphere_features_through_the_c_api() {
+    // A rounded box gives one crossing per corner and one edge per box edge.
+    let (half, r) = (1.0, 0.06);
+    let (s, a) = rounded_box_analysis(half, r, gisd_preset::Generalized);
     check(run(a, gisd_stage::Curvature), gisd_status::Ok, "");
     let mut count = 7;
     let mut v = null();
@@ -1023,7 +1037,7 @@ fn box_and_sphere_features_through_the_c_api() {
     // The intrinsic preset: Gaussian-curvature peaks; the rounded corners have
     // |K|·ε² = 0.05²/0.06² ≈ 0.7, far above the 0.01 threshold.
     let mut params = defaults(gisd_preset::Intrinsic);
-    params.scale = 0.05;
+    params.scale = BOX_SCALE;
     let (status, a) = new_analysis(s, &params);
     check(status, gisd_status::Ok, "");
     check(run(a, gisd_stage::Features), gisd_status::Ok, "");
@@ -1070,15 +1084,7 @@ fn box_matches_through_the_c_api() {
     // itself by the cube's symmetries: matching finds self-symmetric instances, and every
     // vertex correspondence preserves the distances between corners.
     let (half, r) = (1.0, 0.06);
-    let m = surface_shapes::rounded_box(half, r, 12);
-    let xyz: Vec<f64> = m.positions.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-    let tri: Vec<u32> = m.triangles.into_iter().flatten().collect();
-    let (status, s) = mesh(&xyz, &tri);
-    check(status, gisd_status::Ok, "");
-    let mut params = defaults(gisd_preset::Isometric);
-    params.scale = 0.05;
-    let (status, a) = new_analysis(s, &params);
-    check(status, gisd_status::Ok, "");
+    let (s, a) = rounded_box_analysis(half, r, gisd_preset::Isometric);
     check(run(a, gisd_stage::Features), gisd_status::Ok, "");
     let (mut mirrored, mut score) = (7, 7.0);
     // SAFETY: live handles, writable outputs; the arrays are read before the analysis is
@@ -1127,7 +1133,7 @@ fn box_matches_through_the_c_api() {
                         // Corners sit within 2ε of the box corners (tests/features.rs), so
                         // distances agree within 4ε; a wrong corner is ≥ 0.5 off.
                         let d = dist(pos(p[0]), pos(q[0])) - dist(pos(p[1]), pos(q[1]));
-                        assert!(d.abs() < 4.0 * params.scale, "set {set}/{instance}: {d}");
+                        assert!(d.abs() < 4.0 * BOX_SCALE, "set {set}/{instance}: {d}");
                     }
                 }
                 let (mut edges, mut count) = (null(), 0);
