@@ -443,8 +443,8 @@ typedef struct gisd_params {
    */
   double grid_spacing;
   /**
-   * Dense symmetries: conjugate gradients stop at this relative residual during ICP (the
-   * final pass uses a tenth of it), in (0, 0.5]. Default 0.001.
+   * Dense symmetries: conjugate gradients stop at this relative residual, during ICP and
+   * in the final pass, in (0, 0.5]. Default 0.001.
    */
   double cg_tolerance;
   /**

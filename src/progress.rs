@@ -9,10 +9,16 @@
 //! [`Progress::install`] (or [`par_map`], which runs chunks in the pool and reports between
 //! them), so `Params::threads` is honoured while the callback stays on the caller's thread.
 //! Results are the same for any thread count because each element is computed on its own.
+//!
+//! Work that cannot be cut into small elements (one deformable alignment runs for seconds)
+//! goes through [`Progress::polled`]: it runs on a helper thread and advances a shared
+//! [`Ticker`], which the calling thread reads and reports every [`REPORT_INTERVAL`]; a cancel
+//! sets the ticker's flag, which the work polls (e.g. once per conjugate-gradient iteration).
 
 use std::cell::Cell;
 use std::rc::Rc;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
@@ -147,8 +153,99 @@ impl<'a, 'b> Progress<'a, 'b> {
     }
 }
 
-/// Time [`par_map`] aims at between two progress reports.
-const REPORT_INTERVAL: Duration = Duration::from_millis(20);
+impl Progress<'_, '_> {
+    /// Runs `op` in this sink's pool on a helper thread while the calling thread reports
+    /// the fraction `op` adds to its [`Ticker`] every [`REPORT_INTERVAL`]. When the callback
+    /// cancels, the ticker's flag is set and, once `op` has returned (it should poll
+    /// [`Ticker::check`] often), the result is `Err(Cancelled)`.
+    pub fn polled<T: Send>(&mut self, op: impl FnOnce(&Ticker) -> T + Send) -> Result<T> {
+        let ticker = Ticker::default();
+        let pool = self.pool.clone();
+        let mut cancelled = self.report(0.0).is_err();
+        if cancelled {
+            ticker.cancel();
+        }
+        let out = std::thread::scope(|scope| {
+            let (done, wait) = mpsc::channel();
+            let ticker = &ticker;
+            scope.spawn(move || {
+                let run = || op(ticker);
+                let out = match pool {
+                    Some(pool) => pool.install(run),
+                    None => run(),
+                };
+                // The receiver outlives the scope; a send cannot fail.
+                let _ = done.send(out);
+            });
+            loop {
+                match wait.recv_timeout(REPORT_INTERVAL) {
+                    Ok(out) => break out,
+                    Err(mpsc::RecvTimeoutError::Timeout) => {
+                        if !cancelled && self.report(ticker.fraction()).is_err() {
+                            cancelled = true;
+                            ticker.cancel();
+                        }
+                    }
+                    Err(mpsc::RecvTimeoutError::Disconnected) => {
+                        unreachable!("the worker sends before it ends (a panic propagates)")
+                    }
+                }
+            }
+        });
+        if cancelled {
+            return Err(Error::Cancelled);
+        }
+        self.report(1.0)?;
+        Ok(out)
+    }
+}
+
+/// Progress and cancellation shared between [`Progress::polled`]'s worker and the thread
+/// reporting for it.
+#[derive(Debug, Default)]
+pub struct Ticker {
+    /// Fraction done, as `f64` bits.
+    done: AtomicU64,
+    cancelled: AtomicBool,
+}
+
+impl Ticker {
+    /// Adds `amount` (a fraction of the whole work) to the fraction done.
+    pub fn advance(&self, amount: f64) {
+        let _ = self
+            .done
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |bits| {
+                Some((f64::from_bits(bits) + amount).to_bits())
+            });
+    }
+
+    /// The fraction done so far.
+    pub fn fraction(&self) -> f64 {
+        f64::from_bits(self.done.load(Ordering::Relaxed))
+    }
+
+    /// Asks the work to stop.
+    pub fn cancel(&self) {
+        self.cancelled.store(true, Ordering::Relaxed);
+    }
+
+    /// True once the work was asked to stop.
+    pub fn is_cancelled(&self) -> bool {
+        self.cancelled.load(Ordering::Relaxed)
+    }
+
+    /// `Err(Cancelled)` once the work was asked to stop.
+    pub fn check(&self) -> Result<()> {
+        if self.is_cancelled() {
+            Err(Error::Cancelled)
+        } else {
+            Ok(())
+        }
+    }
+}
+
+/// Time [`par_map`] and [`Progress::polled`] aim at between two progress reports.
+pub const REPORT_INTERVAL: Duration = Duration::from_millis(20);
 /// Smallest chunk of [`par_map`]: enough elements that scheduling does not dominate.
 const MIN_CHUNK: usize = 256;
 
@@ -200,6 +297,30 @@ mod tests {
         p.report(0.2).unwrap(); // would go backwards: clamped to 0.5
         assert_eq!(p.sub(0.5, 1.0).report(1.0), Err(Error::Cancelled));
         assert_eq!(seen, vec![0.5, 0.5, 1.0]);
+    }
+
+    #[test]
+    fn polled_reports_from_the_calling_thread_and_cancels() {
+        let caller = std::thread::current().id();
+        let mut reports = 0;
+        let mut cb = |_s: Stage, f: f64| {
+            assert_eq!(std::thread::current().id(), caller);
+            reports += 1;
+            f < 0.5
+        };
+        let mut p = Progress::new(Some(&mut cb), Stage::Symmetries, None);
+        let out = p.polled(|t| {
+            // Advances until asked to stop; the callback stops it at half way.
+            while !t.is_cancelled() {
+                t.advance(0.01);
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            t.fraction()
+        });
+        assert_eq!(out, Err(Error::Cancelled));
+        assert!(reports >= 2, "{reports} reports");
+        let mut p = Progress::none();
+        assert_eq!(p.polled(|t| t.check().map(|_| 7)), Ok(Ok(7)));
     }
 
     #[test]

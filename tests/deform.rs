@@ -11,7 +11,7 @@ use gisd::deform::{
 };
 use gisd::evaluation::evaluate;
 use gisd::output::{Instance, SymmetryReport, SymmetrySet};
-use gisd::progress::{Progress, Stage};
+use gisd::progress::{Progress, Stage, Ticker};
 use gisd::scenes::{self, Scene, SceneOptions};
 use gisd::spatial::PointIndex;
 use gisd::surface::{SampledSurface, SurfaceInput};
@@ -214,9 +214,9 @@ fn check_alignment(name: &str, landmarks_only: bool) {
             } else {
                 constraints(&s, k)
             },
-            scale,
             &opts,
             None,
+            &Ticker::default(),
         )
         .unwrap();
         let f = &a.deformation;

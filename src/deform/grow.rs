@@ -41,7 +41,7 @@ use super::icp::{align, Alignment, InitialConstraints, PointPair, PolylinePair, 
 use super::{DeformOptions, Deformation};
 use crate::error::{ensure_arg, Result};
 use crate::features::FeatureGraph;
-use crate::progress::{par_map, Progress};
+use crate::progress::Progress;
 use crate::spatial::PointIndex;
 use crate::surface::SampledSurface;
 
@@ -254,17 +254,24 @@ pub fn dense(
             .iter()
             .map(|&s| surface.normals[s as usize])
             .collect();
-        let aligned = par_map(input.instances.len() - 1, &mut p.sub(0.0, 0.8), |k| {
-            let inst = &input.instances[k + 1];
-            align(
-                &source,
-                &normals,
-                &target,
-                &inst.constraints,
-                scale,
-                opts,
-                previous[k + 1].as_ref(),
-            )
+        let others = input.instances.len() - 1;
+        let aligned = p.sub(0.0, 0.8).polled(|ticker| {
+            (0..others)
+                .into_par_iter()
+                .map(|k| {
+                    let a = align(
+                        &source,
+                        &normals,
+                        &target,
+                        &input.instances[k + 1].constraints,
+                        opts,
+                        previous[k + 1].as_ref(),
+                        ticker,
+                    );
+                    ticker.advance(1.0 / others as f64);
+                    a
+                })
+                .collect::<Vec<_>>()
         })?;
         let aligned: Vec<Alignment> = aligned.into_iter().collect::<Result<_>>()?;
         let mut deformations = vec![Deformation::identity()];

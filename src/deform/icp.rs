@@ -34,6 +34,7 @@ use super::grid::{Basis, Deformation, SparseGrid};
 use super::solve::System;
 use super::DeformOptions;
 use crate::error::{ensure_arg, Result};
+use crate::progress::Ticker;
 use crate::spatial::PointIndex;
 use crate::surface::SampledSurface;
 
@@ -129,6 +130,9 @@ pub struct Target<'a> {
     pub normals: &'a [Vector3<f64>],
     /// Index over `positions`.
     pub index: &'a PointIndex,
+    /// The analysis scale ε the target was sampled at, model units (all lengths of
+    /// [`DeformOptions`] are in units of it).
+    pub scale: f64,
 }
 
 impl<'a> Target<'a> {
@@ -138,6 +142,7 @@ impl<'a> Target<'a> {
             positions: &surface.positions,
             normals: &surface.normals,
             index,
+            scale: surface.scale,
         }
     }
 
@@ -173,7 +178,9 @@ struct Correspondences {
 /// Aligns the urshape `source` (sample positions, model units, with unit `source_normals`)
 /// to `target`, starting from `initial` (at least one pair) or, when given, from
 /// `warm_start` (a previous deformation of the same urshape, e.g. before the domain grew),
-/// at scale ε = `scale`. See the module docs for the algorithm.
+/// at the target's scale ε. See the module docs for the algorithm. `ticker` is polled
+/// once per conjugate-gradient iteration: when it is cancelled, `align` stops within one
+/// iteration and returns `Err(Cancelled)`.
 ///
 /// Errors: `InvalidArgument` for bad options, an empty or non-finite source, mismatched
 /// lengths, non-finite constraints, or no constraint and no warm start; `InvalidGeometry`
@@ -183,11 +190,12 @@ pub fn align(
     source_normals: &[Vector3<f64>],
     target: &Target,
     initial: &InitialConstraints,
-    scale: f64,
     opts: &DeformOptions,
     warm_start: Option<&Deformation>,
+    ticker: &Ticker,
 ) -> Result<Alignment> {
     opts.validate()?;
+    let scale = target.scale;
     ensure_arg(scale.is_finite() && scale > 0.0, || {
         format!("scale must be finite and > 0, got {scale}")
     })?;
@@ -268,7 +276,8 @@ pub fn align(
     };
     if warm_start.is_none() {
         set_features(&mut quadrics, 1.0);
-        system.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d);
+        system.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d, ticker);
+        ticker.check()?;
     }
     // Features weigh `feature_weight` times all closest points together.
     set_features(
@@ -336,7 +345,8 @@ pub fn align(
     let mut converged = false;
     while iterations < opts.icp_iterations {
         apply(&current, &mut targets, &mut quadrics);
-        system.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d);
+        system.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d, ticker);
+        ticker.check()?;
         iterations += 1;
         let next = correspond(&system, &d);
         let motion = rms(next
@@ -359,7 +369,8 @@ pub fn align(
     drop(system);
     let smooth = System::new(&grid, Basis::Wendland, points);
     let tight = (opts.cg_tolerance * FINAL_TOLERANCE, opts.cg_max_iterations);
-    smooth.solve(&targets, &quadrics, opts.lambda_reg, tight, &mut d);
+    smooth.solve(&targets, &quadrics, opts.lambda_reg, tight, &mut d, ticker);
+    ticker.check()?;
     let last = correspond(&smooth, &d);
     drop(smooth);
     let (residual, matched) = residual(&last);
@@ -400,9 +411,13 @@ fn fit_affine<'p>(
     move |p: &Point3<f64>| Point3::from(a * (p.coords - cx) + cy)
 }
 
-/// The final (Wendland) solve runs to this fraction of `cg_tolerance`: it is a single
-/// solve, while the iterations' inexact solves are corrected by the next iteration anyway.
-const FINAL_TOLERANCE: f64 = 0.1;
+/// The final (Wendland) solve runs to this fraction of `cg_tolerance`. It starts from the
+/// last trilinear solution, which is already close. Measured on relief-rigid at 100k
+/// vertices (`cargo run --release --example eval_scenes -- relief-rigid`): 0.1 spent 90% of
+/// the stage's conjugate-gradient work in the final solves (its 123-block rows and ~400
+/// iterations each) for a largest instance residual of 0.079% of the diagonal; 1 cut the
+/// work 8.6× and the stage from 34 s to 11 s for 0.086%.
+const FINAL_TOLERANCE: f64 = 1.0;
 
 /// ICP stops when an iteration improves the residual by less than this fraction (see the
 /// module docs).
@@ -470,10 +485,11 @@ mod tests {
         let pts = vec![Point3::origin(), Point3::new(1.0, 0.0, 0.0)];
         let nrm = vec![Vector3::z(); 2];
         let index = PointIndex::new(&pts);
-        let target = Target {
+        let target = |scale| Target {
             positions: &pts,
             normals: &nrm,
             index: &index,
+            scale,
         };
         let one = InitialConstraints {
             points: vec![PointPair {
@@ -484,7 +500,7 @@ mod tests {
         };
         let opts = DeformOptions::default();
         let run = |src: &[Point3<f64>], n: &[Vector3<f64>], c: &InitialConstraints, s: f64| {
-            align(src, n, &target, c, s, &opts, None).map(|_| ())
+            align(src, n, &target(s), c, &opts, None, &Ticker::default()).map(|_| ())
         };
         let nan = vec![Point3::new(f64::NAN, 0.0, 0.0), pts[1]];
         let mut bad_pair = one.clone();

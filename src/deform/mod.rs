@@ -42,8 +42,8 @@ pub struct DeformOptions {
     pub lambda_reg: f64,
     /// Grid spacing of the deformation, in ε, > 0. Default 2.
     pub grid_spacing: f64,
-    /// Conjugate gradients stop at a relative residual `|r|/|b|` below this during the ICP
-    /// iterations (the final pass uses a tenth of it), in (0, 0.5]. Default 1e-3 (on the
+    /// Conjugate gradients stop at a relative residual `|r|/|b|` below this, during the ICP
+    /// iterations and in the final pass, in (0, 0.5]. Default 1e-3 (on the
     /// relief scenes the residuals match those of 1e-6 within 5% at a fraction of the cost:
     /// each iteration's inexact solve is corrected by the next).
     pub cg_tolerance: f64,

@@ -29,6 +29,7 @@ use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
 use super::grid::{offsets_within, Basis, SparseGrid};
+use crate::progress::Ticker;
 
 /// Relative ridge added to the diagonal (see the module docs).
 const RIDGE: f64 = 1e-9;
@@ -194,7 +195,7 @@ impl<'g> System<'g> {
     /// Minimises the energy for constraint targets `targets[c]` with quadrics `quadrics[c]`
     /// (one per constraint point; a zero quadric disables the point) and regulariser weight
     /// `lambda`; `d` holds the starting guess and receives the solution. CG stops at
-    /// `|r| ≤ tolerance·|b|` or after `max_iterations`.
+    /// `|r| ≤ tolerance·|b|`, after `max_iterations`, or as soon as `ticker` is cancelled.
     pub(crate) fn solve(
         &self,
         targets: &[Point3<f64>],
@@ -202,6 +203,7 @@ impl<'g> System<'g> {
         lambda: f64,
         (tolerance, max_iterations): (f64, usize),
         d: &mut [Vector3<f64>],
+        ticker: &Ticker,
     ) -> CgReport {
         let n = self.grid.len();
         let mut blocks = vec![Matrix3::zeros(); self.cols.len()];
@@ -251,8 +253,8 @@ impl<'g> System<'g> {
             &precond,
             &rhs,
             d,
-            tolerance,
-            max_iterations,
+            (tolerance, max_iterations),
+            ticker,
         )
     }
 
@@ -287,8 +289,8 @@ fn cg(
     precond: &[Matrix3<f64>],
     b: &[Vector3<f64>],
     x: &mut [Vector3<f64>],
-    tolerance: f64,
-    max_iterations: usize,
+    (tolerance, max_iterations): (f64, usize),
+    ticker: &Ticker,
 ) -> CgReport {
     let n = b.len();
     let b_norm = dot(b, b).sqrt();
@@ -307,7 +309,7 @@ fn cg(
     let mut rz = dot(&r, &z);
     let mut iterations = 0;
     let mut rel = dot(&r, &r).sqrt() / b_norm;
-    while rel > tolerance && iterations < max_iterations {
+    while rel > tolerance && iterations < max_iterations && !ticker.is_cancelled() {
         apply(&p, &mut ap);
         let pap = dot(&p, &ap);
         if pap <= 0.0 || !pap.is_finite() {
@@ -400,7 +402,14 @@ mod tests {
         let quadrics = vec![Matrix3::identity(); points.len()];
         let system = System::new(&grid, basis, points);
         let mut d = vec![Vector3::zeros(); grid.len()];
-        let report = system.solve(&targets, &quadrics, lambda, (1e-10, 5000), &mut d);
+        let report = system.solve(
+            &targets,
+            &quadrics,
+            lambda,
+            (1e-10, 5000),
+            &mut d,
+            &Ticker::default(),
+        );
         assert!(report.relative_residual <= 1e-10, "{report:?}");
         let f = super::super::Deformation::new(grid, d, basis);
         sheet(200, 3)
@@ -468,7 +477,14 @@ mod tests {
             })
             .collect();
         let mut x = vec![Vector3::zeros(); n];
-        let report = cg(apply, &precond, &b, &mut x, 1e-12, 1000);
+        let report = cg(
+            apply,
+            &precond,
+            &b,
+            &mut x,
+            (1e-12, 1000),
+            &Ticker::default(),
+        );
         assert!(report.relative_residual <= 1e-12);
         for i in 0..n {
             for c in 0..3 {

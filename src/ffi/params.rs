@@ -201,8 +201,8 @@ pub struct gisd_params {
     pub lambda_reg: f64,
     /// Dense symmetries: grid spacing of the deformations, in ε, > 0. Default 2.
     pub grid_spacing: f64,
-    /// Dense symmetries: conjugate gradients stop at this relative residual during ICP (the
-    /// final pass uses a tenth of it), in (0, 0.5]. Default 0.001.
+    /// Dense symmetries: conjugate gradients stop at this relative residual, during ICP and
+    /// in the final pass, in (0, 0.5]. Default 0.001.
     pub cg_tolerance: f64,
     /// Dense symmetries: conjugate-gradient iterations per solve at most, >= 1.
     /// Default 1000.

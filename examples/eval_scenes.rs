@@ -1,0 +1,130 @@
+//! Recall and precision of the whole pipeline on the test scenes: a table, not a test.
+//!
+//! `cargo run --release --example eval_scenes -- [--vertices N] [--seeds A..B]
+//! [--preset generalized|isometric] [SCENE ...]` runs sampling → symmetries at each scene's
+//! own ε for every scene (default: all five base scenes) and sampling seed, and prints per
+//! ground-truth group the recall, precision and false groupings of
+//! [`gisd::evaluation::evaluate`], the mean IoU of the found instances, the largest instance
+//! residual (RMS point-to-plane, % of the bounding-box diagonal) and the dense stage's time.
+
+use std::sync::Arc;
+
+use gisd::evaluation::evaluate;
+use gisd::params::{Params, Preset};
+use gisd::scenes::{self, SceneOptions, SCENE_NAMES};
+use gisd::surface::SurfaceInput;
+use gisd::{Analysis, Stage};
+use nalgebra::Vector3;
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let mut vertices = 100_000;
+    let mut seeds = 0..1u64;
+    let mut preset = Preset::Generalized;
+    let mut names = Vec::new();
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--vertices" => vertices = args.next().expect("N").parse().expect("a count"),
+            "--seeds" => {
+                let s = args.next().expect("A..B");
+                let (a, b) = s.split_once("..").expect("A..B");
+                seeds = a.parse().expect("A")..b.parse().expect("B");
+            }
+            "--preset" => {
+                preset = match args.next().expect("preset").as_str() {
+                    "isometric" => Preset::Isometric,
+                    "intrinsic" => Preset::Intrinsic,
+                    _ => Preset::Generalized,
+                }
+            }
+            _ => names.push(a),
+        }
+    }
+    if names.is_empty() {
+        names = SCENE_NAMES.iter().map(|s| s.to_string()).collect();
+    }
+    println!(
+        "{:<24} {:>4} {:<14} {:>6} {:>7} {:>9} {:>6} {:>5} {:>9} {:>9}",
+        "scene",
+        "seed",
+        "group",
+        "found",
+        "recall",
+        "precision",
+        "IoU",
+        "false",
+        "res %diag",
+        "dense s"
+    );
+    for name in &names {
+        for seed in seeds.clone() {
+            let scene = scenes::generate(name, &SceneOptions { vertices, seed }).expect("scene");
+            let surface = if scene.is_point_cloud() {
+                SurfaceInput::from_points(scene.positions.clone(), Some(scene.normals.clone()))
+            } else {
+                SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone())
+            }
+            .expect("surface");
+            let mut params = Params::preset(preset);
+            params.scale = scene.scale;
+            params.seed = seed;
+            let mut analysis = Analysis::new(Arc::new(surface), params).expect("analysis");
+            analysis.run(Stage::Symmetries, None).expect("run");
+            let report = analysis.symmetry_report().expect("report");
+            let dense = analysis.timings()[&Stage::Symmetries].as_secs_f64();
+            let eval = evaluate(&scene.ground_truth, &report);
+            let (lo, hi) = scene.positions.iter().fold(
+                (
+                    Vector3::repeat(f64::INFINITY),
+                    Vector3::repeat(f64::NEG_INFINITY),
+                ),
+                |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
+            );
+            let residual = report
+                .symmetries
+                .iter()
+                .flat_map(|s| s.instances.iter().map(|i| i.residual))
+                .fold(0.0, f64::max)
+                / (hi - lo).norm();
+            for (g, group) in eval.groups.iter().zip(&scene.ground_truth.groups) {
+                let iou = group_iou(
+                    &group.instances,
+                    g.chosen_set.map(|s| &report.symmetries[s]),
+                );
+                println!(
+                    "{:<24} {:>4} {:<14} {:>3}/{:<2} {:>7.3} {:>9.3} {:>6.2} {:>5} {:>9.3} {:>9.1}",
+                    name,
+                    seed,
+                    g.name,
+                    g.found,
+                    g.instances,
+                    g.recall,
+                    g.precision,
+                    iou,
+                    g.false_groupings,
+                    100.0 * residual,
+                    dense
+                );
+            }
+        }
+    }
+}
+
+/// Mean over the ground-truth instances of the best IoU of one detected instance of `set`.
+fn group_iou(truth: &[Vec<u32>], set: Option<&gisd::output::SymmetrySet>) -> f64 {
+    let Some(set) = set else { return 0.0 };
+    let mut sum = 0.0;
+    for t in truth {
+        let t: std::collections::HashSet<u32> = t.iter().copied().collect();
+        let best = set
+            .instances
+            .iter()
+            .map(|d| {
+                let inter = d.vertices.iter().filter(|v| t.contains(v)).count();
+                inter as f64 / (t.len() + d.vertices.len() - inter) as f64
+            })
+            .fold(0.0, f64::max);
+        sum += best;
+    }
+    sum / truth.len() as f64
+}
