@@ -8,7 +8,8 @@
 //! `PRESET` is `generalized`, `isometric` or `intrinsic` ([`Params::preset`]). Options:
 //! `length`, `geodesic`, `angle` (σ values: ε, ε, degrees), `curvature` (σ, 1/ε), `mode`
 //! (`ignore`, `value`, `sign`), `trials`, `kmin`, `skip`, `score` (`sum`, `product`),
-//! `seed` (matching seed), `sampling_seed`, `structure` (0/1).
+//! `seed` (matching seed), `sampling_seed`, `structure` (0/1), `penalty` (structure
+//! penalty), `relative` (min_relative_size), `product` (geodesic_product, 0/1).
 //!
 //! For each scene: the feature graph size and matching time, then per set its score and
 //! per instance the mirrored bit, the vertex count and where its feature vertices lie
@@ -53,6 +54,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("kmin", v)) => m.k_min = v.parse()?,
             Some(("skip", v)) => m.max_skip = v.parse()?,
             Some(("structure", v)) => m.match_structure = v == "1",
+            Some(("penalty", v)) => m.structure_penalty = v.parse()?,
+            Some(("relative", v)) => m.min_relative_size = v.parse()?,
+            Some(("product", v)) => m.geodesic_product = v == "1",
             Some(("score", v)) => {
                 m.set_score = if v == "product" {
                     SetScore::Product

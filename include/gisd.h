@@ -399,7 +399,8 @@ typedef struct gisd_params {
    */
   uint32_t match_structure;
   /**
-   * Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25.
+   * Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25
+   * (the paper's; 0.5 for isometric).
    */
   double structure_penalty;
   /**
@@ -408,7 +409,7 @@ typedef struct gisd_params {
   double min_edge_score;
   /**
    * Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
-   * Default 5 (generalized; 4, the paper's, for the other presets).
+   * Default 5 (generalized and isometric; 4, the paper's, for intrinsic).
    */
   uint32_t min_instance_vertices;
   /**
@@ -511,6 +512,17 @@ typedef struct gisd_params {
    * feature stage), exceeding it fails with GISD_STATUS_OUT_OF_MEMORY. Default 20000000.
    */
   uint32_t max_samples;
+  /**
+   * Matching: combine the geodesic deviations to the matched vertices as the product of
+   * their Gaussians (1) rather than their root mean square (0). Default 0 (generalized,
+   * which ignores geodesics, and intrinsic; 1 for isometric).
+   */
+  uint32_t geodesic_product;
+  /**
+   * Matching: instances mapping fewer vertices than this fraction of their set's
+   * subgraph are dropped, in [0, 1]. Default 0.6 (0 for intrinsic).
+   */
+  double min_relative_instance_size;
 } gisd_params;
 
 /**

@@ -16,8 +16,8 @@ pub enum Preset {
     /// Extrinsic crease features, lengths and geodesic distances ignored, coarse angles and
     /// curvature sign: finds instances that differ by general smooth deformations.
     Generalized = 0,
-    /// Extrinsic crease features with strict tolerances on all criteria: rigid and
-    /// near-isometric instances.
+    /// Extrinsic crease features with strict tolerances on all criteria, the geodesic
+    /// deviations multiplied: rigid and near-isometric instances.
     Isometric = 1,
     /// Gaussian-curvature peak features with strict tolerances: purely intrinsic.
     Intrinsic = 2,
@@ -98,18 +98,42 @@ impl Default for Params {
     }
 }
 
-/// The matching options of `preset`: strict σ on all five criteria for `Isometric`
-/// ([`MatchingOptions::default`]) and `Intrinsic` (without feature skipping: the peak graph's
+/// The matching options of `preset`.
+///
+/// `Isometric`: strict σ on all five criteria ([`MatchingOptions::default`]), and the
+/// geodesic deviations multiplied (`geodesic_product`), with k_min 5 and a structure
+/// penalty of 0.5. Leaves warped by 0.78–1.25 (relief-general) differ locally by about one
+/// ε of feature-position noise over a 4-vertex fragment, so no σ keeps those fragments apart
+/// from true 4-vertex matches (geodesic RMS deviation 1.6ε against up to 1.8ε for rigid and
+/// bent copies); the product rejects the larger warped parts (deviations of 2.3–3.6ε RMS),
+/// k_min 5 the fragments, and the softer penalty keeps the windows whose graphs carry a
+/// spurious spur (a degree off by one) at 5 vertices. Chosen on the scenes at 100 000
+/// vertices, sampling seeds 0–2: with the paper's k_min 4 or penalty 0.25 alone, warped
+/// leaves were grouped on every seed, or a folded window was lost. The cost: a window whose
+/// feature graph has only 4 vertices (windows-folded, seed 2) is not matched.
+///
+/// `Intrinsic`: [`MatchingOptions::default`] without feature skipping (the peak graph's
 /// geodesic edges are not crease lines broken by spurious crossings, and chains over its
-/// k-nearest-neighbour edges only multiply the candidates, 7× the time); for `Generalized`, lengths and geodesic
-/// distances ignored, coarse angles (σ 30°) and the curvature sign only (σ 0.01/ε: bends
-/// tighter than a radius of 100ε count), with k_min 5, since these weak criteria need more
-/// evidence (chosen on the scenes at 100 000 vertices: k_min 4 let 4-vertex pieces of the
-/// distractors join the leaves' set; 6 lost windows-general's first window, whose graph
-/// has only 6 vertices).
+/// k-nearest-neighbour edges only multiply the candidates, 7× the time).
+///
+/// `Generalized`: lengths and geodesic distances ignored, coarse angles (σ 30°) and the
+/// curvature sign only (σ 0.01/ε: bends tighter than a radius of 100ε count), with k_min 5,
+/// since these weak criteria need more evidence (k_min 4 let 4-vertex pieces of the
+/// distractors join the leaves' set; 6 lost windows whose graphs have only 5 vertices).
+///
+/// Both extrinsic presets drop instances mapping less than 0.6 of their set's subgraph
+/// (`min_relative_size`): a 5-vertex piece of relief-rigid's pentagram joined the 9-vertex
+/// leaves' set (5/9 = 0.56), while the smallest true instance measured maps 4 of 6 (0.67);
+/// 0.75 already lost window vertices.
 fn matching_preset(preset: Preset) -> MatchingOptions {
     match preset {
-        Preset::Isometric => MatchingOptions::default(),
+        Preset::Isometric => MatchingOptions {
+            geodesic_product: true,
+            k_min: 5,
+            structure_penalty: 0.5,
+            min_relative_size: MIN_RELATIVE_SIZE,
+            ..MatchingOptions::default()
+        },
         Preset::Intrinsic => MatchingOptions {
             max_skip: 0,
             ..MatchingOptions::default()
@@ -121,7 +145,11 @@ fn matching_preset(preset: Preset) -> MatchingOptions {
             curvature: CurvatureCriterion::Sign,
             sigma_curvature: 0.01,
             k_min: 5,
+            min_relative_size: MIN_RELATIVE_SIZE,
             ..MatchingOptions::default()
         },
     }
 }
+
+/// `MatchingOptions::min_relative_size` of the extrinsic presets (see [`matching_preset`]).
+const MIN_RELATIVE_SIZE: f64 = 0.6;

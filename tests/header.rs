@@ -316,6 +316,8 @@ fn documented_defaults_are_the_real_ones() {
             "max_domain_growths" => p.max_domain_growths.into(),
             "min_instance_fraction" => p.min_instance_fraction,
             "max_samples" => p.max_samples.into(),
+            "geodesic_product" => p.geodesic_product.into(),
+            "min_relative_instance_size" => p.min_relative_instance_size,
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -345,5 +347,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 59, "every tunable field documents its default");
+    assert_eq!(checked, 61, "every tunable field documents its default");
 }

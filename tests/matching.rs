@@ -427,6 +427,10 @@ fn bad_input_is_rejected_and_cancellation_honoured() {
             trials: 0,
             ..MatchingOptions::default()
         },
+        MatchingOptions {
+            min_relative_size: -0.1,
+            ..MatchingOptions::default()
+        },
     ] {
         let err = matching::detect(&b.graph, &surface, &opts, 0, &mut p);
         assert!(

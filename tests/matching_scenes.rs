@@ -26,8 +26,9 @@ struct Regions {
     instances: usize,
 }
 
-/// The matching result of `name` with `preset`, and where its feature vertices lie.
-fn run(name: &str, preset: Preset) -> (DiscreteSymmetries, Regions) {
+/// The matching result of `name` with `preset` and sampling seed `seed`, and where its
+/// feature vertices lie.
+fn run(name: &str, preset: Preset, seed: u64) -> (DiscreteSymmetries, Regions) {
     let scene = scenes::generate(
         name,
         &SceneOptions {
@@ -39,6 +40,7 @@ fn run(name: &str, preset: Preset) -> (DiscreteSymmetries, Regions) {
     let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone()).unwrap();
     let params = Params {
         scale: scene.scale,
+        seed,
         ..Params::preset(preset)
     };
     let mut analysis = Analysis::new(Arc::new(input), params).unwrap();
@@ -127,12 +129,12 @@ fn motif_set<'a>(found: &'a DiscreteSymmetries, r: &Regions) -> &'a InstanceSet 
 /// instances, each of them with at least `min_coverage` of its feature vertices matched
 /// (the instances' feature graphs differ by a few junctions, which no injective map
 /// covers), and that no set with an instance in a motif instance has one in a distractor.
-fn check(name: &str, preset: Preset, min_found: f64, min_coverage: f64) {
-    let (found, r) = run(name, preset);
+fn check(name: &str, preset: Preset, seed: u64, min_found: f64, min_coverage: f64) {
+    let (found, r) = run(name, preset, seed);
     let set = motif_set(&found, &r);
     let cov = coverage(set, &r);
     let summary = format!(
-        "{name} {preset:?}: vertex coverage {cov:.2?}, {} sets",
+        "{name} {preset:?} seed {seed}: vertex coverage {cov:.2?}, {} sets",
         found.sets.len()
     );
     eprintln!("{summary}");
@@ -160,38 +162,50 @@ fn check(name: &str, preset: Preset, min_found: f64, min_coverage: f64) {
 
 #[test]
 fn rigid_and_bent_scenes_are_covered() {
-    for name in ["relief-rigid", "relief-bent", "windows-folded"] {
-        // Measured at 100k vertices: coverage 0.57–1.0 (windows-folded's folded window
-        // is the lowest).
-        check(name, Preset::Isometric, 0.95, 0.5);
+    for name in ["relief-rigid", "relief-bent"] {
+        for seed in SEEDS {
+            // Measured at 100k vertices: coverage 0.78–1.0.
+            check(name, Preset::Isometric, seed, 0.95, 0.5);
+        }
     }
+    // Seed 0 only (coverage 0.86–1.0): at seed 2 one folded window's feature graph has 4
+    // vertices (the motif has 7), fewer than the preset's k_min.
+    check("windows-folded", Preset::Isometric, 0, 0.95, 0.5);
 }
 
+/// Sampling seeds of the leaf scenes' checks: the distractor pieces and warped-leaf
+/// fragments that the presets must reject differ from seed to seed.
+const SEEDS: [u64; 3] = [0, 1, 2];
+
 #[test]
-#[ignore = "issue 6 is open: since the curvature fit frame became the neighbours' mean \
-            normal, relief-rigid with the generalized preset lets a 5-vertex piece of the \
-            pentagram join the leaves' set (leaves found, coverage 0.89-1.0)"]
 fn rigid_and_bent_scenes_are_covered_by_the_generalized_preset() {
-    for name in ["relief-rigid", "relief-bent", "windows-folded"] {
-        check(name, Preset::Generalized, 0.95, 0.5);
+    for name in ["relief-rigid", "relief-bent"] {
+        for seed in SEEDS {
+            // Measured at 100k vertices: coverage 0.89–1.0; at seed 0 a 5-vertex piece of
+            // relief-rigid's pentagram matches 5 of the leaves' 9 vertices (dropped by
+            // `min_relative_size`).
+            check(name, Preset::Generalized, seed, 0.95, 0.5);
+        }
     }
+    // Seed 0 only: at seed 2 one folded window's feature graph has 4 vertices (the motif
+    // has 7), fewer than the preset's k_min.
+    check("windows-folded", Preset::Generalized, 0, 0.95, 0.5);
 }
 
 #[test]
 fn general_scenes_are_covered_by_the_generalized_preset() {
     for name in ["relief-general", "windows-general"] {
-        check(name, Preset::Generalized, 0.85, 0.0);
+        check(name, Preset::Generalized, 0, 0.85, 0.0);
     }
 }
 
 #[test]
-#[ignore = "issue 6 is open: since the curvature fit frame changed, the isometric preset \
-            matches a 5-vertex part of relief-general's leaf 0 with one of leaf 2 (a 7-vertex \
-            start instance): locally the two warps differ by less than the strict sigmas"]
 fn the_isometric_preset_keeps_distorted_instances_apart() {
-    let (found, r) = run("relief-general", Preset::Isometric);
-    for s in &found.sets {
-        let hit = motif_instances_hit(s, &r);
-        assert!(hit.len() < 2, "a set groups leaves {hit:?}");
+    for seed in SEEDS {
+        let (found, r) = run("relief-general", Preset::Isometric, seed);
+        for s in &found.sets {
+            let hit = motif_instances_hit(s, &r);
+            assert!(hit.len() < 2, "seed {seed}: a set groups leaves {hit:?}");
+        }
     }
 }

@@ -177,12 +177,13 @@ pub struct gisd_params {
     /// Matching: check the graph structure, degrees and subgraph isomorphy (0 = no,
     /// 1 = yes). Default 1.
     pub match_structure: u32,
-    /// Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25.
+    /// Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25
+    /// (the paper's; 0.5 for isometric).
     pub structure_penalty: f64,
     /// Matching: matches scoring below this are ignored, in [0, 1]. Default 0.2.
     pub min_edge_score: f64,
     /// Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
-    /// Default 5 (generalized; 4, the paper's, for the other presets).
+    /// Default 5 (generalized and isometric; 4, the paper's, for intrinsic).
     pub min_instance_vertices: u32,
     /// Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
     /// Default 3 (0 for the intrinsic preset).
@@ -242,6 +243,13 @@ pub struct gisd_params {
     /// before the samples are allocated (about 0.5 kB of memory per sample through the
     /// feature stage), exceeding it fails with GISD_STATUS_OUT_OF_MEMORY. Default 20000000.
     pub max_samples: u32,
+    /// Matching: combine the geodesic deviations to the matched vertices as the product of
+    /// their Gaussians (1) rather than their root mean square (0). Default 0 (generalized,
+    /// which ignores geodesics, and intrinsic; 1 for isometric).
+    pub geodesic_product: u32,
+    /// Matching: instances mapping fewer vertices than this fraction of their set's
+    /// subgraph are dropped, in [0, 1]. Default 0.6 (0 for intrinsic).
+    pub min_relative_instance_size: f64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -363,6 +371,8 @@ impl gisd_params {
             max_domain_growths: to_u32(d.max_domain_growths),
             min_instance_fraction: d.min_instance_fraction,
             max_samples: to_u32(s.max_samples),
+            geodesic_product: u32::from(m.geodesic_product),
+            min_relative_instance_size: m.min_relative_size,
         }
     }
 
@@ -430,6 +440,8 @@ impl gisd_params {
                 set_score: set_score(self.set_score)?,
                 trials: self.trials as usize,
                 min_instances: self.min_instances as usize,
+                min_relative_size: self.min_relative_instance_size,
+                geodesic_product: flag("geodesic_product", self.geodesic_product)?,
             },
             deform: DeformOptions {
                 lambda_reg: self.lambda_reg,

@@ -388,8 +388,8 @@ fn best_match(
     best.filter(|&(_, p)| p >= ctx.opts.min_edge_score && p > 0.0)
 }
 
-/// Filters the grown instances (`k_min`, duplicates), prunes the start instance to what they
-/// matched and scores the set.
+/// Filters the grown instances (`k_min`, duplicates, `min_relative_size`), prunes the start
+/// instance to what they matched and scores the set.
 fn finish(ctx: &Context, start: &StartInstance, hyps: Vec<Hypothesis>) -> Option<Found> {
     let opts = ctx.opts;
     let mut kept: Vec<Hypothesis> = hyps
@@ -416,6 +416,11 @@ fn finish(ctx: &Context, start: &StartInstance, hyps: Vec<Hypothesis>) -> Option
             accepted.push(h);
         }
     }
+    // Fragments: instances mapping much less than the set's subgraph.
+    let subgraph = (0..start.slots.len())
+        .filter(|&s| accepted.iter().any(|h| h.images[s] != NONE))
+        .count();
+    accepted.retain(|h| h.mapped() as f64 >= opts.min_relative_size * subgraph as f64);
     if accepted.len() + 1 < opts.min_instances {
         return None;
     }

@@ -13,9 +13,12 @@
 //! and growing stops when nothing matches at all. Instances with fewer than `k_min` vertex
 //! correspondences are dropped; the others are taken largest first, each vertex-disjoint
 //! from those taken before (an overlapping one is another hypothesis about a subgraph
-//! already explained). An instance may overlap the start instance, as a self-symmetry, but
-//! not as a map fixing more than half of its vertices. Elements of the start instance that
-//! no remaining instance matched are dropped from it.
+//! already explained); then those mapping fewer than `min_relative_size` of the set's
+//! subgraph (the start-instance vertices any of them maps) are dropped too: a copy of the
+//! subgraph maps most of it, a chance match of weak criteria only a fragment. An instance
+//! may overlap the start instance, as a self-symmetry, but not as a map fixing more than
+//! half of its vertices. Elements of the start instance that no remaining instance matched
+//! are dropped from it.
 //!
 //! **Feature skipping** (topological noise): a candidate, on the start instance's side as on
 //! the matched side, is not only a single edge but also the *chain* continuing it over up to
@@ -33,9 +36,11 @@
 //!   other, scores 0;
 //! - *length*: Δ = difference of the lengths, σ = `sigma_length`·ε;
 //! - *geodesic distances* on the original surface from the new vertex to every vertex
-//!   already matched in the instance, on both sides: Δ = root-mean-square difference,
-//!   σ = `sigma_geodesic`·ε; distances are cut off at `geodesic_radius`·ε (bounded Dijkstra
-//!   runs from every feature vertex, done once);
+//!   already matched in the instance, on both sides: Δ = root-mean-square difference, or
+//!   with `geodesic_product` the root of the sum of squares (the product of one Gaussian
+//!   per matched vertex: a systematic distortion accumulates over the instance instead of
+//!   being averaged with the short distances), σ = `sigma_geodesic`·ε; distances are cut off
+//!   at `geodesic_radius`·ε (bounded Dijkstra runs from every feature vertex, done once);
 //! - *angles*: of the candidate's tangent at its start vertex relative to the tangent there
 //!   of the edge through which that vertex joined the instance, counter-clockwise about the
 //!   outward normal, negated on the matched side for mirrored instances;
@@ -109,7 +114,8 @@ pub struct MatchingOptions {
     pub sigma_length: f64,
     /// Compare geodesic distances to the vertices already matched. Default true.
     pub match_geodesics: bool,
-    /// σ of the geodesic-distance criterion (root-mean-square difference), in ε, > 0.
+    /// σ of the geodesic-distance criterion (root-mean-square difference, or root of the
+    /// sum of squares with `geodesic_product`), in ε, > 0.
     /// Default 3 (chosen with `sigma_length` on the relief scenes).
     pub sigma_geodesic: f64,
     /// Geodesic distances are computed up to (and cut off at) this radius, in ε, > 0.
@@ -143,6 +149,15 @@ pub struct MatchingOptions {
     /// A set needs at least this many instances (the start instance included), ≥ 2.
     /// Default 2.
     pub min_instances: usize,
+    /// Instances mapping fewer vertices than this fraction of the set's subgraph (the start
+    /// instance's vertices some instance maps) are dropped, in [0, 1]. Default 0 (off; the
+    /// isometric and generalized presets use 0.6).
+    pub min_relative_size: f64,
+    /// Combine the geodesic-distance deviations to the vertices already matched as the
+    /// product of their Gaussians (Δ = √Σ Δᵢ², the paper's "multiply the resulting
+    /// probabilities") rather than their geometric mean (Δ = root-mean-square). Default
+    /// false (the isometric preset uses true).
+    pub geodesic_product: bool,
 }
 
 impl Default for MatchingOptions {
@@ -166,6 +181,8 @@ impl Default for MatchingOptions {
             set_score: SetScore::Sum,
             trials: 64,
             min_instances: 2,
+            min_relative_size: 0.0,
+            geodesic_product: false,
         }
     }
 }
@@ -194,6 +211,7 @@ impl MatchingOptions {
         };
         unit("structure_penalty", self.structure_penalty)?;
         unit("min_edge_score", self.min_edge_score)?;
+        unit("min_relative_size", self.min_relative_size)?;
         let count = |name: &str, v: usize, lo: usize, hi: usize| {
             ensure_arg((lo..=hi).contains(&v), || {
                 format!("matching.{name} must be in {lo}..={hi}, got {v}")

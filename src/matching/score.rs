@@ -115,8 +115,12 @@ pub(super) fn extension(
             }
         }
         if count > 0 {
-            let rms = (sum / count as f64).sqrt();
-            p *= gauss(rms / (opts.sigma_geodesic * eps));
+            let deviation = if opts.geodesic_product {
+                sum.sqrt()
+            } else {
+                (sum / count as f64).sqrt()
+            };
+            p *= gauss(deviation / (opts.sigma_geodesic * eps));
         }
     }
     p

@@ -94,6 +94,8 @@ class Params(Structure):
         ("max_domain_growths", c_uint32),
         ("min_instance_fraction", c_double),
         ("max_samples", c_uint32),
+        ("geodesic_product", c_uint32),
+        ("min_relative_instance_size", c_double),
     ]
 
 
