@@ -346,6 +346,9 @@ impl Analysis {
                 break;
             }
         }
+        // Later passes' sets can score higher than earlier ones; stable, so ties keep
+        // their pass order.
+        out.sort_by(|a, b| b.score.total_cmp(&a.score));
         Ok(out)
     }
 
