@@ -1275,6 +1275,43 @@ enum gisd_status gisd_analysis_instance_deform(const struct gisd_analysis *analy
                                                size_t count,
                                                double *out);
 
+/**
+ * Attribute transfer ("painting"): carries per-vertex values from instance `source` of
+ * symmetry `symmetry` to instance `target`. `values` holds `dim` doubles per source vertex,
+ * in the order of `gisd_analysis_instance_vertices` for `source`; `out` receives `dim`
+ * doubles per target vertex, in the order of `gisd_analysis_instance_vertices` for
+ * `target`. Any per-vertex quantity works (colours, labels, coordinates; units are the
+ * caller's): each target vertex takes the values of one source vertex unchanged, never a
+ * blend, so labels stay labels. That vertex is the one at the same spot of the urshape: the
+ * target vertex's preimage under the target's deformation, mapped by the source's
+ * deformation, nearest source vertex. A target vertex farther than ε from the deformed
+ * urshape, or whose spot lies farther than ε from every source vertex, is unassigned: its
+ * `dim` outputs are NaN (the inputs are finite, so NaN marks exactly these). With `source`
+ * equal to `target` the values are copied. Runs on `params.threads` threads; the result
+ * does not depend on their number. Cost O(n log n) in the urshape's and instances' sizes.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument (`values` may be NULL when the
+ * source has no vertices, `out` when the target has none), an invalid handle, a symmetry
+ * or instance out of range, `dim` 0, a non-finite value (the message names it), or counts
+ * overflowing the address space; `GISD_STATUS_NOT_READY` before `GISD_STAGE_SYMMETRIES` has
+ * run. On failure `out` is left unchanged.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `values` NULL or `dim` × (source vertices)
+ * readable doubles; `out` NULL or `dim` × (target vertices) writable doubles not
+ * overlapping `values`.
+ */
+enum gisd_status gisd_analysis_transfer(const struct gisd_analysis *analysis,
+                                        size_t symmetry,
+                                        size_t source,
+                                        size_t target,
+                                        const double *values,
+                                        size_t dim,
+                                        double *out);
+
 #ifdef __cplusplus
 }  // extern "C"
 #endif  // __cplusplus

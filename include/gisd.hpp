@@ -412,6 +412,20 @@ class Analysis {
                                                 xyz.size() / 3, out.data()));
     return out;
   }
+  /** Attribute transfer: `values` (`dim` per vertex of instance `source`, in the order of
+   *  its instance_vertices) carried to instance `target` of `symmetry`; returns `dim` values
+   *  per target vertex, NaN for those nothing maps near (see gisd_analysis_transfer).
+   *  GISD_STAGE_SYMMETRIES. */
+  std::vector<double> transfer(std::size_t symmetry, std::size_t source, std::size_t target,
+                               Span<const double> values, std::size_t dim) const {
+    // dim 0 is reported by the C call.
+    if (dim != 0 && values.size() != dim * instance_vertices(symmetry, source).size())
+      detail::invalid("gisd::Analysis::transfer: values.size() != dim * source vertices");
+    std::vector<double> out(dim * instance_vertices(symmetry, target).size());
+    detail::check(gisd_analysis_transfer(get(), symmetry, source, target, values.data(), dim,
+                                         out.data()));
+    return out;
+  }
 
   /** The C handle, still owned by this object (NULL after a move). */
   const gisd_analysis *get() const noexcept { return handle_.get(); }

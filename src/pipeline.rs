@@ -353,6 +353,89 @@ impl Analysis {
     pub fn timings(&self) -> &BTreeMap<Stage, Duration> {
         &self.timings
     }
+
+    /// For every vertex of instance `target` of symmetry `symmetry` (in the order of
+    /// `Symmetry::vertices`), the position in instance `source`'s vertex list of the vertex
+    /// whose value it takes, or `None` when it is unassigned ([`deform::transfer_map`] with
+    /// `opts`), computed on `params.threads` threads.
+    ///
+    /// Errors: `NotReady` before `Stage::Symmetries` has run; `InvalidArgument` for a
+    /// symmetry or instance out of range or bad options.
+    pub fn transfer_map(
+        &self,
+        symmetry: usize,
+        source: usize,
+        target: usize,
+        opts: &deform::TransferOptions,
+    ) -> Result<Vec<Option<u32>>> {
+        let source = self.transfer_side(symmetry, source)?;
+        let target = self.transfer_side(symmetry, target)?;
+        let samples = self.samples()?;
+        let urshape: Vec<_> = self.symmetries()?[symmetry]
+            .dense
+            .urshape
+            .iter()
+            .map(|&u| samples.positions[u as usize])
+            .collect();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(self.params.threads)
+            .build()
+            .map_err(|e| Error::Internal(format!("cannot start worker threads: {e}")))?;
+        pool.install(|| {
+            deform::transfer_map(
+                &self.input.positions,
+                &urshape,
+                source,
+                target,
+                self.scale,
+                opts,
+            )
+        })
+    }
+
+    /// Carries per-vertex `values` of instance `source` of symmetry `symmetry` (`dim`
+    /// finite numbers per vertex, in the order of `Symmetry::vertices`) to instance
+    /// `target`: `dim` numbers per target vertex, NaN for the unassigned ones (see
+    /// [`Analysis::transfer_map`], default [`deform::TransferOptions`]).
+    ///
+    /// Errors: as [`Analysis::transfer_map`], and `InvalidArgument` for values that fail
+    /// [`deform::check_values`] (checked first).
+    pub fn transfer(
+        &self,
+        symmetry: usize,
+        source: usize,
+        target: usize,
+        values: &[f64],
+        dim: usize,
+    ) -> Result<Vec<f64>> {
+        let count = self.transfer_side(symmetry, source)?.vertices.len();
+        deform::check_values(values, dim, count)?;
+        let opts = deform::TransferOptions::default();
+        let map = self.transfer_map(symmetry, source, target, &opts)?;
+        deform::transfer_values(&map, values, dim, count)
+    }
+
+    /// Instance `k` of symmetry `symmetry` as one side of a transfer, or `InvalidArgument`
+    /// when out of range (`NotReady` before `Stage::Symmetries`).
+    fn transfer_side(&self, symmetry: usize, k: usize) -> Result<deform::TransferInstance<'_>> {
+        let all = self.symmetries()?;
+        let set = all.get(symmetry).ok_or_else(|| {
+            Error::InvalidArgument(format!(
+                "symmetry {symmetry} out of range ({} symmetries)",
+                all.len()
+            ))
+        })?;
+        let inst = set.dense.instances.get(k).ok_or_else(|| {
+            Error::InvalidArgument(format!(
+                "instance {k} out of range (symmetry {symmetry} has {} instances)",
+                set.dense.instances.len()
+            ))
+        })?;
+        Ok(deform::TransferInstance {
+            deformation: &inst.deformation,
+            vertices: &set.vertices[k],
+        })
+    }
 }
 
 /// The dense-stage input of a discrete set over `graph`: its correspondences as constraints,

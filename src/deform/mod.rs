@@ -13,6 +13,8 @@
 //! - [`dense`] (`grow.rs`): the whole §6 for one symmetry set: cut the urshape out of the
 //!   start instance, align every instance, grow the instances breadth-first over all of
 //!   them at once, grow the domain when the front reaches its border.
+//! - [`transfer_map`], [`transfer_values`] (`transfer.rs`): attribute transfer ("painting"),
+//!   per-vertex values carried from one instance to another through the deformations.
 //!
 //! **Tight instances** (the paper is silent): the region growing only claims urshape
 //! samples within `tight_margin`·ε of the matched features (the sources of the initial
@@ -27,10 +29,14 @@ mod grid;
 mod grow;
 mod icp;
 mod solve;
+mod transfer;
 
 pub use grid::{Basis, Deformation};
 pub use grow::{dense, DenseInstance, DenseSymmetry, InstanceInput, SymmetryInput};
 pub use icp::{align, Alignment, InitialConstraints, PointPair, PolylinePair, Target};
+pub use transfer::{
+    check_values, transfer_map, transfer_values, TransferInstance, TransferOptions,
+};
 
 use crate::error::{ensure_arg, Result};
 

@@ -971,3 +971,72 @@ pub unsafe extern "C" fn gisd_analysis_instance_deform(
         Ok(())
     })
 }
+
+/// Attribute transfer ("painting"): carries per-vertex values from instance `source` of
+/// symmetry `symmetry` to instance `target`. `values` holds `dim` doubles per source vertex,
+/// in the order of `gisd_analysis_instance_vertices` for `source`; `out` receives `dim`
+/// doubles per target vertex, in the order of `gisd_analysis_instance_vertices` for
+/// `target`. Any per-vertex quantity works (colours, labels, coordinates; units are the
+/// caller's): each target vertex takes the values of one source vertex unchanged, never a
+/// blend, so labels stay labels. That vertex is the one at the same spot of the urshape: the
+/// target vertex's preimage under the target's deformation, mapped by the source's
+/// deformation, nearest source vertex. A target vertex farther than ε from the deformed
+/// urshape, or whose spot lies farther than ε from every source vertex, is unassigned: its
+/// `dim` outputs are NaN (the inputs are finite, so NaN marks exactly these). With `source`
+/// equal to `target` the values are copied. Runs on `params.threads` threads; the result
+/// does not depend on their number. Cost O(n log n) in the urshape's and instances' sizes.
+///
+/// Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument (`values` may be NULL when the
+/// source has no vertices, `out` when the target has none), an invalid handle, a symmetry
+/// or instance out of range, `dim` 0, a non-finite value (the message names it), or counts
+/// overflowing the address space; `GISD_STATUS_NOT_READY` before `GISD_STAGE_SYMMETRIES` has
+/// run. On failure `out` is left unchanged.
+///
+/// Thread safety: may be called from several threads at once, but not while the analysis
+/// is being run or freed.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `values` NULL or `dim` × (source vertices)
+/// readable doubles; `out` NULL or `dim` × (target vertices) writable doubles not
+/// overlapping `values`.
+#[no_mangle]
+pub unsafe extern "C" fn gisd_analysis_transfer(
+    analysis: *const gisd_analysis,
+    symmetry: usize,
+    source: usize,
+    target: usize,
+    values: *const f64,
+    dim: usize,
+    out: *mut f64,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_transfer", {
+        // SAFETY: NULL or a live analysis, only read here (contract above).
+        let a = &unsafe { handle_ref(analysis, "analysis")? }.analysis;
+        let sources = symmetry_instance(a, symmetry, source)?.1.len();
+        let targets = symmetry_instance(a, symmetry, target)?.1.len();
+        ensure_arg(dim > 0, || "`dim` must be > 0".to_string())?;
+        let values = if sources == 0 {
+            &[]
+        } else {
+            // SAFETY: NULL or `dim` × `sources` readable doubles (contract above).
+            unsafe { input_array(values, sources, dim, "values")? }
+        };
+        if targets == 0 {
+            return Ok(());
+        }
+        ensure_arg(!out.is_null(), || "`out` is NULL".to_string())?;
+        ensure_arg(out.is_aligned(), || "`out` is misaligned".to_string())?;
+        ensure_arg(
+            targets
+                .checked_mul(dim)
+                .and_then(|n| n.checked_mul(size_of::<f64>()))
+                .is_some_and(|bytes| bytes <= isize::MAX as usize),
+            || format!("`out`: {targets} × {dim} values overflow the address space"),
+        )?;
+        let carried = a.transfer(symmetry, source, target, values, dim)?;
+        // SAFETY: `out` is non-NULL, aligned and holds `dim` × `targets` = `carried.len()`
+        // writable doubles not overlapping `values` (contract above).
+        unsafe { std::ptr::copy_nonoverlapping(carried.as_ptr(), out, carried.len()) };
+        Ok(())
+    })
+}
