@@ -621,3 +621,287 @@ fn detect_discrete_only_writes_the_instance_sets() {
     // The same sets with two threads.
     assert_eq!(run("2")["sets"], json["sets"]);
 }
+
+/// Writes scene `name` (`vertices`, seed 0) with `gisd scene` to `dir/name.ply` and returns
+/// the same scene generated in-process (for its ground truth and motif coordinates).
+fn scene_file(dir: &Path, name: &str, vertices: usize) -> (gisd::scenes::Scene, PathBuf) {
+    let mesh = dir.join(format!("{name}.ply"));
+    let gt = dir.join(format!("{name}.gt.json"));
+    assert_ok(&gisd(&[
+        "scene",
+        name,
+        "-o",
+        mesh.to_str().unwrap(),
+        "--gt",
+        gt.to_str().unwrap(),
+        "--vertices",
+        &vertices.to_string(),
+        "-q",
+    ]));
+    let opts = gisd::scenes::SceneOptions { vertices, seed: 0 };
+    (gisd::scenes::generate(name, &opts).unwrap(), mesh)
+}
+
+#[test]
+fn transfer_carries_a_csv_table_to_the_other_leaves() {
+    let dir = scratch("transfer-csv");
+    // 100k vertices at the automatic ε, where the detection finds the three leaves (at 40k
+    // it finds half leaves, mapped onto each other by the leaf's own mirror symmetry).
+    let (scene, mesh) = scene_file(&dir, "relief-rigid", 100_000);
+    let (values, out) = (dir.join("xyz.csv"), dir.join("out.csv"));
+    let mut table = String::from("index,x,y,z\n");
+    for (i, p) in scene.positions.iter().enumerate().rev() {
+        table += &format!("{i},{},{},{}\n", p.x, p.y, p.z);
+    }
+    std::fs::write(&values, table).unwrap();
+    let p = |p: &Path| p.to_str().unwrap().to_string();
+    assert_ok(&gisd(&[
+        "transfer",
+        &p(&mesh),
+        "--values",
+        &p(&values),
+        "-o",
+        &p(&out),
+        "--threads",
+        "2",
+        "-q",
+    ]));
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.starts_with("index,x,y,z\n"));
+    let rows = csv_rows(&text);
+    assert_eq!(rows.len(), scene.positions.len());
+    // Painted vertices hold the position of the source vertex they took their values from;
+    // it lies on another leaf, within 2 ε of the spot showing the same motif point.
+    let index = gisd::spatial::PointIndex::new(&scene.positions);
+    let gt = &scene.ground_truth.groups[0].instances;
+    let (mut painted, mut close) = (0usize, 0usize);
+    let mut sources = vec![0usize; gt.len()];
+    for (v, row) in rows.iter().enumerate() {
+        assert_eq!(row[0] as usize, v);
+        let carried = Point3::new(row[1], row[2], row[3]);
+        if carried == scene.positions[v] {
+            continue;
+        }
+        painted += 1;
+        // Carried unchanged (no blend): exactly some vertex's position.
+        let s = index.nearest(&carried).unwrap();
+        assert!(s.distance < 1e-12, "vertex {v} got a blend");
+        let (Some(target), Some(source)) = (scene.motif_uv[v], scene.motif_uv[s.index as usize])
+        else {
+            continue;
+        };
+        sources[source.instance as usize] += 1;
+        let spot = gt[source.instance as usize]
+            .iter()
+            .map(|&u| {
+                let m = scene.motif_uv[u as usize].unwrap().uv;
+                let d = (m[0] - target.uv[0]).powi(2) + (m[1] - target.uv[1]).powi(2);
+                (d, u)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .unwrap()
+            .1;
+        close +=
+            usize::from((scene.positions[spot as usize] - carried).norm() <= 2.0 * scene.scale);
+    }
+    // One leaf is the source and paints the other two, most of their vertices.
+    let source = (0..gt.len()).max_by_key(|&k| sources[k]).unwrap();
+    let others: usize = (0..gt.len())
+        .filter(|&k| k != source)
+        .map(|k| gt[k].len())
+        .sum();
+    eprintln!("{painted} painted of {others} vertices on the other leaves, {close} within 2 ε");
+    assert!(2 * painted >= others, "{painted} of {others}");
+    // Issue 7's criterion (ε the scene's, smaller than the automatic one used here).
+    assert!(10 * close >= 9 * painted, "{close} of {painted}");
+}
+
+/// `(red, green, blue)` of every vertex of the PLY `path`.
+fn ply_colours(path: &Path) -> Vec<[u8; 3]> {
+    let mut f = std::fs::File::open(path).unwrap();
+    let ply = Parser::<DefaultElement>::new().read_ply(&mut f).unwrap();
+    ply.payload["vertex"]
+        .iter()
+        .map(|v| {
+            let c = |name: &str| match v[name] {
+                Property::UChar(c) => c,
+                ref other => panic!("{name}: {other:?}"),
+            };
+            [c("red"), c("green"), c("blue")]
+        })
+        .collect()
+}
+
+#[test]
+fn transfer_paints_vertex_colours_into_a_ply() {
+    let dir = scratch("transfer-ply");
+    // Small and coarse (ε = 0.008 resolves the ridges of the 20k-vertex mesh): the
+    // detection takes a few seconds.
+    let (scene, mesh) = scene_file(&dir, "relief-rigid", 20_000);
+    let (painted, out) = (dir.join("painted.ply"), dir.join("out.ply"));
+    // Each leaf its own colour, grey elsewhere.
+    let mut colours = vec![[128u8, 128, 128]; scene.positions.len()];
+    for (k, leaf) in scene.ground_truth.groups[0].instances.iter().enumerate() {
+        for &v in leaf {
+            colours[v as usize] = gisd::io::label_color(k as u32);
+        }
+    }
+    write_ply(
+        &painted,
+        &PlyOutput {
+            positions: &scene.positions,
+            colors: Some(gisd::io::VertexColors::Rgb(&colours)),
+            triangles: &scene.triangles,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let p = |p: &Path| p.to_str().unwrap().to_string();
+    assert_ok(&gisd(&[
+        "transfer",
+        &p(&mesh),
+        "--values",
+        &p(&painted),
+        "-o",
+        &p(&out),
+        "--scale",
+        "0.008",
+        "-q",
+    ]));
+    let got = ply_colours(&out);
+    let back = read_mesh(&out).unwrap();
+    assert_eq!(back.triangles, scene.triangles, "the mesh is kept");
+    let changed: Vec<usize> = (0..got.len()).filter(|&v| got[v] != colours[v]).collect();
+    // The source leaf's colour spreads over the other two leaves.
+    let leaf_colour = |c: [u8; 3]| (0..3).find(|&k| gisd::io::label_color(k) == c);
+    let mut spread = [0usize; 3];
+    for &v in &changed {
+        if let Some(k) = leaf_colour(got[v]) {
+            spread[k as usize] += 1;
+        }
+    }
+    let source = (0..3).max_by_key(|&k| spread[k]).unwrap();
+    let others: usize = scene.ground_truth.groups[0]
+        .instances
+        .iter()
+        .enumerate()
+        .filter(|&(k, _)| k != source)
+        .map(|(_, leaf)| leaf.len())
+        .sum();
+    eprintln!(
+        "{} changed, {spread:?} per leaf colour, {others} on the other leaves",
+        changed.len()
+    );
+    // Most changed vertices take the source leaf's colour (the rest: its rim's grey).
+    assert!(10 * spread[source] >= 9 * changed.len());
+    assert!(2 * spread[source] >= others, "{spread:?} of {others}");
+}
+
+#[test]
+fn transfer_rejects_bad_values_files() {
+    let dir = scratch("transfer-errors");
+    let mesh = dir.join("sphere.off");
+    let (positions, _) = write_sphere_off(&mesh, 2);
+    let n = positions.len();
+    let p = |p: &Path| p.to_str().unwrap().to_string();
+    let run = |values: &Path, out: &str| {
+        gisd(&["transfer", &p(&mesh), "--values", &p(values), "-o", out])
+    };
+    let out = p(&dir.join("out.ply"));
+    let csv = dir.join("v.csv");
+    let full: String = (0..n).map(|i| format!("{i},{i}\n")).collect();
+    assert_fails(
+        &run(&csv, &p(&dir.join("out.txt"))),
+        2,
+        &["must end in .ply or .csv"],
+    );
+    assert_fails(&run(&dir.join("v.txt"), &out), 2, &["v.txt", ".csv table"]);
+    for (table, message) in [
+        (
+            format!("vertex,q\n{full}"),
+            "first column must be 'index'".to_string(),
+        ),
+        ("index\n0\n".to_string(), "no value columns".to_string()),
+        (
+            format!("index,red\n{full}"),
+            "column name 'red'".to_string(),
+        ),
+        (
+            format!("index,q\n{}", &full[full.find('\n').unwrap() + 1..]),
+            "no row for vertex 0".to_string(),
+        ),
+        (
+            format!("index,q\n{full}0,1\n"),
+            "a second row for vertex 0".to_string(),
+        ),
+        (format!("index,q\n{full}{n},1\n"), format!("vertex 0..{n}")),
+        (
+            "index,q\n0,nan\n".to_string(),
+            "'nan' is not a finite number".to_string(),
+        ),
+        (
+            "index,q\n0,1,2\n".to_string(),
+            "expected 2 columns".to_string(),
+        ),
+    ] {
+        std::fs::write(&csv, table).unwrap();
+        assert_fails(&run(&csv, &out), 4, &["v.csv", &message]);
+    }
+    // A PLY needs colours and the mesh's vertex count.
+    let ply = dir.join("v.ply");
+    write_ply(
+        &ply,
+        &PlyOutput {
+            positions: &positions,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_fails(&run(&ply, &out), 4, &["no vertex colours"]);
+    let grey = vec![[9u8; 3]; n - 1];
+    write_ply(
+        &ply,
+        &PlyOutput {
+            positions: &positions[1..],
+            colors: Some(gisd::io::VertexColors::Rgb(&grey)),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_fails(
+        &run(&ply, &out),
+        4,
+        &[&format!("{} vertices, but the mesh has {n}", n - 1)],
+    );
+}
+
+#[test]
+fn detect_json_is_identical_with_one_and_two_threads() {
+    let dir = scratch("detect-threads");
+    // 40k vertices at the automatic ε: two symmetry sets, a few seconds per run.
+    let (_, mesh) = scene_file(&dir, "relief-rigid", 40_000);
+    let run = |threads: &str| {
+        let out = dir.join(format!("r{threads}.json"));
+        assert_ok(&gisd(&[
+            "detect",
+            mesh.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--seed",
+            "5",
+            "--threads",
+            threads,
+            "-q",
+        ]));
+        std::fs::read_to_string(&out).unwrap()
+    };
+    let (one, two) = (run("1"), run("2"));
+    let json: serde_json::Value = serde_json::from_str(&one).unwrap();
+    assert!(!json["symmetries"].as_array().unwrap().is_empty());
+    // Byte for byte up to the wall-clock timings, the document's last member.
+    let results = |text: &str| text[..text.find("\"timings_ms\"").unwrap()].to_string();
+    assert!(
+        results(&one) == results(&two),
+        "the results depend on the thread count"
+    );
+}

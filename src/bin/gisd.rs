@@ -15,6 +15,8 @@ mod info;
 mod progress;
 #[path = "gisd/scene.rs"]
 mod scene;
+#[path = "gisd/transfer.rs"]
+mod transfer;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -62,6 +64,9 @@ enum Command {
     Scene(scene::SceneArgs),
     /// Run the pipeline on an embedded scene (no input file needed) and print a summary.
     Demo(demo::DemoArgs),
+    /// Detect symmetries and carry per-vertex values (colours, a CSV table) from one
+    /// instance to every other instance of a symmetry ("painting").
+    Transfer(transfer::TransferArgs),
 }
 
 /// Options shared by every subcommand.
@@ -194,6 +199,18 @@ fn extension(path: &Path) -> Option<String> {
     Some(path.extension()?.to_str()?.to_ascii_lowercase())
 }
 
+/// True for an output path ending in .csv, false for .ply; a usage error otherwise.
+fn is_csv_output(path: &Path) -> Result<bool, CliError> {
+    match extension(path).as_deref() {
+        Some("csv") => Ok(true),
+        Some("ply") => Ok(false),
+        _ => Err(CliError::Usage(format!(
+            "{}: the output must end in .ply or .csv",
+            path.display()
+        ))),
+    }
+}
+
 /// `dir/name`, or `name` when `dir` is `None`.
 fn output_path(dir: Option<&Path>, name: &str) -> PathBuf {
     dir.map_or_else(|| PathBuf::from(name), |d| d.join(name))
@@ -208,6 +225,7 @@ fn main() -> ExitCode {
         Command::Detect(args) => detect::run(args, &cli.common),
         Command::Scene(args) => scene::run(args, &cli.common),
         Command::Demo(args) => demo::run(args, &cli.common),
+        Command::Transfer(args) => transfer::run(args, &cli.common),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

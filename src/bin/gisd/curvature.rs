@@ -8,7 +8,7 @@ use gisd::io::{write_curvature_csv, write_ply, PlyOutput, ScalarProperty, Scalar
 use gisd::surface::SurfaceInput;
 use gisd::{Analysis, Stage};
 
-use crate::{extension, load, CliError, CommonArgs};
+use crate::{is_csv_output, load, CliError, CommonArgs};
 
 #[derive(Debug, Args)]
 pub struct CurvatureArgs {
@@ -67,16 +67,7 @@ impl Quality {
 }
 
 pub fn run(args: &CurvatureArgs, common: &CommonArgs) -> Result<(), CliError> {
-    let csv = match extension(&args.output).as_deref() {
-        Some("csv") => true,
-        Some("ply") => false,
-        _ => {
-            return Err(CliError::Usage(format!(
-                "{}: the output must end in .ply or .csv",
-                args.output.display()
-            )))
-        }
-    };
+    let csv = is_csv_output(&args.output)?;
     let mut analysis = Analysis::new(load(&args.file)?, common.params())?;
     common.run(&mut analysis, Stage::Curvature)?;
     let values = &analysis.curvature()?.vertices;
