@@ -337,18 +337,6 @@ class Symmetry:
     instances: List[Instance]
 
 
-def _nearest(points, queries, chunk=2048):
-    """Index into ``points`` of the nearest point to each of ``queries`` (brute force in
-    chunks: O(len(points) · len(queries)) time, O(chunk · len(points)) memory)."""
-    result = np.empty(len(queries), dtype=np.int64)
-    norms = np.einsum("ij,ij->i", points, points)
-    for start in range(0, len(queries), chunk):
-        q = queries[start : start + chunk]
-        # |p - q|² up to the per-query constant |q|².
-        result[start : start + chunk] = np.argmin(norms[None, :] - 2.0 * q @ points.T, axis=1)
-    return result
-
-
 class Analysis:
     """One analysis of one surface with one parameter set (``gisd_analysis``).
 
@@ -400,9 +388,6 @@ class Analysis:
             _c.gisd_surface_free(surface)
         self._handle = handle
         self._vertex_count = xyz.shape[0]
-        # Kept (read-only) for transfer().
-        self._vertices = xyz.copy()
-        self._vertices.flags.writeable = False
         self._lock = threading.RLock()
         self._running = False
 
@@ -594,37 +579,57 @@ class Analysis:
 
     def transfer(self, symmetry: int, values, target: int, source: int = 0) -> np.ndarray:
         """Carries per-vertex ``values`` of instance ``source`` of ``symmetry`` (an array
-        whose first axis follows ``symmetries[symmetry].instances[source].vertices``) over
-        to instance ``target``: returns the values on the target's vertices, in their order.
+        whose first axis follows ``symmetries[symmetry].instances[source].vertices``; any
+        further axes, e.g. RGB, travel together) over to instance ``target``: returns the
+        values on the target's vertices, in their order, as a float64 array of shape
+        ``(target vertices, *values.shape[1:])``.
 
-        Implemented here, not in the library: the source vertices are mapped to the urshape
-        (identity for the start instance 0; otherwise each source vertex takes the urshape
-        point that ``deform`` maps nearest to it), through :meth:`deform` onto the target,
-        and each target vertex takes the value of the nearest mapped source vertex
-        (nearest-vertex lookup, brute force over the two instances: O(n_source · n_target)).
+        Computed by the library (``gisd_analysis_transfer``, k-d trees, O(n log n)): each
+        target vertex is pulled back through the target's deformation into the urshape,
+        pushed through the source's, and takes the values of the nearest source vertex
+        unchanged (never a blend, so labels stay labels and ``source == target`` copies).
+        Target vertices farther than ε from the deformed urshape, or whose spot lies farther
+        than ε from every source vertex, get NaN. Raises :class:`NotReady` before the
+        symmetries stage and :class:`InvalidArgument` for an index out of range, a row
+        count other than the source's vertex count, or non-finite values.
         """
-        symmetries = self.symmetries
-        instances = symmetries[symmetry].instances if 0 <= symmetry < len(symmetries) else []
-        if not 0 <= target < len(instances) or not 0 <= source < len(instances):
-            raise InvalidArgument(
-                f"transfer: symmetry {symmetry}, instances {source} -> {target} out of range"
+        if symmetry < 0 or source < 0 or target < 0:
+            raise InvalidArgument("transfer: symmetry and instances must be >= 0")
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        if values.ndim == 0:
+            raise InvalidArgument("transfer: values must have one row per source vertex")
+        dim = int(np.prod(values.shape[1:], dtype=np.int64))
+        with self._lock:
+            if self._running:
+                raise RuntimeError("gisd.Analysis: transfer called from its own progress callback")
+            counts = []
+            for instance in (source, target):
+                p = ctypes.POINTER(ctypes.c_uint32)()
+                n = ctypes.c_size_t()
+                _check(
+                    _c.gisd_analysis_instance_vertices(
+                        self._handle, symmetry, instance, ctypes.byref(p), ctypes.byref(n)
+                    )
+                )
+                counts.append(n.value)
+            if values.shape[0] != counts[0]:
+                raise InvalidArgument(
+                    f"transfer: values have {values.shape[0]} rows, instance {source} has "
+                    f"{counts[0]} vertices"
+                )
+            out = np.empty((counts[1],) + values.shape[1:], dtype=np.float64)
+            _check(
+                _c.gisd_analysis_transfer(
+                    self._handle,
+                    symmetry,
+                    source,
+                    target,
+                    _as_ptr(values, ctypes.c_double),
+                    dim,
+                    _as_ptr(out, ctypes.c_double),
+                )
             )
-        values = np.asarray(values)
-        src = instances[source].vertices
-        if values.shape[:1] != src.shape:
-            raise InvalidArgument(
-                f"transfer: values have {values.shape[:1]} rows, instance {source} has "
-                f"{len(src)} vertices"
-            )
-        urshape = self._vertices[instances[0].vertices]
-        if source == 0:
-            origin = self._vertices[src]
-        else:
-            # Pull the source back: the urshape point mapped closest to each source vertex.
-            mapped = self.deform(symmetry, source, urshape)
-            origin = urshape[_nearest(mapped, self._vertices[src])]
-        landed = self.deform(symmetry, target, origin)
-        return values[_nearest(landed, self._vertices[instances[target].vertices])]
+        return out
 
     def stage_time(self, stage) -> float:
         """Wall-clock milliseconds ``stage`` took; :class:`NotReady` before it ran."""

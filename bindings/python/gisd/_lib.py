@@ -190,6 +190,10 @@ _PROTOTYPES = {
         c_int,
         [c_void_p, c_size_t, c_size_t, _P(c_double), c_size_t, _P(c_double)],
     ),
+    "gisd_analysis_transfer": (
+        c_int,
+        [c_void_p, c_size_t, c_size_t, c_size_t, _P(c_double), c_size_t, _P(c_double)],
+    ),
 }
 
 

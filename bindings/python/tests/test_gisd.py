@@ -531,10 +531,24 @@ def test_deform_and_transfer_land_on_the_instances(rigid_scene):
     carried = analysis.transfer(0, positions, target=1)
     target = vertices[best.instances[1].vertices]
     assert carried.shape == target.shape
-    distance = np.linalg.norm(analysis.deform(0, 1, carried) - target, axis=1)
+    painted = ~np.isnan(carried[:, 0])
+    # Only rim vertices beyond the deformed urshape stay unassigned (NaN rows).
+    assert painted.mean() >= 0.9, painted.mean()
+    assert np.isnan(carried[~painted]).all()
+    distance = np.linalg.norm(analysis.deform(0, 1, carried[painted]) - target[painted], axis=1)
     assert np.median(distance) <= eps, np.median(distance)
+    # Labels stay labels: every painted value is one of the source's, unchanged.
     back = analysis.transfer(0, np.arange(len(target)), target=0, source=1)
-    assert back.shape == (len(urshape),) and back.min() >= 0
+    assert back.shape == (len(urshape),) and back.dtype == np.float64
+    labels = back[~np.isnan(back)]
+    assert len(labels) >= 0.9 * len(back)
+    assert np.all((labels >= 0) & (labels < len(target)) & (labels == np.round(labels)))
+    # Trailing axes travel together: RGB rows of uint8.
+    rgb = np.stack([np.arange(len(target)) % 256] * 3, axis=1).astype(np.uint8)
+    colours = analysis.transfer(0, rgb.reshape(-1, 1, 3), target=0, source=1)
+    assert colours.shape == (len(urshape), 1, 3)
+    painted = ~np.isnan(colours[:, 0, 0])
+    np.testing.assert_array_equal(colours[painted, 0, 0], back[painted] % 256)
 
 
 def test_symmetry_calls_report_their_errors(rigid_scene):
@@ -556,4 +570,12 @@ def test_symmetry_calls_report_their_errors(rigid_scene):
         analysis.transfer(n, np.zeros(1), target=0)
     with raises(gisd.InvalidArgument, "rows"):
         analysis.transfer(0, np.zeros(1), target=1)
+    with raises(gisd.InvalidArgument, "must be >= 0"):
+        analysis.transfer(0, np.zeros(1), target=-1)
+    nan = np.zeros(len(analysis.symmetries[0].instances[0].vertices))
+    nan[3] = np.nan
+    with raises(gisd.InvalidArgument, "value 0 of source vertex 3 is NaN"):
+        analysis.transfer(0, nan, target=1)
+    with raises(gisd.NotReady, "gisd_analysis_instance_vertices"):
+        fresh.transfer(0, np.zeros(1), target=0)
     assert analysis.deform(0, 1, np.zeros((0, 3))).shape == (0, 3)
