@@ -168,11 +168,13 @@ fn check_painting(d: &Detected) {
         let values = flat_positions(scene, source);
         for (t, target) in instances.iter().enumerate().filter(|&(t, _)| t != s) {
             let mut out = vec![0.0; 3 * target.len()];
+            let start = std::time::Instant::now();
             // SAFETY: `values` and `out` hold 3 doubles per source / target vertex.
             let status = unsafe {
                 gisd_analysis_transfer(d.analysis, set, s, t, values.as_ptr(), 3, out.as_mut_ptr())
             };
             assert_eq!(status, gisd_status::Ok);
+            let elapsed = start.elapsed();
             let (mut painted, mut close, mut errors) = (0usize, 0usize, Vec::new());
             for (&v, carried) in target.iter().zip(out.chunks_exact(3)) {
                 if carried[0].is_nan() {
@@ -197,7 +199,7 @@ fn check_painting(d: &Detected) {
             errors.sort_by(f64::total_cmp);
             eprintln!(
                 "{} {s} -> {t}: {painted}/{} painted, {close} within 2 ε ({:.1}%), median \
-                 error {:.2} ε, 90th percentile {:.2} ε",
+                 error {:.2} ε, 90th percentile {:.2} ε, {elapsed:.2?}",
                 scene.name,
                 target.len(),
                 100.0 * close as f64 / painted as f64,

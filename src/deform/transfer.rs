@@ -6,10 +6,12 @@
 //! (pushing the source vertices forward would leave holes wherever the target is sampled
 //! more densely than the source):
 //! 1. its preimage in the urshape, `x = f_t⁻¹(y)`: the urshape sample `u` whose image
-//!    `f_t(u)` is nearest to `y` is refined by Newton steps on `f_t(x) = y` (forward-difference
-//!    Jacobian), so `x` is exact up to the deformation's smoothness instead of the sample
-//!    spacing; a step is taken only while it reduces `|f_t(x) − y|` and stays within
-//!    `max_distance`·ε of `u` (a trust region: far from the urshape the map is extrapolated);
+//!    `f_t(u)` is nearest to `y` is refined by Newton steps on `f_t(x) = y` with the
+//!    Jacobian at `u` (forward differences, computed once per urshape sample: the chord
+//!    method, since the deformation varies little within a sample spacing), so `x` is exact
+//!    up to the deformation's smoothness instead of the sample spacing; a step is taken only
+//!    while it reduces `|f_t(x) − y|` and stays within `max_distance`·ε of `u` (a trust
+//!    region: far from the urshape the map is extrapolated);
 //! 2. its spot on the source instance, `p = f_s(x)`;
 //! 3. the value of the source vertex nearest to `p`.
 //!
@@ -66,9 +68,11 @@ pub struct TransferInstance<'a> {
     pub vertices: &'a [u32],
 }
 
-/// Newton steps at most when inverting a deformation (one or two suffice: the initial
+/// Newton steps at most when inverting a deformation (two or three suffice: the initial
 /// guess is within a sample spacing and the deformation is smooth at that scale).
 const NEWTON_STEPS: usize = 4;
+/// Newton steps stop at a residual below this, in ε (far below the vertex spacing).
+const NEWTON_TOLERANCE: f64 = 1e-3;
 /// Forward-difference step of the Jacobian, in ε (a fraction of the grid spacing, 2 ε by
 /// default, so it resolves the deformation's variation).
 const JACOBIAN_STEP: f64 = 0.25;
@@ -101,13 +105,13 @@ pub fn transfer_map(
     ensure_arg(urshape.iter().all(finite), || {
         "urshape samples must be finite".into()
     })?;
-    let vertex = |v: u32| -> Result<Point3<f64>> {
-        let p = positions.get(v as usize).copied();
-        ensure_arg(p.is_some_and(|p| finite(&p)), || match p {
-            None => format!("vertex {v} out of range ({} vertices)", positions.len()),
-            Some(_) => format!("vertex {v} is not finite"),
-        })?;
-        Ok(p.unwrap_or_default())
+    let vertex = |v: u32| match positions.get(v as usize) {
+        Some(p) if finite(p) => Ok(*p),
+        Some(_) => Err(Error::InvalidArgument(format!("vertex {v} is not finite"))),
+        None => Err(Error::InvalidArgument(format!(
+            "vertex {v} out of range ({} vertices)",
+            positions.len()
+        ))),
     };
     let source_points: Vec<Point3<f64>> = source
         .vertices
@@ -123,29 +127,12 @@ pub fn transfer_map(
         return Ok((0..target_points.len() as u32).map(Some).collect());
     }
     let radius = opts.max_distance * scale;
-    let deformed: Vec<Point3<f64>> = urshape
-        .par_iter()
-        .map(|u| target.deformation.evaluate(u))
-        .collect();
-    let deformed_index = PointIndex::new(&deformed);
+    let inverse = Inverse::new(target.deformation, urshape, scale);
     let source_index = PointIndex::new(&source_points);
-    let h = JACOBIAN_STEP * scale;
     Ok(target_points
         .par_iter()
         .map(|y| {
-            let start = deformed_index
-                .nearest(y)
-                .filter(|nb| nb.distance <= radius)?;
-            let u = urshape[start.index as usize];
-            let x = preimage(
-                target.deformation,
-                y,
-                u,
-                deformed[start.index as usize],
-                h,
-                radius,
-            );
-            let p = source.deformation.evaluate(&x);
+            let p = source.deformation.evaluate(&inverse.preimage(y, radius)?);
             let nb = source_index
                 .nearest(&p)
                 .filter(|nb| nb.distance <= radius)?;
@@ -154,43 +141,80 @@ pub fn transfer_map(
         .collect())
 }
 
-/// `x` with `f(x) ≈ y`, by Newton steps from `u` (where `f(u) = fu`) that reduce the
-/// residual and stay within `radius` of `u`; `h` is the Jacobian's difference step.
-fn preimage(
-    f: &Deformation,
-    y: &Point3<f64>,
-    u: Point3<f64>,
-    fu: Point3<f64>,
-    h: f64,
-    radius: f64,
-) -> Point3<f64> {
-    if f.is_identity() {
-        return *y;
+/// `f⁻¹` near the deformed urshape: per urshape sample `u` its image `f(u)` and the inverse
+/// Jacobian `Df(u)⁻¹`, with the images indexed.
+struct Inverse<'a> {
+    f: &'a Deformation,
+    urshape: &'a [Point3<f64>],
+    images: Vec<Point3<f64>>,
+    /// `None` where the Jacobian is singular.
+    inverse_jacobians: Vec<Option<Matrix3<f64>>>,
+    index: PointIndex,
+    /// Newton iterations stop below this residual, model units.
+    tolerance: f64,
+}
+
+impl<'a> Inverse<'a> {
+    fn new(f: &'a Deformation, urshape: &'a [Point3<f64>], scale: f64) -> Self {
+        let h = JACOBIAN_STEP * scale;
+        let (images, inverse_jacobians): (Vec<_>, Vec<_>) = urshape
+            .par_iter()
+            .map(|u| {
+                let fu = f.evaluate(u);
+                if f.is_identity() {
+                    return (fu, Some(Matrix3::identity()));
+                }
+                let column = |e: Vector3<f64>| (f.evaluate(&(u + e * h)) - fu) / h;
+                let jacobian = Matrix3::from_columns(&[
+                    column(Vector3::x()),
+                    column(Vector3::y()),
+                    column(Vector3::z()),
+                ]);
+                (fu, jacobian.try_inverse())
+            })
+            .unzip();
+        Inverse {
+            f,
+            urshape,
+            index: PointIndex::new(&images),
+            images,
+            inverse_jacobians,
+            tolerance: NEWTON_TOLERANCE * scale,
+        }
     }
-    let (mut x, mut fx) = (u, fu);
-    let mut residual = (y - fx).norm();
-    for _ in 0..NEWTON_STEPS {
-        let column = |e: Vector3<f64>| (f.evaluate(&(x + e * h)) - fx) / h;
-        let jacobian = Matrix3::from_columns(&[
-            column(Vector3::x()),
-            column(Vector3::y()),
-            column(Vector3::z()),
-        ]);
-        let Some(step) = jacobian.try_inverse().map(|j| j * (y - fx)) else {
-            break;
+
+    /// `x` with `f(x) ≈ y`, or `None` when `y` is farther than `radius` from every deformed
+    /// urshape sample. Newton steps (with the Jacobian of the nearest such sample `u`: the
+    /// chord method) are taken while they reduce the residual and stay within `radius` of
+    /// `u`.
+    fn preimage(&self, y: &Point3<f64>, radius: f64) -> Option<Point3<f64>> {
+        let nb = self.index.nearest(y).filter(|nb| nb.distance <= radius)?;
+        if self.f.is_identity() {
+            return Some(*y);
+        }
+        let k = nb.index as usize;
+        let (u, mut x, mut fx) = (self.urshape[k], self.urshape[k], self.images[k]);
+        let Some(inverse_jacobian) = self.inverse_jacobians[k] else {
+            return Some(u);
         };
-        let next = x + step;
-        if (next - u).norm() > radius {
-            break;
+        let mut residual = nb.distance;
+        for _ in 0..NEWTON_STEPS {
+            if residual <= self.tolerance {
+                break;
+            }
+            let next = x + inverse_jacobian * (y - fx);
+            if (next - u).norm() > radius {
+                break;
+            }
+            let f_next = self.f.evaluate(&next);
+            let r = (y - f_next).norm();
+            if r >= residual {
+                break;
+            }
+            (x, fx, residual) = (next, f_next, r);
         }
-        let f_next = f.evaluate(&next);
-        let r = (y - f_next).norm();
-        if r >= residual {
-            break;
-        }
-        (x, fx, residual) = (next, f_next, r);
+        Some(x)
     }
-    x
 }
 
 /// Checks per-vertex values before a transfer: `dim` > 0 numbers per source vertex
