@@ -795,6 +795,41 @@ fn transfer_paints_vertex_colours_into_a_ply() {
     // Most changed vertices take the source leaf's colour (the rest: its rim's grey).
     assert!(10 * spread[source] >= 9 * changed.len());
     assert!(2 * spread[source] >= others, "{spread:?} of {others}");
+
+    // The same painting as a CSV column (leaf number, -1 elsewhere) written as a PLY
+    // property: the same vertices change, to the same leaf (the detection is deterministic).
+    let (labels, out) = (dir.join("leaf.csv"), dir.join("leaf.ply"));
+    let leaf_of = |c: [u8; 3]| leaf_colour(c).map_or(-1.0, f64::from);
+    let table: String = colours
+        .iter()
+        .enumerate()
+        .map(|(v, &c)| format!("{v},{}\n", leaf_of(c)))
+        .collect();
+    std::fs::write(&labels, format!("index,leaf\n{table}")).unwrap();
+    assert_ok(&gisd(&[
+        "transfer",
+        &p(&mesh),
+        "--values",
+        &p(&labels),
+        "-o",
+        &p(&out),
+        "--scale",
+        "0.008",
+        "-q",
+    ]));
+    let mut f = std::fs::File::open(&out).unwrap();
+    let ply = Parser::<DefaultElement>::new().read_ply(&mut f).unwrap();
+    let leaf: Vec<f64> = ply.payload["vertex"]
+        .iter()
+        .map(|v| match v["leaf"] {
+            Property::Double(l) => l,
+            ref other => panic!("leaf: {other:?}"),
+        })
+        .collect();
+    assert_eq!(leaf.len(), got.len());
+    for v in 0..got.len() {
+        assert_eq!(leaf[v], leaf_of(got[v]), "vertex {v}");
+    }
 }
 
 #[test]

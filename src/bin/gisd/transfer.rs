@@ -14,8 +14,10 @@ use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use gisd::io::VertexColors;
-use gisd::io::{write_ply, FileError, ParseError, PlyOutput, ScalarProperty, ScalarValues};
+use gisd::io::{
+    write_ply, FileError, ParseError, PlyOutput, ScalarProperty, ScalarValues, VertexColors,
+};
+use gisd::surface::SurfaceInput;
 use gisd::{Analysis, Stage};
 use ply_rs_bw::parser::{Parser, Reader};
 use ply_rs_bw::ply::{Property, PropertyAccess, PropertyAccessResult};
@@ -80,68 +82,67 @@ pub fn run(args: &TransferArgs, common: &CommonArgs) -> Result<(), CliError> {
          {total} vertices painted",
         args.source, args.symmetry
     ));
-    let input = analysis.input();
     if out_csv {
         write_csv(&args.output, &table)?;
-    } else if table.colours {
-        let dim = table.dim();
-        let bytes: Vec<u8> = table.values.iter().map(|&v| v as u8).collect();
-        let rgb: Vec<[u8; 3]>;
-        let rgba: Vec<[u8; 4]>;
-        let colors = if dim == 3 {
-            rgb = bytes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-            VertexColors::Rgb(&rgb)
-        } else {
-            rgba = bytes
-                .chunks_exact(4)
-                .map(|c| [c[0], c[1], c[2], c[3]])
-                .collect();
-            VertexColors::Rgba(&rgba)
-        };
-        write_ply(
-            &args.output,
-            &PlyOutput {
-                positions: &input.positions,
-                normals: input.normals.as_deref(),
-                colors: Some(colors),
-                triangles: &input.triangles,
-                ..Default::default()
-            },
-        )?;
     } else {
-        let columns: Vec<Vec<f64>> = (0..table.dim())
-            .map(|c| {
-                table
-                    .values
-                    .iter()
-                    .skip(c)
-                    .step_by(table.dim())
-                    .copied()
-                    .collect()
-            })
-            .collect();
-        let scalars: Vec<ScalarProperty> = table
-            .names
-            .iter()
-            .zip(&columns)
-            .map(|(name, values)| ScalarProperty {
-                name,
-                values: ScalarValues::Double(values),
-            })
-            .collect();
-        write_ply(
-            &args.output,
-            &PlyOutput {
-                positions: &input.positions,
-                normals: input.normals.as_deref(),
-                scalars: &scalars,
-                triangles: &input.triangles,
-                ..Default::default()
-            },
-        )?;
+        write_table_ply(&args.output, analysis.input(), &table)?;
     }
     common.status(format_args!("wrote {}", args.output.display()));
     Ok(())
+}
+
+/// Writes `input` with `table` as vertex colours (colour tables) or as one double
+/// property per column.
+fn write_table_ply(path: &Path, input: &SurfaceInput, table: &Table) -> Result<(), FileError> {
+    let dim = table.dim();
+    // Colour values are carried unchanged, so they are still whole numbers in 0..=255.
+    let rgb: Vec<[u8; 3]> = match (table.colours, dim) {
+        (true, 3) => table
+            .values
+            .chunks_exact(3)
+            .map(|c| [c[0] as u8, c[1] as u8, c[2] as u8])
+            .collect(),
+        _ => Vec::new(),
+    };
+    let rgba: Vec<[u8; 4]> = match (table.colours, dim) {
+        (true, 4) => table
+            .values
+            .chunks_exact(4)
+            .map(|c| [c[0] as u8, c[1] as u8, c[2] as u8, c[3] as u8])
+            .collect(),
+        _ => Vec::new(),
+    };
+    let colors = match (table.colours, dim) {
+        (true, 3) => Some(VertexColors::Rgb(&rgb)),
+        (true, _) => Some(VertexColors::Rgba(&rgba)),
+        _ => None,
+    };
+    let columns: Vec<Vec<f64>> = match table.colours {
+        true => Vec::new(),
+        false => (0..dim)
+            .map(|c| table.values.iter().skip(c).step_by(dim).copied().collect())
+            .collect(),
+    };
+    let scalars: Vec<ScalarProperty> = table
+        .names
+        .iter()
+        .zip(&columns)
+        .map(|(name, values)| ScalarProperty {
+            name,
+            values: ScalarValues::Double(values),
+        })
+        .collect();
+    write_ply(
+        path,
+        &PlyOutput {
+            positions: &input.positions,
+            normals: input.normals.as_deref(),
+            colors,
+            scalars: &scalars,
+            triangles: &input.triangles,
+            ..Default::default()
+        },
+    )
 }
 
 /// Carries the source instance's rows of `table` to every other instance of the symmetry;
