@@ -34,11 +34,12 @@ pub struct TransferArgs {
     #[arg(long, value_name = "VALUES")]
     values: PathBuf,
     /// Output: .ply (FILE with the values as vertex colours, or as one double property per
-    /// CSV column) or .csv (the values table, one row per vertex of FILE)
+    /// CSV column; MeshLab reads a column named `quality` as vertex quality) or .csv (the
+    /// values table, one row per vertex of FILE)
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
     /// The detected symmetry whose instances are painted (0 = the best)
-    #[arg(long, default_value_t = 0, value_name = "S")]
+    #[arg(long, default_value_t = 0, value_name = "SET")]
     symmetry: usize,
     /// The instance of that symmetry whose values are carried (0 = its start instance)
     #[arg(long, default_value_t = 0, value_name = "I")]
