@@ -328,6 +328,62 @@ mod tests {
     }
 
     #[test]
+    fn a_mirrored_bent_instance_maps_every_vertex_back_to_its_own_source() {
+        use crate::deform::grid::SparseGrid;
+        use crate::deform::Basis;
+        // Source: a 41×41 plane grid at spacing 0.025 (ε = 0.1) with the identity; target:
+        // its image under a mirrored, bent map given on a grid of spacing 2 ε; urshape
+        // samples: every other vertex along both axes. The nearest deformed urshape sample
+        // is then up to 1.4 vertex spacings off, so only an exact preimage (the Newton steps)
+        // finds each target vertex's own source vertex.
+        let source_points = grid(41, 0.025);
+        let bend =
+            |p: &Point3<f64>| Point3::new(1.0 - p.x + 0.2 * p.y * p.y, p.y, p.z + 0.1 * p.x * p.x);
+        let n = source_points.len() as u32;
+        let source: Vec<u32> = (0..n).collect();
+        let target: Vec<u32> = (n..2 * n).collect();
+        let urshape: Vec<Point3<f64>> = source_points
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| (i % 41) % 2 == 0 && (i / 41) % 2 == 0)
+            .map(|(_, p)| *p)
+            .collect();
+        for basis in [Basis::Trilinear, Basis::Wendland] {
+            let nodes = SparseGrid::new(&source_points, 0.2).unwrap();
+            let displacements = (0..nodes.len() as u32)
+                .map(|k| {
+                    let q = nodes.position(k);
+                    bend(&q) - q
+                })
+                .collect();
+            let f = Deformation::new(nodes, displacements, basis);
+            let mut positions = source_points.clone();
+            positions.extend(source_points.iter().map(|p| f.evaluate(p)));
+            let id = Deformation::identity();
+            let map = transfer_map(
+                &positions,
+                &urshape,
+                TransferInstance {
+                    deformation: &id,
+                    vertices: &source,
+                },
+                TransferInstance {
+                    deformation: &f,
+                    vertices: &target,
+                },
+                0.1,
+                &TransferOptions::default(),
+            )
+            .unwrap();
+            let wrong = (0..n).filter(|&i| map[i as usize] != Some(i)).count();
+            assert_eq!(
+                wrong, 0,
+                "{basis:?}: {wrong} of {n} vertices mapped elsewhere"
+            );
+        }
+    }
+
+    #[test]
     fn vertices_beyond_the_urshape_or_the_source_are_unassigned() {
         let mut positions = grid(10, 0.1);
         positions.push(Point3::new(0.45, 0.45, 0.5)); // above the patch, 5 ε off
