@@ -926,23 +926,18 @@ fn detect_json_is_identical_with_one_and_two_threads() {
             "5",
             "--threads",
             threads,
+            "--no-timings",
             "-q",
         ]));
         std::fs::read_to_string(&out).unwrap()
     };
     let (one, two) = (run("1"), run("2"));
-    let parse = |text: &str| {
-        let mut json: serde_json::Value = serde_json::from_str(text).unwrap();
-        json.as_object_mut().unwrap().remove("timings_ms");
-        json
-    };
-    assert!(!parse(&one)["symmetries"].as_array().unwrap().is_empty());
-    // Byte for byte up to the wall-clock timings, the document's last member (and equal
-    // without them, should a member ever follow them).
-    let results = |text: &str| text[..text.find("\"timings_ms\"").unwrap()].to_string();
-    assert!(
-        results(&one) == results(&two),
-        "the results depend on the thread count"
-    );
-    assert_eq!(parse(&one), parse(&two));
+    let json: serde_json::Value = serde_json::from_str(&one).unwrap();
+    assert!(!json["symmetries"].as_array().unwrap().is_empty());
+    assert!(json["timings_ms"]
+        .as_object()
+        .unwrap()
+        .values()
+        .all(|t| t == 0.0));
+    assert!(one == two, "the results depend on the thread count");
 }

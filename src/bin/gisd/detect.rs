@@ -35,6 +35,10 @@ pub struct DetectArgs {
     /// the first symmetry's instances on top; grey elsewhere)
     #[arg(long, value_name = "OUT.ply", conflicts_with = "discrete_only")]
     ply: Option<PathBuf>,
+    /// Write every stage time in `timings_ms` as 0, so that runs with the same input, seed
+    /// and options give byte-identical JSON whatever the thread count
+    #[arg(long)]
+    no_timings: bool,
 }
 
 pub fn run(args: &DetectArgs, common: &CommonArgs) -> Result<(), CliError> {
@@ -47,10 +51,11 @@ pub fn run(args: &DetectArgs, common: &CommonArgs) -> Result<(), CliError> {
     let mut analysis = Analysis::new(input, common.params())?;
     common.run(&mut analysis, Stage::Matching)?;
     let found = analysis.matches()?;
-    write_json(
-        &args.output,
-        &report(&analysis, analysis.features()?, found, vertices, kind),
-    )?;
+    let mut discrete = report(&analysis, analysis.features()?, found, vertices, kind);
+    if args.no_timings {
+        discrete.timings_ms.values_mut().for_each(|t| *t = 0.0);
+    }
+    write_json(&args.output, &discrete)?;
     common.status(format_args!(
         "wrote {} ({} sets, ε = {:.6})",
         args.output.display(),
@@ -65,7 +70,10 @@ fn run_dense(args: &DetectArgs, common: &CommonArgs) -> Result<(), CliError> {
     let input = load(&args.file)?;
     let mut analysis = Analysis::new(input, common.params())?;
     common.run(&mut analysis, Stage::Symmetries)?;
-    let report = analysis.symmetry_report()?;
+    let mut report = analysis.symmetry_report()?;
+    if args.no_timings {
+        report.timings_ms.values_mut().for_each(|t| *t = 0.0);
+    }
     let text = serde_json::to_vec_pretty(&report).map_err(|e| FileError::InvalidOutput {
         path: args.output.clone(),
         message: e.to_string(),
