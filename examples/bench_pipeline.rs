@@ -1,9 +1,15 @@
 //! Pipeline benchmark over the scene size knob: time per stage and peak memory of every
 //! stage the library implements (`pipeline::LAST_IMPLEMENTED_STAGE`), on relief-rigid at
-//! 20k, 100k, 500k, 1M and 2M vertices, at the automatic ε (twice the sample spacing, so
-//! the sample count grows with the vertex count, as for a finer scan).
+//! 20k, 100k, 500k, 1M and 2M vertices, by default at the automatic ε (twice the sample
+//! spacing, so the sample count grows with the vertex count, as for a finer scan).
 //!
-//!     cargo run --release --example bench_pipeline [-- SIZES…]   (e.g. `-- 20000 100000`)
+//!     cargo run --release --example bench_pipeline [-- [--scene NAME] [--scene-scale] SIZES…]
+//!
+//! (e.g. `-- 20000 100000`). `--scene` picks another scene (e.g. `grid`, the
+//! many-instances plate); `--scene-scale` analyses at the scene's own ε (0.004, see
+//! `Scene::scale`) instead of the automatic one, so every size resolves the same creases
+//! and finds the same symmetries, and the sample count stops growing once the mesh is
+//! finer than the resampling (0.25 ε). The `sets`/`inst.` columns count what was found.
 //!
 //! Each size runs in its own child process (this binary with `--child FILE`) that reads the
 //! scene from a PLY file the parent wrote, so the peak resident set (`VmHWM`) is the
@@ -37,13 +43,24 @@ fn main() {
             return;
         }
     }
-    let sizes: Vec<usize> = if args.is_empty() {
-        SIZES.to_vec()
-    } else {
-        args.iter()
-            .map(|a| a.parse().expect("a vertex count"))
-            .collect()
-    };
+    let mut scene_name = "relief-rigid".to_string();
+    let mut scene_scale = false;
+    let mut sizes = Vec::new();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--scene" => scene_name = it.next().expect("a scene name").clone(),
+            "--scene-scale" => scene_scale = true,
+            n => sizes.push(n.parse().expect("a vertex count")),
+        }
+    }
+    if sizes.is_empty() {
+        sizes = SIZES.to_vec();
+    }
+    println!(
+        "{scene_name}, ε {}",
+        if scene_scale { "of the scene" } else { "automatic" }
+    );
     let dir = std::env::temp_dir().join(format!("gisd-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let exe = std::env::current_exe().expect("own path");
@@ -57,13 +74,13 @@ fn main() {
         print!(" {:>11}", format!("{} ms", s.name()));
     }
     println!(
-        " {:>9} {:>9} {:>9} {:>6}",
-        "total ms", "CPU ms", "peak MiB", "rel."
+        " {:>9} {:>9} {:>9} {:>6} {:>4} {:>5}",
+        "total ms", "CPU ms", "peak MiB", "rel.", "sets", "inst."
     );
     let mut first_per_vertex = None;
     for &n in &sizes {
         let scene = scenes::generate(
-            "relief-rigid",
+            &scene_name,
             &SceneOptions {
                 vertices: n,
                 seed: 0,
@@ -78,9 +95,10 @@ fn main() {
         };
         write_ply(&file, &out).expect("write scene");
         let vertices = scene.positions.len();
+        let scale = if scene_scale { scene.scale } else { 0.0 };
         drop(scene);
         let output = Command::new(&exe)
-            .args(["--child", file.to_str().unwrap(), "0"])
+            .args(["--child", file.to_str().unwrap(), &scale.to_string()])
             .output()
             .expect("child");
         std::fs::remove_file(&file).ok();
@@ -90,21 +108,21 @@ fn main() {
             String::from_utf8_lossy(&output.stderr)
         );
         // Child output: samples, one time per stage (ms), total and CPU time (ms), peak RSS
-        // (MiB).
+        // (MiB), symmetry sets and instances.
         let text = String::from_utf8_lossy(&output.stdout);
         let values: Vec<f64> = text
             .split_whitespace()
             .map(|v| v.parse().unwrap())
             .collect();
         let (samples, times) = (values[0], &values[1..=stages.len()]);
-        let [total, cpu, rss] = [1, 2, 3].map(|k| values[stages.len() + k]);
+        let [total, cpu, rss, sets, instances] = [1, 2, 3, 4, 5].map(|k| values[stages.len() + k]);
         let per_vertex = cpu / vertices as f64;
         let rel = per_vertex / *first_per_vertex.get_or_insert(per_vertex);
         print!("{vertices:>9} {samples:>8}");
         for t in times {
             print!(" {t:>11.0}");
         }
-        println!(" {total:>9.0} {cpu:>9.0} {rss:>9.0} {rel:>6.2}");
+        println!(" {total:>9.0} {cpu:>9.0} {rss:>9.0} {rel:>6.2} {sets:>4} {instances:>5}");
     }
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -130,9 +148,12 @@ fn child(file: &Path, scale: f64) {
             .map_or(0.0, |d| d.as_secs_f64() * 1e3);
         print!(" {t:.1}");
     }
+    let found = analysis.symmetries().expect("symmetries");
     println!(
-        " {total:.1} {:.1} {:.1}",
+        " {total:.1} {:.1} {:.1} {} {}",
         resources::cpu_ms(),
-        resources::peak_rss_mib()
+        resources::peak_rss_mib(),
+        found.len(),
+        found.iter().map(|s| s.dense.instances.len()).sum::<usize>()
     );
 }

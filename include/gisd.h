@@ -523,6 +523,12 @@ typedef struct gisd_params {
    * subgraph are dropped, in [0, 1]. Default 0.6 (0 for intrinsic).
    */
   double min_relative_instance_size;
+  /**
+   * Dense symmetries: samples with |κ1|·ε at least this (dimensionless; at least 3 times
+   * the surface's median) are relief, grown into like feature lines, so instances cover
+   * their creases' flanks; 0 = off, in [0, 1e6]. Default 0.4.
+   */
+  double relief_curvature;
 } gisd_params;
 
 /**

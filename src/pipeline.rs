@@ -8,8 +8,10 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use nalgebra::Point3;
+
 use crate::curvature::{self, Curvature};
-use crate::deform::{self, DenseSymmetry, InstanceInput, SymmetryInput};
+use crate::deform::{self, DenseSymmetry, InstanceInput, SymmetryInput, RELIEF_OVER_MEDIAN};
 use crate::error::{Error, Result};
 use crate::features::{self, FeatureGraph};
 use crate::matching::{self, DiscreteSymmetries, InstanceSet};
@@ -292,11 +294,12 @@ impl Analysis {
         let index = PointIndex::new(&surface.positions);
         let mut graph = self.features()?.clone();
         // Every feature line: instances may grow over their motif's unmatched lines.
-        let detail: Vec<_> = graph
+        let mut detail: Vec<_> = graph
             .edges
             .iter()
             .flat_map(|e| e.polyline.iter().copied())
             .collect();
+        detail.extend(self.relief_samples(surface)?);
         let mut discrete = self.matches()?.clone();
         let mut out = Vec::new();
         for pass in 0..MAX_SYMMETRY_PASSES {
@@ -350,6 +353,26 @@ impl Analysis {
         // their pass order.
         out.sort_by(|a, b| b.score.total_cmp(&a.score));
         Ok(out)
+    }
+
+    /// Positions of the samples that are relief (see [`deform::DeformOptions::relief_curvature`]).
+    fn relief_samples(&self, surface: &SampledSurface) -> Result<Vec<Point3<f64>>> {
+        let threshold = self.params.deform.relief_curvature;
+        let curvature = &self.curvature()?.samples;
+        if threshold == 0.0 || curvature.is_empty() {
+            return Ok(Vec::new());
+        }
+        let level = |c: &Curvature| (c.k1 * self.scale).abs();
+        let mut levels: Vec<f64> = curvature.iter().map(level).collect();
+        let middle = levels.len() / 2;
+        let (_, median, _) = levels.select_nth_unstable_by(middle, f64::total_cmp);
+        let threshold = threshold.max(RELIEF_OVER_MEDIAN * *median);
+        Ok(curvature
+            .iter()
+            .zip(&surface.positions)
+            .filter(|(c, _)| level(c) >= threshold)
+            .map(|(_, p)| *p)
+            .collect())
     }
 
     /// Wall-clock time of each stage run so far.

@@ -426,7 +426,7 @@ fn params_defaults_and_versioning() {
     }
     // Every field reaches its option: an invalid value in each is rejected by name.
     type Spoil = fn(&mut gisd_params);
-    let fields: [(Spoil, &str); 29] = [
+    let fields: [(Spoil, &str); 30] = [
         (|p| p.threads = 5000, "threads"),
         (|p| p.sample_spacing = 0.0, "mesh_spacing"),
         (|p| p.min_spacing = -1.0, "min_spacing"),
@@ -456,6 +456,7 @@ fn params_defaults_and_versioning() {
         (|p| p.crease_seed_factor = 0.5, "crease_seed_factor"),
         (|p| p.geodesic_product = 2, "geodesic_product"),
         (|p| p.min_relative_instance_size = 1.5, "min_relative_size"),
+        (|p| p.relief_curvature = -1.0, "relief_curvature"),
     ];
     for (spoil, name) in fields {
         let mut p = defaults(gisd_preset::Generalized);

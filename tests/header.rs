@@ -318,6 +318,7 @@ fn documented_defaults_are_the_real_ones() {
             "max_samples" => p.max_samples.into(),
             "geodesic_product" => p.geodesic_product.into(),
             "min_relative_instance_size" => p.min_relative_instance_size,
+            "relief_curvature" => p.relief_curvature,
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -347,5 +348,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 61, "every tunable field documents its default");
+    assert_eq!(checked, 62, "every tunable field documents its default");
 }

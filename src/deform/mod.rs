@@ -24,6 +24,17 @@
 //! instances into Voronoi cells of the whole plate; the margin keeps them to the motifs.
 //! Set `tight_margin` large to get the paper's behaviour (growth until fronts collide or the
 //! geometry stops matching).
+//!
+//! **Relief** (the paper is silent too): a crease is the crest of a raised or sunken
+//! profile whose flanks belong to the motif as much as the crest does, so the pipeline also
+//! passes every sample with `|κ1|·ε ≥ relief_curvature` as a detail point. Measured with
+//! `cargo run --release --example eval_scenes` at 100k vertices (scene ε, seed 0), mean
+//! IoU of the found instances with the ground truth and precision, without relief → with
+//! `relief_curvature` 0.1 / 0.2 / 0.4 / 0.8: relief-rigid 0.74 → 0.91 / 0.93 / 0.95 / 0.76
+//! (precision 1 → 0.93 / 0.95 / 0.99 / 1), relief-bent 0.63 → 0.81 / 0.83 / 0.85 / 0.67,
+//! relief-general 0.40 (2 of 3 found) → 0.66 / 0.67 / 0.68 (3 of 3) / 0.44, windows-folded
+//! 0.83 → 0.95 (0.4). Below 0.4 instances spill over the flat plate around the motif;
+//! above it only the crests count and the flanks are lost again.
 
 mod grid;
 mod grow;
@@ -88,7 +99,16 @@ pub struct DeformOptions {
     /// Instances with fewer samples than this fraction of the urshape's are dropped from
     /// their set, in [0, 1]. Default 0.25.
     pub min_instance_fraction: f64,
+    /// Samples whose `|κ1|·ε` reaches this (dimensionless) count as relief: region growing
+    /// may claim samples within `tight_margin` of them, as of feature lines, so instances
+    /// cover the flanks of their creases and not only a band around the crease lines; the
+    /// threshold is raised to [`RELIEF_OVER_MEDIAN`] times the surface's median `|κ1|·ε`
+    /// when that is larger (noisy input). 0 = off. Default 0.4 (see the module docs).
+    pub relief_curvature: f64,
 }
+
+/// The relief threshold is at least this multiple of the surface's median `|κ1|·ε`.
+pub const RELIEF_OVER_MEDIAN: f64 = 3.0;
 
 impl Default for DeformOptions {
     fn default() -> Self {
@@ -108,6 +128,7 @@ impl Default for DeformOptions {
             domain_margin: 4.0,
             max_domain_growths: 3,
             min_instance_fraction: 0.25,
+            relief_curvature: 0.4,
         }
     }
 }
@@ -147,6 +168,7 @@ impl DeformOptions {
         };
         closed("feature_weight", self.feature_weight, 1e6)?;
         closed("min_instance_fraction", self.min_instance_fraction, 1.0)?;
+        closed("relief_curvature", self.relief_curvature, 1e6)?;
         let count = |name: &str, v: usize, lo: usize, hi: usize| {
             ensure_arg((lo..=hi).contains(&v), || {
                 format!("deform.{name} must be in {lo}..={hi}, got {v}")

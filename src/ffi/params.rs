@@ -250,6 +250,10 @@ pub struct gisd_params {
     /// Matching: instances mapping fewer vertices than this fraction of their set's
     /// subgraph are dropped, in [0, 1]. Default 0.6 (0 for intrinsic).
     pub min_relative_instance_size: f64,
+    /// Dense symmetries: samples with |κ1|·ε at least this (dimensionless; at least 3 times
+    /// the surface's median) are relief, grown into like feature lines, so instances cover
+    /// their creases' flanks; 0 = off, in [0, 1e6]. Default 0.4.
+    pub relief_curvature: f64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -373,6 +377,7 @@ impl gisd_params {
             max_samples: to_u32(s.max_samples),
             geodesic_product: u32::from(m.geodesic_product),
             min_relative_instance_size: m.min_relative_size,
+            relief_curvature: d.relief_curvature,
         }
     }
 
@@ -459,6 +464,7 @@ impl gisd_params {
                 domain_margin: self.domain_margin,
                 max_domain_growths: self.max_domain_growths as usize,
                 min_instance_fraction: self.min_instance_fraction,
+                relief_curvature: self.relief_curvature,
             },
         })
     }

@@ -96,6 +96,7 @@ class Params(Structure):
         ("max_samples", c_uint32),
         ("geodesic_product", c_uint32),
         ("min_relative_instance_size", c_double),
+        ("relief_curvature", c_double),
     ]
 
 
