@@ -59,7 +59,11 @@ fn main() {
     }
     println!(
         "{scene_name}, ε {}",
-        if scene_scale { "of the scene" } else { "automatic" }
+        if scene_scale {
+            "of the scene"
+        } else {
+            "automatic"
+        }
     );
     let dir = std::env::temp_dir().join(format!("gisd-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");

@@ -474,8 +474,9 @@ def coverage(found, truth):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured 2026-12-12: recall 0.0 - the 17 found instances lie on the leaves but "
-    "each covers at most ~10% of one (99-570 of ~5980 vertices); region growing stops early",
+    reason="measured 2026-12-13: recall 1/3 - the scene read back from its float32 PLY gives "
+    "other discrete matches than the in-memory scene (IoU 0.95 there): three sets of leaf "
+    "fragments covering 0.11-0.77 of a leaf each; the matching is sensitive to tiny input changes",
 )
 def test_detection_recall_on_the_rigid_scene(rigid_scene):
     analysis, _, truth = rigid_scene

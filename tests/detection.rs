@@ -1,0 +1,87 @@
+//! End to end: the whole pipeline on the scenes, scored against their ground truth with
+//! the scenes' metric (`gisd::evaluation`). relief-rigid runs through the C API in
+//! `tests/deform.rs`; these cover the other scenes and a point-cloud variant at 100k
+//! vertices, each scene's own ε and sampling seed 0 (`eval_scenes` prints the same table
+//! for more scenes and seeds).
+
+use std::sync::Arc;
+
+use gisd::evaluation::{evaluate, EvaluationReport};
+use gisd::params::{Params, Preset};
+use gisd::scenes::{self, SceneOptions};
+use gisd::surface::SurfaceInput;
+use gisd::{Analysis, Stage};
+
+/// Runs `preset` on scene `name` and scores the result.
+fn detect(name: &str, preset: Preset) -> EvaluationReport {
+    let scene = scenes::generate(
+        name,
+        &SceneOptions {
+            vertices: 100_000,
+            seed: 0,
+        },
+    )
+    .unwrap();
+    let surface = if scene.is_point_cloud() {
+        SurfaceInput::from_points(scene.positions.clone(), Some(scene.normals.clone()))
+    } else {
+        SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone())
+    }
+    .unwrap();
+    let params = Params {
+        scale: scene.scale,
+        ..Params::preset(preset)
+    };
+    let mut analysis = Analysis::new(Arc::new(surface), params).unwrap();
+    analysis.run(Stage::Symmetries, None).unwrap();
+    evaluate(&scene.ground_truth, &analysis.symmetry_report().unwrap())
+}
+
+/// The targets for rigid and isometric scenes: recall ≥ 0.95 (every instance,
+/// with three or four of them), precision ≥ 0.9, no set mixing motifs and distractors.
+fn assert_found(eval: &EvaluationReport, group: usize) {
+    let g = &eval.groups[group];
+    assert!(g.recall >= 0.95, "{eval}");
+    assert!(g.precision >= 0.9, "{eval}");
+    assert_eq!(g.false_groupings, 0, "{eval}");
+}
+
+#[test]
+fn relief_bent_is_found() {
+    assert_found(&detect("relief-bent", Preset::Generalized), 0);
+}
+
+#[test]
+fn windows_folded_windows_are_found() {
+    // Group 0 is the whole windows; the window halves (group 1) are contained in them and
+    // not reported as a set of their own.
+    assert_found(&detect("windows-folded", Preset::Generalized), 0);
+}
+
+#[test]
+fn relief_general_is_found_with_the_generalized_preset() {
+    let eval = detect("relief-general", Preset::Generalized);
+    let g = &eval.groups[0];
+    // The target for general scenes: recall ≥ 0.8 (here: all three leaves).
+    assert!(g.recall >= 0.8, "{eval}");
+    assert_eq!(g.false_groupings, 0, "{eval}");
+}
+
+#[test]
+fn relief_general_leaves_are_not_grouped_by_the_isometric_preset() {
+    let eval = detect("relief-general", Preset::Isometric);
+    // Each leaf is warped differently (anisotropic scale 0.78–1.25): no set may find two of
+    // them.
+    assert_eq!(eval.groups[0].found, 0, "{eval}");
+}
+
+#[test]
+fn point_cloud_recall_is_within_0_1_of_the_mesh() {
+    let mesh = detect("relief-rigid", Preset::Generalized);
+    let cloud = detect("relief-rigid-points", Preset::Generalized);
+    assert!(
+        cloud.groups[0].recall >= mesh.groups[0].recall - 0.1,
+        "mesh {mesh}\ncloud {cloud}"
+    );
+    assert_found(&cloud, 0);
+}
