@@ -3,6 +3,9 @@
 //! instance's feature-line points and landmarks, each paired with the vertex of the same
 //! motif point in the other instance.
 
+#[path = "common/scene_input.rs"]
+mod scene_input;
+
 use std::sync::Arc;
 
 use gisd::deform::{
@@ -478,20 +481,8 @@ fn c_api_detects_and_deforms_the_relief_leaves() {
     use gisd::ffi::surface::{gisd_surface, gisd_surface_free, gisd_surface_from_mesh};
     use std::ptr::{null, null_mut};
 
-    let scene = scenes::generate(
-        "relief-rigid",
-        &SceneOptions {
-            vertices: 100_000,
-            seed: 0,
-        },
-    )
-    .unwrap();
-    let xyz: Vec<f64> = scene
-        .positions
-        .iter()
-        .flat_map(|p| [p.x, p.y, p.z])
-        .collect();
-    let tri: Vec<u32> = scene.triangles.iter().flatten().copied().collect();
+    let scene = scene_input::scene_100k("relief-rigid");
+    let (xyz, tri) = scene_input::flat_mesh(&scene);
     let mut s: *mut gisd_surface = null_mut();
     let mut a: *mut gisd_analysis = null_mut();
     let mut params = std::mem::MaybeUninit::<gisd_params>::uninit();

@@ -4,24 +4,19 @@
 //! vertices, each scene's own ε and sampling seed 0 (`eval_scenes` prints the same table
 //! for more scenes and seeds).
 
+#[path = "common/scene_input.rs"]
+mod scene_input;
+
 use std::sync::Arc;
 
 use gisd::evaluation::{evaluate, EvaluationReport};
 use gisd::params::{Params, Preset};
-use gisd::scenes::{self, SceneOptions};
 use gisd::surface::SurfaceInput;
 use gisd::{Analysis, Stage};
 
 /// Runs `preset` on scene `name` and scores the result.
 fn detect(name: &str, preset: Preset) -> EvaluationReport {
-    let scene = scenes::generate(
-        name,
-        &SceneOptions {
-            vertices: 100_000,
-            seed: 0,
-        },
-    )
-    .unwrap();
+    let scene = scene_input::scene_100k(name);
     let surface = if scene.is_point_cloud() {
         SurfaceInput::from_points(scene.positions.clone(), Some(scene.normals.clone()))
     } else {

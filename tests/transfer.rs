@@ -3,6 +3,9 @@
 //! to every other instance; the carried positions are compared with the ground-truth
 //! corresponding spot from the scene generator's per-instance motif parametrisation.
 
+#[path = "common/scene_input.rs"]
+mod scene_input;
+
 use std::ptr::{null, null_mut};
 
 use gisd::evaluation::evaluate;
@@ -11,7 +14,7 @@ use gisd::ffi::params::{gisd_params, gisd_params_default, gisd_preset};
 use gisd::ffi::status::gisd_status;
 use gisd::ffi::surface::{gisd_surface, gisd_surface_free, gisd_surface_from_mesh};
 use gisd::output::{Instance, SymmetryReport, SymmetrySet};
-use gisd::scenes::{self, Scene, SceneOptions};
+use gisd::scenes::Scene;
 use gisd::spatial::PointIndex;
 use nalgebra::Point3;
 
@@ -35,20 +38,8 @@ impl Drop for Detected {
 /// `name` at 100 000 vertices with the automatic ε, the size at which the matching finds
 /// the three leaves (see tests/deform.rs), run up to `until`.
 fn analyse(name: &str, until: gisd_stage) -> Detected {
-    let scene = scenes::generate(
-        name,
-        &SceneOptions {
-            vertices: 100_000,
-            seed: 0,
-        },
-    )
-    .unwrap();
-    let xyz: Vec<f64> = scene
-        .positions
-        .iter()
-        .flat_map(|p| [p.x, p.y, p.z])
-        .collect();
-    let tri: Vec<u32> = scene.triangles.iter().flatten().copied().collect();
+    let scene = scene_input::scene_100k(name);
+    let (xyz, tri) = scene_input::flat_mesh(&scene);
     let mut d = Detected {
         scene,
         surface: null_mut(),
