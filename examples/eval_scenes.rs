@@ -1,7 +1,8 @@
 //! Recall and precision of the whole pipeline on the test scenes: a table, not a test.
 //!
 //! `cargo run --release --example eval_scenes -- [--vertices N] [--seeds A..B]
-//! [--preset generalized|isometric] [SCENE ...]` runs sampling → symmetries at each scene's
+//! [--preset generalized|isometric] [--f32] [SCENE ...]` (`--f32`: positions rounded to
+//! float32, as a scene read back from its PLY) runs sampling → symmetries at each scene's
 //! own ε for every scene (default: all five base scenes) and sampling seed, and prints per
 //! ground-truth group the recall, precision and false groupings of
 //! [`gisd::evaluation::evaluate`], the mean IoU of the found instances, the largest instance
@@ -22,6 +23,7 @@ fn main() {
     let mut seeds = 0..1u64;
     let mut preset = Preset::Generalized;
     let mut names = Vec::new();
+    let mut f32_round_trip = false;
     while let Some(a) = args.next() {
         match a.as_str() {
             "--vertices" => vertices = args.next().expect("N").parse().expect("a count"),
@@ -30,6 +32,7 @@ fn main() {
                 let (a, b) = s.split_once("..").expect("A..B");
                 seeds = a.parse().expect("A")..b.parse().expect("B");
             }
+            "--f32" => f32_round_trip = true,
             "--preset" => {
                 preset = match args.next().expect("preset").as_str() {
                     "isometric" => Preset::Isometric,
@@ -58,7 +61,14 @@ fn main() {
     );
     for name in &names {
         for seed in seeds.clone() {
-            let scene = scenes::generate(name, &SceneOptions { vertices, seed }).expect("scene");
+            let mut scene =
+                scenes::generate(name, &SceneOptions { vertices, seed }).expect("scene");
+            if f32_round_trip {
+                // As read back from a float32 PLY (what `gisd scene` writes).
+                for p in &mut scene.positions {
+                    p.coords = p.coords.map(|c| c as f32 as f64);
+                }
+            }
             let surface = if scene.is_point_cloud() {
                 SurfaceInput::from_points(scene.positions.clone(), Some(scene.normals.clone()))
             } else {
