@@ -330,6 +330,89 @@ def test_bad_parameters():
         gisd.Analysis(unit, epsilon=1)
 
 
+# The README's bad-input table, the rows that can be passed from Python (files and
+# pointer misuse have no Python form). Each error row: (input, status, message); each valid
+# row runs the whole pipeline and checks every output is finite.
+def _line_mesh():
+    xyz = np.outer(np.arange(30.0), [1.0, 2.0, 3.0])
+    return xyz, np.array([[i, i + 1, i + 2] for i in range(28)])
+
+
+def _flat_triangles():
+    xyz = fibonacci_sphere(60)
+    return xyz, np.array([[i, i, i + 1] for i in range(59)])
+
+
+BAD_INPUT_ERRORS = [
+    ("Inf coordinate", lambda: gisd.Analysis(np.where(np.arange(300).reshape(100, 3) == 7,
+                                                       np.inf, fibonacci_sphere(100))),
+     gisd.InvalidGeometry, "non-finite"),
+    ("all points coincident", lambda: gisd.Analysis(np.ones((100, 3))),
+     gisd.InvalidGeometry, "coincident"),
+    ("unit shape 1e20 from the origin", lambda: gisd.Analysis(fibonacci_sphere(100) + 1e20),
+     gisd.InvalidGeometry, "coincident"),
+    ("mesh over collinear vertices", lambda: gisd.Analysis(*_line_mesh()),
+     gisd.InvalidGeometry, "one line"),
+    ("every triangle degenerate", lambda: gisd.Analysis(*_flat_triangles()),
+     gisd.InvalidGeometry, "zero total area"),
+    ("scale NaN", lambda: gisd.Analysis(fibonacci_sphere(100), scale=float("nan")),
+     gisd.InvalidArgument, "scale"),
+    ("scale +Inf", lambda: gisd.Analysis(fibonacci_sphere(100), scale=float("inf")),
+     gisd.InvalidArgument, "scale"),
+    ("scale far larger than the model",
+     lambda: gisd.Analysis(fibonacci_sphere(100), scale=1e3).run("samples"),
+     gisd.InvalidArgument, "too large"),
+    ("scale far below the mesh's extent",
+     lambda: gisd.Analysis(*torus(1.0, 0.3, 20, 8)[:2], scale=1e-6).run("samples"),
+     gisd.OutOfMemory, "max_samples"),
+]
+
+
+@pytest.mark.parametrize("case", BAD_INPUT_ERRORS, ids=[c[0] for c in BAD_INPUT_ERRORS])
+def test_bad_input_table_errors(case):
+    _, make, error, message = case
+    with raises(error, message):
+        make()
+
+
+def _finite_everywhere(analysis):
+    analysis.run("symmetries")
+    c = analysis.vertex_curvature
+    for name in ("k1", "k2", "gaussian", "crease"):
+        assert np.isfinite(c[name]).all(), name
+    for name in ("dir1", "dir2", "normal"):
+        assert np.allclose(np.linalg.norm(c[name], axis=1), 1.0), name
+    for s in analysis.symmetries:
+        for i in s.instances:
+            assert ((i.vertices >= 0) & (i.vertices < len(c))).all()
+    return c
+
+
+def test_bad_input_table_valid_rows(torus_mesh):
+    xyz, triangles, _ = torus_mesh
+    grid = np.stack(np.meshgrid(np.linspace(0, 1, 30), np.linspace(0, 1, 30)), -1).reshape(-1, 2)
+    plane = np.column_stack([grid, np.zeros(len(grid))])
+    # Coplanar, no features: valid, nothing found.
+    assert gisd.Analysis(plane).run("symmetries").symmetries == []
+    # Duplicate points: they fall under the sample spacing.
+    _finite_everywhere(gisd.Analysis(np.concatenate([plane, plane])))
+    # Inverted faces: normals point the other way, so κ1 changes sign (a torus's outer
+    # equator has κ1 = 1/r > 0 outward).
+    outward = _finite_everywhere(gisd.Analysis(xyz, triangles)).k1
+    inward = _finite_everywhere(gisd.Analysis(xyz, triangles[:, ::-1])).k1
+    assert np.median(outward) > 0 > np.median(inward)
+    # Isolated vertex far from the mesh: valid, its curvature the documented fallback 0.
+    lonely = _finite_everywhere(gisd.Analysis(np.vstack([xyz, [5.0, 5.0, 5.0]]), triangles))
+    assert lonely.k1[-1] == 0 and lonely.k2[-1] == 0
+    # Huge and tiny coordinates: ε and every length scale with the model, curvature as 1/s
+    # (median of κ1 within 1e-6 relative: same sampling up to rounding).
+    for s in (1e30, 1e-30):
+        scaled = _finite_everywhere(gisd.Analysis(xyz * s, triangles)).k1
+        assert np.isclose(np.median(scaled) * s, np.median(outward), rtol=1e-6)
+    # ε = 0: the automatic scale.
+    assert gisd.Analysis(xyz, triangles, scale=0.0).run("samples").scale > 0
+
+
 def test_stages_and_results_out_of_order():
     unit = fibonacci_sphere(500)
     analysis = gisd.Analysis(unit, normals=unit)
