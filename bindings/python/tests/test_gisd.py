@@ -338,14 +338,18 @@ def _line_mesh():
     return xyz, np.array([[i, i + 1, i + 2] for i in range(28)])
 
 
+def _with_inf(points):
+    points[7, 2] = np.inf
+    return points
+
+
 def _flat_triangles():
     xyz = fibonacci_sphere(60)
     return xyz, np.array([[i, i, i + 1] for i in range(59)])
 
 
 BAD_INPUT_ERRORS = [
-    ("Inf coordinate", lambda: gisd.Analysis(np.where(np.arange(300).reshape(100, 3) == 7,
-                                                       np.inf, fibonacci_sphere(100))),
+    ("Inf coordinate", lambda: gisd.Analysis(_with_inf(fibonacci_sphere(100))),
      gisd.InvalidGeometry, "non-finite"),
     ("all points coincident", lambda: gisd.Analysis(np.ones((100, 3))),
      gisd.InvalidGeometry, "coincident"),
