@@ -168,29 +168,32 @@ impl Progress<'_, '_> {
         let out = std::thread::scope(|scope| {
             let (done, wait) = mpsc::channel();
             let ticker = &ticker;
-            scope.spawn(move || {
+            let worker = scope.spawn(move || {
                 let run = || op(ticker);
                 let out = match pool {
                     Some(pool) => pool.install(run),
                     None => run(),
                 };
-                // The receiver outlives the scope; a send cannot fail.
+                // The receiver lives until this thread is joined: a send cannot fail.
                 let _ = done.send(out);
             });
-            loop {
+            let out = loop {
                 match wait.recv_timeout(REPORT_INTERVAL) {
-                    Ok(out) => break out,
+                    Ok(out) => break Some(out),
                     Err(mpsc::RecvTimeoutError::Timeout) => {
                         if !cancelled && self.report(ticker.fraction()).is_err() {
                             cancelled = true;
                             ticker.cancel();
                         }
                     }
-                    Err(mpsc::RecvTimeoutError::Disconnected) => {
-                        unreachable!("the worker sends before it ends (a panic propagates)")
-                    }
+                    Err(mpsc::RecvTimeoutError::Disconnected) => break None,
                 }
+            };
+            // A worker that did not send panicked: its panic goes on in this thread.
+            if let Err(panic) = worker.join() {
+                std::panic::resume_unwind(panic);
             }
+            out.expect("a worker that returned has sent its result")
         });
         if cancelled {
             return Err(Error::Cancelled);
@@ -321,6 +324,12 @@ mod tests {
         assert!(reports >= 2, "{reports} reports");
         let mut p = Progress::none();
         assert_eq!(p.polled(|t| t.check().map(|_| 7)), Ok(Ok(7)));
+        // A panic in the work reaches the caller as that panic.
+        let caught = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            Progress::none().polled(|_| -> () { panic!("in the worker") })
+        }));
+        let message = caught.unwrap_err();
+        assert_eq!(message.downcast_ref::<&str>(), Some(&"in the worker"));
     }
 
     #[test]
