@@ -368,8 +368,13 @@ pub fn align(
     let points = system.points().to_vec();
     drop(system);
     let smooth = System::new(&grid, Basis::Wendland, points);
-    let tight = (opts.cg_tolerance * FINAL_TOLERANCE, opts.cg_max_iterations);
-    smooth.solve(&targets, &quadrics, opts.lambda_reg, tight, &mut d, ticker);
+    // The final solve starts from the last trilinear solution, already close, and stops at
+    // the iterations' tolerance. Measured on relief-rigid at 100k vertices (`cargo run
+    // --release --example eval_scenes -- relief-rigid`): a tenth of it spent 90% of the
+    // stage's conjugate-gradient work here (123-block rows, ~400 iterations per solve) for a
+    // largest instance residual of 0.079% of the diagonal; the same tolerance cut the work
+    // 8.6× and the stage from 34 s to 11 s for 0.086%.
+    smooth.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d, ticker);
     ticker.check()?;
     let last = correspond(&smooth, &d);
     drop(smooth);
@@ -410,14 +415,6 @@ fn fit_affine<'p>(
         });
     move |p: &Point3<f64>| Point3::from(a * (p.coords - cx) + cy)
 }
-
-/// The final (Wendland) solve runs to this fraction of `cg_tolerance`. It starts from the
-/// last trilinear solution, which is already close. Measured on relief-rigid at 100k
-/// vertices (`cargo run --release --example eval_scenes -- relief-rigid`): 0.1 spent 90% of
-/// the stage's conjugate-gradient work in the final solves (its 123-block rows and ~400
-/// iterations each) for a largest instance residual of 0.079% of the diagonal; 1 cut the
-/// work 8.6× and the stage from 34 s to 11 s for 0.086%.
-const FINAL_TOLERANCE: f64 = 1.0;
 
 /// ICP stops when an iteration improves the residual by less than this fraction (see the
 /// module docs).
