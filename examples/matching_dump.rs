@@ -9,7 +9,9 @@
 //! `length`, `geodesic`, `angle` (σ values: ε, ε, degrees), `curvature` (σ, 1/ε), `mode`
 //! (`ignore`, `value`, `sign`), `trials`, `kmin`, `skip`, `score` (`sum`, `product`),
 //! `seed` (matching seed), `sampling_seed`, `structure` (0/1), `penalty` (structure
-//! penalty), `relative` (min_relative_size), `product` (geodesic_product, 0/1).
+//! penalty), `relative` (min_relative_size), `product` (geodesic_product, 0/1), `f32`
+//! (1: positions rounded to float32, as a scene read back from its PLY), `scene_scale` (1:
+//! ε = the scene's own, as `eval_scenes`; default automatic).
 //!
 //! For each scene: the feature graph size and matching time, then per set its score and
 //! per instance the mirrored bit, the vertex count and where its feature vertices lie
@@ -35,6 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut params = Params::preset(preset);
     let (mut seed, mut sampling_seed) = (0u64, 0u64);
+    let (mut f32_round_trip, mut scene_scale) = (false, false);
     let mut names: Vec<&str> = Vec::new();
     let m = &mut params.matching;
     for arg in args.iter().skip(2) {
@@ -58,14 +61,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("relative", v)) => m.min_relative_size = v.parse()?,
             Some(("product", v)) => m.geodesic_product = v == "1",
             Some(("score", v)) => {
-                m.set_score = if v == "product" {
-                    SetScore::Product
-                } else {
-                    SetScore::Sum
+                m.set_score = match v {
+                    "product" => SetScore::Product,
+                    "elements" => SetScore::Elements,
+                    _ => SetScore::Sum,
                 }
             }
             Some(("seed", v)) => seed = v.parse()?,
             Some(("sampling_seed", v)) => sampling_seed = v.parse()?,
+            Some(("f32", v)) => f32_round_trip = v == "1",
+            Some(("scene_scale", v)) => scene_scale = v == "1",
             Some((k, _)) => return Err(format!("unknown option {k}").into()),
             None => names.push(arg),
         }
@@ -81,7 +86,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     params.seed = sampling_seed;
     for name in names {
         let scene = scenes::generate(name, &SceneOptions { vertices, seed: 0 })?;
-        let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone())?;
+        let mut positions = scene.positions.clone();
+        if f32_round_trip {
+            for p in &mut positions {
+                p.coords = p.coords.map(|c| c as f32 as f64);
+            }
+        }
+        let input = SurfaceInput::from_mesh(positions, scene.triangles.clone())?;
+        let mut params = params.clone();
+        if scene_scale {
+            params.scale = scene.scale;
+        }
         let mut analysis = Analysis::new(std::sync::Arc::new(input), params.clone())?;
         analysis.run(Stage::Features, None)?;
         let graph = analysis.features()?;
@@ -102,6 +117,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             found.sets.len()
         );
         let region = regions(&scene, graph);
+        let mut per_region: BTreeMap<&str, usize> = BTreeMap::new();
+        for r in &region {
+            *per_region.entry(r.as_str()).or_default() += 1;
+        }
+        let counts: Vec<String> = per_region.iter().map(|(r, n)| format!("{r}:{n}")).collect();
+        println!("  graph vertices per region: {}", counts.join(" "));
         for (k, set) in found.sets.iter().enumerate() {
             let instances: Vec<String> = set
                 .instances

@@ -174,6 +174,10 @@ typedef enum gisd_set_score {
    * Σᵢ (1 − exp(−λ nᵢ)), the expected gain.
    */
   GISD_SET_SCORE_SUM = 1,
+  /**
+   * Σᵢ nᵢ (1 − exp(−λ nᵢ)), the expected number of graph elements validated.
+   */
+  GISD_SET_SCORE_ELEMENTS = 2,
 } gisd_set_score;
 
 /**
@@ -422,7 +426,7 @@ typedef struct gisd_params {
    */
   double lambda;
   /**
-   * Matching: how instance sets are scored. Defaults to `GISD_SET_SCORE_SUM`.
+   * Matching: how instance sets are scored. Defaults to `GISD_SET_SCORE_ELEMENTS`.
    */
   gisd_set_score set_score;
   /**
@@ -520,7 +524,7 @@ typedef struct gisd_params {
   uint32_t geodesic_product;
   /**
    * Matching: instances mapping fewer vertices than this fraction of their set's
-   * subgraph are dropped, in [0, 1]. Default 0.6 (0 for intrinsic).
+   * subgraph are dropped, in [0, 1]. Default 0.6 (0.5 for isometric, 0 for intrinsic).
    */
   double min_relative_instance_size;
   /**

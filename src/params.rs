@@ -121,17 +121,21 @@ impl Default for Params {
 /// since these weak criteria need more evidence (k_min 4 let 4-vertex pieces of the
 /// distractors join the leaves' set; 6 lost windows whose graphs have only 5 vertices).
 ///
-/// Both extrinsic presets drop instances mapping less than 0.6 of their set's subgraph
-/// (`min_relative_size`): a 5-vertex piece of relief-rigid's pentagram joined the 9-vertex
-/// leaves' set (5/9 = 0.56), while the smallest true instance measured maps 4 of 6 (0.67);
-/// 0.75 already lost window vertices.
+/// Both extrinsic presets drop instances mapping less than a fraction of their set's
+/// subgraph's vertices (`min_relative_size`). The generalized preset, which compares no
+/// lengths, uses 0.6: 5-vertex pieces of relief-rigid's pentagram joined the 9-vertex
+/// leaves' sets (5/9 = 0.56), while the smallest true instances measured map 0.67 of theirs
+/// (`examples/matching_dump.rs relative=0` on the four scenes, sampling seeds 0–3, with and
+/// without float32 rounding). The isometric preset rejects such pieces by their lengths and
+/// uses 0.5: the synthetic motif's noisy copy in `tests/matching.rs` maps 6 of 11 vertices
+/// (0.55) next to two whole copies.
 fn matching_preset(preset: Preset) -> MatchingOptions {
     match preset {
         Preset::Isometric => MatchingOptions {
             geodesic_product: true,
             k_min: 5,
             structure_penalty: 0.5,
-            min_relative_size: MIN_RELATIVE_SIZE,
+            min_relative_size: 0.5,
             ..MatchingOptions::default()
         },
         Preset::Intrinsic => MatchingOptions {
@@ -145,11 +149,8 @@ fn matching_preset(preset: Preset) -> MatchingOptions {
             curvature: CurvatureCriterion::Sign,
             sigma_curvature: 0.01,
             k_min: 5,
-            min_relative_size: MIN_RELATIVE_SIZE,
+            min_relative_size: 0.6,
             ..MatchingOptions::default()
         },
     }
 }
-
-/// `MatchingOptions::min_relative_size` of the extrinsic presets (see [`matching_preset`]).
-const MIN_RELATIVE_SIZE: f64 = 0.6;

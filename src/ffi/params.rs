@@ -190,7 +190,7 @@ pub struct gisd_params {
     pub max_skip: u32,
     /// Matching: λ of the set score, per graph element, > 0 and <= 100. Default 0.2.
     pub lambda: f64,
-    /// Matching: how instance sets are scored. Defaults to `GISD_SET_SCORE_SUM`.
+    /// Matching: how instance sets are scored. Defaults to `GISD_SET_SCORE_ELEMENTS`.
     pub set_score: RawSetScore,
     /// Matching: inner-loop trials per extracted set, 1 to 1000000. Default 64.
     pub trials: u32,
@@ -248,7 +248,7 @@ pub struct gisd_params {
     /// which ignores geodesics, and intrinsic; 1 for isometric).
     pub geodesic_product: u32,
     /// Matching: instances mapping fewer vertices than this fraction of their set's
-    /// subgraph are dropped, in [0, 1]. Default 0.6 (0 for intrinsic).
+    /// subgraph are dropped, in [0, 1]. Default 0.6 (0.5 for isometric, 0 for intrinsic).
     pub min_relative_instance_size: f64,
     /// Dense symmetries: samples with |κ1|·ε at least this (dimensionless; at least 3 times
     /// the surface's median) are relief, grown into like feature lines, so instances cover
@@ -282,6 +282,8 @@ pub enum gisd_set_score {
     Product = 0,
     /// Σᵢ (1 − exp(−λ nᵢ)), the expected gain.
     Sum = 1,
+    /// Σᵢ nᵢ (1 − exp(−λ nᵢ)), the expected number of graph elements validated.
+    Elements = 2,
 }
 
 /// The C value of a `gisd_set_score`, as a plain integer (see [`RawPreset`]).
@@ -495,13 +497,13 @@ fn curvature_criterion(raw: RawCurvatureCriterion) -> Result<CurvatureCriterion>
 
 /// The library's set score for a C value, or `InvalidArgument`.
 fn set_score(raw: RawSetScore) -> Result<SetScore> {
-    [SetScore::Product, SetScore::Sum]
+    [SetScore::Product, SetScore::Sum, SetScore::Elements]
         .into_iter()
         .find(|&c| c as RawSetScore == raw)
         .ok_or_else(|| {
             Error::InvalidArgument(format!(
-                "unknown gisd_set_score {raw} (expected GISD_SET_SCORE_PRODUCT or \
-                 GISD_SET_SCORE_SUM)"
+                "unknown gisd_set_score {raw} (expected GISD_SET_SCORE_PRODUCT, \
+                 GISD_SET_SCORE_SUM or GISD_SET_SCORE_ELEMENTS)"
             ))
         })
 }

@@ -501,12 +501,14 @@ fn finish(ctx: &Context, start: &StartInstance, hyps: Vec<Hypothesis>) -> Option
 
 /// The score of a set whose instance i has nᵢ vertex plus edge correspondences.
 fn set_score(rule: SetScore, lambda: f64, instances: &[DiscreteInstance]) -> f64 {
-    let terms = instances
-        .iter()
-        .map(|i| 1.0 - (-lambda * (i.vertices.len() + i.edges.len()) as f64).exp());
+    let terms = instances.iter().map(|i| {
+        let n = (i.vertices.len() + i.edges.len()) as f64;
+        (n, 1.0 - (-lambda * n).exp())
+    });
     match rule {
-        SetScore::Product => terms.product(),
-        SetScore::Sum => terms.sum(),
+        SetScore::Product => terms.map(|(_, p)| p).product(),
+        SetScore::Sum => terms.map(|(_, p)| p).sum(),
+        SetScore::Elements => terms.map(|(n, p)| n * p).sum(),
     }
 }
 
@@ -541,4 +543,37 @@ fn intervals(chain: &Chain) -> Vec<(Step, f64, f64)> {
             (*s, lo, at)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An instance with `n` graph elements (all vertex correspondences; only the count
+    /// matters to the score).
+    fn instance(n: u32) -> DiscreteInstance {
+        DiscreteInstance {
+            mirrored: false,
+            vertices: (0..n).map(|v| (v, v)).collect(),
+            edges: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn elements_score_prefers_whole_instances_to_more_fragments() {
+        // The relief-rigid case of the module docs: four whole leaves against five
+        // fragments (one on a distractor).
+        let whole: Vec<_> = [22, 24, 22, 21].map(instance).into();
+        let fragments: Vec<_> = [18, 16, 16, 16, 9].map(instance).into();
+        let score = |rule, set: &[DiscreteInstance]| set_score(rule, 0.2, set);
+        assert!(score(SetScore::Elements, &whole) > score(SetScore::Elements, &fragments));
+        // Σ pᵢ saturates and counts instances: the fragments win there.
+        assert!(score(SetScore::Sum, &whole) < score(SetScore::Sum, &fragments));
+        // Both additive rules grow with a further instance; the product only falls.
+        let more: Vec<_> = whole.iter().cloned().chain([instance(10)]).collect();
+        for rule in [SetScore::Elements, SetScore::Sum] {
+            assert!(score(rule, &more) > score(rule, &whole));
+        }
+        assert!(score(SetScore::Product, &more) < score(SetScore::Product, &whole));
+    }
 }

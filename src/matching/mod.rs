@@ -54,10 +54,21 @@
 //!
 //! **Outer loop** ([`detect`]): `trials` inner loops run in parallel, trial `t` of round `r`
 //! with its own `ChaCha8Rng` seeded from (seed, r, t), so the result does not depend on the
-//! thread count. Each result with at least `min_instances` instances is scored by the
-//! paper's ∏(1 − exp(−λ nᵢ)) or the expected gain Σ(1 − exp(−λ nᵢ)) (`set_score`), nᵢ the
-//! vertex plus edge correspondences of instance i; the best (ties: lower trial index) is
-//! kept, its edges and vertices are removed from the graph, and the next round starts.
+//! thread count. Each result with at least `min_instances` instances is scored
+//! (`set_score`, nᵢ the vertex plus edge correspondences of instance i, pᵢ = 1 − exp(−λ nᵢ)
+//! the paper's probability that instance i is not a false positive) by the paper's formula
+//! ∏ pᵢ, the expected gain Σ pᵢ its text describes, or (the default) the expected number of
+//! validated graph elements Σ nᵢ pᵢ; the best (ties: lower trial index) is kept, its edges
+//! and vertices are removed from the graph, and the next round starts.
+//!
+//! Why the default is not the paper's: ∏ pᵢ falls with every additional instance, so a set
+//! never grows past its strongest few (windows-folded lost its fourth window); Σ pᵢ
+//! saturates at nᵢ ≈ 15, so five fragments of a motif (6 of its 9 vertices each, one of them
+//! on a distractor) outscored its four whole instances, and which of the two won changed
+//! with a float32 rounding of the input (relief-rigid: 4.69 against 3.95). Σ nᵢ pᵢ keeps
+//! the paper's discount of weakly supported instances, rewards every further instance and
+//! prefers whole instances to fragments (there: 88 against 75); it picked the same sets as
+//! Σ pᵢ on the other scenes and sampling seeds measured (`examples/matching_dump.rs`).
 //! **Stop criterion:** a round in which no trial finds a set with `min_instances` instances
 //! of at least `k_min` vertex correspondences each, or no edge left.
 //!
@@ -101,6 +112,9 @@ pub enum SetScore {
     /// Σᵢ (1 − exp(−λ nᵢ)), the expected gain the paper's text describes ("each instance is
     /// worth one unit"): an additional instance raises it by its own probability.
     Sum = 1,
+    /// Σᵢ nᵢ (1 − exp(−λ nᵢ)), the expected number of graph elements the set validates:
+    /// an additional instance raises it, and whole instances outweigh more fragments.
+    Elements = 2,
 }
 
 /// Options of the matching stage. Lengths are in units of ε (the scale of the features
@@ -142,7 +156,7 @@ pub struct MatchingOptions {
     pub max_skip: usize,
     /// λ of the set score (per graph element), > 0. Default 0.2 (paper; range 0.1–0.5).
     pub lambda: f64,
-    /// How a set is scored. Default `Sum`.
+    /// How a set is scored. Default `Elements`.
     pub set_score: SetScore,
     /// Inner-loop trials per extracted set, 1..=1 000 000. Default 64.
     pub trials: usize,
@@ -151,7 +165,7 @@ pub struct MatchingOptions {
     pub min_instances: usize,
     /// Instances mapping fewer vertices than this fraction of the set's subgraph (the start
     /// instance's vertices some instance maps) are dropped, in [0, 1]. Default 0 (off; the
-    /// isometric and generalized presets use 0.6).
+    /// isometric preset uses 0.5, the generalized one 0.6).
     pub min_relative_size: f64,
     /// Combine the geodesic-distance deviations to the vertices already matched as the
     /// product of their Gaussians (Δ = √Σ Δᵢ², the paper's "multiply the resulting
@@ -178,7 +192,7 @@ impl Default for MatchingOptions {
             k_min: 4,
             max_skip: 3,
             lambda: 0.2,
-            set_score: SetScore::Sum,
+            set_score: SetScore::Elements,
             trials: 64,
             min_instances: 2,
             min_relative_size: 0.0,
