@@ -1,8 +1,11 @@
 //! Recall and precision of the whole pipeline on the test scenes: a table, not a test.
 //!
 //! `cargo run --release --example eval_scenes -- [--vertices N] [--seeds A..B]
-//! [--preset generalized|isometric] [--f32] [SCENE ...]` (`--f32`: positions rounded to
-//! float32, as a scene read back from its PLY) runs sampling → symmetries at each scene's
+//! [--preset generalized|isometric] [--f32] [--deform KEY=VALUE]... [SCENE ...]` (`--f32`:
+//! positions rounded to float32, as a scene read back from its PLY; `--deform`: a
+//! [`gisd::deform::DeformOptions`] field for tuning, one of `lambda_reg`,
+//! `residual_threshold`, `collision_fraction`, `tight_margin`, `domain_margin`,
+//! `max_domain_growths`, `max_pair_distance`, `feature_weight`) runs sampling → symmetries at each scene's
 //! own ε for every scene (default: all five base scenes) and sampling seed, and prints per
 //! ground-truth group the recall, precision and false groupings of
 //! [`gisd::evaluation::evaluate`], the mean IoU of the found instances, the largest instance
@@ -24,6 +27,7 @@ fn main() {
     let mut preset = Preset::Generalized;
     let mut names = Vec::new();
     let mut f32_round_trip = false;
+    let mut overrides: Vec<(String, f64)> = Vec::new();
     while let Some(a) = args.next() {
         match a.as_str() {
             "--vertices" => vertices = args.next().expect("N").parse().expect("a count"),
@@ -33,6 +37,11 @@ fn main() {
                 seeds = a.parse().expect("A")..b.parse().expect("B");
             }
             "--f32" => f32_round_trip = true,
+            "--deform" => {
+                let kv = args.next().expect("KEY=VALUE");
+                let (k, v) = kv.split_once('=').expect("KEY=VALUE");
+                overrides.push((k.to_string(), v.parse().expect("a number")));
+            }
             "--preset" => {
                 preset = match args.next().expect("preset").as_str() {
                     "isometric" => Preset::Isometric,
@@ -78,6 +87,20 @@ fn main() {
             let mut params = Params::preset(preset);
             params.scale = scene.scale;
             params.seed = seed;
+            for (k, v) in &overrides {
+                let d = &mut params.deform;
+                match k.as_str() {
+                    "lambda_reg" => d.lambda_reg = *v,
+                    "residual_threshold" => d.residual_threshold = *v,
+                    "collision_fraction" => d.collision_fraction = *v,
+                    "tight_margin" => d.tight_margin = *v,
+                    "domain_margin" => d.domain_margin = *v,
+                    "max_domain_growths" => d.max_domain_growths = *v as usize,
+                    "max_pair_distance" => d.max_pair_distance = *v,
+                    "feature_weight" => d.feature_weight = *v,
+                    _ => panic!("unknown --deform key {k}"),
+                }
+            }
             let mut analysis = Analysis::new(Arc::new(surface), params).expect("analysis");
             analysis.run(Stage::Symmetries, None).expect("run");
             let report = analysis.symmetry_report().expect("report");

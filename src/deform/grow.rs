@@ -19,7 +19,8 @@
 //!    affected; otherwise `u` is accepted, each unaffected instance claims its `t_k`, and the
 //!    front moves on. An instance whose images mostly land on those of an earlier one (a
 //!    duplicate hypothesis of the discrete match) is dropped first, or every front would
-//!    collide at once. Only samples within `tight_margin`·ε of a matched feature (or of a
+//!    collide at once; so is an instance whose alignment failed on much of the urshape
+//!    while the others' did not (`drop_failed`), or its mismatches would stop every front. Only samples within `tight_margin`·ε of a matched feature (or of a
 //!    given detail point: any feature line) are grown into; afterwards the unclaimed pockets the grown region encloses (those not reaching
 //!    the domain's border) are accepted under the same test (see the tight-instance note in
 //!    the module docs of [`crate::deform`]).
@@ -373,6 +374,7 @@ fn grow(
         })
         .collect();
     let active = drop_duplicates(&mut images, &core, domain, k_count);
+    let active = active - drop_failed(&mut images, &core, domain.len(), k_count);
     let need = ((opts.collision_fraction * active as f64).ceil() as usize).max(1);
     let mut owner = vec![NONE; surface.len()];
     let mut state = vec![State::Open; domain.len()];
@@ -526,6 +528,65 @@ fn drop_duplicates(
         }
     }
     kept.len()
+}
+
+/// An instance whose images of the core samples mismatch for more than this fraction of
+/// them, and for more than [`FAILED_OVER_MEDIAN`] times the median fraction of the other
+/// instances, failed its alignment (see [`drop_failed`]).
+const FAILED_MISMATCH: f64 = 0.2;
+
+/// See [`FAILED_MISMATCH`].
+const FAILED_OVER_MEDIAN: f64 = 2.5;
+
+/// An instance whose alignment failed on much of the core (a wrong discrete match, or a
+/// deformation the regulariser cannot follow) would stop every front at its mismatches,
+/// since one instance in five is enough to stop them. With at least three instances besides
+/// the start one, an instance whose core mismatch fraction exceeds [`FAILED_MISMATCH`] and
+/// [`FAILED_OVER_MEDIAN`] times the median of the others is dropped (its entries become
+/// [`DROPPED`]): windows-general's fourth window, a mirrored 5-vertex match, mismatched on
+/// 0.38–0.39 of the core where the others did on 0.07–0.11. Returns the number dropped.
+fn drop_failed(
+    images: &mut [Option<(u32, f64)>],
+    core: &[bool],
+    len: usize,
+    k_count: usize,
+) -> usize {
+    let cores = core.iter().filter(|&&c| c).count().max(1) as f64;
+    // Per instance but the start one: the core mismatch fraction, None when dropped.
+    let fraction: Vec<Option<f64>> = (1..k_count)
+        .map(|k| {
+            if images[k] == Some((DROPPED, 0.0)) {
+                return None;
+            }
+            let bad = (0..len)
+                .filter(|&i| core[i] && images[i * k_count + k].is_none())
+                .count();
+            Some(bad as f64 / cores)
+        })
+        .collect();
+    let live: Vec<f64> = fraction.iter().flatten().copied().collect();
+    if live.len() < 3 {
+        return 0;
+    }
+    let mut dropped = 0;
+    for (j, f) in fraction.iter().enumerate() {
+        let Some(f) = *f else { continue };
+        let mut others: Vec<f64> = fraction
+            .iter()
+            .enumerate()
+            .filter(|&(o, _)| o != j)
+            .filter_map(|(_, g)| *g)
+            .collect();
+        others.sort_by(f64::total_cmp);
+        let median = others[others.len() / 2];
+        if f > FAILED_MISMATCH && f > FAILED_OVER_MEDIAN * median {
+            for i in 0..len {
+                images[i * k_count + j + 1] = Some((DROPPED, 0.0));
+            }
+            dropped += 1;
+        }
+    }
+    dropped
 }
 
 /// Per domain sample and instance (row-major, instance fastest): the snapped image and its
@@ -713,5 +774,34 @@ mod tests {
         );
         assert_eq!(chained.constraints.polylines.len(), 1);
         assert_eq!(chained.constraints.polylines[0].source[0].x, 1.0);
+    }
+
+    /// An image table of `len` core samples where instance k (≥ 1) mismatches on the first
+    /// `bad[k - 1]` samples.
+    fn table(len: usize, bad: &[usize]) -> Vec<Option<(u32, f64)>> {
+        let k_count = bad.len() + 1;
+        (0..len * k_count)
+            .map(|j| {
+                let (i, k) = (j / k_count, j % k_count);
+                (k == 0 || i >= bad[k - 1]).then_some((i as u32, 0.0))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn an_instance_failing_on_much_of_the_core_is_dropped() {
+        let core = vec![true; 100];
+        // Three good instances (5–11% mismatches) and one failed (39%), as measured on
+        // windows-general.
+        let mut images = table(100, &[11, 7, 39, 5]);
+        assert_eq!(drop_failed(&mut images, &core, 100, 5), 1);
+        assert!((0..100).all(|i| images[i * 5 + 3] == Some((DROPPED, 0.0))));
+        assert!(images[5 * 50 + 2].is_some_and(|(t, _)| t != DROPPED));
+        // Uniformly poor alignments (a hard deformation, not one wrong match) stay.
+        let mut images = table(100, &[25, 30, 35, 28]);
+        assert_eq!(drop_failed(&mut images, &core, 100, 5), 0);
+        // With two instances besides the start one there is no majority to compare with.
+        let mut images = table(100, &[5, 60]);
+        assert_eq!(drop_failed(&mut images, &core, 100, 3), 0);
     }
 }
