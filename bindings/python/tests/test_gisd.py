@@ -559,12 +559,6 @@ def coverage(found, truth):
     return max((len(truth & set(i.vertices.tolist())) / len(truth) for i in found), default=0.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured 2026-12-13: recall 1/3 - the scene read back from its float32 PLY gives "
-    "other discrete matches than the in-memory scene (IoU 0.95 there): three sets of leaf "
-    "fragments covering 0.11-0.77 of a leaf each; the matching is sensitive to tiny input changes",
-)
 def test_detection_recall_on_the_rigid_scene(rigid_scene):
     analysis, _, truth = rigid_scene
     found = [i for s in analysis.symmetries for i in s.instances]
