@@ -108,15 +108,26 @@ impl QuadraticFit {
         self.count += 1;
     }
 
+    /// The right-hand side Σ w f φₖ of the normal equations.
+    pub fn rhs(&self) -> [f64; 6] {
+        self.r
+    }
+
     /// Number of points added so far.
     pub fn count(&self) -> usize {
         self.count
     }
 
     /// The coefficients (c0..c5), or `None` when the system is singular or too badly
-    /// conditioned to trust (a pivot below 1e-10 of its diagonal entry, e.g. all points on
-    /// a line).
+    /// conditioned to trust (see [`QuadraticFit::factor`]).
     pub fn solve(&self) -> Option<[f64; 6]> {
+        self.factor().map(|f| f.solve(self.r))
+    }
+
+    /// The Cholesky factor of the normal equations, or `None` when they are singular or too
+    /// badly conditioned to trust (a pivot below 1e-10 of its diagonal entry, e.g. all points
+    /// on a line).
+    pub fn factor(&self) -> Option<Cholesky> {
         let mut a = [[0.0; 6]; 6];
         for (k, row) in a.iter_mut().enumerate() {
             for (l, x) in row.iter_mut().enumerate().take(k + 1) {
@@ -139,8 +150,22 @@ impl QuadraticFit {
                 lower[0][j] = (lower[0][j] - dot(&lower[0][..j], &upper[j][..j])) / ljj;
             }
         }
-        // Forward then backward substitution.
-        let mut x = self.r;
+        Some(Cholesky { l: a })
+    }
+}
+
+/// The factor L (lower triangle) of the normal equations A = L Lᵀ of a [`QuadraticFit`], for
+/// solving them with any right-hand side.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Cholesky {
+    l: [[f64; 6]; 6],
+}
+
+impl Cholesky {
+    /// A⁻¹ b, by forward then backward substitution.
+    pub fn solve(&self, b: [f64; 6]) -> [f64; 6] {
+        let a = &self.l;
+        let mut x = b;
         for i in 0..6 {
             for k in 0..i {
                 x[i] -= a[i][k] * x[k];
@@ -153,7 +178,7 @@ impl QuadraticFit {
             }
             x[i] /= a[i][i];
         }
-        Some(x)
+        x
     }
 }
 

@@ -24,8 +24,9 @@
 //!   (`dir1 × dir2 = normal`); the sign of `dir1` is arbitrary.
 //! - **Units:** κ in 1/model units, K in 1/model units²; `crease` is dimensionless.
 //! - **Crease measure:** `crease = −κ1·∂²κ1/∂t1²·ε⁴`, where ∂²κ1/∂t1² comes from a second
-//!   Gaussian-weighted quadratic fit of the neighbours' κ1 values in the principal frame
-//!   (paper: more robust than a 4th-order fit). It is positive where |κ1| has a maximum
+//!   Gaussian-weighted quadratic fit of the neighbours' κ1 values with the surface fit's
+//!   points, weights and frame (paper: more robust than a 4th-order fit), so it shares the
+//!   surface fit's normal equations (see `crease.rs`). It is positive where |κ1| has a maximum
 //!   across the line — on ridges (κ1 > 0) and valleys (κ1 < 0) alike — about zero on planes,
 //!   spheres and cylinders, and negative between creases.
 //! - **Gaussian curvature:** `gaussian` comes from a second, unweighted quadratic fit over a
@@ -44,8 +45,9 @@
 //! Work is per point and parallel (`par_map`); points are processed in Morton order for
 //! memory locality and the results scattered back, so the output does not depend on the
 //! thread count, and inputs in random order are as fast as sorted ones. Each sample's
-//! neighbours are searched once: the first pass keeps their indices (4 bytes each, about 30
-//! per sample with the defaults) for the crease pass.
+//! neighbours are searched once: the first pass keeps their indices and crease-stencil
+//! coefficients (8 bytes per neighbour, about 30 per sample with the defaults) for the crease
+//! pass.
 
 mod crease;
 mod fit;
@@ -60,7 +62,8 @@ use nalgebra::{Point3, Vector3};
 use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
 use crate::spatial::{morton_order, CellGrid, PointIndex};
-use fit::{Frame, Principal, QuadraticFit};
+use crease::CreaseStencil;
+use fit::{Cholesky, Frame, Principal, QuadraticFit};
 pub use project::MlsSurface;
 
 /// Options of the curvature stage. Lengths are in units of ε.
@@ -233,11 +236,15 @@ impl SampleValues {
 /// Samples per work item of the first pass, whose neighbour lists are kept for the second.
 const BLOCK: usize = 256;
 
-/// First pass at a block of samples: their fits and the support's neighbours of each.
+/// First pass at a block of samples: their fits and the crease stencil of each.
 struct Block {
     local: Vec<Local>,
-    /// Neighbour indices of all samples of the block, one after the other.
+    /// Indices of the neighbours of non-zero weight of all samples of the block, one after
+    /// the other (none for a fallback sample).
     neighbours: Vec<u32>,
+    /// The crease stencil's coefficient of each neighbour (f32: its rounding is far below
+    /// the fit's own error, and the list is the stage's largest array).
+    coefficients: Vec<f32>,
     /// End of each sample's run in `neighbours`.
     ends: Vec<u32>,
 }
@@ -246,23 +253,28 @@ impl Samples {
     /// Both passes at every sample.
     fn estimate(&self, setup: &Setup, progress: &mut Progress) -> Result<SampleValues> {
         let n = self.positions.len();
-        // The first pass keeps each sample's neighbours within the support (about 30 at
-        // the default spacing, 4 bytes each), so the crease pass refits them without a
-        // second neighbour search.
-        let blocks = par_map(n.div_ceil(BLOCK), &mut progress.sub(0.0, 0.7), |b| {
+        // The first pass keeps each sample's crease stencil (about 30 neighbours at the
+        // default spacing, 8 bytes each): the crease pass only combines the neighbours' κ1.
+        let blocks = par_map(n.div_ceil(BLOCK), &mut progress.sub(0.0, 0.9), |b| {
             let range = b * BLOCK..((b + 1) * BLOCK).min(n);
             let mut block = Block {
                 local: Vec::with_capacity(range.len()),
                 neighbours: Vec::new(),
+                coefficients: Vec::new(),
                 ends: Vec::with_capacity(range.len()),
             };
             with_neighbourhood(|nb| {
                 for k in range {
                     nb.gather(self, &self.positions[k], setup.radius, setup);
                     nb.retain_facing(self, &self.normals[k]);
-                    block.local.push(setup.local(nb, &self.normals[k]));
-                    let supported = nb.index.iter().zip(&nb.weight).filter(|(_, &w)| w > 0.0);
-                    block.neighbours.extend(supported.map(|(&i, _)| i));
+                    let local = setup.local(nb, &self.normals[k]);
+                    if let Some(stencil) = &local.stencil {
+                        for ((&i, d), &w) in nb.supported() {
+                            block.neighbours.push(i);
+                            block.coefficients.push(stencil.coefficient(d, w) as f32);
+                        }
+                    }
+                    block.local.push(local);
                     block.ends.push(block.neighbours.len() as u32);
                 }
             });
@@ -272,22 +284,21 @@ impl Samples {
             .iter()
             .flat_map(|b| b.local.iter().map(|l| l.k1_scaled))
             .collect();
-        let crease = par_map(n, &mut progress.sub(0.7, 1.0), |k| {
+        let crease = par_map(n, &mut progress.sub(0.9, 1.0), |k| {
             let block = &blocks[k / BLOCK];
             let j = k % BLOCK;
-            let Some(frame) = block.local[j].frame else {
-                return 0.0;
-            };
             let start = if j == 0 {
                 0
             } else {
                 block.ends[j - 1] as usize
             };
-            let neighbours = &block.neighbours[start..block.ends[j] as usize];
-            with_neighbourhood(|nb| {
-                nb.set(self, &self.positions[k], neighbours, setup);
-                setup.crease(nb, &k1_scaled, &frame, k1_scaled[k])
-            })
+            let run = start..block.ends[j] as usize;
+            let terms = block.coefficients[run.clone()]
+                .iter()
+                .zip(&block.neighbours[run])
+                .map(|(&c, &i)| (f64::from(c), k1_scaled[i as usize]));
+            let d2 = crease::second_derivative(terms, k1_scaled[k]);
+            crease::crease_measure(k1_scaled[k], d2)
         })?;
         let curvature = blocks
             .iter()
@@ -324,15 +335,18 @@ impl Samples {
         let order = morton_order(queries);
         let fitted = par_map(queries.len(), progress, |k| {
             let q = &queries[order[k] as usize];
+            // A query on a sample (e.g. a point cloud's own points) repeats that sample's
+            // fit (same centre, neighbours and frame); a search of radius 0 finds it.
+            let mut at_sample = None;
+            self.grid
+                .for_each_within(q, 0.0, |i, _| _ = at_sample.get_or_insert(i));
+            if let Some(i) = at_sample {
+                return values.curvature[i as usize];
+            }
             with_neighbourhood(|nb| {
                 nb.gather(self, q, setup.radius, setup);
                 let nearest = match nb.nearest() {
-                    Some((i, 0.0)) => {
-                        // A query on a sample (e.g. a point cloud's own points) repeats
-                        // that sample's fit: same centre, neighbours and frame.
-                        return values.curvature[i as usize];
-                    }
-                    Some((i, _)) => i,
+                    Some(i) => i,
                     None => {
                         let index = index.get_or_init(|| PointIndex::new(&self.positions));
                         index.nearest(q).expect("there are samples").index
@@ -341,12 +355,13 @@ impl Samples {
                 let normal = &self.normals[nearest as usize];
                 nb.retain_facing(self, normal);
                 let local = setup.local(nb, normal);
-                let crease = match local.frame {
-                    // The neighbours found for the first pass include the crease fit's
-                    // support; `crease` keeps those of non-zero weight.
-                    Some(frame) => setup.crease(nb, &values.k1_scaled, &frame, local.k1_scaled),
-                    None => 0.0,
-                };
+                let crease = local.stencil.map_or(0.0, |stencil| {
+                    let terms = nb.supported().map(|((&i, d), &w)| {
+                        (stencil.coefficient(d, w), values.k1_scaled[i as usize])
+                    });
+                    let d2 = crease::second_derivative(terms, local.k1_scaled);
+                    crease::crease_measure(local.k1_scaled, d2)
+                });
                 Curvature {
                     crease,
                     ..local.curvature
@@ -370,8 +385,9 @@ impl Samples {
 #[inline]
 fn weight(r2: f64) -> f64 {
     debug_assert!((0.0..=100.0).contains(&r2));
-    // r2·log₂e ≥ 0, so truncating (x + ½) rounds to nearest; n ≤ 145 < 1023.
-    let n = (r2 * std::f64::consts::LOG2_E + 0.5) as u64;
+    // r2·log₂e ≥ 0, so truncating (x + ½) rounds to nearest; n ≤ 145 < 1023. (i64, not
+    // u64: x86-64 converts between f64 and i64 in one instruction, not u64.)
+    let n = (r2 * std::f64::consts::LOG2_E + 0.5) as i64;
     let t = r2 - n as f64 * std::f64::consts::LN_2;
     let mut p = 1.0 / 40320.0;
     for c in [
@@ -386,7 +402,7 @@ fn weight(r2: f64) -> f64 {
         p = p * t + c;
     }
     let e = p * t + 1.0; // e^−t
-    e * f64::from_bits((1023 - n) << 52)
+    e * f64::from_bits(((1023 - n) as u64) << 52)
 }
 
 /// cos 120°: neighbours whose normal deviates more than 120° from the centre's are left out
@@ -419,14 +435,6 @@ impl Neighbourhood {
             .for_each_within(centre, radius, |i, _| self.push(samples, centre, i, setup));
     }
 
-    /// Replaces the contents by the samples `indices`.
-    fn set(&mut self, samples: &Samples, centre: &Point3<f64>, indices: &[u32], setup: &Setup) {
-        self.clear();
-        for &i in indices {
-            self.push(samples, centre, i, setup);
-        }
-    }
-
     fn clear(&mut self) {
         self.index.clear();
         self.offset.clear();
@@ -448,9 +456,17 @@ impl Neighbourhood {
         self.weight.push(w);
     }
 
-    /// The sample nearest to the centre and its squared scaled distance (the first of
-    /// equals), `None` when empty.
-    fn nearest(&self) -> Option<(u32, f64)> {
+    /// (index, offset, weight) of the samples of non-zero weight (inside the support).
+    fn supported(&self) -> impl Iterator<Item = ((&u32, &Vector3<f64>), &f64)> {
+        self.index
+            .iter()
+            .zip(&self.offset)
+            .zip(&self.weight)
+            .filter(|(_, &w)| w > 0.0)
+    }
+
+    /// The sample nearest to the centre (the first of equals), `None` when empty.
+    fn nearest(&self) -> Option<u32> {
         let mut best: Option<(u32, f64)> = None;
         for (&i, d) in self.index.iter().zip(&self.offset) {
             let r2 = d.norm_squared();
@@ -458,7 +474,7 @@ impl Neighbourhood {
                 best = Some((i, r2));
             }
         }
-        best
+        best.map(|(i, _)| i)
     }
 
     /// Keeps the samples whose normal is within 120° of `facing` (unit, see
@@ -469,9 +485,12 @@ impl Neighbourhood {
         for k in 0..self.index.len() {
             let normal = &samples.normals[self.index[k] as usize];
             if normal.dot(facing) >= MIN_NORMAL_COSINE {
-                self.index[kept] = self.index[k];
-                self.offset[kept] = self.offset[k];
-                self.weight[kept] = self.weight[k];
+                // Nothing moves until the first sample left out (usually none is).
+                if kept != k {
+                    self.index[kept] = self.index[k];
+                    self.offset[kept] = self.offset[k];
+                    self.weight[kept] = self.weight[k];
+                }
                 self.normal_sum += normal * self.weight[k];
                 kept += 1;
             }
@@ -557,8 +576,8 @@ struct Local {
     curvature: Curvature,
     /// κ1·ε.
     k1_scaled: f64,
-    /// The principal frame, `None` for the fallback.
-    frame: Option<Frame>,
+    /// The crease stencil, `None` for the fallback.
+    stencil: Option<CreaseStencil>,
 }
 
 /// Scale-dependent constants shared by every point of one call.
@@ -589,19 +608,19 @@ impl Setup {
         })
     }
 
-    /// Weighted surface fit in `frame`, `None` when under-determined.
-    fn surface_fit(&self, nb: &Neighbourhood, frame: &Frame) -> Option<Principal> {
+    /// Weighted surface fit in `frame` and its normal equations, `None` when
+    /// under-determined.
+    fn surface_fit(&self, nb: &Neighbourhood, frame: &Frame) -> Option<(Principal, Cholesky)> {
         let mut fit = QuadraticFit::default();
-        for (d, &w) in nb.offset.iter().zip(&nb.weight) {
-            if w > 0.0 {
-                let (u, v, h) = frame.coords(d);
-                fit.add(u, v, h, w);
-            }
+        for ((_, d), &w) in nb.supported() {
+            let (u, v, h) = frame.coords(d);
+            fit.add(u, v, h, w);
         }
         if fit.count() < self.min_neighbours {
             return None;
         }
-        fit.solve().map(|c| fit::principal(&c, frame))
+        let factor = fit.factor()?;
+        Some((fit::principal(&factor.solve(fit.rhs()), frame), factor))
     }
 
     /// First pass at the centre of `nb` (gathered facing the unit input normal `normal`):
@@ -610,7 +629,7 @@ impl Setup {
     fn local(&self, nb: &Neighbourhood, normal: &Vector3<f64>) -> Local {
         let mean = nb.normal_sum.try_normalize(1e-12).unwrap_or(*normal);
         let frame = Frame::around(mean);
-        let Some(p) = self.surface_fit(nb, &frame) else {
+        let Some((p, factor)) = self.surface_fit(nb, &frame) else {
             return Local {
                 curvature: Curvature {
                     dir1: frame.t1,
@@ -619,7 +638,7 @@ impl Setup {
                     ..Curvature::default()
                 },
                 k1_scaled: 0.0,
-                frame: None,
+                stencil: None,
             };
         };
         let principal = p.frame();
@@ -642,15 +661,8 @@ impl Setup {
                 gaussian: gaussian * s * s,
             },
             k1_scaled: p.k1,
-            frame: Some(principal),
+            stencil: Some(CreaseStencil::new(&factor, &frame, &p.t1)),
         }
-    }
-
-    /// Crease measure at the centre of `nb` (principal `frame`, own scaled κ1 `k1`) from
-    /// the scaled κ1 values of the samples; 0 when that fit is under-determined.
-    fn crease(&self, nb: &Neighbourhood, k1_scaled: &[f64], frame: &Frame, k1: f64) -> f64 {
-        crease::k1_second_derivative(nb, k1_scaled, frame, self.min_neighbours)
-            .map_or(0.0, |d2| crease::crease_measure(k1, d2))
     }
 }
 
