@@ -74,37 +74,31 @@ impl QuadraticFit {
     /// Adds the sample `f` at `(u, v)` with weight `w`.
     #[inline]
     pub fn add(&mut self, u: f64, v: f64, f: f64, w: f64) {
-        let u2 = u * u;
-        let uv = u * v;
-        let v2 = v * v;
-        let wu = w * u;
-        let wv = w * v;
-        let wu2 = w * u2;
-        let wuv = w * uv;
-        let wv2 = w * v2;
-        let m = &mut self.m;
-        m[0] += w;
-        m[1] += wu;
-        m[2] += wv;
-        m[3] += wu2;
-        m[4] += wuv;
-        m[5] += wv2;
-        m[6] += wu2 * u;
-        m[7] += wu2 * v;
-        m[8] += wv2 * u;
-        m[9] += wv2 * v;
-        m[10] += wu2 * u2;
-        m[11] += wu2 * uv;
-        m[12] += wu2 * v2;
-        m[13] += wv2 * uv;
-        m[14] += wv2 * v2;
-        let r = &mut self.r;
-        r[0] += w * f;
-        r[1] += wu * f;
-        r[2] += wv * f;
-        r[3] += wu2 * f;
-        r[4] += wuv * f;
-        r[5] += wv2 * f;
+        let (wu, wv) = (w * u, w * v);
+        let (wu2, wuv, wv2) = (wu * u, wu * v, wv * v);
+        // w·φₖ (φ = 1, u, v, u², uv, v²), then the higher moments; summed element-wise so
+        // that the compiler can pair the additions.
+        let wphi = [w, wu, wv, wu2, wuv, wv2];
+        let high = [
+            wu2 * u,
+            wu2 * v,
+            wv2 * u,
+            wv2 * v,
+            wu2 * u * u,
+            wu2 * u * v,
+            wu2 * v * v,
+            wv2 * u * v,
+            wv2 * v * v,
+        ];
+        for (m, x) in self.m[..6].iter_mut().zip(&wphi) {
+            *m += x;
+        }
+        for (m, x) in self.m[6..].iter_mut().zip(&high) {
+            *m += x;
+        }
+        for (r, x) in self.r.iter_mut().zip(&wphi) {
+            *r += x * f;
+        }
         self.count += 1;
     }
 

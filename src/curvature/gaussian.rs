@@ -15,16 +15,25 @@ use super::fit::{gaussian_curvature, Frame, QuadraticFit};
 /// (t1, t2 = principal directions, h along the normal; the bound on h keeps the opposite
 /// side of thin parts out). `None` when fewer than `min_points` fall in the window or the
 /// fit is singular.
-pub(crate) fn square_window_gaussian(
-    offsets: &[Vector3<f64>],
+pub(crate) fn square_window_gaussian<'a>(
+    offsets: impl Iterator<Item = &'a Vector3<f64>>,
     frame: &Frame,
     half_side: f64,
     min_points: usize,
 ) -> Option<f64> {
     let mut fit = QuadraticFit::default();
     for d in offsets {
-        let (u, v, h) = frame.coords(d);
-        if u.abs() <= half_side && v.abs() <= half_side && h.abs() <= half_side {
+        // Most points lie outside the window: test each coordinate as soon as it is known.
+        let u = d.dot(&frame.t1);
+        if u.abs() > half_side {
+            continue;
+        }
+        let v = d.dot(&frame.t2);
+        if v.abs() > half_side {
+            continue;
+        }
+        let h = d.dot(&frame.n);
+        if h.abs() <= half_side {
             fit.add(u, v, h, 1.0);
         }
     }

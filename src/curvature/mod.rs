@@ -265,13 +265,14 @@ impl Samples {
             };
             with_neighbourhood(|nb| {
                 for k in range {
-                    nb.gather(self, &self.positions[k], setup.radius, setup);
-                    nb.retain_facing(self, &self.normals[k]);
+                    nb.gather_facing(self, &self.positions[k], &self.normals[k], setup);
                     let local = setup.local(nb, &self.normals[k]);
                     if let Some(stencil) = &local.stencil {
-                        for ((&i, d), &w) in nb.supported() {
-                            block.neighbours.push(i);
-                            block.coefficients.push(stencil.coefficient(d, w) as f32);
+                        for p in nb.supported() {
+                            block.neighbours.push(p.index);
+                            block
+                                .coefficients
+                                .push(stencil.coefficient(&p.offset, p.weight) as f32);
                         }
                     }
                     block.local.push(local);
@@ -344,7 +345,7 @@ impl Samples {
                 return values.curvature[i as usize];
             }
             with_neighbourhood(|nb| {
-                nb.gather(self, q, setup.radius, setup);
+                nb.gather(self, q, setup);
                 let nearest = match nb.nearest() {
                     Some(i) => i,
                     None => {
@@ -356,8 +357,9 @@ impl Samples {
                 nb.retain_facing(self, normal);
                 let local = setup.local(nb, normal);
                 let crease = local.stencil.map_or(0.0, |stencil| {
-                    let terms = nb.supported().map(|((&i, d), &w)| {
-                        (stencil.coefficient(d, w), values.k1_scaled[i as usize])
+                    let terms = nb.supported().map(|p| {
+                        let c = stencil.coefficient(&p.offset, p.weight);
+                        (c, values.k1_scaled[p.index as usize])
                     });
                     let d2 = crease::second_derivative(terms, local.k1_scaled);
                     crease::crease_measure(local.k1_scaled, d2)
@@ -411,93 +413,105 @@ fn weight(r2: f64) -> f64 {
 /// both faces of any crease up to 120° sharp (fandisk's 90° edges included).
 const MIN_NORMAL_COSINE: f64 = -0.5;
 
-/// The samples around one fit centre, with their offsets from it in units of ε.
+/// One sample around a fit centre.
+#[derive(Debug, Clone, Copy)]
+struct Neighbour {
+    /// `(sample − centre) / ε`.
+    offset: Vector3<f64>,
+    /// The fits' Gaussian weight of the offset; 0 outside the support (inside it the weight
+    /// is at least e⁻¹⁰⁰ > 0).
+    weight: f64,
+    /// Sample index (into the Morton-ordered arrays).
+    index: u32,
+}
+
+/// The samples around one fit centre, in the grid's deterministic order.
 #[derive(Default)]
 struct Neighbourhood {
-    /// Sample indices (into the Morton-ordered arrays), in the grid's deterministic order.
-    index: Vec<u32>,
-    /// `(sample − centre) / ε`, one per index.
-    offset: Vec<Vector3<f64>>,
-    /// The fits' Gaussian weight of each offset; 0 outside the support (inside it the weight
-    /// is at least e⁻¹⁰⁰ > 0).
-    weight: Vec<f64>,
-    /// Σ weight · unit normal over the neighbours, set by `retain_facing`: the direction of
-    /// the fit frame.
+    points: Vec<Neighbour>,
+    /// Σ weight · unit normal over the points: the direction of the fit frame.
     normal_sum: Vector3<f64>,
 }
 
 impl Neighbourhood {
-    /// Replaces the contents by the samples within `radius` (model units) of `centre`.
-    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64, setup: &Setup) {
-        self.clear();
-        samples
-            .grid
-            .for_each_within(centre, radius, |i, _| self.push(samples, centre, i, setup));
-    }
-
-    fn clear(&mut self) {
-        self.index.clear();
-        self.offset.clear();
-        self.weight.clear();
+    /// Replaces the contents by the samples within the query radius of `centre` whose
+    /// normal is within 120° of the unit `facing` (see [`MIN_NORMAL_COSINE`]).
+    fn gather_facing(
+        &mut self,
+        samples: &Samples,
+        centre: &Point3<f64>,
+        facing: &Vector3<f64>,
+        setup: &Setup,
+    ) {
+        self.points.clear();
         self.normal_sum = Vector3::zeros();
+        samples.grid.for_each_within(centre, setup.radius, |i, _| {
+            let normal = &samples.normals[i as usize];
+            if normal.dot(facing) >= MIN_NORMAL_COSINE {
+                let p = Neighbour::new(samples, centre, i, setup);
+                self.normal_sum += normal * p.weight;
+                self.points.push(p);
+            }
+        });
     }
 
-    #[inline]
-    fn push(&mut self, samples: &Samples, centre: &Point3<f64>, i: u32, setup: &Setup) {
-        let d = (samples.positions[i as usize] - centre) * setup.inv_scale;
-        let r2 = d.norm_squared();
-        let w = if r2 <= setup.support_sq {
-            weight(r2)
-        } else {
-            0.0
-        };
-        self.index.push(i);
-        self.offset.push(d);
-        self.weight.push(w);
+    /// Replaces the contents by all samples within the query radius of `centre`
+    /// (`normal_sum` is left for [`Neighbourhood::retain_facing`]).
+    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, setup: &Setup) {
+        self.points.clear();
+        samples.grid.for_each_within(centre, setup.radius, |i, _| {
+            self.points.push(Neighbour::new(samples, centre, i, setup));
+        });
     }
 
-    /// (index, offset, weight) of the samples of non-zero weight (inside the support).
-    fn supported(&self) -> impl Iterator<Item = ((&u32, &Vector3<f64>), &f64)> {
-        self.index
-            .iter()
-            .zip(&self.offset)
-            .zip(&self.weight)
-            .filter(|(_, &w)| w > 0.0)
+    /// The points of non-zero weight (inside the support).
+    fn supported(&self) -> impl Iterator<Item = &Neighbour> {
+        self.points.iter().filter(|p| p.weight > 0.0)
     }
 
     /// The sample nearest to the centre (the first of equals), `None` when empty.
     fn nearest(&self) -> Option<u32> {
         let mut best: Option<(u32, f64)> = None;
-        for (&i, d) in self.index.iter().zip(&self.offset) {
-            let r2 = d.norm_squared();
+        for p in &self.points {
+            let r2 = p.offset.norm_squared();
             if best.is_none_or(|(_, b)| r2 < b) {
-                best = Some((i, r2));
+                best = Some((p.index, r2));
             }
         }
         best.map(|(i, _)| i)
     }
 
-    /// Keeps the samples whose normal is within 120° of `facing` (unit, see
-    /// [`MIN_NORMAL_COSINE`]).
+    /// Keeps the samples whose normal is within 120° of the unit `facing` (see
+    /// [`MIN_NORMAL_COSINE`]) and sums their weighted normals.
     fn retain_facing(&mut self, samples: &Samples, facing: &Vector3<f64>) {
-        let mut kept = 0;
-        self.normal_sum = Vector3::zeros();
-        for k in 0..self.index.len() {
-            let normal = &samples.normals[self.index[k] as usize];
-            if normal.dot(facing) >= MIN_NORMAL_COSINE {
-                // Nothing moves until the first sample left out (usually none is).
-                if kept != k {
-                    self.index[kept] = self.index[k];
-                    self.offset[kept] = self.offset[k];
-                    self.weight[kept] = self.weight[k];
-                }
-                self.normal_sum += normal * self.weight[k];
-                kept += 1;
+        let mut sum = Vector3::zeros();
+        self.points.retain(|p| {
+            let normal = &samples.normals[p.index as usize];
+            let keep = normal.dot(facing) >= MIN_NORMAL_COSINE;
+            if keep {
+                sum += normal * p.weight;
             }
+            keep
+        });
+        self.normal_sum = sum;
+    }
+}
+
+impl Neighbour {
+    #[inline]
+    fn new(samples: &Samples, centre: &Point3<f64>, index: u32, setup: &Setup) -> Neighbour {
+        let offset = (samples.positions[index as usize] - centre) * setup.inv_scale;
+        let r2 = offset.norm_squared();
+        let weight = if r2 <= setup.support_sq {
+            weight(r2)
+        } else {
+            0.0
+        };
+        Neighbour {
+            offset,
+            weight,
+            index,
         }
-        self.index.truncate(kept);
-        self.offset.truncate(kept);
-        self.weight.truncate(kept);
     }
 }
 
@@ -612,9 +626,9 @@ impl Setup {
     /// under-determined.
     fn surface_fit(&self, nb: &Neighbourhood, frame: &Frame) -> Option<(Principal, Cholesky)> {
         let mut fit = QuadraticFit::default();
-        for ((_, d), &w) in nb.supported() {
-            let (u, v, h) = frame.coords(d);
-            fit.add(u, v, h, w);
+        for p in nb.supported() {
+            let (u, v, h) = frame.coords(&p.offset);
+            fit.add(u, v, h, p.weight);
         }
         if fit.count() < self.min_neighbours {
             return None;
@@ -643,7 +657,7 @@ impl Setup {
         };
         let principal = p.frame();
         let gaussian = gaussian::square_window_gaussian(
-            &nb.offset,
+            nb.points.iter().map(|p| &p.offset),
             &principal,
             self.gaussian_window,
             self.min_neighbours,
