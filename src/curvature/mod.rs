@@ -238,7 +238,10 @@ const BLOCK: usize = 256;
 
 /// First pass at a block of samples: their fits and the crease stencil of each.
 struct Block {
-    local: Vec<Local>,
+    /// The samples' curvature, `crease` still 0.
+    curvature: Vec<Curvature>,
+    /// κ1·ε of each sample.
+    k1_scaled: Vec<f64>,
     /// Indices of the neighbours of non-zero weight of all samples of the block, one after
     /// the other (none for a fallback sample).
     neighbours: Vec<u32>,
@@ -258,7 +261,8 @@ impl Samples {
         let blocks = par_map(n.div_ceil(BLOCK), &mut progress.sub(0.0, 0.9), |b| {
             let range = b * BLOCK..((b + 1) * BLOCK).min(n);
             let mut block = Block {
-                local: Vec::with_capacity(range.len()),
+                curvature: Vec::with_capacity(range.len()),
+                k1_scaled: Vec::with_capacity(range.len()),
                 neighbours: Vec::new(),
                 coefficients: Vec::new(),
                 ends: Vec::with_capacity(range.len()),
@@ -275,16 +279,14 @@ impl Samples {
                                 .push(stencil.coefficient(&p.offset, p.weight) as f32);
                         }
                     }
-                    block.local.push(local);
+                    block.curvature.push(local.curvature);
+                    block.k1_scaled.push(local.k1_scaled);
                     block.ends.push(block.neighbours.len() as u32);
                 }
             });
             block
         })?;
-        let k1_scaled: Vec<f64> = blocks
-            .iter()
-            .flat_map(|b| b.local.iter().map(|l| l.k1_scaled))
-            .collect();
+        let k1_scaled: Vec<f64> = blocks.iter().flat_map(|b| &b.k1_scaled).copied().collect();
         let crease = par_map(n, &mut progress.sub(0.9, 1.0), |k| {
             let block = &blocks[k / BLOCK];
             let j = k % BLOCK;
@@ -303,12 +305,9 @@ impl Samples {
         })?;
         let curvature = blocks
             .iter()
-            .flat_map(|b| &b.local)
+            .flat_map(|b| &b.curvature)
             .zip(&crease)
-            .map(|(l, &crease)| Curvature {
-                crease,
-                ..l.curvature
-            })
+            .map(|(c, &crease)| Curvature { crease, ..*c })
             .collect();
         Ok(SampleValues {
             curvature,
