@@ -430,6 +430,8 @@ struct Neighbourhood {
     points: Vec<Neighbour>,
     /// Σ weight · unit normal over the points: the direction of the fit frame.
     normal_sum: Vector3<f64>,
+    /// Buffer of the square-window pass.
+    window: Vec<[f64; 3]>,
 }
 
 impl Neighbourhood {
@@ -639,7 +641,7 @@ impl Setup {
     /// First pass at the centre of `nb` (gathered facing the unit input normal `normal`):
     /// surface fit in the frame of the neighbours' weighted mean normal, and square-window
     /// Gaussian curvature.
-    fn local(&self, nb: &Neighbourhood, normal: &Vector3<f64>) -> Local {
+    fn local(&self, nb: &mut Neighbourhood, normal: &Vector3<f64>) -> Local {
         let mean = nb.normal_sum.try_normalize(1e-12).unwrap_or(*normal);
         let frame = Frame::around(mean);
         let Some((p, factor)) = self.surface_fit(nb, &frame) else {
@@ -660,6 +662,7 @@ impl Setup {
             &principal,
             self.gaussian_window,
             self.min_neighbours,
+            &mut nb.window,
         )
         .unwrap_or(p.k1 * p.k2);
         let s = self.inv_scale;
