@@ -128,24 +128,42 @@ impl QuadraticFit {
                 *x = self.m[MOMENT_OF[k][l]];
             }
         }
-        // In-place Cholesky factorisation A = L Lᵀ of the lower triangle.
-        let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
-        for j in 0..6 {
-            let diag = a[j][j];
-            let s = diag - dot(&a[j][..j], &a[j][..j]);
-            // Also rejects NaN (from non-finite input coordinates).
-            if s.is_nan() || s <= 1e-10 * diag {
-                return None;
-            }
-            let ljj = s.sqrt();
-            a[j][j] = ljj;
-            for i in j + 1..6 {
-                let (upper, lower) = a.split_at_mut(i);
-                lower[0][j] = (lower[0][j] - dot(&lower[0][..j], &upper[j][..j])) / ljj;
-            }
-        }
-        Some(Cholesky { l: a })
+        // In-place Cholesky factorisation A = L Lᵀ of the lower triangle, one column at a
+        // time with the column index a constant, so that every loop has a fixed length and
+        // is unrolled (their varying lengths were a mispredicted branch each).
+        let ok = factor_column::<0>(&mut a)
+            && factor_column::<1>(&mut a)
+            && factor_column::<2>(&mut a)
+            && factor_column::<3>(&mut a)
+            && factor_column::<4>(&mut a)
+            && factor_column::<5>(&mut a);
+        ok.then_some(Cholesky { l: a })
     }
+}
+
+/// Column `J` of the in-place Cholesky factorisation of `a` (columns before it done);
+/// false when the pivot is not positive or is below 1e-10 of its diagonal entry (also for
+/// NaN, from non-finite input coordinates).
+#[inline(always)]
+fn factor_column<const J: usize>(a: &mut [[f64; 6]; 6]) -> bool {
+    let diag = a[J][J];
+    let mut s = diag;
+    for k in 0..J {
+        s -= a[J][k] * a[J][k];
+    }
+    if s.is_nan() || s <= 1e-10 * diag {
+        return false;
+    }
+    let ljj = s.sqrt();
+    a[J][J] = ljj;
+    for i in J + 1..6 {
+        let mut x = a[i][J];
+        for k in 0..J {
+            x -= a[i][k] * a[J][k];
+        }
+        a[i][J] = x / ljj;
+    }
+    true
 }
 
 /// The factor L (lower triangle) of the normal equations A = L Lᵀ of a [`QuadraticFit`], for
@@ -158,21 +176,41 @@ pub(crate) struct Cholesky {
 impl Cholesky {
     /// A⁻¹ b, by forward then backward substitution.
     pub fn solve(&self, b: [f64; 6]) -> [f64; 6] {
-        let a = &self.l;
         let mut x = b;
-        for i in 0..6 {
-            for k in 0..i {
-                x[i] -= a[i][k] * x[k];
-            }
-            x[i] /= a[i][i];
-        }
-        for i in (0..6).rev() {
-            for k in i + 1..6 {
-                x[i] -= a[k][i] * x[k];
-            }
-            x[i] /= a[i][i];
-        }
+        // Row by row with constant indices, as in the factorisation.
+        self.forward::<0>(&mut x);
+        self.forward::<1>(&mut x);
+        self.forward::<2>(&mut x);
+        self.forward::<3>(&mut x);
+        self.forward::<4>(&mut x);
+        self.forward::<5>(&mut x);
+        self.backward::<5>(&mut x);
+        self.backward::<4>(&mut x);
+        self.backward::<3>(&mut x);
+        self.backward::<2>(&mut x);
+        self.backward::<1>(&mut x);
+        self.backward::<0>(&mut x);
         x
+    }
+
+    /// Row `I` of L y = b (rows before it done).
+    #[inline(always)]
+    fn forward<const I: usize>(&self, x: &mut [f64; 6]) {
+        let a = &self.l;
+        for k in 0..I {
+            x[I] -= a[I][k] * x[k];
+        }
+        x[I] /= a[I][I];
+    }
+
+    /// Row `I` of Lᵀ x = y (rows after it done).
+    #[inline(always)]
+    fn backward<const I: usize>(&self, x: &mut [f64; 6]) {
+        let a = &self.l;
+        for k in I + 1..6 {
+            x[I] -= a[k][I] * x[k];
+        }
+        x[I] /= a[I][I];
     }
 }
 
