@@ -148,8 +148,8 @@ impl QuadraticFit {
 fn factor_column<const J: usize>(a: &mut [[f64; 6]; 6]) -> bool {
     let diag = a[J][J];
     let mut s = diag;
-    for k in 0..J {
-        s -= a[J][k] * a[J][k];
+    for x in &a[J][..J] {
+        s -= x * x;
     }
     if s.is_nan() || s <= 1e-10 * diag {
         return false;
@@ -157,11 +157,12 @@ fn factor_column<const J: usize>(a: &mut [[f64; 6]; 6]) -> bool {
     let ljj = s.sqrt();
     a[J][J] = ljj;
     for i in J + 1..6 {
-        let mut x = a[i][J];
-        for k in 0..J {
-            x -= a[i][k] * a[J][k];
+        let (upper, lower) = a.split_at_mut(i);
+        let mut x = lower[0][J];
+        for (p, q) in lower[0][..J].iter().zip(&upper[J][..J]) {
+            x -= p * q;
         }
-        a[i][J] = x / ljj;
+        lower[0][J] = x / ljj;
     }
     true
 }
