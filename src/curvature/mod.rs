@@ -381,8 +381,8 @@ impl Samples {
 /// [0, 100] (the largest support is 10), to a relative error below 1e-8.
 ///
 /// libm's `exp` was ~20% of the stage: here e^−r² = 2^−n · e^−t with n = round(r²·log₂e)
-/// and |t| ≤ ln2/2, e^−t by its degree-8 Taylor polynomial (remainder ≤ 0.35⁹/9! < 1e-8),
-/// 2^−n by building the exponent bits.
+/// and |t| ≤ ln2/2, e^−t by its degree-7 Taylor polynomial (remainder ≤ 0.35⁸/8! < 6e-9,
+/// relative to e^−t ≥ 0.7 below 1e-8), 2^−n by building the exponent bits.
 #[inline]
 fn weight(r2: f64) -> f64 {
     debug_assert!((0.0..=100.0).contains(&r2));
@@ -390,16 +390,8 @@ fn weight(r2: f64) -> f64 {
     // u64: x86-64 converts between f64 and i64 in one instruction, not u64.)
     let n = (r2 * std::f64::consts::LOG2_E + 0.5) as i64;
     let t = r2 - n as f64 * std::f64::consts::LN_2;
-    let mut p = 1.0 / 40320.0;
-    for c in [
-        -1.0 / 5040.0,
-        1.0 / 720.0,
-        -1.0 / 120.0,
-        1.0 / 24.0,
-        -1.0 / 6.0,
-        0.5,
-        -1.0,
-    ] {
+    let mut p = -1.0 / 5040.0;
+    for c in [1.0 / 720.0, -1.0 / 120.0, 1.0 / 24.0, -1.0 / 6.0, 0.5, -1.0] {
         p = p * t + c;
     }
     let e = p * t + 1.0; // e^−t
@@ -446,10 +438,10 @@ impl Neighbourhood {
     ) {
         self.points.clear();
         self.normal_sum = Vector3::zeros();
-        samples.grid.for_each_within(centre, setup.radius, |i, _| {
+        samples.grid.for_each_within(centre, setup.radius, |i, d2| {
             let normal = &samples.normals[i as usize];
             if normal.dot(facing) >= MIN_NORMAL_COSINE {
-                let p = Neighbour::new(samples, centre, i, setup);
+                let p = Neighbour::new(samples, centre, i, d2, setup);
                 self.normal_sum += normal * p.weight;
                 self.points.push(p);
             }
@@ -460,8 +452,9 @@ impl Neighbourhood {
     /// (`normal_sum` is left for [`Neighbourhood::retain_facing`]).
     fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, setup: &Setup) {
         self.points.clear();
-        samples.grid.for_each_within(centre, setup.radius, |i, _| {
-            self.points.push(Neighbour::new(samples, centre, i, setup));
+        samples.grid.for_each_within(centre, setup.radius, |i, d2| {
+            self.points
+                .push(Neighbour::new(samples, centre, i, d2, setup));
         });
     }
 
@@ -500,9 +493,16 @@ impl Neighbourhood {
 
 impl Neighbour {
     #[inline]
-    fn new(samples: &Samples, centre: &Point3<f64>, index: u32, setup: &Setup) -> Neighbour {
+    /// Sample `index` at squared distance `d2` (model units) from `centre`.
+    fn new(
+        samples: &Samples,
+        centre: &Point3<f64>,
+        index: u32,
+        d2: f64,
+        setup: &Setup,
+    ) -> Neighbour {
         let offset = (samples.positions[index as usize] - centre) * setup.inv_scale;
-        let r2 = offset.norm_squared();
+        let r2 = d2 * setup.inv_scale_sq;
         let weight = if r2 <= setup.support_sq {
             weight(r2)
         } else {
@@ -598,6 +598,8 @@ struct Local {
 /// Scale-dependent constants shared by every point of one call.
 struct Setup {
     inv_scale: f64,
+    /// 1/ε².
+    inv_scale_sq: f64,
     /// support², in ε².
     support_sq: f64,
     gaussian_window: f64,
@@ -616,6 +618,7 @@ impl Setup {
         let reach = opts.support.max(3f64.sqrt() * opts.gaussian_window);
         Ok(Setup {
             inv_scale: 1.0 / scale,
+            inv_scale_sq: 1.0 / (scale * scale),
             support_sq: opts.support * opts.support,
             gaussian_window: opts.gaussian_window,
             min_neighbours: opts.min_neighbours,
