@@ -399,7 +399,8 @@ typedef struct gisd_params {
    */
   uint32_t match_structure;
   /**
-   * Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25.
+   * Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25
+   * (the paper's; 0.5 for isometric).
    */
   double structure_penalty;
   /**
@@ -408,7 +409,7 @@ typedef struct gisd_params {
   double min_edge_score;
   /**
    * Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
-   * Default 5 (generalized; 4, the paper's, for the other presets).
+   * Default 5 (generalized and isometric; 4, the paper's, for intrinsic).
    */
   uint32_t min_instance_vertices;
   /**
@@ -443,8 +444,8 @@ typedef struct gisd_params {
    */
   double grid_spacing;
   /**
-   * Dense symmetries: conjugate gradients stop at this relative residual during ICP (the
-   * final pass uses a tenth of it), in (0, 0.5]. Default 0.001.
+   * Dense symmetries: conjugate gradients stop at this relative residual, during ICP and
+   * in the final pass, in (0, 0.5]. Default 0.001.
    */
   double cg_tolerance;
   /**
@@ -511,6 +512,23 @@ typedef struct gisd_params {
    * feature stage), exceeding it fails with GISD_STATUS_OUT_OF_MEMORY. Default 20000000.
    */
   uint32_t max_samples;
+  /**
+   * Matching: combine the geodesic deviations to the matched vertices as the product of
+   * their Gaussians (1) rather than their root mean square (0). Default 0 (generalized,
+   * which ignores geodesics, and intrinsic; 1 for isometric).
+   */
+  uint32_t geodesic_product;
+  /**
+   * Matching: instances mapping fewer vertices than this fraction of their set's
+   * subgraph are dropped, in [0, 1]. Default 0.6 (0 for intrinsic).
+   */
+  double min_relative_instance_size;
+  /**
+   * Dense symmetries: samples with |κ1|·ε at least this (dimensionless; at least 3 times
+   * the surface's median) are relief, grown into like feature lines, so instances cover
+   * their creases' flanks; 0 = off, in [0, 1e6]. Default 0.4.
+   */
+  double relief_curvature;
 } gisd_params;
 
 /**
@@ -1274,6 +1292,43 @@ enum gisd_status gisd_analysis_instance_deform(const struct gisd_analysis *analy
                                                const double *xyz,
                                                size_t count,
                                                double *out);
+
+/**
+ * Attribute transfer ("painting"): carries per-vertex values from instance `source` of
+ * symmetry `symmetry` to instance `target`. `values` holds `dim` doubles per source vertex,
+ * in the order of `gisd_analysis_instance_vertices` for `source`; `out` receives `dim`
+ * doubles per target vertex, in the order of `gisd_analysis_instance_vertices` for
+ * `target`. Any per-vertex quantity works (colours, labels, coordinates; units are the
+ * caller's): each target vertex takes the values of one source vertex unchanged, never a
+ * blend, so labels stay labels. That vertex is the one at the same spot of the urshape: the
+ * target vertex's preimage under the target's deformation, mapped by the source's
+ * deformation, nearest source vertex. A target vertex farther than ε from the deformed
+ * urshape, or whose spot lies farther than ε from every source vertex, is unassigned: its
+ * `dim` outputs are NaN (the inputs are finite, so NaN marks exactly these). With `source`
+ * equal to `target` the values are copied. Runs on `params.threads` threads; the result
+ * does not depend on their number. Cost O(n log n) in the urshape's and instances' sizes.
+ *
+ * Errors: `GISD_STATUS_INVALID_ARGUMENT` for a NULL argument (`values` may be NULL when the
+ * source has no vertices, `out` when the target has none), an invalid handle, a symmetry
+ * or instance out of range, `dim` 0, a non-finite value (the message names it), or counts
+ * overflowing the address space; `GISD_STATUS_NOT_READY` before `GISD_STAGE_SYMMETRIES` has
+ * run. On failure `out` is left unchanged.
+ *
+ * Thread safety: may be called from several threads at once, but not while the analysis
+ * is being run or freed.
+ *
+ * # Safety
+ * `analysis` must be NULL or a live analysis; `values` NULL or `dim` × (source vertices)
+ * readable doubles; `out` NULL or `dim` × (target vertices) writable doubles not
+ * overlapping `values`.
+ */
+enum gisd_status gisd_analysis_transfer(const struct gisd_analysis *analysis,
+                                        size_t symmetry,
+                                        size_t source,
+                                        size_t target,
+                                        const double *values,
+                                        size_t dim,
+                                        double *out);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -8,8 +8,10 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use nalgebra::Point3;
+
 use crate::curvature::{self, Curvature};
-use crate::deform::{self, DenseSymmetry, InstanceInput, SymmetryInput};
+use crate::deform::{self, DenseSymmetry, InstanceInput, SymmetryInput, RELIEF_OVER_MEDIAN};
 use crate::error::{Error, Result};
 use crate::features::{self, FeatureGraph};
 use crate::matching::{self, DiscreteSymmetries, InstanceSet};
@@ -292,11 +294,12 @@ impl Analysis {
         let index = PointIndex::new(&surface.positions);
         let mut graph = self.features()?.clone();
         // Every feature line: instances may grow over their motif's unmatched lines.
-        let detail: Vec<_> = graph
+        let mut detail: Vec<_> = graph
             .edges
             .iter()
             .flat_map(|e| e.polyline.iter().copied())
             .collect();
+        detail.extend(self.relief_samples(surface)?);
         let mut discrete = self.matches()?.clone();
         let mut out = Vec::new();
         for pass in 0..MAX_SYMMETRY_PASSES {
@@ -346,12 +349,118 @@ impl Analysis {
                 break;
             }
         }
+        // Later passes' sets can score higher than earlier ones; stable, so ties keep
+        // their pass order.
+        out.sort_by(|a, b| b.score.total_cmp(&a.score));
         Ok(out)
+    }
+
+    /// Positions of the samples that are relief (see [`deform::DeformOptions::relief_curvature`]).
+    fn relief_samples(&self, surface: &SampledSurface) -> Result<Vec<Point3<f64>>> {
+        let threshold = self.params.deform.relief_curvature;
+        let curvature = &self.curvature()?.samples;
+        if threshold == 0.0 || curvature.is_empty() {
+            return Ok(Vec::new());
+        }
+        let level = |c: &Curvature| (c.k1 * self.scale).abs();
+        let mut levels: Vec<f64> = curvature.iter().map(level).collect();
+        let middle = levels.len() / 2;
+        let (_, median, _) = levels.select_nth_unstable_by(middle, f64::total_cmp);
+        let threshold = threshold.max(RELIEF_OVER_MEDIAN * *median);
+        Ok(curvature
+            .iter()
+            .zip(&surface.positions)
+            .filter(|(c, _)| level(c) >= threshold)
+            .map(|(_, p)| *p)
+            .collect())
     }
 
     /// Wall-clock time of each stage run so far.
     pub fn timings(&self) -> &BTreeMap<Stage, Duration> {
         &self.timings
+    }
+
+    /// For every vertex of instance `target` of symmetry `symmetry` (in the order of
+    /// `Symmetry::vertices`), the position in instance `source`'s vertex list of the vertex
+    /// whose value it takes, or `None` when it is unassigned ([`deform::transfer_map`] with
+    /// `opts`), computed on `params.threads` threads.
+    ///
+    /// Errors: `NotReady` before `Stage::Symmetries` has run; `InvalidArgument` for a
+    /// symmetry or instance out of range or bad options.
+    pub fn transfer_map(
+        &self,
+        symmetry: usize,
+        source: usize,
+        target: usize,
+        opts: &deform::TransferOptions,
+    ) -> Result<Vec<Option<u32>>> {
+        let source = self.transfer_side(symmetry, source)?;
+        let target = self.transfer_side(symmetry, target)?;
+        let samples = self.samples()?;
+        let urshape: Vec<_> = self.symmetries()?[symmetry]
+            .dense
+            .urshape
+            .iter()
+            .map(|&u| samples.positions[u as usize])
+            .collect();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(self.params.threads)
+            .build()
+            .map_err(|e| Error::Internal(format!("cannot start worker threads: {e}")))?;
+        pool.install(|| {
+            deform::transfer_map(
+                &self.input.positions,
+                &urshape,
+                source,
+                target,
+                self.scale,
+                opts,
+            )
+        })
+    }
+
+    /// Carries per-vertex `values` of instance `source` of symmetry `symmetry` (`dim`
+    /// finite numbers per vertex, in the order of `Symmetry::vertices`) to instance
+    /// `target`: `dim` numbers per target vertex, NaN for the unassigned ones (see
+    /// [`Analysis::transfer_map`], default [`deform::TransferOptions`]).
+    ///
+    /// Errors: as [`Analysis::transfer_map`], and `InvalidArgument` for values that fail
+    /// [`deform::check_values`] (checked first).
+    pub fn transfer(
+        &self,
+        symmetry: usize,
+        source: usize,
+        target: usize,
+        values: &[f64],
+        dim: usize,
+    ) -> Result<Vec<f64>> {
+        let count = self.transfer_side(symmetry, source)?.vertices.len();
+        deform::check_values(values, dim, count)?;
+        let opts = deform::TransferOptions::default();
+        let map = self.transfer_map(symmetry, source, target, &opts)?;
+        deform::transfer_values(&map, values, dim, count)
+    }
+
+    /// Instance `k` of symmetry `symmetry` as one side of a transfer, or `InvalidArgument`
+    /// when out of range (`NotReady` before `Stage::Symmetries`).
+    fn transfer_side(&self, symmetry: usize, k: usize) -> Result<deform::TransferInstance<'_>> {
+        let all = self.symmetries()?;
+        let set = all.get(symmetry).ok_or_else(|| {
+            Error::InvalidArgument(format!(
+                "symmetry {symmetry} out of range ({} symmetries)",
+                all.len()
+            ))
+        })?;
+        let inst = set.dense.instances.get(k).ok_or_else(|| {
+            Error::InvalidArgument(format!(
+                "instance {k} out of range (symmetry {symmetry} has {} instances)",
+                set.dense.instances.len()
+            ))
+        })?;
+        Ok(deform::TransferInstance {
+            deformation: &inst.deformation,
+            vertices: &set.vertices[k],
+        })
     }
 }
 

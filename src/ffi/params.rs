@@ -177,12 +177,13 @@ pub struct gisd_params {
     /// Matching: check the graph structure, degrees and subgraph isomorphy (0 = no,
     /// 1 = yes). Default 1.
     pub match_structure: u32,
-    /// Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25.
+    /// Matching: factor applied when the structure check fails, in [0, 1]. Default 0.25
+    /// (the paper's; 0.5 for isometric).
     pub structure_penalty: f64,
     /// Matching: matches scoring below this are ignored, in [0, 1]. Default 0.2.
     pub min_edge_score: f64,
     /// Matching: instances with fewer vertex correspondences are dropped (k_min), >= 2.
-    /// Default 5 (generalized; 4, the paper's, for the other presets).
+    /// Default 5 (generalized and isometric; 4, the paper's, for intrinsic).
     pub min_instance_vertices: u32,
     /// Matching, feature skipping: a line may pass over up to this many vertices, 0 to 7.
     /// Default 3 (0 for the intrinsic preset).
@@ -201,8 +202,8 @@ pub struct gisd_params {
     pub lambda_reg: f64,
     /// Dense symmetries: grid spacing of the deformations, in ε, > 0. Default 2.
     pub grid_spacing: f64,
-    /// Dense symmetries: conjugate gradients stop at this relative residual during ICP (the
-    /// final pass uses a tenth of it), in (0, 0.5]. Default 0.001.
+    /// Dense symmetries: conjugate gradients stop at this relative residual, during ICP and
+    /// in the final pass, in (0, 0.5]. Default 0.001.
     pub cg_tolerance: f64,
     /// Dense symmetries: conjugate-gradient iterations per solve at most, >= 1.
     /// Default 1000.
@@ -242,6 +243,17 @@ pub struct gisd_params {
     /// before the samples are allocated (about 0.5 kB of memory per sample through the
     /// feature stage), exceeding it fails with GISD_STATUS_OUT_OF_MEMORY. Default 20000000.
     pub max_samples: u32,
+    /// Matching: combine the geodesic deviations to the matched vertices as the product of
+    /// their Gaussians (1) rather than their root mean square (0). Default 0 (generalized,
+    /// which ignores geodesics, and intrinsic; 1 for isometric).
+    pub geodesic_product: u32,
+    /// Matching: instances mapping fewer vertices than this fraction of their set's
+    /// subgraph are dropped, in [0, 1]. Default 0.6 (0 for intrinsic).
+    pub min_relative_instance_size: f64,
+    /// Dense symmetries: samples with |κ1|·ε at least this (dimensionless; at least 3 times
+    /// the surface's median) are relief, grown into like feature lines, so instances cover
+    /// their creases' flanks; 0 = off, in [0, 1e6]. Default 0.4.
+    pub relief_curvature: f64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -363,6 +375,9 @@ impl gisd_params {
             max_domain_growths: to_u32(d.max_domain_growths),
             min_instance_fraction: d.min_instance_fraction,
             max_samples: to_u32(s.max_samples),
+            geodesic_product: u32::from(m.geodesic_product),
+            min_relative_instance_size: m.min_relative_size,
+            relief_curvature: d.relief_curvature,
         }
     }
 
@@ -430,6 +445,8 @@ impl gisd_params {
                 set_score: set_score(self.set_score)?,
                 trials: self.trials as usize,
                 min_instances: self.min_instances as usize,
+                min_relative_size: self.min_relative_instance_size,
+                geodesic_product: flag("geodesic_product", self.geodesic_product)?,
             },
             deform: DeformOptions {
                 lambda_reg: self.lambda_reg,
@@ -447,6 +464,7 @@ impl gisd_params {
                 domain_margin: self.domain_margin,
                 max_domain_growths: self.max_domain_growths as usize,
                 min_instance_fraction: self.min_instance_fraction,
+                relief_curvature: self.relief_curvature,
             },
         })
     }

@@ -94,6 +94,9 @@ class Params(Structure):
         ("max_domain_growths", c_uint32),
         ("min_instance_fraction", c_double),
         ("max_samples", c_uint32),
+        ("geodesic_product", c_uint32),
+        ("min_relative_instance_size", c_double),
+        ("relief_curvature", c_double),
     ]
 
 
@@ -189,6 +192,10 @@ _PROTOTYPES = {
     "gisd_analysis_instance_deform": (
         c_int,
         [c_void_p, c_size_t, c_size_t, _P(c_double), c_size_t, _P(c_double)],
+    ),
+    "gisd_analysis_transfer": (
+        c_int,
+        [c_void_p, c_size_t, c_size_t, c_size_t, _P(c_double), c_size_t, _P(c_double)],
     ),
 }
 

@@ -330,6 +330,93 @@ def test_bad_parameters():
         gisd.Analysis(unit, epsilon=1)
 
 
+# The README's bad-input table, the rows that can be passed from Python (files and
+# pointer misuse have no Python form). Each error row: (input, status, message); each valid
+# row runs the whole pipeline and checks every output is finite.
+def _line_mesh():
+    xyz = np.outer(np.arange(30.0), [1.0, 2.0, 3.0])
+    return xyz, np.array([[i, i + 1, i + 2] for i in range(28)])
+
+
+def _with_inf(points):
+    points[7, 2] = np.inf
+    return points
+
+
+def _flat_triangles():
+    xyz = fibonacci_sphere(60)
+    return xyz, np.array([[i, i, i + 1] for i in range(59)])
+
+
+BAD_INPUT_ERRORS = [
+    ("Inf coordinate", lambda: gisd.Analysis(_with_inf(fibonacci_sphere(100))),
+     gisd.InvalidGeometry, "non-finite"),
+    ("all points coincident", lambda: gisd.Analysis(np.ones((100, 3))),
+     gisd.InvalidGeometry, "coincident"),
+    ("unit shape 1e20 from the origin", lambda: gisd.Analysis(fibonacci_sphere(100) + 1e20),
+     gisd.InvalidGeometry, "coincident"),
+    ("mesh over collinear vertices", lambda: gisd.Analysis(*_line_mesh()),
+     gisd.InvalidGeometry, "one line"),
+    ("every triangle degenerate", lambda: gisd.Analysis(*_flat_triangles()),
+     gisd.InvalidGeometry, "zero total area"),
+    ("scale NaN", lambda: gisd.Analysis(fibonacci_sphere(100), scale=float("nan")),
+     gisd.InvalidArgument, "scale"),
+    ("scale +Inf", lambda: gisd.Analysis(fibonacci_sphere(100), scale=float("inf")),
+     gisd.InvalidArgument, "scale"),
+    ("scale far larger than the model",
+     lambda: gisd.Analysis(fibonacci_sphere(100), scale=1e3).run("samples"),
+     gisd.InvalidArgument, "too large"),
+    ("scale far below the mesh's extent",
+     lambda: gisd.Analysis(*torus(1.0, 0.3, 20, 8)[:2], scale=1e-6).run("samples"),
+     gisd.OutOfMemory, "max_samples"),
+]
+
+
+@pytest.mark.parametrize("case", BAD_INPUT_ERRORS, ids=[c[0] for c in BAD_INPUT_ERRORS])
+def test_bad_input_table_errors(case):
+    _, make, error, message = case
+    with raises(error, message):
+        make()
+
+
+def _finite_everywhere(analysis):
+    analysis.run("symmetries")
+    c = analysis.vertex_curvature
+    for name in ("k1", "k2", "gaussian", "crease"):
+        assert np.isfinite(c[name]).all(), name
+    for name in ("dir1", "dir2", "normal"):
+        assert np.allclose(np.linalg.norm(c[name], axis=1), 1.0), name
+    for s in analysis.symmetries:
+        for i in s.instances:
+            assert ((i.vertices >= 0) & (i.vertices < len(c))).all()
+    return c
+
+
+def test_bad_input_table_valid_rows(torus_mesh):
+    xyz, triangles, _ = torus_mesh
+    grid = np.stack(np.meshgrid(np.linspace(0, 1, 30), np.linspace(0, 1, 30)), -1).reshape(-1, 2)
+    plane = np.column_stack([grid, np.zeros(len(grid))])
+    # Coplanar, no features: valid, nothing found.
+    assert gisd.Analysis(plane).run("symmetries").symmetries == []
+    # Duplicate points: they fall under the sample spacing.
+    _finite_everywhere(gisd.Analysis(np.concatenate([plane, plane])))
+    # Inverted faces: normals point the other way, so κ1 changes sign (a torus's outer
+    # equator has κ1 = 1/r > 0 outward).
+    outward = _finite_everywhere(gisd.Analysis(xyz, triangles)).k1
+    inward = _finite_everywhere(gisd.Analysis(xyz, triangles[:, ::-1])).k1
+    assert np.median(outward) > 0 > np.median(inward)
+    # Isolated vertex far from the mesh: valid, its curvature the documented fallback 0.
+    lonely = _finite_everywhere(gisd.Analysis(np.vstack([xyz, [5.0, 5.0, 5.0]]), triangles))
+    assert lonely.k1[-1] == 0 and lonely.k2[-1] == 0
+    # Huge and tiny coordinates: ε and every length scale with the model, curvature as 1/s
+    # (median of κ1 within 1e-6 relative: same sampling up to rounding).
+    for s in (1e30, 1e-30):
+        scaled = _finite_everywhere(gisd.Analysis(xyz * s, triangles)).k1
+        assert np.isclose(np.median(scaled) * s, np.median(outward), rtol=1e-6)
+    # ε = 0: the automatic scale.
+    assert gisd.Analysis(xyz, triangles, scale=0.0).run("samples").scale > 0
+
+
 def test_stages_and_results_out_of_order():
     unit = fibonacci_sphere(500)
     analysis = gisd.Analysis(unit, normals=unit)
@@ -474,8 +561,9 @@ def coverage(found, truth):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured 2026-12-12: recall 0.0 - the 17 found instances lie on the leaves but "
-    "each covers at most ~10% of one (99-570 of ~5980 vertices); region growing stops early",
+    reason="measured 2026-12-13: recall 1/3 - the scene read back from its float32 PLY gives "
+    "other discrete matches than the in-memory scene (IoU 0.95 there): three sets of leaf "
+    "fragments covering 0.11-0.77 of a leaf each; the matching is sensitive to tiny input changes",
 )
 def test_detection_recall_on_the_rigid_scene(rigid_scene):
     analysis, _, truth = rigid_scene
@@ -531,10 +619,24 @@ def test_deform_and_transfer_land_on_the_instances(rigid_scene):
     carried = analysis.transfer(0, positions, target=1)
     target = vertices[best.instances[1].vertices]
     assert carried.shape == target.shape
-    distance = np.linalg.norm(analysis.deform(0, 1, carried) - target, axis=1)
+    painted = ~np.isnan(carried[:, 0])
+    # Only rim vertices beyond the deformed urshape stay unassigned (NaN rows).
+    assert painted.mean() >= 0.9, painted.mean()
+    assert np.isnan(carried[~painted]).all()
+    distance = np.linalg.norm(analysis.deform(0, 1, carried[painted]) - target[painted], axis=1)
     assert np.median(distance) <= eps, np.median(distance)
+    # Labels stay labels: every painted value is one of the source's, unchanged.
     back = analysis.transfer(0, np.arange(len(target)), target=0, source=1)
-    assert back.shape == (len(urshape),) and back.min() >= 0
+    assert back.shape == (len(urshape),) and back.dtype == np.float64
+    labels = back[~np.isnan(back)]
+    assert len(labels) >= 0.9 * len(back)
+    assert np.all((labels >= 0) & (labels < len(target)) & (labels == np.round(labels)))
+    # Trailing axes travel together: RGB rows of uint8.
+    rgb = np.stack([np.arange(len(target)) % 256] * 3, axis=1).astype(np.uint8)
+    colours = analysis.transfer(0, rgb.reshape(-1, 1, 3), target=0, source=1)
+    assert colours.shape == (len(urshape), 1, 3)
+    painted = ~np.isnan(colours[:, 0, 0])
+    np.testing.assert_array_equal(colours[painted, 0, 0], back[painted] % 256)
 
 
 def test_symmetry_calls_report_their_errors(rigid_scene):
@@ -556,4 +658,12 @@ def test_symmetry_calls_report_their_errors(rigid_scene):
         analysis.transfer(n, np.zeros(1), target=0)
     with raises(gisd.InvalidArgument, "rows"):
         analysis.transfer(0, np.zeros(1), target=1)
+    with raises(gisd.InvalidArgument, "must be >= 0"):
+        analysis.transfer(0, np.zeros(1), target=-1)
+    nan = np.zeros(len(analysis.symmetries[0].instances[0].vertices))
+    nan[3] = np.nan
+    with raises(gisd.InvalidArgument, "value 0 of source vertex 3 is NaN"):
+        analysis.transfer(0, nan, target=1)
+    with raises(gisd.NotReady, "gisd_analysis_instance_vertices"):
+        fresh.transfer(0, np.zeros(1), target=0)
     assert analysis.deform(0, 1, np.zeros((0, 3))).shape == (0, 3)
