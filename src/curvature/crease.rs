@@ -1,40 +1,42 @@
 //! The crease measure: ∂²κ1/∂t1² from a second weighted quadratic fit of the neighbours' κ1
 //! values (paper §4.1: more robust than a 4th-order surface fit), combined with κ1.
 //!
-//! The second fit uses the surface fit's points, weights and frame, so its normal equations
-//! are the surface fit's: only the right-hand side (the κ1 values) differs. Its result is
-//! therefore a fixed linear combination of the neighbours' κ1, whose coefficients are known
-//! as soon as the surface fit is: ∂²κ1/∂t1² = Σⱼ cⱼ·κ1ⱼ with cⱼ = wⱼ·gᵀφ(uⱼ, vⱼ) and
-//! g = A⁻¹·(0, 0, 0, 2a², 2ab, 2b²), (a, b) the direction t1 in the fit frame. That makes
-//! the second fit nearly free: no second factorisation, and 4 bytes per neighbour (cⱼ as
-//! f32) instead of a second pass over the neighbourhood.
+//! The second fit uses the surface fit's points and weights in the principal frame (t1, t2
+//! and the fitted normal). Its result is a fixed linear combination of the neighbours' κ1,
+//! whose coefficients are known as soon as the first pass is: ∂²κ1/∂t1² = 2·c3 =
+//! Σⱼ cⱼ·κ1ⱼ with cⱼ = wⱼ·gᵀφ(uⱼ, vⱼ) and g = A⁻¹·(0, 0, 0, 2, 0, 0), A the fit's normal
+//! equations. So the first pass factors A (no data needed) and keeps cⱼ, 4 bytes per
+//! neighbour (f32), and the second pass is a dot product instead of a second pass over the
+//! neighbourhood.
 
 use nalgebra::Vector3;
 
-use super::fit::{Cholesky, Frame};
+use super::fit::{Frame, QuadraticFit};
 
 /// The coefficients of ∂²κ1/∂t1² at one fit centre as a linear combination of the
 /// neighbours' κ1 values.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct CreaseStencil {
-    /// A⁻¹·d of the surface fit, d the second derivative along t1 of the basis.
+    /// A⁻¹·(0, 0, 0, 2, 0, 0): the second derivative along t1 of the fit's basis.
     g: [f64; 6],
-    /// The surface fit's frame (its tangents give the neighbours' (u, v)).
+    /// The principal frame (its tangents give the neighbours' (u, v)).
     frame: Frame,
 }
 
 impl CreaseStencil {
-    /// The stencil of the surface fit with normal equations `factor` in `frame`, for the
-    /// unit principal direction `t1` (tangent to the fitted graph at the centre).
-    pub fn new(factor: &Cholesky, frame: &Frame, t1: &Vector3<f64>) -> CreaseStencil {
-        // t1 = a·X_u + b·X_v with X_u = frame.t1 + h_u·n, X_v = frame.t2 + h_v·n, so its
-        // parameter-space direction is its projection onto the frame's tangents.
-        let (a, b) = (t1.dot(&frame.t1), t1.dot(&frame.t2));
-        let d = [0.0, 0.0, 0.0, 2.0 * a * a, 2.0 * a * b, 2.0 * b * b];
-        CreaseStencil {
-            g: factor.solve(d),
-            frame: *frame,
+    /// The stencil of the fit over the (scaled offset, weight) `points` in the principal
+    /// `frame` (t1 the direction of κ1); `None` when its normal equations are singular
+    /// (see [`QuadraticFit::factor`]).
+    pub fn new<'a>(
+        points: impl Iterator<Item = (&'a Vector3<f64>, f64)>,
+        frame: &Frame,
+    ) -> Option<CreaseStencil> {
+        let mut fit = QuadraticFit::default();
+        for (d, w) in points {
+            fit.add_point(d.dot(&frame.t1), d.dot(&frame.t2), w);
         }
+        let g = fit.factor()?.solve([0.0, 0.0, 0.0, 2.0, 0.0, 0.0]);
+        Some(CreaseStencil { g, frame: *frame })
     }
 
     /// The coefficient cⱼ of a neighbour at scaled offset `d` with fit weight `w`.
@@ -67,27 +69,34 @@ mod tests {
     use crate::curvature::fit::QuadraticFit;
 
     #[test]
-    fn stencil_differentiates_a_quadratic_field_exactly() {
-        // κ(u, v) = 0.3 + 0.2u − 0.1v + 0.7u² − 0.4uv + 0.5v², sampled on a jittered grid
-        // in a tilted frame; along t = (a, b, 0)/|·| its second derivative is
-        // 2(0.7a² − 0.4ab + 0.5b²).
-        let frame = Frame::around(Vector3::new(0.2, -0.1, 1.0).normalize());
+    fn stencil_is_the_second_fit_and_differentiates_a_quadratic_field_exactly() {
+        // κ(u, v) = 0.3 + 0.2u − 0.1v + 0.7u² − 0.4uv + 0.5v² over a tilted plane, sampled
+        // on a jittered grid off the plane (h = 0.1uv); along the unit tangent t1 = a·e_u +
+        // b·e_v its second derivative is 2(0.7a² − 0.4ab + 0.5b²).
+        let plane = Frame::around(Vector3::new(0.2, -0.1, 1.0).normalize());
         let field =
             |u: f64, v: f64| 0.3 + 0.2 * u - 0.1 * v + 0.7 * u * u - 0.4 * u * v + 0.5 * v * v;
-        let mut fit = QuadraticFit::default();
+        let (a, b) = (0.6f64, 0.8f64);
+        let t1 = plane.t1 * a + plane.t2 * b;
+        let principal = Frame {
+            t1,
+            t2: plane.n.cross(&t1),
+            n: plane.n,
+        };
         let mut points = Vec::new();
+        let mut second_fit = QuadraticFit::default();
         for i in -3..=3 {
             for j in -3..=3 {
                 let (u, v) = (0.3 * i as f64 + 0.02 * j as f64, 0.3 * j as f64);
-                let d = frame.t1 * u + frame.t2 * v + frame.n * (0.1 * u * v);
+                let d = plane.t1 * u + plane.t2 * v + plane.n * (0.1 * u * v);
                 let w = (-d.norm_squared()).exp();
-                fit.add(u, v, 0.0, w);
+                let (up, vp, _) = principal.coords(&d);
+                second_fit.add(up, vp, field(u, v), w);
                 points.push((d, w, field(u, v)));
             }
         }
-        let (a, b) = (0.6f64, 0.8f64);
-        let t1 = frame.t1 * a + frame.t2 * b;
-        let stencil = CreaseStencil::new(&fit.factor().unwrap(), &frame, &t1);
+        let stencil = CreaseStencil::new(points.iter().map(|(d, w, _)| (d, *w)), &principal)
+            .expect("regular");
         let c: Vec<f64> = points
             .iter()
             .map(|(d, w, _)| stencil.coefficient(d, *w))
@@ -95,7 +104,13 @@ mod tests {
         let terms = c.iter().zip(&points).map(|(&c, p)| (c, p.2));
         let got = second_derivative(terms, 0.4);
         let exact = 2.0 * (0.7 * a * a - 0.4 * a * b + 0.5 * b * b);
+        // Exact data: only rounding (~1e-15 per term, 49 terms) separates them.
         assert!((got - exact).abs() < 1e-12, "{got} vs {exact}");
+        let refit = 2.0 * second_fit.solve().expect("regular")[3];
+        assert!(
+            (got - refit).abs() < 1e-12,
+            "{got} vs the second fit's {refit}"
+        );
         // The second derivative of a constant is zero.
         assert!(c.iter().sum::<f64>().abs() < 1e-12);
     }

@@ -74,6 +74,17 @@ impl QuadraticFit {
     /// Adds the sample `f` at `(u, v)` with weight `w`.
     #[inline]
     pub fn add(&mut self, u: f64, v: f64, f: f64, w: f64) {
+        let wphi = self.add_point(u, v, w);
+        for (r, x) in self.r.iter_mut().zip(&wphi) {
+            *r += x * f;
+        }
+    }
+
+    /// Adds the point `(u, v)` with weight `w` to the normal equations only (not to the
+    /// right-hand side), for a fit whose data come later (see [`Cholesky::solve`]); returns
+    /// w·φ(u, v).
+    #[inline]
+    pub fn add_point(&mut self, u: f64, v: f64, w: f64) -> [f64; 6] {
         let (wu, wv) = (w * u, w * v);
         let (wu2, wuv, wv2) = (wu * u, wu * v, wv * v);
         // w·φₖ (φ = 1, u, v, u², uv, v²), then the higher moments; summed element-wise so
@@ -96,15 +107,8 @@ impl QuadraticFit {
         for (m, x) in self.m[6..].iter_mut().zip(&high) {
             *m += x;
         }
-        for (r, x) in self.r.iter_mut().zip(&wphi) {
-            *r += x * f;
-        }
         self.count += 1;
-    }
-
-    /// The right-hand side Σ w f φₖ of the normal equations.
-    pub fn rhs(&self) -> [f64; 6] {
-        self.r
+        wphi
     }
 
     /// Number of points added so far.

@@ -25,10 +25,11 @@
 //! - **Units:** κ in 1/model units, K in 1/model units²; `crease` is dimensionless.
 //! - **Crease measure:** `crease = −κ1·∂²κ1/∂t1²·ε⁴`, where ∂²κ1/∂t1² comes from a second
 //!   Gaussian-weighted quadratic fit of the neighbours' κ1 values with the surface fit's
-//!   points, weights and frame (paper: more robust than a 4th-order fit), so it shares the
-//!   surface fit's normal equations (see `crease.rs`). It is positive where |κ1| has a maximum
-//!   across the line — on ridges (κ1 > 0) and valleys (κ1 < 0) alike — about zero on planes,
-//!   spheres and cylinders, and negative between creases.
+//!   points and weights in the principal frame (paper: more robust than a 4th-order fit);
+//!   the first pass turns it into one coefficient per neighbour (see `crease.rs`). It is
+//!   positive where |κ1| has a maximum across the line — on ridges (κ1 > 0) and valleys
+//!   (κ1 < 0) alike — about zero on planes, spheres and cylinders, and negative between
+//!   creases.
 //! - **Gaussian curvature:** `gaussian` comes from a second, unweighted quadratic fit over a
 //!   square window of half side `gaussian_window`·ε aligned with `dir1`, `dir2` (paper
 //!   §4.2), which removes the phantom curvature a radial window gives along straight
@@ -63,7 +64,7 @@ use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
 use crate::spatial::{morton_order, CellGrid, PointIndex};
 use crease::CreaseStencil;
-use fit::{Cholesky, Frame, Principal, QuadraticFit};
+use fit::{Frame, Principal, QuadraticFit};
 pub use project::MlsSurface;
 
 /// Options of the curvature stage. Lengths are in units of ε.
@@ -626,9 +627,8 @@ impl Setup {
         })
     }
 
-    /// Weighted surface fit in `frame` and its normal equations, `None` when
-    /// under-determined.
-    fn surface_fit(&self, nb: &Neighbourhood, frame: &Frame) -> Option<(Principal, Cholesky)> {
+    /// Weighted surface fit in `frame`, `None` when under-determined.
+    fn surface_fit(&self, nb: &Neighbourhood, frame: &Frame) -> Option<Principal> {
         let mut fit = QuadraticFit::default();
         for p in nb.supported() {
             let (u, v, h) = frame.coords(&p.offset);
@@ -637,8 +637,7 @@ impl Setup {
         if fit.count() < self.min_neighbours {
             return None;
         }
-        let factor = fit.factor()?;
-        Some((fit::principal(&factor.solve(fit.rhs()), frame), factor))
+        fit.solve().map(|c| fit::principal(&c, frame))
     }
 
     /// First pass at the centre of `nb` (gathered facing the unit input normal `normal`):
@@ -647,7 +646,7 @@ impl Setup {
     fn local(&self, nb: &mut Neighbourhood, normal: &Vector3<f64>) -> Local {
         let mean = nb.normal_sum.try_normalize(1e-12).unwrap_or(*normal);
         let frame = Frame::around(mean);
-        let Some((p, factor)) = self.surface_fit(nb, &frame) else {
+        let Some(p) = self.surface_fit(nb, &frame) else {
             return Local {
                 curvature: Curvature {
                     dir1: frame.t1,
@@ -680,7 +679,7 @@ impl Setup {
                 gaussian: gaussian * s * s,
             },
             k1_scaled: p.k1,
-            stencil: Some(CreaseStencil::new(&factor, &frame, &p.t1)),
+            stencil: CreaseStencil::new(nb.supported().map(|p| (&p.offset, p.weight)), &principal),
         }
     }
 }
