@@ -156,8 +156,9 @@ pub fn estimate(
     progress: &mut Progress,
 ) -> Result<Vec<Curvature>> {
     let setup = Setup::new(scale, opts)?;
-    let samples = Samples::new(positions, normals, &setup)?;
-    Ok(samples.estimate(&setup, progress)?.in_input_order(&samples))
+    let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
+    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 1.0))?;
+    Ok(values.in_input_order(&samples))
 }
 
 /// Curvature at arbitrary `queries` (e.g. the caller's vertices, model units), each fitted
@@ -183,7 +184,7 @@ pub fn evaluate_at(
         )
     })?;
     ensure_finite(queries, "query")?;
-    let samples = Samples::new(positions, normals, &setup)?;
+    let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
     let values = SampleValues {
         curvature: samples
             .order
@@ -196,7 +197,7 @@ pub fn evaluate_at(
             .map(|&i| sample_curvature[i as usize].k1 * scale)
             .collect(),
     };
-    samples.evaluate_at(&values, queries, &setup, progress)
+    samples.evaluate_at(&values, queries, &setup, &mut progress.sub(SETUP, 1.0))
 }
 
 /// [`estimate`] at the samples and [`evaluate_at`] the `queries` in one call, sharing the
@@ -211,11 +212,14 @@ pub fn estimate_with_queries(
 ) -> Result<(Vec<Curvature>, Vec<Curvature>)> {
     let setup = Setup::new(scale, opts)?;
     ensure_finite(queries, "query")?;
-    let samples = Samples::new(positions, normals, &setup)?;
-    let values = samples.estimate(&setup, &mut progress.sub(0.0, 0.6))?;
+    let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
+    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 0.6))?;
     let at_queries = samples.evaluate_at(&values, queries, &setup, &mut progress.sub(0.6, 1.0))?;
     Ok((values.in_input_order(&samples), at_queries))
 }
+
+/// Share of a call's progress range taken by sorting the samples and building their grid.
+const SETUP: f64 = 0.05;
 
 /// Per-sample results in Morton order.
 struct SampleValues {
@@ -235,7 +239,9 @@ impl SampleValues {
 }
 
 /// Samples per work item of the first pass, whose neighbour lists are kept for the second.
-const BLOCK: usize = 256;
+/// Small, because `par_map` reports after at least 256 work items (16 × 256 samples are
+/// ~15 ms on one thread; 256 × 256 were ~0.1 s per report on 100k samples).
+const BLOCK: usize = 16;
 
 /// First pass at a block of samples: their fits and the crease stencil of each.
 struct Block {
@@ -268,11 +274,18 @@ impl Samples {
                 coefficients: Vec::new(),
                 ends: Vec::with_capacity(range.len()),
             };
+            let samples = range.len();
             with_neighbourhood(|nb| {
                 for k in range {
                     nb.gather_facing(self, &self.positions[k], &self.normals[k], setup);
                     let local = setup.local(nb, &self.normals[k]);
                     if let Some(stencil) = &local.stencil {
+                        if block.neighbours.capacity() == 0 {
+                            // Neighbour counts vary slowly along the Morton order: room for
+                            // the block at this sample's count, not a growth step per doubling.
+                            block.neighbours.reserve(samples * nb.points.len());
+                            block.coefficients.reserve(samples * nb.points.len());
+                        }
                         for p in nb.supported() {
                             block.neighbours.push(p.index);
                             block
@@ -333,7 +346,10 @@ impl Samples {
         })?;
         // Only for queries with no sample in reach, to take the nearest one's normal.
         let index = OnceLock::new();
+        // The sort is a step of its own between two reports (cancellation is checked there).
+        progress.report(0.0)?;
         let order = morton_order(queries);
+        progress.report(0.0)?;
         let fitted = par_map(queries.len(), progress, |k| {
             let q = &queries[order[k] as usize];
             // A query on a sample (e.g. a point cloud's own points) repeats that sample's
@@ -549,7 +565,14 @@ struct Samples {
 }
 
 impl Samples {
-    fn new(positions: &[Point3<f64>], normals: &[Vector3<f64>], setup: &Setup) -> Result<Samples> {
+    /// Validates, sorts and buckets the samples, reporting (and checking for cancellation)
+    /// after each of those steps.
+    fn new(
+        positions: &[Point3<f64>],
+        normals: &[Vector3<f64>],
+        setup: &Setup,
+        progress: &mut Progress,
+    ) -> Result<Samples> {
         ensure_arg(normals.len() == positions.len(), || {
             format!(
                 "{} normals given for {} sample positions",
@@ -570,13 +593,17 @@ impl Samples {
                 format!("normal {i} is zero or not finite: {:?}", normals[i])
             })?;
         }
+        progress.report(0.1)?;
         let order = morton_order(positions);
+        progress.report(0.4)?;
         let positions: Vec<Point3<f64>> = order.iter().map(|&i| positions[i as usize]).collect();
         let normals = order
             .iter()
             .map(|&i| normals[i as usize].normalize())
             .collect();
+        progress.report(0.5)?;
         let grid = CellGrid::new(&positions, setup.radius);
+        progress.report(1.0)?;
         Ok(Samples {
             order,
             positions,
