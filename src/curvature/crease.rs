@@ -1,31 +1,59 @@
 //! The crease measure: ∂²κ1/∂t1² from a second weighted quadratic fit of the neighbours' κ1
 //! values (paper §4.1: more robust than a 4th-order surface fit), combined with κ1.
+//!
+//! The second fit uses the surface fit's points and weights in the principal frame (t1, t2
+//! and the fitted normal). Its result is a fixed linear combination of the neighbours' κ1,
+//! whose coefficients are known as soon as the first pass is: ∂²κ1/∂t1² = 2·c3 =
+//! Σⱼ cⱼ·κ1ⱼ with cⱼ = wⱼ·gᵀφ(uⱼ, vⱼ) and g = A⁻¹·(0, 0, 0, 2, 0, 0), A the fit's normal
+//! equations. So the first pass factors A (no data needed) and keeps cⱼ, 4 bytes per
+//! neighbour (f32), and the second pass is a dot product instead of a second pass over the
+//! neighbourhood.
+
+use nalgebra::Vector3;
 
 use super::fit::{Frame, QuadraticFit};
-use super::Neighbourhood;
 
-/// ∂²κ1/∂t1² at the centre of `nb` in scaled units (κ1 per ε, lengths in ε), from the
-/// scaled κ1 values `k1_scaled` of its samples, fitted with the Gaussian weights of the
-/// surface fit (`nb.weight`, 0 outside the support) in `frame` (t1 = first principal
-/// direction). `None` when fewer than `min_points` lie within the support or the fit is
-/// singular.
-pub(crate) fn k1_second_derivative(
-    nb: &Neighbourhood,
-    k1_scaled: &[f64],
-    frame: &Frame,
-    min_points: usize,
-) -> Option<f64> {
-    let mut fit = QuadraticFit::default();
-    for ((&j, d), &w) in nb.index.iter().zip(&nb.offset).zip(&nb.weight) {
-        if w > 0.0 {
-            let (u, v, _) = frame.coords(d);
-            fit.add(u, v, k1_scaled[j as usize], w);
+/// The coefficients of ∂²κ1/∂t1² at one fit centre as a linear combination of the
+/// neighbours' κ1 values.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CreaseStencil {
+    /// A⁻¹·(0, 0, 0, 2, 0, 0): the second derivative along t1 of the fit's basis.
+    g: [f64; 6],
+    /// The principal frame (its tangents give the neighbours' (u, v)).
+    frame: Frame,
+}
+
+impl CreaseStencil {
+    /// The stencil of the fit over the (scaled offset, weight) `points` in the principal
+    /// `frame` (t1 the direction of κ1); `None` when its normal equations are singular
+    /// (see [`QuadraticFit::factor`]).
+    pub fn new<'a>(
+        points: impl Iterator<Item = (&'a Vector3<f64>, f64)>,
+        frame: &Frame,
+    ) -> Option<CreaseStencil> {
+        let mut fit = QuadraticFit::default();
+        for (d, w) in points {
+            fit.add_point(d.dot(&frame.t1), d.dot(&frame.t2), w);
         }
+        let g = fit.factor()?.solve([0.0, 0.0, 0.0, 2.0, 0.0, 0.0]);
+        Some(CreaseStencil { g, frame: *frame })
     }
-    if fit.count() < min_points {
-        return None;
+
+    /// The coefficient cⱼ of a neighbour at scaled offset `d` with fit weight `w`.
+    #[inline]
+    pub fn coefficient(&self, d: &Vector3<f64>, w: f64) -> f64 {
+        let (u, v) = (d.dot(&self.frame.t1), d.dot(&self.frame.t2));
+        let g = &self.g;
+        w * (g[0] + u * (g[1] + g[3] * u + g[4] * v) + v * (g[2] + g[5] * v))
     }
-    fit.solve().map(|c| 2.0 * c[3])
+}
+
+/// ∂²κ1/∂t1² (scaled units) from the (coefficient, scaled κ1) `terms` of the neighbours,
+/// relative to the centre's `k1`: the coefficients sum to zero (the second derivative of a
+/// constant), so subtracting `k1` changes nothing but the rounding, which then scales with
+/// the variation of κ1 rather than with κ1 itself.
+pub(crate) fn second_derivative(terms: impl Iterator<Item = (f64, f64)>, k1: f64) -> f64 {
+    terms.map(|(c, k)| c * (k - k1)).sum()
 }
 
 /// The dimensionless crease measure −κ1·∂²κ1/∂t1²·ε⁴ from scaled κ1 and its scaled second
@@ -33,4 +61,57 @@ pub(crate) fn k1_second_derivative(
 /// valleys with κ1 < 0 alike), negative at minima of |κ1|.
 pub(crate) fn crease_measure(k1_scaled: f64, d2k1_scaled: f64) -> f64 {
     -k1_scaled * d2k1_scaled
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::curvature::fit::QuadraticFit;
+
+    #[test]
+    fn stencil_is_the_second_fit_and_differentiates_a_quadratic_field_exactly() {
+        // κ(u, v) = 0.3 + 0.2u − 0.1v + 0.7u² − 0.4uv + 0.5v² over a tilted plane, sampled
+        // on a jittered grid off the plane (h = 0.1uv); along the unit tangent t1 = a·e_u +
+        // b·e_v its second derivative is 2(0.7a² − 0.4ab + 0.5b²).
+        let plane = Frame::around(Vector3::new(0.2, -0.1, 1.0).normalize());
+        let field =
+            |u: f64, v: f64| 0.3 + 0.2 * u - 0.1 * v + 0.7 * u * u - 0.4 * u * v + 0.5 * v * v;
+        let (a, b) = (0.6f64, 0.8f64);
+        let t1 = plane.t1 * a + plane.t2 * b;
+        let principal = Frame {
+            t1,
+            t2: plane.n.cross(&t1),
+            n: plane.n,
+        };
+        let mut points = Vec::new();
+        let mut second_fit = QuadraticFit::default();
+        for i in -3..=3 {
+            for j in -3..=3 {
+                let (u, v) = (0.3 * i as f64 + 0.02 * j as f64, 0.3 * j as f64);
+                let d = plane.t1 * u + plane.t2 * v + plane.n * (0.1 * u * v);
+                let w = (-d.norm_squared()).exp();
+                let (up, vp, _) = principal.coords(&d);
+                second_fit.add(up, vp, field(u, v), w);
+                points.push((d, w, field(u, v)));
+            }
+        }
+        let stencil = CreaseStencil::new(points.iter().map(|(d, w, _)| (d, *w)), &principal)
+            .expect("regular");
+        let c: Vec<f64> = points
+            .iter()
+            .map(|(d, w, _)| stencil.coefficient(d, *w))
+            .collect();
+        let terms = c.iter().zip(&points).map(|(&c, p)| (c, p.2));
+        let got = second_derivative(terms, 0.4);
+        let exact = 2.0 * (0.7 * a * a - 0.4 * a * b + 0.5 * b * b);
+        // Exact data: only rounding (~1e-15 per term, 49 terms) separates them.
+        assert!((got - exact).abs() < 1e-12, "{got} vs {exact}");
+        let refit = 2.0 * second_fit.solve().expect("regular")[3];
+        assert!(
+            (got - refit).abs() < 1e-12,
+            "{got} vs the second fit's {refit}"
+        );
+        // The second derivative of a constant is zero.
+        assert!(c.iter().sum::<f64>().abs() < 1e-12);
+    }
 }

@@ -74,38 +74,41 @@ impl QuadraticFit {
     /// Adds the sample `f` at `(u, v)` with weight `w`.
     #[inline]
     pub fn add(&mut self, u: f64, v: f64, f: f64, w: f64) {
-        let u2 = u * u;
-        let uv = u * v;
-        let v2 = v * v;
-        let wu = w * u;
-        let wv = w * v;
-        let wu2 = w * u2;
-        let wuv = w * uv;
-        let wv2 = w * v2;
-        let m = &mut self.m;
-        m[0] += w;
-        m[1] += wu;
-        m[2] += wv;
-        m[3] += wu2;
-        m[4] += wuv;
-        m[5] += wv2;
-        m[6] += wu2 * u;
-        m[7] += wu2 * v;
-        m[8] += wv2 * u;
-        m[9] += wv2 * v;
-        m[10] += wu2 * u2;
-        m[11] += wu2 * uv;
-        m[12] += wu2 * v2;
-        m[13] += wv2 * uv;
-        m[14] += wv2 * v2;
-        let r = &mut self.r;
-        r[0] += w * f;
-        r[1] += wu * f;
-        r[2] += wv * f;
-        r[3] += wu2 * f;
-        r[4] += wuv * f;
-        r[5] += wv2 * f;
+        let wphi = self.add_point(u, v, w);
+        for (r, x) in self.r.iter_mut().zip(&wphi) {
+            *r += x * f;
+        }
+    }
+
+    /// Adds the point `(u, v)` with weight `w` to the normal equations only (not to the
+    /// right-hand side), for a fit whose data come later (see [`Cholesky::solve`]); returns
+    /// w·φ(u, v).
+    #[inline]
+    pub fn add_point(&mut self, u: f64, v: f64, w: f64) -> [f64; 6] {
+        let (wu, wv) = (w * u, w * v);
+        let (wu2, wuv, wv2) = (wu * u, wu * v, wv * v);
+        // w·φₖ (φ = 1, u, v, u², uv, v²), then the higher moments; summed element-wise so
+        // that the compiler can pair the additions.
+        let wphi = [w, wu, wv, wu2, wuv, wv2];
+        let high = [
+            wu2 * u,
+            wu2 * v,
+            wv2 * u,
+            wv2 * v,
+            wu2 * u * u,
+            wu2 * u * v,
+            wu2 * v * v,
+            wv2 * u * v,
+            wv2 * v * v,
+        ];
+        for (m, x) in self.m[..6].iter_mut().zip(&wphi) {
+            *m += x;
+        }
+        for (m, x) in self.m[6..].iter_mut().zip(&high) {
+            *m += x;
+        }
         self.count += 1;
+        wphi
     }
 
     /// Number of points added so far.
@@ -114,46 +117,105 @@ impl QuadraticFit {
     }
 
     /// The coefficients (c0..c5), or `None` when the system is singular or too badly
-    /// conditioned to trust (a pivot below 1e-10 of its diagonal entry, e.g. all points on
-    /// a line).
+    /// conditioned to trust (see [`QuadraticFit::factor`]).
     pub fn solve(&self) -> Option<[f64; 6]> {
+        self.factor().map(|f| f.solve(self.r))
+    }
+
+    /// The Cholesky factor of the normal equations, or `None` when they are singular or too
+    /// badly conditioned to trust (a pivot below 1e-10 of its diagonal entry, e.g. all points
+    /// on a line).
+    pub fn factor(&self) -> Option<Cholesky> {
         let mut a = [[0.0; 6]; 6];
         for (k, row) in a.iter_mut().enumerate() {
             for (l, x) in row.iter_mut().enumerate().take(k + 1) {
                 *x = self.m[MOMENT_OF[k][l]];
             }
         }
-        // In-place Cholesky factorisation A = L Lᵀ of the lower triangle.
-        let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
-        for j in 0..6 {
-            let diag = a[j][j];
-            let s = diag - dot(&a[j][..j], &a[j][..j]);
-            // Also rejects NaN (from non-finite input coordinates).
-            if s.is_nan() || s <= 1e-10 * diag {
-                return None;
-            }
-            let ljj = s.sqrt();
-            a[j][j] = ljj;
-            for i in j + 1..6 {
-                let (upper, lower) = a.split_at_mut(i);
-                lower[0][j] = (lower[0][j] - dot(&lower[0][..j], &upper[j][..j])) / ljj;
-            }
+        // In-place Cholesky factorisation A = L Lᵀ of the lower triangle, one column at a
+        // time with the column index a constant, so that every loop has a fixed length and
+        // is unrolled (their varying lengths were a mispredicted branch each).
+        let ok = factor_column::<0>(&mut a)
+            && factor_column::<1>(&mut a)
+            && factor_column::<2>(&mut a)
+            && factor_column::<3>(&mut a)
+            && factor_column::<4>(&mut a)
+            && factor_column::<5>(&mut a);
+        ok.then_some(Cholesky { l: a })
+    }
+}
+
+/// Column `J` of the in-place Cholesky factorisation of `a` (columns before it done);
+/// false when the pivot is not positive or is below 1e-10 of its diagonal entry (also for
+/// NaN, from non-finite input coordinates).
+#[inline(always)]
+fn factor_column<const J: usize>(a: &mut [[f64; 6]; 6]) -> bool {
+    let diag = a[J][J];
+    let mut s = diag;
+    for x in &a[J][..J] {
+        s -= x * x;
+    }
+    if s.is_nan() || s <= 1e-10 * diag {
+        return false;
+    }
+    let ljj = s.sqrt();
+    a[J][J] = ljj;
+    for i in J + 1..6 {
+        let (upper, lower) = a.split_at_mut(i);
+        let mut x = lower[0][J];
+        for (p, q) in lower[0][..J].iter().zip(&upper[J][..J]) {
+            x -= p * q;
         }
-        // Forward then backward substitution.
-        let mut x = self.r;
-        for i in 0..6 {
-            for k in 0..i {
-                x[i] -= a[i][k] * x[k];
-            }
-            x[i] /= a[i][i];
+        lower[0][J] = x / ljj;
+    }
+    true
+}
+
+/// The factor L (lower triangle) of the normal equations A = L Lᵀ of a [`QuadraticFit`], for
+/// solving them with any right-hand side.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Cholesky {
+    l: [[f64; 6]; 6],
+}
+
+impl Cholesky {
+    /// A⁻¹ b, by forward then backward substitution.
+    pub fn solve(&self, b: [f64; 6]) -> [f64; 6] {
+        let mut x = b;
+        // Row by row with constant indices, as in the factorisation.
+        self.forward::<0>(&mut x);
+        self.forward::<1>(&mut x);
+        self.forward::<2>(&mut x);
+        self.forward::<3>(&mut x);
+        self.forward::<4>(&mut x);
+        self.forward::<5>(&mut x);
+        self.backward::<5>(&mut x);
+        self.backward::<4>(&mut x);
+        self.backward::<3>(&mut x);
+        self.backward::<2>(&mut x);
+        self.backward::<1>(&mut x);
+        self.backward::<0>(&mut x);
+        x
+    }
+
+    /// Row `I` of L y = b (rows before it done).
+    #[inline(always)]
+    fn forward<const I: usize>(&self, x: &mut [f64; 6]) {
+        let a = &self.l;
+        for k in 0..I {
+            x[I] -= a[I][k] * x[k];
         }
-        for i in (0..6).rev() {
-            for k in i + 1..6 {
-                x[i] -= a[k][i] * x[k];
-            }
-            x[i] /= a[i][i];
+        x[I] /= a[I][I];
+    }
+
+    /// Row `I` of Lᵀ x = y (rows after it done).
+    #[inline(always)]
+    fn backward<const I: usize>(&self, x: &mut [f64; 6]) {
+        let a = &self.l;
+        for k in I + 1..6 {
+            x[I] -= a[k][I] * x[k];
         }
-        Some(x)
+        x[I] /= a[I][I];
     }
 }
 

@@ -24,10 +24,12 @@
 //!   (`dir1 × dir2 = normal`); the sign of `dir1` is arbitrary.
 //! - **Units:** κ in 1/model units, K in 1/model units²; `crease` is dimensionless.
 //! - **Crease measure:** `crease = −κ1·∂²κ1/∂t1²·ε⁴`, where ∂²κ1/∂t1² comes from a second
-//!   Gaussian-weighted quadratic fit of the neighbours' κ1 values in the principal frame
-//!   (paper: more robust than a 4th-order fit). It is positive where |κ1| has a maximum
-//!   across the line — on ridges (κ1 > 0) and valleys (κ1 < 0) alike — about zero on planes,
-//!   spheres and cylinders, and negative between creases.
+//!   Gaussian-weighted quadratic fit of the neighbours' κ1 values with the surface fit's
+//!   points and weights in the principal frame (paper: more robust than a 4th-order fit);
+//!   the first pass turns it into one coefficient per neighbour (see `crease.rs`). It is
+//!   positive where |κ1| has a maximum across the line — on ridges (κ1 > 0) and valleys
+//!   (κ1 < 0) alike — about zero on planes, spheres and cylinders, and negative between
+//!   creases.
 //! - **Gaussian curvature:** `gaussian` comes from a second, unweighted quadratic fit over a
 //!   square window of half side `gaussian_window`·ε aligned with `dir1`, `dir2` (paper
 //!   §4.2), which removes the phantom curvature a radial window gives along straight
@@ -44,8 +46,9 @@
 //! Work is per point and parallel (`par_map`); points are processed in Morton order for
 //! memory locality and the results scattered back, so the output does not depend on the
 //! thread count, and inputs in random order are as fast as sorted ones. Each sample's
-//! neighbours are searched once: the first pass keeps their indices (4 bytes each, about 30
-//! per sample with the defaults) for the crease pass.
+//! neighbours are searched once: the first pass keeps their indices and crease-stencil
+//! coefficients (8 bytes per neighbour, about 30 per sample with the defaults) for the crease
+//! pass.
 
 mod crease;
 mod fit;
@@ -60,6 +63,7 @@ use nalgebra::{Point3, Vector3};
 use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
 use crate::spatial::{morton_order, CellGrid, PointIndex};
+use crease::CreaseStencil;
 use fit::{Frame, Principal, QuadraticFit};
 pub use project::MlsSurface;
 
@@ -152,8 +156,9 @@ pub fn estimate(
     progress: &mut Progress,
 ) -> Result<Vec<Curvature>> {
     let setup = Setup::new(scale, opts)?;
-    let samples = Samples::new(positions, normals, &setup)?;
-    Ok(samples.estimate(&setup, progress)?.in_input_order(&samples))
+    let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
+    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 1.0))?;
+    Ok(values.in_input_order(&samples))
 }
 
 /// Curvature at arbitrary `queries` (e.g. the caller's vertices, model units), each fitted
@@ -179,7 +184,7 @@ pub fn evaluate_at(
         )
     })?;
     ensure_finite(queries, "query")?;
-    let samples = Samples::new(positions, normals, &setup)?;
+    let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
     let values = SampleValues {
         curvature: samples
             .order
@@ -192,7 +197,7 @@ pub fn evaluate_at(
             .map(|&i| sample_curvature[i as usize].k1 * scale)
             .collect(),
     };
-    samples.evaluate_at(&values, queries, &setup, progress)
+    samples.evaluate_at(&values, queries, &setup, &mut progress.sub(SETUP, 1.0))
 }
 
 /// [`estimate`] at the samples and [`evaluate_at`] the `queries` in one call, sharing the
@@ -207,11 +212,14 @@ pub fn estimate_with_queries(
 ) -> Result<(Vec<Curvature>, Vec<Curvature>)> {
     let setup = Setup::new(scale, opts)?;
     ensure_finite(queries, "query")?;
-    let samples = Samples::new(positions, normals, &setup)?;
-    let values = samples.estimate(&setup, &mut progress.sub(0.0, 0.6))?;
+    let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
+    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 0.6))?;
     let at_queries = samples.evaluate_at(&values, queries, &setup, &mut progress.sub(0.6, 1.0))?;
     Ok((values.in_input_order(&samples), at_queries))
 }
+
+/// Share of a call's progress range taken by sorting the samples and building their grid.
+const SETUP: f64 = 0.05;
 
 /// Per-sample results in Morton order.
 struct SampleValues {
@@ -231,13 +239,22 @@ impl SampleValues {
 }
 
 /// Samples per work item of the first pass, whose neighbour lists are kept for the second.
-const BLOCK: usize = 256;
+/// Small, because `par_map` reports after at least 256 work items (16 × 256 samples are
+/// ~15 ms on one thread; 256 × 256 were ~0.1 s per report on 100k samples).
+const BLOCK: usize = 16;
 
-/// First pass at a block of samples: their fits and the support's neighbours of each.
+/// First pass at a block of samples: their fits and the crease stencil of each.
 struct Block {
-    local: Vec<Local>,
-    /// Neighbour indices of all samples of the block, one after the other.
+    /// The samples' curvature, `crease` still 0.
+    curvature: Vec<Curvature>,
+    /// κ1·ε of each sample.
+    k1_scaled: Vec<f64>,
+    /// Indices of the neighbours of non-zero weight of all samples of the block, one after
+    /// the other (none for a fallback sample).
     neighbours: Vec<u32>,
+    /// The crease stencil's coefficient of each neighbour (f32: its rounding is far below
+    /// the fit's own error, and the list is the stage's largest array).
+    coefficients: Vec<f32>,
     /// End of each sample's run in `neighbours`.
     ends: Vec<u32>,
 }
@@ -246,57 +263,65 @@ impl Samples {
     /// Both passes at every sample.
     fn estimate(&self, setup: &Setup, progress: &mut Progress) -> Result<SampleValues> {
         let n = self.positions.len();
-        // The first pass keeps each sample's neighbours within the support (about 30 at
-        // the default spacing, 4 bytes each), so the crease pass refits them without a
-        // second neighbour search.
-        let blocks = par_map(n.div_ceil(BLOCK), &mut progress.sub(0.0, 0.7), |b| {
+        // The first pass keeps each sample's crease stencil (about 30 neighbours at the
+        // default spacing, 8 bytes each): the crease pass only combines the neighbours' κ1.
+        let blocks = par_map(n.div_ceil(BLOCK), &mut progress.sub(0.0, 0.9), |b| {
             let range = b * BLOCK..((b + 1) * BLOCK).min(n);
             let mut block = Block {
-                local: Vec::with_capacity(range.len()),
+                curvature: Vec::with_capacity(range.len()),
+                k1_scaled: Vec::with_capacity(range.len()),
                 neighbours: Vec::new(),
+                coefficients: Vec::new(),
                 ends: Vec::with_capacity(range.len()),
             };
+            let samples = range.len();
             with_neighbourhood(|nb| {
                 for k in range {
-                    nb.gather(self, &self.positions[k], setup.radius, setup);
-                    nb.retain_facing(self, &self.normals[k]);
-                    block.local.push(setup.local(nb, &self.normals[k]));
-                    let supported = nb.index.iter().zip(&nb.weight).filter(|(_, &w)| w > 0.0);
-                    block.neighbours.extend(supported.map(|(&i, _)| i));
+                    nb.gather_facing(self, &self.positions[k], &self.normals[k], setup);
+                    let local = setup.local(nb, &self.normals[k]);
+                    if let Some(stencil) = &local.stencil {
+                        if block.neighbours.capacity() == 0 {
+                            // Neighbour counts vary slowly along the Morton order: room for
+                            // the block at this sample's count, not a growth step per doubling.
+                            block.neighbours.reserve(samples * nb.points.len());
+                            block.coefficients.reserve(samples * nb.points.len());
+                        }
+                        for p in nb.supported() {
+                            block.neighbours.push(p.index);
+                            block
+                                .coefficients
+                                .push(stencil.coefficient(&p.offset, p.weight) as f32);
+                        }
+                    }
+                    block.curvature.push(local.curvature);
+                    block.k1_scaled.push(local.k1_scaled);
                     block.ends.push(block.neighbours.len() as u32);
                 }
             });
             block
         })?;
-        let k1_scaled: Vec<f64> = blocks
-            .iter()
-            .flat_map(|b| b.local.iter().map(|l| l.k1_scaled))
-            .collect();
-        let crease = par_map(n, &mut progress.sub(0.7, 1.0), |k| {
+        let k1_scaled: Vec<f64> = blocks.iter().flat_map(|b| &b.k1_scaled).copied().collect();
+        let crease = par_map(n, &mut progress.sub(0.9, 1.0), |k| {
             let block = &blocks[k / BLOCK];
             let j = k % BLOCK;
-            let Some(frame) = block.local[j].frame else {
-                return 0.0;
-            };
             let start = if j == 0 {
                 0
             } else {
                 block.ends[j - 1] as usize
             };
-            let neighbours = &block.neighbours[start..block.ends[j] as usize];
-            with_neighbourhood(|nb| {
-                nb.set(self, &self.positions[k], neighbours, setup);
-                setup.crease(nb, &k1_scaled, &frame, k1_scaled[k])
-            })
+            let run = start..block.ends[j] as usize;
+            let terms = block.coefficients[run.clone()]
+                .iter()
+                .zip(&block.neighbours[run])
+                .map(|(&c, &i)| (f64::from(c), k1_scaled[i as usize]));
+            let d2 = crease::second_derivative(terms, k1_scaled[k]);
+            crease::crease_measure(k1_scaled[k], d2)
         })?;
         let curvature = blocks
             .iter()
-            .flat_map(|b| &b.local)
+            .flat_map(|b| &b.curvature)
             .zip(&crease)
-            .map(|(l, &crease)| Curvature {
-                crease,
-                ..l.curvature
-            })
+            .map(|(c, &crease)| Curvature { crease, ..*c })
             .collect();
         Ok(SampleValues {
             curvature,
@@ -321,18 +346,24 @@ impl Samples {
         })?;
         // Only for queries with no sample in reach, to take the nearest one's normal.
         let index = OnceLock::new();
+        // The sort is a step of its own between two reports (cancellation is checked there).
+        progress.report(0.0)?;
         let order = morton_order(queries);
+        progress.report(0.0)?;
         let fitted = par_map(queries.len(), progress, |k| {
             let q = &queries[order[k] as usize];
+            // A query on a sample (e.g. a point cloud's own points) repeats that sample's
+            // fit (same centre, neighbours and frame); a search of radius 0 finds it.
+            let mut at_sample = None;
+            self.grid
+                .for_each_within(q, 0.0, |i, _| _ = at_sample.get_or_insert(i));
+            if let Some(i) = at_sample {
+                return values.curvature[i as usize];
+            }
             with_neighbourhood(|nb| {
-                nb.gather(self, q, setup.radius, setup);
+                nb.gather(self, q, setup);
                 let nearest = match nb.nearest() {
-                    Some((i, 0.0)) => {
-                        // A query on a sample (e.g. a point cloud's own points) repeats
-                        // that sample's fit: same centre, neighbours and frame.
-                        return values.curvature[i as usize];
-                    }
-                    Some((i, _)) => i,
+                    Some(i) => i,
                     None => {
                         let index = index.get_or_init(|| PointIndex::new(&self.positions));
                         index.nearest(q).expect("there are samples").index
@@ -341,12 +372,14 @@ impl Samples {
                 let normal = &self.normals[nearest as usize];
                 nb.retain_facing(self, normal);
                 let local = setup.local(nb, normal);
-                let crease = match local.frame {
-                    // The neighbours found for the first pass include the crease fit's
-                    // support; `crease` keeps those of non-zero weight.
-                    Some(frame) => setup.crease(nb, &values.k1_scaled, &frame, local.k1_scaled),
-                    None => 0.0,
-                };
+                let crease = local.stencil.map_or(0.0, |stencil| {
+                    let terms = nb.supported().map(|p| {
+                        let c = stencil.coefficient(&p.offset, p.weight);
+                        (c, values.k1_scaled[p.index as usize])
+                    });
+                    let d2 = crease::second_derivative(terms, local.k1_scaled);
+                    crease::crease_measure(local.k1_scaled, d2)
+                });
                 Curvature {
                     crease,
                     ..local.curvature
@@ -365,28 +398,21 @@ impl Samples {
 /// [0, 100] (the largest support is 10), to a relative error below 1e-8.
 ///
 /// libm's `exp` was ~20% of the stage: here e^−r² = 2^−n · e^−t with n = round(r²·log₂e)
-/// and |t| ≤ ln2/2, e^−t by its degree-8 Taylor polynomial (remainder ≤ 0.35⁹/9! < 1e-8),
-/// 2^−n by building the exponent bits.
+/// and |t| ≤ ln2/2, e^−t by its degree-7 Taylor polynomial (remainder ≤ 0.35⁸/8! < 6e-9,
+/// relative to e^−t ≥ 0.7 below 1e-8), 2^−n by building the exponent bits.
 #[inline]
 fn weight(r2: f64) -> f64 {
     debug_assert!((0.0..=100.0).contains(&r2));
-    // r2·log₂e ≥ 0, so truncating (x + ½) rounds to nearest; n ≤ 145 < 1023.
-    let n = (r2 * std::f64::consts::LOG2_E + 0.5) as u64;
+    // r2·log₂e ≥ 0, so truncating (x + ½) rounds to nearest; n ≤ 145 < 1023. (i64, not
+    // u64: x86-64 converts between f64 and i64 in one instruction, not u64.)
+    let n = (r2 * std::f64::consts::LOG2_E + 0.5) as i64;
     let t = r2 - n as f64 * std::f64::consts::LN_2;
-    let mut p = 1.0 / 40320.0;
-    for c in [
-        -1.0 / 5040.0,
-        1.0 / 720.0,
-        -1.0 / 120.0,
-        1.0 / 24.0,
-        -1.0 / 6.0,
-        0.5,
-        -1.0,
-    ] {
+    let mut p = -1.0 / 5040.0;
+    for c in [1.0 / 720.0, -1.0 / 120.0, 1.0 / 24.0, -1.0 / 6.0, 0.5, -1.0] {
         p = p * t + c;
     }
     let e = p * t + 1.0; // e^−t
-    e * f64::from_bits((1023 - n) << 52)
+    e * f64::from_bits(((1023 - n) as u64) << 52)
 }
 
 /// cos 120°: neighbours whose normal deviates more than 120° from the centre's are left out
@@ -395,90 +421,115 @@ fn weight(r2: f64) -> f64 {
 /// both faces of any crease up to 120° sharp (fandisk's 90° edges included).
 const MIN_NORMAL_COSINE: f64 = -0.5;
 
-/// The samples around one fit centre, with their offsets from it in units of ε.
+/// One sample around a fit centre.
+#[derive(Debug, Clone, Copy)]
+struct Neighbour {
+    /// `(sample − centre) / ε`.
+    offset: Vector3<f64>,
+    /// The fits' Gaussian weight of the offset; 0 outside the support (inside it the weight
+    /// is at least e⁻¹⁰⁰ > 0).
+    weight: f64,
+    /// Sample index (into the Morton-ordered arrays).
+    index: u32,
+}
+
+/// The samples around one fit centre, in the grid's deterministic order.
 #[derive(Default)]
 struct Neighbourhood {
-    /// Sample indices (into the Morton-ordered arrays), in the grid's deterministic order.
-    index: Vec<u32>,
-    /// `(sample − centre) / ε`, one per index.
-    offset: Vec<Vector3<f64>>,
-    /// The fits' Gaussian weight of each offset; 0 outside the support (inside it the weight
-    /// is at least e⁻¹⁰⁰ > 0).
-    weight: Vec<f64>,
-    /// Σ weight · unit normal over the neighbours, set by `retain_facing`: the direction of
-    /// the fit frame.
+    points: Vec<Neighbour>,
+    /// Σ weight · unit normal over the points: the direction of the fit frame.
     normal_sum: Vector3<f64>,
+    /// Buffer of the square-window pass.
+    window: Vec<[f64; 3]>,
 }
 
 impl Neighbourhood {
-    /// Replaces the contents by the samples within `radius` (model units) of `centre`.
-    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64, setup: &Setup) {
-        self.clear();
-        samples
-            .grid
-            .for_each_within(centre, radius, |i, _| self.push(samples, centre, i, setup));
-    }
-
-    /// Replaces the contents by the samples `indices`.
-    fn set(&mut self, samples: &Samples, centre: &Point3<f64>, indices: &[u32], setup: &Setup) {
-        self.clear();
-        for &i in indices {
-            self.push(samples, centre, i, setup);
-        }
-    }
-
-    fn clear(&mut self) {
-        self.index.clear();
-        self.offset.clear();
-        self.weight.clear();
+    /// Replaces the contents by the samples within the query radius of `centre` whose
+    /// normal is within 120° of the unit `facing` (see [`MIN_NORMAL_COSINE`]).
+    fn gather_facing(
+        &mut self,
+        samples: &Samples,
+        centre: &Point3<f64>,
+        facing: &Vector3<f64>,
+        setup: &Setup,
+    ) {
+        self.points.clear();
         self.normal_sum = Vector3::zeros();
+        samples.grid.for_each_within(centre, setup.radius, |i, d2| {
+            let normal = &samples.normals[i as usize];
+            if normal.dot(facing) >= MIN_NORMAL_COSINE {
+                let p = Neighbour::new(samples, centre, i, d2, setup);
+                self.normal_sum += normal * p.weight;
+                self.points.push(p);
+            }
+        });
     }
 
+    /// Replaces the contents by all samples within the query radius of `centre`
+    /// (`normal_sum` is left for [`Neighbourhood::retain_facing`]).
+    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, setup: &Setup) {
+        self.points.clear();
+        samples.grid.for_each_within(centre, setup.radius, |i, d2| {
+            self.points
+                .push(Neighbour::new(samples, centre, i, d2, setup));
+        });
+    }
+
+    /// The points of non-zero weight (inside the support).
+    fn supported(&self) -> impl Iterator<Item = &Neighbour> {
+        self.points.iter().filter(|p| p.weight > 0.0)
+    }
+
+    /// The sample nearest to the centre (the first of equals), `None` when empty.
+    fn nearest(&self) -> Option<u32> {
+        let mut best: Option<(u32, f64)> = None;
+        for p in &self.points {
+            let r2 = p.offset.norm_squared();
+            if best.is_none_or(|(_, b)| r2 < b) {
+                best = Some((p.index, r2));
+            }
+        }
+        best.map(|(i, _)| i)
+    }
+
+    /// Keeps the samples whose normal is within 120° of the unit `facing` (see
+    /// [`MIN_NORMAL_COSINE`]) and sums their weighted normals.
+    fn retain_facing(&mut self, samples: &Samples, facing: &Vector3<f64>) {
+        let mut sum = Vector3::zeros();
+        self.points.retain(|p| {
+            let normal = &samples.normals[p.index as usize];
+            let keep = normal.dot(facing) >= MIN_NORMAL_COSINE;
+            if keep {
+                sum += normal * p.weight;
+            }
+            keep
+        });
+        self.normal_sum = sum;
+    }
+}
+
+impl Neighbour {
     #[inline]
-    fn push(&mut self, samples: &Samples, centre: &Point3<f64>, i: u32, setup: &Setup) {
-        let d = (samples.positions[i as usize] - centre) * setup.inv_scale;
-        let r2 = d.norm_squared();
-        let w = if r2 <= setup.support_sq {
+    /// Sample `index` at squared distance `d2` (model units) from `centre`.
+    fn new(
+        samples: &Samples,
+        centre: &Point3<f64>,
+        index: u32,
+        d2: f64,
+        setup: &Setup,
+    ) -> Neighbour {
+        let offset = (samples.positions[index as usize] - centre) * setup.inv_scale;
+        let r2 = d2 * setup.inv_scale_sq;
+        let weight = if r2 <= setup.support_sq {
             weight(r2)
         } else {
             0.0
         };
-        self.index.push(i);
-        self.offset.push(d);
-        self.weight.push(w);
-    }
-
-    /// The sample nearest to the centre and its squared scaled distance (the first of
-    /// equals), `None` when empty.
-    fn nearest(&self) -> Option<(u32, f64)> {
-        let mut best: Option<(u32, f64)> = None;
-        for (&i, d) in self.index.iter().zip(&self.offset) {
-            let r2 = d.norm_squared();
-            if best.is_none_or(|(_, b)| r2 < b) {
-                best = Some((i, r2));
-            }
+        Neighbour {
+            offset,
+            weight,
+            index,
         }
-        best
-    }
-
-    /// Keeps the samples whose normal is within 120° of `facing` (unit, see
-    /// [`MIN_NORMAL_COSINE`]).
-    fn retain_facing(&mut self, samples: &Samples, facing: &Vector3<f64>) {
-        let mut kept = 0;
-        self.normal_sum = Vector3::zeros();
-        for k in 0..self.index.len() {
-            let normal = &samples.normals[self.index[k] as usize];
-            if normal.dot(facing) >= MIN_NORMAL_COSINE {
-                self.index[kept] = self.index[k];
-                self.offset[kept] = self.offset[k];
-                self.weight[kept] = self.weight[k];
-                self.normal_sum += normal * self.weight[k];
-                kept += 1;
-            }
-        }
-        self.index.truncate(kept);
-        self.offset.truncate(kept);
-        self.weight.truncate(kept);
     }
 }
 
@@ -514,7 +565,14 @@ struct Samples {
 }
 
 impl Samples {
-    fn new(positions: &[Point3<f64>], normals: &[Vector3<f64>], setup: &Setup) -> Result<Samples> {
+    /// Validates, sorts and buckets the samples, reporting (and checking for cancellation)
+    /// after each of those steps.
+    fn new(
+        positions: &[Point3<f64>],
+        normals: &[Vector3<f64>],
+        setup: &Setup,
+        progress: &mut Progress,
+    ) -> Result<Samples> {
         ensure_arg(normals.len() == positions.len(), || {
             format!(
                 "{} normals given for {} sample positions",
@@ -535,13 +593,17 @@ impl Samples {
                 format!("normal {i} is zero or not finite: {:?}", normals[i])
             })?;
         }
+        progress.report(0.1)?;
         let order = morton_order(positions);
+        progress.report(0.4)?;
         let positions: Vec<Point3<f64>> = order.iter().map(|&i| positions[i as usize]).collect();
         let normals = order
             .iter()
             .map(|&i| normals[i as usize].normalize())
             .collect();
+        progress.report(0.5)?;
         let grid = CellGrid::new(&positions, setup.radius);
+        progress.report(1.0)?;
         Ok(Samples {
             order,
             positions,
@@ -557,13 +619,15 @@ struct Local {
     curvature: Curvature,
     /// κ1·ε.
     k1_scaled: f64,
-    /// The principal frame, `None` for the fallback.
-    frame: Option<Frame>,
+    /// The crease stencil, `None` for the fallback.
+    stencil: Option<CreaseStencil>,
 }
 
 /// Scale-dependent constants shared by every point of one call.
 struct Setup {
     inv_scale: f64,
+    /// 1/ε².
+    inv_scale_sq: f64,
     /// support², in ε².
     support_sq: f64,
     gaussian_window: f64,
@@ -582,6 +646,7 @@ impl Setup {
         let reach = opts.support.max(3f64.sqrt() * opts.gaussian_window);
         Ok(Setup {
             inv_scale: 1.0 / scale,
+            inv_scale_sq: 1.0 / (scale * scale),
             support_sq: opts.support * opts.support,
             gaussian_window: opts.gaussian_window,
             min_neighbours: opts.min_neighbours,
@@ -592,11 +657,9 @@ impl Setup {
     /// Weighted surface fit in `frame`, `None` when under-determined.
     fn surface_fit(&self, nb: &Neighbourhood, frame: &Frame) -> Option<Principal> {
         let mut fit = QuadraticFit::default();
-        for (d, &w) in nb.offset.iter().zip(&nb.weight) {
-            if w > 0.0 {
-                let (u, v, h) = frame.coords(d);
-                fit.add(u, v, h, w);
-            }
+        for p in nb.supported() {
+            let (u, v, h) = frame.coords(&p.offset);
+            fit.add(u, v, h, p.weight);
         }
         if fit.count() < self.min_neighbours {
             return None;
@@ -607,7 +670,7 @@ impl Setup {
     /// First pass at the centre of `nb` (gathered facing the unit input normal `normal`):
     /// surface fit in the frame of the neighbours' weighted mean normal, and square-window
     /// Gaussian curvature.
-    fn local(&self, nb: &Neighbourhood, normal: &Vector3<f64>) -> Local {
+    fn local(&self, nb: &mut Neighbourhood, normal: &Vector3<f64>) -> Local {
         let mean = nb.normal_sum.try_normalize(1e-12).unwrap_or(*normal);
         let frame = Frame::around(mean);
         let Some(p) = self.surface_fit(nb, &frame) else {
@@ -619,15 +682,16 @@ impl Setup {
                     ..Curvature::default()
                 },
                 k1_scaled: 0.0,
-                frame: None,
+                stencil: None,
             };
         };
         let principal = p.frame();
         let gaussian = gaussian::square_window_gaussian(
-            &nb.offset,
+            nb.points.iter().map(|p| &p.offset),
             &principal,
             self.gaussian_window,
             self.min_neighbours,
+            &mut nb.window,
         )
         .unwrap_or(p.k1 * p.k2);
         let s = self.inv_scale;
@@ -642,15 +706,8 @@ impl Setup {
                 gaussian: gaussian * s * s,
             },
             k1_scaled: p.k1,
-            frame: Some(principal),
+            stencil: CreaseStencil::new(nb.supported().map(|p| (&p.offset, p.weight)), &principal),
         }
-    }
-
-    /// Crease measure at the centre of `nb` (principal `frame`, own scaled κ1 `k1`) from
-    /// the scaled κ1 values of the samples; 0 when that fit is under-determined.
-    fn crease(&self, nb: &Neighbourhood, k1_scaled: &[f64], frame: &Frame, k1: f64) -> f64 {
-        crease::k1_second_derivative(nb, k1_scaled, frame, self.min_neighbours)
-            .map_or(0.0, |d2| crease::crease_measure(k1, d2))
     }
 }
 
