@@ -7,7 +7,8 @@
 //!
 //! For every stage it prints, over one uncancelled run: the number of progress reports and
 //! the longest gap between two consecutive ones (the worst case: a cancel request waits at
-//! most this long for the next check), and over runs cancelled at 10 %, 50 % and 90 % of the
+//! most this long for the next check) with the fractions reported on either side of it
+//! (which step it is), and over runs cancelled at 10 %, 50 % and 90 % of the
 //! stage: the longest time from the callback's non-zero return to `run` returning. Wall
 //! clock on a shared machine: read the numbers against the stage's own duration.
 
@@ -23,6 +24,8 @@ struct Profile {
     duration: Duration,
     reports: usize,
     longest_gap: Duration,
+    /// The stage fractions reported before and after the longest gap (0 before the first).
+    gap_between: (f64, f64),
 }
 
 fn stages() -> impl Iterator<Item = Stage> {
@@ -35,10 +38,10 @@ fn stages() -> impl Iterator<Item = Stage> {
 /// to its first report, between reports, and from the last report to the stage's end).
 fn profile(input: &Arc<SurfaceInput>, params: &Params) -> Vec<Profile> {
     let mut a = Analysis::new(Arc::clone(input), params.clone()).expect("valid input");
-    let mut times: Vec<(Stage, Instant)> = Vec::new();
+    let mut times: Vec<(Stage, Instant, f64)> = Vec::new();
     let start = Instant::now();
-    let mut cb = |stage: Stage, _fraction: f64| {
-        times.push((stage, Instant::now()));
+    let mut cb = |stage: Stage, fraction: f64| {
+        times.push((stage, Instant::now(), fraction));
         true
     };
     a.run(gisd::pipeline::LAST_IMPLEMENTED_STAGE, Some(&mut cb))
@@ -46,18 +49,27 @@ fn profile(input: &Arc<SurfaceInput>, params: &Params) -> Vec<Profile> {
     let mut stage_start = start;
     stages()
         .map(|stage| {
-            let own: Vec<Instant> = times.iter().filter(|t| t.0 == stage).map(|t| t.1).collect();
-            let end = *own.last().expect("every stage reports");
-            let mut previous = stage_start;
+            let own: Vec<(Instant, f64)> = times
+                .iter()
+                .filter(|t| t.0 == stage)
+                .map(|t| (t.1, t.2))
+                .collect();
+            let end = own.last().expect("every stage reports").0;
+            let mut previous = (stage_start, 0.0);
             let mut longest_gap = Duration::ZERO;
+            let mut gap_between = (0.0, 0.0);
             for &t in &own {
-                longest_gap = longest_gap.max(t - previous);
+                if t.0 - previous.0 > longest_gap {
+                    longest_gap = t.0 - previous.0;
+                    gap_between = (previous.1, t.1);
+                }
                 previous = t;
             }
             let p = Profile {
                 duration: end - stage_start,
                 reports: own.len(),
                 longest_gap,
+                gap_between,
             };
             stage_start = end;
             p
@@ -98,7 +110,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let threads: usize = args.get(1).map_or(Ok(1), |v| v.parse())?;
     println!("{vertices} vertices, {threads} worker thread(s)");
     println!(
-        "| input | stage | stage ms | reports | longest gap ms | cancel → return ms (10/50/90 %) |"
+        "| input | stage | stage ms | reports | longest gap ms (between fractions) | \
+         cancel → return ms (10/50/90 %) |"
     );
     println!("|---|---|---|---|---|---|");
     for name in ["relief-rigid", "relief-rigid-points"] {
@@ -118,11 +131,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .map(|&f| ms(cancel_latency(&input, &params, stage, f)))
                 .collect();
             println!(
-                "| {name} | {} | {} | {} | {} | {} |",
+                "| {name} | {} | {} | {} | {} ({:.3}–{:.3}) | {} |",
                 stage.name(),
                 ms(p.duration),
                 p.reports,
                 ms(p.longest_gap),
+                p.gap_between.0,
+                p.gap_between.1,
                 latencies.join(" / ")
             );
         }
