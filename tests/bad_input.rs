@@ -814,6 +814,128 @@ unsafe fn check_symmetries(name: &str, a: *const gisd_analysis, vertices: usize)
             "{name}: {rejected:?}"
         );
         assert!(indices.is_null() && count == 0, "{name}: outputs cleared");
+        if symmetries > 0 {
+            check_transfer(name, a);
+        }
+    }
+}
+
+/// Attribute transfer over symmetry 0 (which has at least two instances): a copy onto the
+/// source itself returns the values exactly, a transfer onto instance 1 gives finite
+/// values or NaN; every bad argument is `INVALID_ARGUMENT` with a message naming it, and
+/// leaves `out` unchanged.
+///
+/// # Safety
+/// `a` must be a live analysis that has run `Stage::Symmetries` and found a symmetry.
+unsafe fn check_transfer(name: &str, a: *const gisd_analysis) {
+    use gisd_status::{InvalidArgument, Ok};
+    // SAFETY: forwarded contract; `values` and `out` hold `dim` × the instances' vertex
+    // counts (or are NULL where a case says so).
+    unsafe {
+        let count = |i: usize| {
+            let (mut indices, mut n) = (null(), 0);
+            assert_eq!(
+                gisd_analysis_instance_vertices(a, 0, i, &mut indices, &mut n),
+                Ok
+            );
+            n
+        };
+        let (sources, targets) = (count(0), count(1));
+        let instances = gisd_analysis_instance_count(a, 0);
+        let symmetries = gisd_analysis_symmetry_count(a);
+        // Two numbers per vertex, distinct per vertex.
+        let values: Vec<f64> = (0..2 * sources).map(|i| i as f64 * 0.5).collect();
+        let mut out = vec![0.0; 2 * sources];
+        let to = |out: &mut [f64], target, values: &[f64]| {
+            gisd_analysis_transfer(a, 0, 0, target, values.as_ptr(), 2, out.as_mut_ptr())
+        };
+        assert_eq!(to(&mut out, 0, &values), Ok, "{name}: {}", last_error());
+        assert_eq!(out, values, "{name}: a transfer onto the source copies");
+        let mut out = vec![0.0; 2 * targets];
+        assert_eq!(to(&mut out, 1, &values), Ok, "{name}: {}", last_error());
+        assert!(
+            out.chunks(2).all(
+                |v| v[0].is_nan() == v[1].is_nan() && (v[0].is_nan() || values.contains(&v[0]))
+            ),
+            "{name}: transferred values are source values or NaN"
+        );
+
+        let (mut nan, mut inf) = (values.clone(), values.clone());
+        nan[2 * (sources / 2) + 1] = f64::NAN;
+        inf[0] = f64::NEG_INFINITY;
+        let (v, o) = (values.as_ptr(), out.as_mut_ptr());
+        let before = out.clone();
+        let nan_message = format!("value 1 of source vertex {} is NaN", sources / 2);
+        let cases: [(&str, &dyn Fn() -> gisd_status, &str); 10] = [
+            (
+                "NULL analysis",
+                &|| gisd_analysis_transfer(null(), 0, 0, 1, v, 2, o),
+                "`analysis`",
+            ),
+            (
+                "NULL values",
+                &|| gisd_analysis_transfer(a, 0, 0, 1, null(), 2, o),
+                "`values` is NULL",
+            ),
+            (
+                "NULL out",
+                &|| gisd_analysis_transfer(a, 0, 0, 1, v, 2, null_mut()),
+                "`out` is NULL",
+            ),
+            (
+                "dim 0",
+                &|| gisd_analysis_transfer(a, 0, 0, 1, v, 0, o),
+                "`dim` must be > 0",
+            ),
+            (
+                "dim overflowing",
+                &|| gisd_analysis_transfer(a, 0, 0, 1, v, usize::MAX, o),
+                "overflow",
+            ),
+            (
+                "symmetry out of range",
+                &|| gisd_analysis_transfer(a, symmetries, 0, 1, v, 2, o),
+                "symmetry",
+            ),
+            (
+                "source out of range",
+                &|| gisd_analysis_transfer(a, 0, instances, 1, v, 2, o),
+                "instance",
+            ),
+            (
+                "target out of range",
+                &|| gisd_analysis_transfer(a, 0, 0, usize::MAX, v, 2, o),
+                "instance",
+            ),
+            (
+                "NaN value",
+                &|| gisd_analysis_transfer(a, 0, 0, 1, nan.as_ptr(), 2, o),
+                &nan_message,
+            ),
+            (
+                "-Inf value",
+                &|| gisd_analysis_transfer(a, 0, 0, 1, inf.as_ptr(), 2, o),
+                "value 0 of source vertex 0 is -inf",
+            ),
+        ];
+        for (case, call, needle) in cases {
+            let status = call();
+            let message = last_error();
+            assert_eq!(
+                status, InvalidArgument,
+                "{name}: transfer, {case}: {message}"
+            );
+            assert!(
+                message.contains(needle),
+                "{name}: transfer, {case}: '{message}' does not mention '{needle}'"
+            );
+            assert!(
+                out.iter()
+                    .zip(&before)
+                    .all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{name}: transfer, {case}: `out` changed"
+            );
+        }
     }
 }
 
@@ -936,6 +1058,20 @@ fn dense_symmetries_of_a_rounded_box_pass_their_checks() {
         ));
         ok(gisd_analysis_new(s, &params, &mut a));
         gisd_surface_free(s);
+        // Attribute transfer before the symmetries stage: NOT_READY, `out` unchanged.
+        ok(gisd_analysis_run(
+            a,
+            gisd_stage::from(Stage::Matching) as c_int,
+            None,
+            null_mut(),
+        ));
+        let (values, mut out) = ([1.0; 3], [0.0; 3]);
+        assert_eq!(
+            gisd_analysis_transfer(a, 0, 0, 0, values.as_ptr(), 1, out.as_mut_ptr()),
+            gisd_status::NotReady
+        );
+        assert!(last_error().contains("deformation"), "{}", last_error());
+        assert_eq!(out, [0.0; 3]);
         ok(gisd_analysis_run(
             a,
             gisd_stage::from(Stage::Symmetries) as c_int,

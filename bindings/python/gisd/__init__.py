@@ -599,6 +599,10 @@ class Analysis:
         if values.ndim == 0:
             raise InvalidArgument("transfer: values must have one row per source vertex")
         dim = int(np.prod(values.shape[1:], dtype=np.int64))
+        if dim == 0:
+            raise InvalidArgument(
+                f"transfer: values need at least one number per vertex, got shape {values.shape}"
+            )
         with self._lock:
             if self._running:
                 raise RuntimeError("gisd.Analysis: transfer called from its own progress callback")

@@ -664,6 +664,17 @@ def test_symmetry_calls_report_their_errors(rigid_scene):
     nan[3] = np.nan
     with raises(gisd.InvalidArgument, "value 0 of source vertex 3 is NaN"):
         analysis.transfer(0, nan, target=1)
+    inf = np.zeros((len(nan), 3))
+    inf[5, 2] = -np.inf
+    with raises(gisd.InvalidArgument, "value 2 of source vertex 5 is -inf"):
+        analysis.transfer(0, inf, target=1)
+    instances = len(analysis.symmetries[0].instances)
+    with raises(gisd.InvalidArgument, f"instance {instances} out of range"):
+        analysis.transfer(0, np.zeros(1), target=0, source=instances)
+    with raises(gisd.InvalidArgument, f"instance {instances} out of range"):
+        analysis.transfer(0, np.zeros(len(nan)), target=instances)
+    with raises(gisd.InvalidArgument, "at least one number per vertex"):
+        analysis.transfer(0, np.zeros((len(nan), 0)), target=1)
     with raises(gisd.NotReady, "gisd_analysis_instance_vertices"):
         fresh.transfer(0, np.zeros(1), target=0)
     assert analysis.deform(0, 1, np.zeros((0, 3))).shape == (0, 3)
