@@ -2,26 +2,63 @@
 //! work), on a mid-size scene, as a mesh and as a point cloud.
 //!
 //! ```text
-//! cargo run --release --example cancel_latency -- [VERTICES] [THREADS]
+//! cargo run --release --example cancel_latency -- [VERTICES] [THREADS] [isometric]
 //! ```
 //!
 //! For every stage it prints, over one uncancelled run: the number of progress reports and
 //! the longest gap between two consecutive ones (the worst case: a cancel request waits at
 //! most this long for the next check) with the fractions reported on either side of it
-//! (which step it is), and over runs cancelled at 10 %, 50 % and 90 % of the
-//! stage: the longest time from the callback's non-zero return to `run` returning. Wall
-//! clock on a shared machine: read the numbers against the stage's own duration.
+//! (which step it is), and over runs cancelled after 5 %, 15 %, …, 95 % of the stage's work
+//! (the stages before it run once): the longest time from the callback's non-zero return to
+//! `run` returning. Work inside `Progress::polled` keeps reporting while it runs, so for
+//! those stages the last column is the one that counts.
+//!
+//! Gaps and latencies are process CPU time on Linux (work done, whatever else loads the
+//! machine; with one worker thread that is the time one core needs), wall clock elsewhere;
+//! stage durations are wall clock. `isometric` runs the isometric preset (geodesic
+//! distances in the matching) instead of the default generalized one.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use gisd::params::Preset;
 use gisd::scenes::{self, SceneOptions};
 use gisd::surface::SurfaceInput;
 use gisd::{Analysis, Error, Params, Stage};
 
+/// Work done by the process so far: its CPU time on Linux, wall-clock time elsewhere.
+fn work_clock() -> Duration {
+    #[cfg(target_os = "linux")]
+    {
+        #[repr(C)]
+        struct Timespec {
+            seconds: i64,
+            nanoseconds: i64,
+        }
+        extern "C" {
+            fn clock_gettime(clock: i32, time: *mut Timespec) -> i32;
+        }
+        /// `CLOCK_PROCESS_CPUTIME_ID` of Linux.
+        const PROCESS_CPU_TIME: i32 = 2;
+        let mut t = Timespec {
+            seconds: 0,
+            nanoseconds: 0,
+        };
+        // SAFETY: `clock_gettime` writes one `struct timespec` (two 64-bit fields on the
+        // 64-bit Linux targets) to the valid, writable `t`.
+        if unsafe { clock_gettime(PROCESS_CPU_TIME, &mut t) } == 0 {
+            return Duration::new(t.seconds as u64, t.nanoseconds as u32);
+        }
+    }
+    static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    START.get_or_init(Instant::now).elapsed()
+}
+
 /// Stage timing of one uncancelled run.
 struct Profile {
     duration: Duration,
+    /// The stage's work (see [`work_clock`]).
+    work: Duration,
     reports: usize,
     longest_gap: Duration,
     /// The stage fractions reported before and after the longest gap (0 before the first).
@@ -38,10 +75,10 @@ fn stages() -> impl Iterator<Item = Stage> {
 /// to its first report, between reports, and from the last report to the stage's end).
 fn profile(input: &Arc<SurfaceInput>, params: &Params) -> Vec<Profile> {
     let mut a = Analysis::new(Arc::clone(input), params.clone()).expect("valid input");
-    let mut times: Vec<(Stage, Instant, f64)> = Vec::new();
-    let start = Instant::now();
+    let mut times: Vec<(Stage, Instant, Duration, f64)> = Vec::new();
+    let start = (Instant::now(), work_clock());
     let mut cb = |stage: Stage, fraction: f64| {
-        times.push((stage, Instant::now(), fraction));
+        times.push((stage, Instant::now(), work_clock(), fraction));
         true
     };
     a.run(gisd::pipeline::LAST_IMPLEMENTED_STAGE, Some(&mut cb))
@@ -49,55 +86,76 @@ fn profile(input: &Arc<SurfaceInput>, params: &Params) -> Vec<Profile> {
     let mut stage_start = start;
     stages()
         .map(|stage| {
-            let own: Vec<(Instant, f64)> = times
+            let own: Vec<(Instant, Duration, f64)> = times
                 .iter()
                 .filter(|t| t.0 == stage)
-                .map(|t| (t.1, t.2))
+                .map(|t| (t.1, t.2, t.3))
                 .collect();
-            let end = own.last().expect("every stage reports").0;
-            let mut previous = (stage_start, 0.0);
+            let end = *own.last().expect("every stage reports");
+            let mut previous = (stage_start.1, 0.0);
             let mut longest_gap = Duration::ZERO;
             let mut gap_between = (0.0, 0.0);
-            for &t in &own {
-                if t.0 - previous.0 > longest_gap {
-                    longest_gap = t.0 - previous.0;
-                    gap_between = (previous.1, t.1);
+            for &(_, work, fraction) in &own {
+                if work - previous.0 > longest_gap {
+                    longest_gap = work - previous.0;
+                    gap_between = (previous.1, fraction);
                 }
-                previous = t;
+                previous = (work, fraction);
             }
             let p = Profile {
-                duration: end - stage_start,
+                duration: end.0 - stage_start.0,
+                work: end.1 - stage_start.1,
                 reports: own.len(),
                 longest_gap,
                 gap_between,
             };
-            stage_start = end;
+            stage_start = (end.0, end.1);
             p
         })
         .collect()
 }
 
-/// Time from the callback cancelling at `fraction` of `stage` to `run` returning.
+/// Fractions of a stage's work after which [`cancel_latency`] cancels it (at the next
+/// report: by work rather than by reported fraction, so that cancels also land inside
+/// `Progress::polled` work, whose fraction moves in steps).
+const CANCEL_AT: [f64; 10] = [0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95];
+
+/// The longest time from the callback cancelling `stage` (whose uncancelled run did `work`)
+/// after one of [`CANCEL_AT`] of its work to `run` returning (the stages before it run
+/// once, uncancelled).
 fn cancel_latency(
     input: &Arc<SurfaceInput>,
     params: &Params,
     stage: Stage,
-    fraction: f64,
+    work: Duration,
 ) -> Duration {
     let mut a = Analysis::new(Arc::clone(input), params.clone()).expect("valid input");
-    let mut cancelled_at = None;
-    let mut cb = |s: Stage, f: f64| {
-        if s == stage && f >= fraction {
-            cancelled_at.get_or_insert_with(Instant::now);
-            false
-        } else {
-            true
-        }
-    };
-    let r = a.run(stage, Some(&mut cb));
-    let returned = Instant::now();
-    assert_eq!(r, Err(Error::Cancelled), "{stage:?} at {fraction}");
-    returned - cancelled_at.expect("the callback cancelled")
+    if let Some(before) = stages().take_while(|&s| s < stage).last() {
+        a.run(before, None).expect("the run succeeds");
+    }
+    CANCEL_AT
+        .iter()
+        .map(|&fraction| {
+            let mut cancelled_at = None;
+            let mut started = None;
+            let mut cb = |s: Stage, f: f64| {
+                let now = work_clock();
+                let started = *started.get_or_insert(now);
+                // A run doing less work than the profiled one is cancelled at its end.
+                if s == stage && (now - started >= work.mul_f64(fraction) || f >= 1.0) {
+                    cancelled_at.get_or_insert(now);
+                    false
+                } else {
+                    true
+                }
+            };
+            let r = a.run(stage, Some(&mut cb));
+            let returned = work_clock();
+            assert_eq!(r, Err(Error::Cancelled), "{stage:?} at {fraction}");
+            returned - cancelled_at.expect("the callback cancelled")
+        })
+        .max()
+        .unwrap_or_default()
 }
 
 fn ms(d: Duration) -> String {
@@ -108,10 +166,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let vertices: usize = args.first().map_or(Ok(200_000), |v| v.parse())?;
     let threads: usize = args.get(1).map_or(Ok(1), |v| v.parse())?;
-    println!("{vertices} vertices, {threads} worker thread(s)");
+    let preset = match args.get(2).map(String::as_str) {
+        None | Some("generalized") => Preset::Generalized,
+        Some("isometric") => Preset::Isometric,
+        Some(other) => return Err(format!("unknown preset '{other}'").into()),
+    };
+    println!("{vertices} vertices, {threads} worker thread(s), {preset:?} preset");
     println!(
-        "| input | stage | stage ms | reports | longest gap ms (between fractions) | \
-         cancel → return ms (10/50/90 %) |"
+        "| input | stage | stage ms (wall) | reports | longest gap ms (between fractions) | \
+         cancel → return ms (worst of 10) |"
     );
     println!("|---|---|---|---|---|---|");
     for name in ["relief-rigid", "relief-rigid-points"] {
@@ -123,13 +186,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         });
         let params = Params {
             threads,
-            ..Params::default()
+            ..Params::preset(preset)
         };
         for (stage, p) in stages().zip(profile(&input, &params)) {
-            let latencies: Vec<String> = [0.1, 0.5, 0.9]
-                .iter()
-                .map(|&f| ms(cancel_latency(&input, &params, stage, f)))
-                .collect();
+            let latency = cancel_latency(&input, &params, stage, p.work);
             println!(
                 "| {name} | {} | {} | {} | {} ({:.3}–{:.3}) | {} |",
                 stage.name(),
@@ -138,7 +198,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ms(p.longest_gap),
                 p.gap_between.0,
                 p.gap_between.1,
-                latencies.join(" / ")
+                ms(latency)
             );
         }
     }

@@ -41,7 +41,7 @@ use super::icp::{align, Alignment, InitialConstraints, PointPair, PolylinePair, 
 use super::{DeformOptions, Deformation};
 use crate::error::{ensure_arg, Result};
 use crate::features::FeatureGraph;
-use crate::progress::Progress;
+use crate::progress::{Progress, Ticker};
 use crate::spatial::PointIndex;
 use crate::surface::SampledSurface;
 
@@ -276,15 +276,18 @@ pub fn dense(
         let aligned: Vec<Alignment> = aligned.into_iter().collect::<Result<_>>()?;
         let mut deformations = vec![Deformation::identity()];
         deformations.extend(aligned.into_iter().map(|a| a.deformation));
-        let grown = grow(
-            surface,
-            &target,
-            &domain,
-            &feature_index,
-            &seeds,
-            &deformations,
-            opts,
-        );
+        let grown = p.sub(0.8, 1.0).polled(|ticker| {
+            grow(
+                surface,
+                &target,
+                &domain,
+                &feature_index,
+                &seeds,
+                &deformations,
+                opts,
+                ticker,
+            )
+        })??;
         p.report(1.0)?;
         if !grown.touched_border || round + 1 == rounds {
             progress.report(1.0)?;
@@ -346,7 +349,9 @@ enum State {
     Stopped,
 }
 
-/// Region growing over the domain `domain` (see the module docs, steps 3 and 4).
+/// Region growing over the domain `domain` (see the module docs, steps 3 and 4). Advances
+/// `ticker` and returns `Err(Cancelled)` soon after it is cancelled.
+#[allow(clippy::too_many_arguments)]
 fn grow(
     surface: &SampledSurface,
     target: &Target,
@@ -355,13 +360,15 @@ fn grow(
     seeds: &[u32],
     deformations: &[Deformation],
     opts: &DeformOptions,
-) -> Grown {
+    ticker: &Ticker,
+) -> Result<Grown> {
     let k_count = deformations.len();
     let mut local = vec![NONE; surface.len()];
     for (i, &s) in domain.iter().enumerate() {
         local[s as usize] = i as u32;
     }
-    let mut images = images(surface, target, domain, deformations, opts);
+    let mut images = images(surface, target, domain, deformations, opts, ticker);
+    ticker.check()?;
     // Samples within the tight margin of a matched feature, by domain index.
     let near = opts.tight_margin * surface.scale;
     let core: Vec<bool> = domain
@@ -372,6 +379,8 @@ fn grow(
                 .is_some_and(|nb| nb.distance <= near)
         })
         .collect();
+    ticker.check()?;
+    ticker.advance(0.1);
     let active = drop_duplicates(&mut images, &core, domain, k_count);
     let need = ((opts.collision_fraction * active as f64).ceil() as usize).max(1);
     let mut owner = vec![NONE; surface.len()];
@@ -466,6 +475,7 @@ fn grow(
     }
 
     for (k, f) in deformations.iter().enumerate().skip(1) {
+        ticker.check()?;
         complete(
             surface,
             target,
@@ -476,10 +486,10 @@ fn grow(
             opts,
         );
     }
-    Grown {
+    Ok(Grown {
         pairs,
         touched_border,
-    }
+    })
 }
 
 /// Marks a dropped instance in the image table: it neither claims samples nor counts as
@@ -529,13 +539,15 @@ fn drop_duplicates(
 }
 
 /// Per domain sample and instance (row-major, instance fastest): the snapped image and its
-/// point-to-plane residual, or `None` when it mismatches.
+/// point-to-plane residual, or `None` when it mismatches. Advances `ticker` by 0.8 in all;
+/// once it is cancelled the remaining samples are skipped (all `None`).
 fn images(
     surface: &SampledSurface,
     target: &Target,
     domain: &[u32],
     deformations: &[Deformation],
     opts: &DeformOptions,
+    ticker: &Ticker,
 ) -> Vec<Option<(u32, f64)>> {
     let scale = surface.scale;
     let cos_max = opts.max_normal_angle_degrees.to_radians().cos();
@@ -543,8 +555,13 @@ fn images(
     domain
         .par_iter()
         .flat_map_iter(|&s| {
+            let skip = ticker.is_cancelled();
+            ticker.advance(0.8 / domain.len() as f64);
             let (x, n) = (surface.positions[s as usize], surface.normals[s as usize]);
             deformations.iter().map(move |f| {
+                if skip {
+                    return None;
+                }
                 let p = f.evaluate(&x);
                 let t = target.nearest(&p);
                 let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);

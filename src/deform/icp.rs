@@ -254,7 +254,7 @@ pub fn align(
     };
 
     let cg = (opts.cg_tolerance, opts.cg_max_iterations);
-    let system = System::new(&grid, Basis::Trilinear, points);
+    let system = System::new(&grid, Basis::Trilinear, points, ticker)?;
     let mut d: Vec<Vector3<f64>> = match warm_start {
         Some(f) => (0..grid.len() as u32)
             .map(|n| {
@@ -349,6 +349,7 @@ pub fn align(
         ticker.check()?;
         iterations += 1;
         let next = correspond(&system, &d);
+        ticker.check()?;
         let motion = rms(next
             .deformed
             .iter()
@@ -367,7 +368,7 @@ pub fn align(
     apply(&current, &mut targets, &mut quadrics);
     let points = system.points().to_vec();
     drop(system);
-    let smooth = System::new(&grid, Basis::Wendland, points);
+    let smooth = System::new(&grid, Basis::Wendland, points, ticker)?;
     // The final solve starts from the last trilinear solution, already close, and stops at
     // the iterations' tolerance. Measured on relief-rigid at 100k vertices (`cargo run
     // --release --example eval_scenes -- relief-rigid`): a tenth of it spent 90% of the

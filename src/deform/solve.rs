@@ -29,12 +29,16 @@ use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
 use super::grid::{offsets_within, Basis, SparseGrid};
+use crate::error::Result;
 use crate::progress::Ticker;
 
 /// Relative ridge added to the diagonal (see the module docs).
 const RIDGE: f64 = 1e-9;
 /// Rows per parallel task of the matrix–vector product.
 const ROW_CHUNK: usize = 1024;
+/// Grid nodes, stencils or constraint points processed between two cancellation checks (a
+/// few ms at most: one Wendland point's assembly updates 64² blocks).
+const CHECK_EVERY: usize = 1 << 8;
 
 /// The basis weights of a fixed list of points, in compressed rows.
 struct PointBasis {
@@ -132,8 +136,14 @@ pub(crate) struct CgReport {
 }
 
 impl<'g> System<'g> {
-    /// The system for constraint points `points` (fixed source positions) on `grid`.
-    pub(crate) fn new(grid: &'g SparseGrid, basis: Basis, points: Vec<Point3<f64>>) -> Self {
+    /// The system for constraint points `points` (fixed source positions) on `grid`;
+    /// `Err(Cancelled)` soon after `ticker` is cancelled.
+    pub(crate) fn new(
+        grid: &'g SparseGrid,
+        basis: Basis,
+        points: Vec<Point3<f64>>,
+        ticker: &Ticker,
+    ) -> Result<Self> {
         let reach = match basis {
             Basis::Trilinear => 4,
             Basis::Wendland => 9,
@@ -143,6 +153,9 @@ impl<'g> System<'g> {
         let mut cols = Vec::new();
         offsets.push(0);
         for n in 0..grid.len() as u32 {
+            if (n as usize).is_multiple_of(CHECK_EVERY) {
+                ticker.check()?;
+            }
             let c = grid.coords(n);
             let start = cols.len();
             cols.extend(
@@ -153,15 +166,21 @@ impl<'g> System<'g> {
             cols[start..].sort_unstable();
             offsets.push(cols.len());
         }
+        ticker.check()?;
+        let point_basis = PointBasis::new(grid, &points, basis);
+        ticker.check()?;
         let mut system = System {
             grid,
             laplace: vec![0.0; cols.len()],
             offsets,
             cols,
-            basis: PointBasis::new(grid, &points, basis),
+            basis: point_basis,
             points,
         };
-        for s in stencils(grid) {
+        for (i, s) in stencils(grid).into_iter().enumerate() {
+            if i.is_multiple_of(CHECK_EVERY) {
+                ticker.check()?;
+            }
             for a in 0..s.len {
                 for b in 0..s.len {
                     let k = system.slot(s.nodes[a], s.nodes[b]);
@@ -169,7 +188,7 @@ impl<'g> System<'g> {
                 }
             }
         }
-        system
+        Ok(system)
     }
 
     /// Index of block `(row, col)` in the pattern. Every pair of nodes sharing a stencil
@@ -195,7 +214,8 @@ impl<'g> System<'g> {
     /// Minimises the energy for constraint targets `targets[c]` with quadrics `quadrics[c]`
     /// (one per constraint point; a zero quadric disables the point) and regulariser weight
     /// `lambda`; `d` holds the starting guess and receives the solution. CG stops at
-    /// `|r| ≤ tolerance·|b|`, after `max_iterations`, or as soon as `ticker` is cancelled.
+    /// `|r| ≤ tolerance·|b|`, after `max_iterations`, or as soon as `ticker` is cancelled
+    /// (also during assembly: then `d` is left as it was).
     pub(crate) fn solve(
         &self,
         targets: &[Point3<f64>],
@@ -214,6 +234,12 @@ impl<'g> System<'g> {
             .zip(self.points.iter().zip(targets))
             .enumerate()
         {
+            if c.is_multiple_of(CHECK_EVERY) && ticker.is_cancelled() {
+                return CgReport {
+                    iterations: 0,
+                    relative_residual: f64::INFINITY,
+                };
+            }
             if *m == Matrix3::zeros() {
                 continue;
             }
@@ -361,7 +387,7 @@ mod tests {
     #[test]
     fn thin_plate_energy_vanishes_for_affine_maps_only() {
         let grid = SparseGrid::new(&sheet(400, 1), 0.1).unwrap();
-        let system = System::new(&grid, Basis::Trilinear, Vec::new());
+        let system = System::new(&grid, Basis::Trilinear, Vec::new(), &Ticker::default()).unwrap();
         let energy = |d: &[Vector3<f64>]| -> f64 {
             (0..grid.len())
                 .map(|r| {
@@ -400,7 +426,7 @@ mod tests {
         let grid = SparseGrid::new(&points, 0.1).unwrap();
         let targets: Vec<Point3<f64>> = points.iter().map(&g).collect();
         let quadrics = vec![Matrix3::identity(); points.len()];
-        let system = System::new(&grid, basis, points);
+        let system = System::new(&grid, basis, points, &Ticker::default()).unwrap();
         let mut d = vec![Vector3::zeros(); grid.len()];
         let report = system.solve(
             &targets,

@@ -1,13 +1,12 @@
 //! Geodesic distances between feature vertices, by one bounded Dijkstra run over the
 //! surface's topology graph from every feature vertex (never all pairs of samples).
 
+use rayon::prelude::*;
+
 use crate::error::Result;
 use crate::features::FeatureGraph;
-use crate::progress::{par_map, Progress};
+use crate::progress::Progress;
 use crate::surface::{Dijkstra, SampledSurface};
-
-/// Feature vertices per Dijkstra workspace (one allocation of the sample count each).
-const CHUNK: usize = 32;
 
 /// For every feature vertex, the feature vertices of the same scale within its radius and
 /// their geodesic distances.
@@ -35,30 +34,35 @@ impl Geodesics {
             .collect();
         at.sort_unstable();
         let n = graph.vertices.len();
-        let chunks = par_map(n.div_ceil(CHUNK), progress, |c| {
-            let mut dijkstra = Dijkstra::new(&surface.topology);
-            (c * CHUNK..((c + 1) * CHUNK).min(n))
-                .map(|a| {
-                    let va = &graph.vertices[a];
-                    dijkstra.run(&[va.sample], radius * va.scale);
-                    let mut row: Vec<(u32, f32)> = Vec::new();
-                    for &s in dijkstra.settled() {
-                        let first = at.partition_point(|&(x, _)| x < s);
-                        for &(_, b) in at[first..].iter().take_while(|&&(x, _)| x == s) {
-                            if graph.vertices[b as usize].scale == va.scale {
-                                let d = dijkstra.distance(s).unwrap_or(f64::INFINITY);
-                                row.push((b, d as f32));
+        // One vertex per work item (a bounded Dijkstra can settle most of the surface): a
+        // cancel waits for at most one run per thread. Each worker reuses one workspace.
+        let rows = progress.polled(|ticker| {
+            (0..n)
+                .into_par_iter()
+                .map_init(
+                    || Dijkstra::new(&surface.topology),
+                    |dijkstra, a| {
+                        ticker.check()?;
+                        let va = &graph.vertices[a];
+                        dijkstra.run(&[va.sample], radius * va.scale);
+                        let mut row: Vec<(u32, f32)> = Vec::new();
+                        for &s in dijkstra.settled() {
+                            let first = at.partition_point(|&(x, _)| x < s);
+                            for &(_, b) in at[first..].iter().take_while(|&&(x, _)| x == s) {
+                                if graph.vertices[b as usize].scale == va.scale {
+                                    let d = dijkstra.distance(s).unwrap_or(f64::INFINITY);
+                                    row.push((b, d as f32));
+                                }
                             }
                         }
-                    }
-                    row.sort_unstable_by_key(|&(b, _)| b);
-                    row
-                })
-                .collect::<Vec<_>>()
-        })?;
-        Ok(Geodesics {
-            rows: chunks.into_iter().flatten().collect(),
-        })
+                        row.sort_unstable_by_key(|&(b, _)| b);
+                        ticker.advance(1.0 / n as f64);
+                        Ok(row)
+                    },
+                )
+                .collect::<Result<Vec<_>>>()
+        })??;
+        Ok(Geodesics { rows })
     }
 
     /// The geodesic distance from `a` to `b` in model units, or `None` beyond `a`'s radius.

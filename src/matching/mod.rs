@@ -353,8 +353,9 @@ pub fn detect(
     Ok(DiscreteSymmetries { sets })
 }
 
-/// Trials run between two progress reports (and cancellation checks).
-const TRIAL_BATCH: usize = 16;
+/// Trials run between two progress reports (and cancellation checks): 16 took 61–71 ms on
+/// one thread in the costliest round of relief-rigid-points at 200k vertices.
+const TRIAL_BATCH: usize = 8;
 
 /// The seed of trial `trial` of round `round`: the master seed and the two indices mixed by
 /// SplitMix64 steps, so neighbouring trials get unrelated streams.
