@@ -10,6 +10,8 @@
 //! - a progress callback returning non-zero in the middle of any stage gives
 //!   `GISD_STATUS_CANCELLED`; the stages before it are kept, the analysis runs again to the
 //!   same results, and progress is monotone within each stage and ends at 1.0.
+//! - so does a cancel reaching work that runs under `Progress::polled` (isometric matching,
+//!   dense stage).
 //!
 //! When a later stage is implemented, add its arrays to [`results`].
 //! `examples/cancel_latency.rs` measures how fast each stage stops.
@@ -551,4 +553,55 @@ fn cancelling_on_the_final_report_keeps_nothing_of_the_stage() {
     // Run again without cancelling: the stage completes.
     analysis.run(gisd::Stage::Curvature, None).unwrap();
     assert!(analysis.has_run(gisd::Stage::Curvature));
+}
+
+/// A cancel that reaches work running under `Progress::polled` (the isometric matching's
+/// geodesic distances, the dense stage's alignments and region growing) as it starts stops
+/// that work: `Cancelled`, nothing of the stage kept, and the re-run gives the uncancelled
+/// result. (The matching's second report is the one its geodesic step makes before it
+/// starts; the dense stage's first is its first alignment's.)
+#[test]
+fn cancelling_polled_work_is_clean_and_the_analysis_runs_again() {
+    use gisd::params::Preset;
+    use gisd::{Analysis, Error, Params};
+    let m = surface_shapes::two_rounded_boxes(1.0, 0.06, 12);
+    let input = gisd::surface::SurfaceInput::from_mesh(m.positions, m.triangles).unwrap();
+    let input = Arc::new(input);
+    let params = Params {
+        scale: 0.05,
+        ..Params::preset(Preset::Isometric)
+    };
+    let mut reference = Analysis::new(Arc::clone(&input), params.clone()).unwrap();
+    reference.run(Stage::Symmetries, None).unwrap();
+    let expected = reference.symmetry_report().unwrap().symmetries;
+    assert!(
+        !expected.is_empty(),
+        "the boxes have a dense symmetry to compare"
+    );
+    for (stage, nth) in [
+        (Stage::Matching, 2),
+        (Stage::Symmetries, 1),
+        (Stage::Symmetries, 3),
+    ] {
+        let mut a = Analysis::new(Arc::clone(&input), params.clone()).unwrap();
+        let mut seen = 0;
+        let mut cancel = |s: Stage, _f: f64| {
+            seen += usize::from(s == stage);
+            seen < nth
+        };
+        let result = a.run(Stage::Symmetries, Some(&mut cancel));
+        assert_eq!(result, Err(Error::Cancelled), "{stage:?}, report {nth}");
+        assert!(!a.has_run(stage), "{stage:?}: nothing of the stage is kept");
+        a.run(Stage::Symmetries, None).unwrap();
+        assert_eq!(
+            a.matches(),
+            reference.matches(),
+            "{stage:?}: matching re-run"
+        );
+        assert_eq!(
+            a.symmetry_report().unwrap().symmetries,
+            expected,
+            "{stage:?}: dense re-run"
+        );
+    }
 }
