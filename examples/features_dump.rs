@@ -7,7 +7,9 @@
 //! Options: `seed_factor` (crease_seed_factor), `sphere` (sphere_radius), `shrink` (shrink_radius), `iterations`, `gap`
 //! (gap_extension), `spur` (min_spur_length), `gauss` (gaussian_threshold), `scale`
 //! (multiplier of the automatic ε), `seed` (sampling seed), `crease_angle` (sampling's
-//! `crease_angle_degrees`; 0 = flat-triangle sampling).
+//! `crease_angle_degrees`; 0 = flat-triangle sampling), `scene_eps` (1 = the scene's own ε,
+//! as `eval_scenes` and the scene tests use, instead of the automatic one), `smoothing`
+//! (sampling's smoothing window; 0 = off), `outliers` (sampling's outlier threshold; 0 = off).
 //!
 //! For each scene: sample count, ε, line points, vertex and edge counts by kind, the
 //! vertex-degree histogram, and for every ground-truth instance and distractor the feature
@@ -31,6 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let mut scale_factor = 1.0;
     let mut seed = 0;
+    let mut scene_eps = false;
     let mut sampling = SamplingOptions::default();
     let mut names: Vec<&str> = Vec::new();
     for arg in args.iter().skip(2) {
@@ -45,6 +48,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("scale", v)) => scale_factor = v.parse()?,
             Some(("seed", v)) => seed = v.parse()?,
             Some(("crease_angle", v)) => sampling.crease_angle_degrees = v.parse()?,
+            Some(("scene_eps", v)) => scene_eps = v == "1",
+            Some(("smoothing", v)) => sampling.smoothing.window = v.parse()?,
+            Some(("outliers", v)) => sampling.outliers.threshold = v.parse()?,
             Some((k, _)) => return Err(format!("unknown option {k}").into()),
             None => names.push(arg),
         }
@@ -62,8 +68,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     for name in names {
         let scene = scenes::generate(name, &SceneOptions { vertices, seed: 0 })?;
-        let input = SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone())?;
-        let scale = surface::auto_scale(&input, &sampling) * scale_factor;
+        let input = if scene.is_point_cloud() {
+            SurfaceInput::from_points(scene.positions.clone(), Some(scene.normals.clone()))?
+        } else {
+            SurfaceInput::from_mesh(scene.positions.clone(), scene.triangles.clone())?
+        };
+        let eps = if scene_eps {
+            scene.scale
+        } else {
+            surface::auto_scale(&input, &sampling)
+        };
+        let scale = eps * scale_factor;
         let start = std::time::Instant::now();
         let s = surface::sample(&input, scale, seed, &sampling, &mut Progress::none())?;
         let k = curvature::estimate(

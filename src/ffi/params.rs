@@ -11,7 +11,7 @@ use crate::error::{ensure_arg, Error, Result};
 use crate::features::FeatureOptions;
 use crate::matching::{CurvatureCriterion, MatchingOptions, SetScore};
 use crate::params::{Params, Preset};
-use crate::surface::SamplingOptions;
+use crate::surface::{OutlierOptions, SamplingOptions, SmoothingOptions};
 
 /// Parameter presets, the starting point of `gisd_params_default`.
 #[allow(non_camel_case_types)]
@@ -404,6 +404,8 @@ impl gisd_params {
                 auto_scale_factor: self.auto_scale_factor,
                 crease_angle_degrees: self.crease_angle_degrees,
                 max_samples: self.max_samples as usize,
+                outliers: OutlierOptions::default(),
+                smoothing: SmoothingOptions::default(),
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,

@@ -4,6 +4,12 @@
 //! [`SurfaceInput`] holds the caller's validated, copied data. [`sample`] turns it into a
 //! [`SampledSurface`] at scale ε:
 //!
+//! - **Cleaning** (before anything else): the outlier test ([`outliers`]) measures every
+//!   input vertex's distance from a robust quadric fit of its neighbours and the input's
+//!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved onto their
+//!   fit. When σ̂ exceeds `smoothing.noise_level`·ε the remaining vertices are projected onto
+//!   their MLS surface ([`smoothing`]). Clean input (no outlier, σ̂ below the level) is used
+//!   exactly as given.
 //! - **Meshes** are sampled by uniform Poisson-disk sampling (see [`poisson`]) at radius
 //!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. Samples lie on the
 //!   Phong-tessellated triangles, not the flat ones (which sag inside the surface the mesh
@@ -40,13 +46,17 @@ mod geodesic;
 mod grid;
 mod input;
 mod normals;
+pub mod outliers;
 pub mod poisson;
 mod resample;
+pub mod smoothing;
 mod topology;
 
 pub use geodesic::{geodesic_distances, geodesic_voronoi, Dijkstra};
 pub use input::SurfaceInput;
+pub use outliers::OutlierOptions;
 pub use poisson::expected_sample_count;
+pub use smoothing::SmoothingOptions;
 pub use topology::TopologyGraph;
 
 use nalgebra::{Point3, Vector3};
@@ -81,6 +91,12 @@ pub struct SamplingOptions {
     /// with `OutOfMemory`. About 0.5 kB of memory per sample through the feature stage.
     /// Default 20 000 000.
     pub max_samples: usize,
+    /// Outlier test before sampling (see [`outliers`]): point-cloud outliers are dropped,
+    /// mesh outlier vertices moved onto their neighbours' fit.
+    pub outliers: OutlierOptions,
+    /// MLS smoothing of noisy input before sampling (see [`smoothing`]), decided by the
+    /// outlier test's noise estimate.
+    pub smoothing: SmoothingOptions,
 }
 
 impl Default for SamplingOptions {
@@ -94,6 +110,8 @@ impl Default for SamplingOptions {
             auto_scale_factor: 2.0,
             crease_angle_degrees: 30.0,
             max_samples: 20_000_000,
+            outliers: OutlierOptions::default(),
+            smoothing: SmoothingOptions::default(),
         }
     }
 }
@@ -129,7 +147,9 @@ impl SamplingOptions {
                 "sampling.max_samples must be in 4..={limit}, got {}",
                 self.max_samples
             )
-        })
+        })?;
+        self.outliers.validate()?;
+        self.smoothing.validate()
     }
 }
 
@@ -226,6 +246,56 @@ pub(crate) fn check_sample_limit(count: f64, max_samples: usize) -> Result<()> {
     )))
 }
 
+/// The input after the outlier test and the smoothing.
+struct Cleaned {
+    /// Indices of the vertices kept: all of a mesh's (its outliers moved onto their fit), a
+    /// point cloud's inliers.
+    kept: Vec<u32>,
+    /// Their positions.
+    positions: Vec<Point3<f64>>,
+}
+
+/// The input after the outlier test and the smoothing, or `None` when neither changed it.
+fn clean(
+    input: &SurfaceInput,
+    scale: f64,
+    opts: &SamplingOptions,
+    progress: &mut Progress,
+) -> Result<Option<Cleaned>> {
+    let smoothing = opts.smoothing.window * scale;
+    if opts.outliers.threshold == 0.0 {
+        progress.report(1.0)?;
+        return Ok(None);
+    }
+    let noise = outliers::detect(
+        &input.positions,
+        scale,
+        &opts.outliers,
+        &mut progress.sub(0.0, 0.5),
+    )?;
+    let smooth = smoothing > 0.0 && noise.sigma > opts.smoothing.noise_level * scale;
+    if noise.count() == 0 && !smooth {
+        progress.report(1.0)?;
+        return Ok(None);
+    }
+    let drop = !input.is_mesh();
+    let (kept, mut points): (Vec<u32>, Vec<Point3<f64>>) = (input.positions.iter().enumerate())
+        .filter_map(|(i, p)| match noise.is_outlier(i) {
+            true if drop => None,
+            true => Some((i as u32, noise.projected(i, p))),
+            false => Some((i as u32, *p)),
+        })
+        .unzip();
+    if smooth {
+        points = smoothing::smooth(&points, smoothing, &mut progress.sub(0.5, 1.0))?;
+    }
+    progress.report(1.0)?;
+    Ok(Some(Cleaned {
+        kept,
+        positions: points,
+    }))
+}
+
 /// Samples `input` at scale `scale` (ε, model units, > 0) with random seed `seed` (meshes
 /// only; point clouds are processed deterministically). Reports `progress` for
 /// `Stage::Samples`, ending with 1.0.
@@ -250,22 +320,41 @@ pub fn sample(
     ensure_arg(scale.is_finite() && scale > 0.0, || {
         format!("scale must be finite and > 0, got {scale}")
     })?;
+    let cleaned = clean(input, scale, opts, &mut progress.sub(0.0, 0.1))?;
     let (spacing, positions, normals, origin) = if input.is_mesh() {
         let radius = opts.mesh_spacing.max(opts.min_spacing) * scale;
+        let repaired = cleaned.map(|c| SurfaceInput {
+            positions: c.positions,
+            normals: None,
+            triangles: input.triangles.clone(),
+        });
         let s = poisson::sample_mesh(
-            input,
+            repaired.as_ref().unwrap_or(input),
             radius,
             opts.crease_angle_degrees,
             opts.max_samples,
             seed,
-            &mut progress.sub(0.0, 0.6),
+            &mut progress.sub(0.1, 0.6),
         )?;
         (radius, s.positions, Some(s.normals), s.triangles)
     } else {
         let spacing = opts.min_spacing * scale;
-        let kept = resample::thin(&input.positions, spacing, &mut progress.sub(0.0, 0.2))?;
+        let (points, kept) = match &cleaned {
+            Some(Cleaned { kept, positions }) => {
+                let thinned = resample::thin(positions, spacing, &mut progress.sub(0.1, 0.2))?;
+                let points = thinned.iter().map(|&k| positions[k as usize]).collect();
+                (points, thinned.iter().map(|&k| kept[k as usize]).collect())
+            }
+            None => {
+                let kept = resample::thin(&input.positions, spacing, &mut progress.sub(0.1, 0.2))?;
+                (
+                    kept.iter().map(|&i| input.positions[i as usize]).collect(),
+                    kept,
+                )
+            }
+        };
         check_sample_limit(kept.len() as f64, opts.max_samples)?;
-        let positions = kept.iter().map(|&i| input.positions[i as usize]).collect();
+        let positions = points;
         let normals = input
             .normals
             .as_ref()

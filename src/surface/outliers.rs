@@ -1,0 +1,509 @@
+//! Outlier detection before sampling: points far off the surface their neighbours describe.
+//!
+//! A single point a few ε off the surface (a scanner's stray return, a spike in a mesh)
+//! corrupts every MLS fit whose window holds it, and with it the crease measure's higher
+//! derivatives over a disc of about 2ε: 1% of such points leave no stretch of crease line
+//! intact. Gaussian noise is what the fits average; these points must go first.
+//!
+//! **Test.** Each point's *residual* is its signed distance, along the fit normal, from a
+//! quadratic height function fitted by least squares to the other points within
+//! `radius`·ε (itself left out, so an outlier cannot pull the fit towards it), in the principal
+//! frame (PCA) of those neighbours, trimmed twice: neighbours whose distance from the
+//! previous fit (first their principal plane, then the quadric) exceeds 3 × (1.4826 · the
+//! neighbours' median distance) and `min_distance`·ε are left out of the next (the floor
+//! keeps the crest of a clean ridge, which a plane misses by more than its flanks), so a clump of outliers among the
+//! neighbours (1% of points give clumps of four within a few spacings now and then) neither
+//! hides a bad point nor condemns a good one. The noise level is robust: σ̂ = 1.4826 · the median
+//! |residual| (the MAD about zero, which equals σ for Gaussian noise). A point is an outlier
+//! when |residual| > max(`threshold`·σ̂, `min_distance`·ε): the MAD term adapts to the
+//! input's noise, the floor keeps clean input intact (there σ̂ is only the quadric's misfit,
+//! near zero on planes) — deviations below ε are detail below the analysis scale, for the
+//! MLS fits to smooth, not outliers. A point with at most 3 others within the radius is
+//! *isolated* and an outlier too: a point a few ε off the surface has no neighbours but
+//! other outliers (the k nearest would be, and their principal frame would stand on edge).
+//!
+//! What the caller does with the result ([`super::sample`]): point-cloud outliers are
+//! dropped; mesh outlier vertices are moved onto their fit (`position − residual·normal`),
+//! so the mesh keeps its connectivity and no hole opens.
+//!
+//! Per-point work runs in parallel ([`par_map`]); the result does not depend on the thread
+//! count. Cost: one radius query, a 3×3 eigen-decomposition per fit and two 6×6
+//! solves per point.
+
+use std::cell::RefCell;
+
+use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
+
+use crate::error::{ensure_arg, Result};
+use crate::progress::{par_map, Progress};
+use crate::spatial::{Neighbour, PointIndex};
+
+/// A point with at most this many other points within the test's radius is isolated.
+const MIN_NEIGHBOURS: usize = 3;
+/// A trim that would leave fewer points than the quadric's unknowns is not made.
+const QUADRIC_POINTS: usize = 6;
+/// Neighbours deviating from the first fit by more than this many robust standard
+/// deviations (of all neighbours' deviations) are left out of the second.
+const TRIM: f64 = 3.0;
+/// Scale of the MAD that makes it a consistent estimate of a Gaussian's σ: 1/Φ⁻¹(3/4).
+const MAD_TO_SIGMA: f64 = 1.4826;
+
+/// Options of the outlier test. Lengths are in units of ε.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutlierOptions {
+    /// A point is an outlier when its distance from its neighbours' fit exceeds this many
+    /// robust standard deviations σ̂ of all points' distances (and `min_distance`), > 0;
+    /// 0 turns the test off. Default 5.
+    pub threshold: f64,
+    /// Distances below this are never outliers, in ε, ≥ 0. Default 1.
+    pub min_distance: f64,
+    /// Each point's quadric is fitted to the other points within this distance, in ε, in
+    /// (0, 10]; a point with at most 3 of them is isolated, an outlier. Default 2 (the MLS
+    /// support of the curvature stage).
+    pub radius: f64,
+}
+
+impl Default for OutlierOptions {
+    fn default() -> Self {
+        OutlierOptions {
+            threshold: 5.0,
+            min_distance: 1.0,
+            radius: 2.0,
+        }
+    }
+}
+
+impl OutlierOptions {
+    /// Checks every field; the message names the first offending one.
+    pub fn validate(&self) -> Result<()> {
+        ensure_arg(
+            self.threshold.is_finite() && (0.0..=1e3).contains(&self.threshold),
+            || {
+                format!(
+                    "sampling.outlier_threshold must be finite and in [0, 1000] (0 = off), got {}",
+                    self.threshold
+                )
+            },
+        )?;
+        ensure_arg(
+            self.min_distance.is_finite() && (0.0..=1e3).contains(&self.min_distance),
+            || {
+                format!(
+                    "sampling.outlier_min_distance must be finite and in [0, 1000] (units of \
+                     scale), got {}",
+                    self.min_distance
+                )
+            },
+        )?;
+        ensure_arg(
+            self.radius.is_finite() && self.radius > 0.0 && self.radius <= 10.0,
+            || {
+                format!(
+                    "sampling.outlier_radius must be in (0, 10] (units of scale), got {}",
+                    self.radius
+                )
+            },
+        )
+    }
+}
+
+/// The outcome of [`detect`] for every point.
+#[derive(Debug, Clone)]
+pub struct Outliers {
+    /// Signed distance of each point from its neighbours' fit along `normals`, model units.
+    pub residuals: Vec<f64>,
+    /// Unit normal of each point's fit (the least-variance direction of its neighbours;
+    /// its sign is arbitrary).
+    pub normals: Vec<Vector3<f64>>,
+    /// The robust noise level σ̂ = 1.4826 · median |residual|, model units.
+    pub sigma: f64,
+    /// Points with |residual| above this are outliers, model units.
+    pub cutoff: f64,
+    /// Points with at most 3 other points within the test's radius: outliers whatever
+    /// their residual (which then comes from a fit to the points within the radius beyond
+    /// their 4th nearest).
+    pub isolated: Vec<bool>,
+}
+
+impl Outliers {
+    /// True when point `i` is an outlier.
+    pub fn is_outlier(&self, i: usize) -> bool {
+        self.isolated[i] || self.residuals[i].abs() > self.cutoff
+    }
+
+    /// Number of outliers.
+    pub fn count(&self) -> usize {
+        (0..self.residuals.len())
+            .filter(|&i| self.is_outlier(i))
+            .count()
+    }
+
+    /// Point `i` moved onto its neighbours' fit.
+    pub fn projected(&self, i: usize, p: &Point3<f64>) -> Point3<f64> {
+        p - self.normals[i] * self.residuals[i]
+    }
+}
+
+/// Runs the test of the module docs on `positions` (model units, finite, at least
+/// 4) at scale `scale` (ε, model units, > 0). With `opts.threshold` = 0 nothing is an
+/// outlier (the cutoff is infinite) and no fit is made. Reports `progress` (ending with
+/// 1.0); fails with `Cancelled` when it asks to stop, `InvalidArgument` for bad options.
+pub fn detect(
+    positions: &[Point3<f64>],
+    scale: f64,
+    opts: &OutlierOptions,
+    progress: &mut Progress,
+) -> Result<Outliers> {
+    opts.validate()?;
+    ensure_arg(scale.is_finite() && scale > 0.0, || {
+        format!("scale must be finite and > 0, got {scale}")
+    })?;
+    if opts.threshold == 0.0 {
+        progress.report(1.0)?;
+        return Ok(Outliers {
+            residuals: vec![0.0; positions.len()],
+            normals: vec![Vector3::z(); positions.len()],
+            sigma: 0.0,
+            cutoff: f64::INFINITY,
+            isolated: vec![false; positions.len()],
+        });
+    }
+    thread_local! {
+        static BUFFERS: RefCell<(Vec<Neighbour>, Vec<f64>)> =
+            const { RefCell::new((Vec::new(), Vec::new())) };
+    }
+    let index = PointIndex::new(positions);
+    let radius = opts.radius * scale;
+    let floor = opts.min_distance * scale;
+    let fits = par_map(positions.len(), progress, |i| {
+        let p = positions[i];
+        BUFFERS.with_borrow_mut(|(near, deviations)| {
+            index.within_into(&p, radius, near);
+            let isolated = near.len() <= MIN_NEIGHBOURS;
+            if isolated {
+                // Only for the fit an isolated point is moved onto: the points within the
+                // radius beyond its 4th nearest, a wide cap of the surface below it.
+                let reach = index.nearest_k(&p, MIN_NEIGHBOURS + 1);
+                let far = reach.last().map_or(0.0, |nb| nb.distance);
+                index.within_into(&p, far + radius, near);
+            }
+            near.retain(|nb| nb.index as usize != i);
+            let others = near.iter().map(|nb| positions[nb.index as usize]);
+            // A plane cannot bend towards a clump of outliers the way a quadric can: it
+            // decides the first trim, the quadric the second.
+            let mut fit = HeightFit::plane(others.clone(), scale);
+            for _ in 0..2 {
+                deviations.clear();
+                deviations.extend(others.clone().map(|q| fit.height(&q)));
+                let spread = (TRIM * MAD_TO_SIGMA * median_abs(deviations)).max(floor);
+                let kept = others.clone().filter(|q| fit.height(q).abs() <= spread);
+                if kept.clone().count() < QUADRIC_POINTS {
+                    break;
+                }
+                fit = HeightFit::new(kept, scale);
+            }
+            (fit.height(&p), fit.normal(), isolated)
+        })
+    })?;
+    let isolated: Vec<bool> = fits.iter().map(|f| f.2).collect();
+    let fits: Vec<(f64, Vector3<f64>)> = fits.into_iter().map(|f| (f.0, f.1)).collect();
+    let (residuals, normals): (Vec<f64>, Vec<Vector3<f64>>) = fits.into_iter().unzip();
+    let mut surface: Vec<f64> = (residuals.iter().zip(&isolated))
+        .filter_map(|(&r, &alone)| (!alone).then_some(r))
+        .collect();
+    let sigma = MAD_TO_SIGMA * median_abs(&mut surface);
+    let cutoff = (opts.threshold * sigma).max(opts.min_distance * scale);
+    Ok(Outliers {
+        residuals,
+        normals,
+        isolated,
+        sigma,
+        cutoff,
+    })
+}
+
+/// The median of |values| (0 for none); reorders `values`.
+fn median_abs(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let mid = values.len() / 2;
+    values
+        .select_nth_unstable_by(mid, |a, b| a.abs().total_cmp(&b.abs()))
+        .1
+        .abs()
+}
+
+/// A quadratic height function fitted by weighted least squares to points around a spot,
+/// in their weighted principal frame (coordinates divided by `scale` for conditioning); a
+/// plane when the quadric is under-determined (fewer than 6 points) or too badly
+/// conditioned to trust (e.g. all points on a line); the plane z = 0 for fewer than 3.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct HeightFit {
+    centroid: Vector3<f64>,
+    t1: Vector3<f64>,
+    t2: Vector3<f64>,
+    n: Vector3<f64>,
+    /// Coefficients of 1, u, v, u², uv, v² (scaled units); `None` for the plane.
+    quadric: Option<Vector6<f64>>,
+    scale: f64,
+}
+
+/// Points with their weight (> 0), or points of weight 1.
+pub(crate) trait Weighted: Copy {
+    /// The point and its weight.
+    fn split(self) -> (Point3<f64>, f64);
+}
+
+impl Weighted for (Point3<f64>, f64) {
+    fn split(self) -> (Point3<f64>, f64) {
+        self
+    }
+}
+
+impl Weighted for Point3<f64> {
+    fn split(self) -> (Point3<f64>, f64) {
+        (self, 1.0)
+    }
+}
+
+impl HeightFit {
+    /// The quadric fitted to `points`.
+    pub fn new<W: Weighted>(points: impl Iterator<Item = W> + Clone, scale: f64) -> Self {
+        Self::fit(points, scale, true)
+    }
+
+    /// The plane fitted to `points` (their weighted principal plane).
+    pub fn plane<W: Weighted>(points: impl Iterator<Item = W> + Clone, scale: f64) -> Self {
+        Self::fit(points, scale, false)
+    }
+
+    fn fit<W: Weighted>(
+        points: impl Iterator<Item = W> + Clone,
+        scale: f64,
+        quadric: bool,
+    ) -> Self {
+        let (count, weight, sum) =
+            points
+                .clone()
+                .fold((0usize, 0.0, Vector3::zeros()), |acc, w| {
+                    let (q, wq) = w.split();
+                    (acc.0 + 1, acc.1 + wq, acc.2 + q.coords * wq)
+                });
+        let mut fit = HeightFit {
+            centroid: Vector3::zeros(),
+            t1: Vector3::x(),
+            t2: Vector3::y(),
+            n: Vector3::z(),
+            quadric: None,
+            scale,
+        };
+        if count < 3 || weight <= 0.0 {
+            return fit;
+        }
+        fit.centroid = sum / weight;
+        let cov = points.clone().fold(Matrix3::zeros(), |s, w| {
+            let (q, wq) = w.split();
+            let d = fit.local(&q);
+            s + d * d.transpose() * wq
+        });
+        let eigen = cov.symmetric_eigen();
+        let mut order = [0, 1, 2];
+        order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
+        let axis = |k: usize| -> Vector3<f64> { eigen.eigenvectors.column(order[k]).into_owned() };
+        (fit.t1, fit.t2, fit.n) = (axis(0), axis(1), axis(2));
+        if !quadric || count < QUADRIC_POINTS {
+            return fit;
+        }
+        let (mut a, mut b) = (Matrix6::zeros(), Vector6::zeros());
+        for w in points {
+            let (q, wq) = w.split();
+            let d = fit.local(&q);
+            let phi = fit.basis(&d);
+            a += phi * phi.transpose() * wq;
+            b += phi * (d.dot(&fit.n) * wq);
+        }
+        if let Some(chol) = a.cholesky() {
+            let pivots = chol.l_dirty().diagonal();
+            if pivots.min() > 1e-6 * pivots.max() {
+                fit.quadric = Some(chol.solve(&b));
+            }
+        }
+        fit
+    }
+
+    /// Signed distance of `q` above the fit along [`HeightFit::normal`], model units:
+    /// `q − height·normal` lies on it.
+    pub fn height(&self, q: &Point3<f64>) -> f64 {
+        let d = self.local(q);
+        let surface = self.quadric.map_or(0.0, |c| c.dot(&self.basis(&d)));
+        (d.dot(&self.n) - surface) * self.scale
+    }
+
+    /// The frame's unit normal (least-variance direction; its sign is arbitrary).
+    pub fn normal(&self) -> Vector3<f64> {
+        self.n
+    }
+
+    fn local(&self, q: &Point3<f64>) -> Vector3<f64> {
+        (q.coords - self.centroid) / self.scale
+    }
+
+    fn basis(&self, d: &Vector3<f64>) -> Vector6<f64> {
+        let (u, v) = (d.dot(&self.t1), d.dot(&self.t2));
+        Vector6::new(1.0, u, v, u * u, u * v, v * v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
+        let (u, v): (f64, f64) = (rng.random(), rng.random());
+        (-2.0 * (1.0 - u).ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+
+    /// A jittered 120 × 120 grid of spacing `h` on z = 0 with Gaussian noise σ along z; every
+    /// point with probability 1% displaced by ±U(10σ, 30σ) instead (the scenes' recipe).
+    /// Returns the points and which are displaced.
+    fn noisy_plane(h: f64, sigma: f64, seed: u64) -> (Vec<Point3<f64>>, Vec<bool>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut points = Vec::new();
+        let mut truth = Vec::new();
+        for i in 0..120 {
+            for j in 0..120 {
+                let jitter = |rng: &mut ChaCha8Rng| rng.random_range(-0.3..0.3) * h;
+                let (x, y) = (
+                    i as f64 * h + jitter(&mut rng),
+                    j as f64 * h + jitter(&mut rng),
+                );
+                let outlier = rng.random::<f64>() < 0.01;
+                let z = if outlier {
+                    let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+                    sign * sigma * rng.random_range(10.0..30.0)
+                } else {
+                    sigma * gaussian(&mut rng)
+                };
+                points.push(Point3::new(x, y, z));
+                truth.push(outlier);
+            }
+        }
+        (points, truth)
+    }
+
+    fn detect_default(points: &[Point3<f64>], eps: f64) -> Outliers {
+        detect(
+            points,
+            eps,
+            &OutlierOptions::default(),
+            &mut Progress::none(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn finds_the_outliers_of_a_noisy_plane() {
+        // ε = 2h, σ = 0.2ε: outliers lie 2–6ε off, the cutoff max(5σ̂, ε) ≈ ε.
+        let (h, eps) = (0.01, 0.02);
+        let sigma = 0.2 * eps;
+        for seed in [1, 2] {
+            let (points, truth) = noisy_plane(h, sigma, seed);
+            let found = detect_default(&points, eps);
+            // A leave-one-out residual has variance σ²(1 + v), v the variance (in σ²) of
+            // the fit's value at the point: for a 6-parameter quadric over the ~50 points
+            // within 2ε around it v ≈ 0.15, so σ̂ ≈ 1.07σ (measured 1.08).
+            assert!(
+                (1.0..1.15).contains(&(found.sigma / sigma)),
+                "seed {seed}: σ̂ {} vs σ {sigma}",
+                found.sigma
+            );
+            let hits = (0..points.len())
+                .filter(|&i| truth[i] && found.is_outlier(i))
+                .count();
+            let outliers = truth.iter().filter(|&&t| t).count();
+            let recall = hits as f64 / outliers as f64;
+            let precision = hits as f64 / found.count() as f64;
+            // Every outlier is at least 10σ off; an inlier beyond the cutoff (5σ) is a
+            // 6e-7 event: at most the odd outlier next to another one may be missed.
+            assert!(recall >= 0.98, "seed {seed}: recall {recall} of {outliers}");
+            assert!(precision >= 0.99, "seed {seed}: precision {precision}");
+            // Outliers moved onto their fit land within the noise of the plane, but for
+            // the odd one in a clump of outliers, whose fit the clump tilts (measured 3 of
+            // 158 at seed 1; at most 3%).
+            let moved: Vec<f64> = (0..points.len())
+                .filter(|&i| truth[i] && found.is_outlier(i))
+                .map(|i| found.projected(i, &points[i]).z.abs())
+                .collect();
+            let off = moved.iter().filter(|&&z| z > 4.0 * sigma).count();
+            assert!(
+                off * 100 <= 3 * moved.len(),
+                "seed {seed}: {off} of {} projected off",
+                moved.len()
+            );
+        }
+    }
+
+    #[test]
+    fn clean_curved_surfaces_keep_every_point() {
+        // A sphere of radius 1 (Fibonacci lattice) at ε = 2 spacings, and a saddle z = x² − y²
+        // over a grid: the quadric fits leave residuals far below the floor of ε.
+        let n = 20_000;
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let sphere: Vec<Point3<f64>> = (0..n)
+            .map(|i| {
+                let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+                let (r, a) = ((1.0 - z * z).sqrt(), golden * i as f64);
+                Point3::new(r * a.cos(), r * a.sin(), z)
+            })
+            .collect();
+        let spacing = (4.0 * std::f64::consts::PI / n as f64).sqrt();
+        let saddle: Vec<Point3<f64>> = (0..10_000)
+            .map(|k| {
+                let (x, y) = ((k % 100) as f64 / 99.0 - 0.5, (k / 100) as f64 / 99.0 - 0.5);
+                Point3::new(x, y, x * x - y * y)
+            })
+            .collect();
+        for (name, points, eps) in [("sphere", sphere, 2.0 * spacing), ("saddle", saddle, 0.02)] {
+            let found = detect_default(&points, eps);
+            assert_eq!(found.count(), 0, "{name}: cutoff {}", found.cutoff);
+            assert!(found.sigma < 0.01 * eps, "{name}: σ̂ {}", found.sigma);
+        }
+    }
+
+    #[test]
+    fn off_and_bad_options() {
+        let (points, _) = noisy_plane(0.01, 0.004, 3);
+        let off = OutlierOptions {
+            threshold: 0.0,
+            ..Default::default()
+        };
+        let found = detect(&points, 0.02, &off, &mut Progress::none()).unwrap();
+        assert_eq!(found.count(), 0);
+        for bad in [
+            OutlierOptions {
+                threshold: f64::NAN,
+                ..Default::default()
+            },
+            OutlierOptions {
+                min_distance: -1.0,
+                ..Default::default()
+            },
+            OutlierOptions {
+                radius: 0.0,
+                ..Default::default()
+            },
+        ] {
+            assert!(detect(&points, 0.02, &bad, &mut Progress::none()).is_err());
+        }
+        assert!(detect(
+            &points,
+            0.0,
+            &OutlierOptions::default(),
+            &mut Progress::none()
+        )
+        .is_err());
+    }
+}
