@@ -22,6 +22,9 @@
 //! *isolated* and an outlier too: a point a few ε off the surface has no neighbours but
 //! other outliers (the k nearest would be, and their principal frame would stand on edge).
 //!
+//! When more than half of the points would be outliers, the input is too sparse at this
+//! scale to tell them from the surface, and the test abstains (nothing is an outlier).
+//!
 //! What the caller does with the result ([`super::sample`]): point-cloud outliers are
 //! dropped; mesh outlier vertices are moved onto their fit (`position − residual·normal`),
 //! so the mesh keeps its connectivity and no hole opens.
@@ -213,13 +216,19 @@ pub fn detect(
         .collect();
     let sigma = MAD_TO_SIGMA * median_abs(&mut surface);
     let cutoff = (opts.threshold * sigma).max(opts.min_distance * scale);
-    Ok(Outliers {
+    let mut found = Outliers {
         residuals,
         normals,
         isolated,
         sigma,
         cutoff,
-    })
+    };
+    if 2 * found.count() > positions.len() {
+        // Too sparse at this scale to tell outliers from the surface: the test abstains.
+        found.isolated.fill(false);
+        found.cutoff = f64::INFINITY;
+    }
+    Ok(found)
 }
 
 /// The median of |values| (0 for none); reorders `values`.
