@@ -533,6 +533,33 @@ typedef struct gisd_params {
    * their creases' flanks; 0 = off, in [0, 1e6]. Default 0.4.
    */
   double relief_curvature;
+  /**
+   * Sampling, outlier test: an input point farther than this many robust standard
+   * deviations of all points' distances from the quadric fitted to its neighbours (and
+   * farther than `outlier_min_distance`) is an outlier: dropped from a point cloud, moved
+   * onto its fit in a mesh; in [0, 1000], 0 = off. Default 5.
+   */
+  double outlier_threshold;
+  /**
+   * Sampling, outlier test: distances below this are never outliers, in ε, in [0, 1000].
+   * Default 1.
+   */
+  double outlier_min_distance;
+  /**
+   * Sampling, outlier test: each point's quadric is fitted to the points within this, in
+   * ε, in (0, 10]; a point with at most 3 of them is an outlier. Default 2.
+   */
+  double outlier_radius;
+  /**
+   * Sampling: input whose robust noise level exceeds this is smoothed (projected once
+   * onto its MLS surface), in ε, in [0, 100]. Default 0.1.
+   */
+  double smoothing_noise_level;
+  /**
+   * Sampling: Gaussian window of that smoothing, in ε, in [0, 100], 0 = never smooth.
+   * Default 1.5.
+   */
+  double smoothing_window;
 } gisd_params;
 
 /**

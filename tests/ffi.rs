@@ -426,7 +426,7 @@ fn params_defaults_and_versioning() {
     }
     // Every field reaches its option: an invalid value in each is rejected by name.
     type Spoil = fn(&mut gisd_params);
-    let fields: [(Spoil, &str); 30] = [
+    let fields: [(Spoil, &str); 35] = [
         (|p| p.threads = 5000, "threads"),
         (|p| p.sample_spacing = 0.0, "mesh_spacing"),
         (|p| p.min_spacing = -1.0, "min_spacing"),
@@ -457,6 +457,14 @@ fn params_defaults_and_versioning() {
         (|p| p.geodesic_product = 2, "geodesic_product"),
         (|p| p.min_relative_instance_size = 1.5, "min_relative_size"),
         (|p| p.relief_curvature = -1.0, "relief_curvature"),
+        (|p| p.outlier_threshold = -1.0, "outlier_threshold"),
+        (
+            |p| p.outlier_min_distance = f64::NAN,
+            "outlier_min_distance",
+        ),
+        (|p| p.outlier_radius = 0.0, "outlier_radius"),
+        (|p| p.smoothing_noise_level = 1e3, "smoothing_noise_level"),
+        (|p| p.smoothing_window = -1.0, "smoothing_window"),
     ];
     for (spoil, name) in fields {
         let mut p = defaults(gisd_preset::Generalized);

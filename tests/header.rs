@@ -319,6 +319,11 @@ fn documented_defaults_are_the_real_ones() {
             "geodesic_product" => p.geodesic_product.into(),
             "min_relative_instance_size" => p.min_relative_instance_size,
             "relief_curvature" => p.relief_curvature,
+            "outlier_threshold" => p.outlier_threshold,
+            "outlier_min_distance" => p.outlier_min_distance,
+            "outlier_radius" => p.outlier_radius,
+            "smoothing_noise_level" => p.smoothing_noise_level,
+            "smoothing_window" => p.smoothing_window,
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -348,5 +353,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 62, "every tunable field documents its default");
+    assert_eq!(checked, 67, "every tunable field documents its default");
 }

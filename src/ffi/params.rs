@@ -254,6 +254,23 @@ pub struct gisd_params {
     /// the surface's median) are relief, grown into like feature lines, so instances cover
     /// their creases' flanks; 0 = off, in [0, 1e6]. Default 0.4.
     pub relief_curvature: f64,
+    /// Sampling, outlier test: an input point farther than this many robust standard
+    /// deviations of all points' distances from the quadric fitted to its neighbours (and
+    /// farther than `outlier_min_distance`) is an outlier: dropped from a point cloud, moved
+    /// onto its fit in a mesh; in [0, 1000], 0 = off. Default 5.
+    pub outlier_threshold: f64,
+    /// Sampling, outlier test: distances below this are never outliers, in ε, in [0, 1000].
+    /// Default 1.
+    pub outlier_min_distance: f64,
+    /// Sampling, outlier test: each point's quadric is fitted to the points within this, in
+    /// ε, in (0, 10]; a point with at most 3 of them is an outlier. Default 2.
+    pub outlier_radius: f64,
+    /// Sampling: input whose robust noise level exceeds this is smoothed (projected once
+    /// onto its MLS surface), in ε, in [0, 100]. Default 0.1.
+    pub smoothing_noise_level: f64,
+    /// Sampling: Gaussian window of that smoothing, in ε, in [0, 100], 0 = never smooth.
+    /// Default 1.5.
+    pub smoothing_window: f64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -380,6 +397,11 @@ impl gisd_params {
             geodesic_product: u32::from(m.geodesic_product),
             min_relative_instance_size: m.min_relative_size,
             relief_curvature: d.relief_curvature,
+            outlier_threshold: s.outliers.threshold,
+            outlier_min_distance: s.outliers.min_distance,
+            outlier_radius: s.outliers.radius,
+            smoothing_noise_level: s.smoothing.noise_level,
+            smoothing_window: s.smoothing.window,
         }
     }
 
@@ -406,8 +428,15 @@ impl gisd_params {
                 auto_scale_factor: self.auto_scale_factor,
                 crease_angle_degrees: self.crease_angle_degrees,
                 max_samples: self.max_samples as usize,
-                outliers: OutlierOptions::default(),
-                smoothing: SmoothingOptions::default(),
+                outliers: OutlierOptions {
+                    threshold: self.outlier_threshold,
+                    min_distance: self.outlier_min_distance,
+                    radius: self.outlier_radius,
+                },
+                smoothing: SmoothingOptions {
+                    noise_level: self.smoothing_noise_level,
+                    window: self.smoothing_window,
+                },
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,

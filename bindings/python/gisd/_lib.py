@@ -97,6 +97,11 @@ class Params(Structure):
         ("geodesic_product", c_uint32),
         ("min_relative_instance_size", c_double),
         ("relief_curvature", c_double),
+        ("outlier_threshold", c_double),
+        ("outlier_min_distance", c_double),
+        ("outlier_radius", c_double),
+        ("smoothing_noise_level", c_double),
+        ("smoothing_window", c_double),
     ]
 
 
