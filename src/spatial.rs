@@ -13,6 +13,9 @@ use std::num::NonZeroUsize;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Point3, Vector3};
 
+use crate::error::Result;
+use crate::progress::Progress;
+
 /// A neighbour found by a query: the index of the point in the indexed slice and its
 /// Euclidean distance to the query point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -135,20 +138,22 @@ impl Hasher for CellKeyHasher {
 }
 
 /// Points bucketed in cubic cells of one size, for fixed-radius neighbour queries that
-/// allocate nothing. Points are sorted by cell (z, then y, then x) and stored contiguously,
-/// so the cells of one x-row of a query box form one run of points: a query looks up one
-/// row per (y, z) instead of every cell, and visits the rows in a fixed order and each row's
-/// points in cell then index order, so the order of the neighbours (and any sum over them)
-/// is deterministic.
+/// allocate nothing. Points are stored cell after cell, the cells in Morton order of their
+/// coordinates (so that points close in space are close in memory) and each cell's points in
+/// slice order. A row index maps each x-row of cells (its y, z coordinates) to its cells
+/// sorted by x: a query looks up one row per (y, z) of its box, and visits the rows in a
+/// fixed order and each row's cells by x, so the order of the neighbours (and any sum over
+/// them) is deterministic.
 pub struct CellGrid {
     cell: f64,
     origin: Point3<f64>,
-    /// Row key (y, z cell coordinates) → range of the row's cells in `cell_x`.
+    /// Row key (y, z cell coordinates) → range of the row's cells in `cell_x` and
+    /// `cell_points`.
     rows: HashMap<u64, (u32, u32), BuildHasherDefault<CellKeyHasher>>,
-    /// x cell coordinate of every non-empty cell, rows one after the other.
+    /// x cell coordinate of every non-empty cell, rows one after the other, by x in a row.
     cell_x: Vec<u32>,
-    /// First point of every cell in `points`, plus a final `points.len()`.
-    cell_start: Vec<u32>,
+    /// Range of every cell's points in `points`, in the order of `cell_x`.
+    cell_points: Vec<(u32, u32)>,
     points: Vec<Point3<f64>>,
     ids: Vec<u32>,
 }
@@ -157,54 +162,78 @@ impl CellGrid {
     /// Buckets `points` (finite, at most `u32::MAX`) in cells of side `cell` (> 0, model
     /// units). Queries are fastest for radii near `cell`.
     pub fn new(points: &[Point3<f64>], cell: f64) -> Self {
-        let origin = points.iter().fold(
-            Point3::origin() + Vector3::repeat(f64::INFINITY),
-            |lo, p| lo.inf(p),
-        );
-        let origin = if points.is_empty() {
-            Point3::origin()
-        } else {
-            origin
-        };
+        Self::with_progress(points, cell, &mut Progress::none())
+            .expect("a sink without a callback never cancels")
+    }
+
+    /// [`CellGrid::new`], reporting progress (and checking for cancellation) every few
+    /// milliseconds of work.
+    pub fn with_progress(
+        points: &[Point3<f64>],
+        cell: f64,
+        progress: &mut Progress,
+    ) -> Result<Self> {
+        let (lo, _) = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
         let mut grid = CellGrid {
             cell,
-            origin,
+            origin: lo,
             rows: HashMap::default(),
             cell_x: Vec::new(),
-            cell_start: Vec::new(),
+            cell_points: Vec::new(),
             points: Vec::with_capacity(points.len()),
             ids: Vec::with_capacity(points.len()),
         };
-        // Sorting by (row key, x, index) groups rows, then cells, then keeps index order.
-        let mut keyed: Vec<(u64, u32, u32)> = points
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let c = grid.coords(p);
-                (row_key(c[1], c[2]), cell_part(c[0]), i as u32)
-            })
-            .collect();
-        keyed.sort_unstable();
-        let mut row_start = 0;
-        for (k, &(row, x, i)) in keyed.iter().enumerate() {
-            let new_row = k == 0 || keyed[k - 1].0 != row;
-            if new_row && k > 0 {
-                grid.rows
-                    .insert(keyed[k - 1].0, (row_start, grid.cell_x.len() as u32));
-                row_start = grid.cell_x.len() as u32;
-            }
-            if new_row || keyed[k - 1].1 != x {
-                grid.cell_x.push(x);
-                grid.cell_start.push(k as u32);
+        // Stable by slice index among the points of one cell.
+        let mut keyed = Vec::with_capacity(points.len());
+        for (c, chunk) in points.chunks(SORT_STEP).enumerate() {
+            keyed.extend(chunk.iter().enumerate().map(|(k, p)| {
+                let [x, y, z] = grid.coords(p).map(|v| u64::from(cell_part(v)));
+                let code = spread_bits(x) | (spread_bits(y) << 1) | (spread_bits(z) << 2);
+                (code, (c * SORT_STEP + k) as u32)
+            }));
+            progress.report(0.1 + 0.1 * (keyed.len() as f64 / points.len() as f64))?;
+        }
+        let keyed = radix_sort(keyed, &mut progress.sub(0.2, 0.8))?;
+        // The cells, in Morton order, keyed by (row, x) for the row index.
+        let mut cells: Vec<(u64, u32)> = Vec::new();
+        let mut starts = Vec::new();
+        for (k, &(code, i)) in keyed.iter().enumerate() {
+            if k == 0 || keyed[k - 1].0 != code {
+                let p = &points[i as usize];
+                let [x, y, z] = grid.coords(p);
+                cells.push((
+                    (row_key(y, z) << 21) | u64::from(cell_part(x)),
+                    cells.len() as u32,
+                ));
+                starts.push(k as u32);
             }
             grid.points.push(points[i as usize]);
             grid.ids.push(i);
+            if k % SORT_STEP == SORT_STEP - 1 {
+                progress.report(0.8 + 0.1 * (k as f64 / keyed.len() as f64))?;
+            }
         }
-        if let Some(&(row, _, _)) = keyed.last() {
-            grid.rows.insert(row, (row_start, grid.cell_x.len() as u32));
+        starts.push(keyed.len() as u32);
+        drop(keyed);
+        let by_row = radix_sort(cells, &mut progress.sub(0.9, 1.0))?;
+        let mut row_start = 0;
+        for (k, &(key, cell)) in by_row.iter().enumerate() {
+            let row = key >> 21;
+            if k > 0 && by_row[k - 1].0 >> 21 != row {
+                grid.rows
+                    .insert(by_row[k - 1].0 >> 21, (row_start, k as u32));
+                row_start = k as u32;
+            }
+            grid.cell_x.push((key & 0x1f_ffff) as u32);
+            grid.cell_points
+                .push((starts[cell as usize], starts[cell as usize + 1]));
         }
-        grid.cell_start.push(keyed.len() as u32);
-        grid
+        if let Some(&(key, _)) = by_row.last() {
+            grid.rows
+                .insert(key >> 21, (row_start, by_row.len() as u32));
+        }
+        progress.report(1.0)?;
+        Ok(grid)
     }
 
     /// Integer cell coordinates of `p` (clamped into the 21-bit range of a key).
@@ -235,14 +264,13 @@ impl CellGrid {
                 let row = &self.cell_x[first as usize..last as usize];
                 let from = first as usize + row.partition_point(|&x| x < x_lo);
                 let to = first as usize + row.partition_point(|&x| x <= x_hi);
-                if from == to {
-                    continue;
-                }
-                let points = self.cell_start[from] as usize..self.cell_start[to] as usize;
-                for (p, &id) in self.points[points.clone()].iter().zip(&self.ids[points]) {
-                    let d2 = (p - q).norm_squared();
-                    if d2 <= r2 {
-                        visit(id, d2);
+                for &(start, end) in &self.cell_points[from..to] {
+                    let points = start as usize..end as usize;
+                    for (p, &id) in self.points[points.clone()].iter().zip(&self.ids[points]) {
+                        let d2 = (p - q).norm_squared();
+                        if d2 <= r2 {
+                            visit(id, d2);
+                        }
                     }
                 }
             }
@@ -275,15 +303,17 @@ fn spread_bits(v: u64) -> u64 {
 /// box: `order[k]` is the index of the k-th point in Z-order. Ties keep input order, so the
 /// result is deterministic.
 pub fn morton_order(points: &[Point3<f64>]) -> Vec<u32> {
-    if points.is_empty() {
-        return Vec::new();
-    }
-    let mut lo = points[0];
-    let mut hi = points[0];
-    for p in points {
-        lo = lo.inf(p);
-        hi = hi.sup(p);
-    }
+    morton_order_with_progress(points, &mut Progress::none())
+        .expect("a sink without a callback never cancels")
+}
+
+/// [`morton_order`], reporting progress (and checking for cancellation) every few
+/// milliseconds of work.
+pub fn morton_order_with_progress(
+    points: &[Point3<f64>],
+    progress: &mut Progress,
+) -> Result<Vec<u32>> {
+    let (lo, hi) = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
     let extent = (hi - lo).max().max(f64::MIN_POSITIVE);
     let cells = ((1u64 << 21) - 1) as f64;
     let code = |p: &Point3<f64>| {
@@ -292,13 +322,82 @@ pub fn morton_order(points: &[Point3<f64>]) -> Vec<u32> {
             | (spread_bits(q(p.y, lo.y)) << 1)
             | (spread_bits(q(p.z, lo.z)) << 2)
     };
-    let mut keyed: Vec<(u64, u32)> = points
-        .iter()
-        .enumerate()
-        .map(|(i, p)| (code(p), i as u32))
+    let mut keyed = Vec::with_capacity(points.len());
+    for (c, chunk) in points.chunks(SORT_STEP).enumerate() {
+        keyed.extend(
+            chunk
+                .iter()
+                .enumerate()
+                .map(|(k, p)| (code(p), (c * SORT_STEP + k) as u32)),
+        );
+        progress.report(0.1 + 0.2 * (keyed.len() as f64 / points.len() as f64))?;
+    }
+    let sorted = radix_sort(keyed, &mut progress.sub(0.3, 1.0))?;
+    Ok(sorted.into_iter().map(|(_, i)| i).collect())
+}
+
+/// Elements the sorts and scans of this module process between two progress reports
+/// (about a millisecond of work).
+const SORT_STEP: usize = 1 << 16;
+
+/// The component-wise minimum and maximum of `points` (the origin twice when empty).
+fn bounding_box(
+    points: &[Point3<f64>],
+    progress: &mut Progress,
+) -> Result<(Point3<f64>, Point3<f64>)> {
+    let Some(first) = points.first() else {
+        progress.report(1.0)?;
+        return Ok((Point3::origin(), Point3::origin()));
+    };
+    let (mut lo, mut hi) = (*first, *first);
+    for (c, chunk) in points.chunks(SORT_STEP).enumerate() {
+        for p in chunk {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        progress.report((c + 1) as f64 * SORT_STEP as f64 / points.len() as f64)?;
+    }
+    Ok((lo, hi))
+}
+
+/// Sorts `items` by key, stably (equal keys keep their order): a least-significant-digit
+/// radix sort a byte at a time, skipping the bytes all keys share, in linear time and with
+/// a progress report every [`SORT_STEP`] elements moved.
+fn radix_sort(items: Vec<(u64, u32)>, progress: &mut Progress) -> Result<Vec<(u64, u32)>> {
+    let mut counts = [[0usize; 256]; 8];
+    for (c, chunk) in items.chunks(SORT_STEP).enumerate() {
+        for &(key, _) in chunk {
+            for (byte, count) in counts.iter_mut().enumerate() {
+                count[(key >> (8 * byte)) as usize & 0xff] += 1;
+            }
+        }
+        progress.report(0.2 * ((c + 1) * SORT_STEP) as f64 / items.len().max(1) as f64)?;
+    }
+    let passes: Vec<usize> = (0..8)
+        .filter(|&byte| !counts[byte].contains(&items.len()))
         .collect();
-    keyed.sort_unstable();
-    keyed.into_iter().map(|(_, i)| i).collect()
+    let mut src = items;
+    let mut dst = vec![(0, 0); src.len()];
+    for (pass, &byte) in passes.iter().enumerate() {
+        let mut next = [0usize; 256];
+        let mut sum = 0;
+        for (slot, &count) in next.iter_mut().zip(&counts[byte]) {
+            *slot = sum;
+            sum += count;
+        }
+        for (c, chunk) in src.chunks(SORT_STEP).enumerate() {
+            for &item in chunk {
+                let digit = (item.0 >> (8 * byte)) as usize & 0xff;
+                dst[next[digit]] = item;
+                next[digit] += 1;
+            }
+            let moved = ((c + 1) * SORT_STEP) as f64 / src.len() as f64;
+            progress.report(0.2 + 0.8 * (pass as f64 + moved.min(1.0)) / passes.len() as f64)?;
+        }
+        std::mem::swap(&mut src, &mut dst);
+    }
+    progress.report(1.0)?;
+    Ok(src)
 }
 
 #[cfg(test)]
@@ -373,5 +472,49 @@ mod tests {
         // The first four points of a Z-order curve on a grid form a 2x2 block.
         let first: Vec<_> = order[..4].iter().map(|&i| points[i as usize]).collect();
         assert!(first.iter().all(|p| p.x <= 1.0 && p.y <= 1.0));
+    }
+
+    #[test]
+    fn radix_sort_matches_a_stable_comparison_sort() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        // Few distinct keys (ties, whose order must be kept), keys spread over all 64 bits,
+        // and keys sharing most bytes (skipped passes); more than one report step.
+        for spread in [7u64, u64::MAX, 0xff_0000] {
+            let items: Vec<(u64, u32)> = (0..3 * SORT_STEP as u32 + 17)
+                .map(|i| (rng.random_range(0..=spread) & spread, i))
+                .collect();
+            let mut expected = items.clone();
+            expected.sort_by_key(|&(key, _)| key);
+            let sorted = radix_sort(items, &mut Progress::none()).unwrap();
+            assert_eq!(sorted, expected, "spread {spread:x}");
+        }
+        assert_eq!(
+            radix_sort(Vec::new(), &mut Progress::none()),
+            Ok(Vec::new())
+        );
+    }
+
+    #[test]
+    fn sorts_report_and_cancel() {
+        let points: Vec<Point3<f64>> = (0..4 * SORT_STEP)
+            .map(|i| {
+                let t = i as f64;
+                Point3::new((t * 0.37).sin(), (t * 0.61).cos(), (t * 0.13).sin())
+            })
+            .collect();
+        let mut reports = 0;
+        let mut count = |_: crate::progress::Stage, _: f64| {
+            reports += 1;
+            true
+        };
+        let mut p = Progress::new(Some(&mut count), crate::progress::Stage::Curvature, None);
+        let order = morton_order_with_progress(&points, &mut p).unwrap();
+        assert_eq!(order, morton_order(&points));
+        // At least one report per step of each scan and radix pass.
+        assert!(reports >= 4 * 4, "{reports} reports");
+        let mut stop = |_: crate::progress::Stage, f: f64| f < 0.5;
+        let mut p = Progress::new(Some(&mut stop), crate::progress::Stage::Curvature, None);
+        assert!(CellGrid::with_progress(&points, 0.1, &mut p).is_err());
     }
 }

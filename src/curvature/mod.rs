@@ -62,7 +62,7 @@ use nalgebra::{Point3, Vector3};
 
 use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
-use crate::spatial::{morton_order, CellGrid, PointIndex};
+use crate::spatial::{morton_order_with_progress, CellGrid, PointIndex};
 use crease::CreaseStencil;
 use fit::{Frame, Principal, QuadraticFit};
 pub use project::MlsSurface;
@@ -157,8 +157,12 @@ pub fn estimate(
 ) -> Result<Vec<Curvature>> {
     let setup = Setup::new(scale, opts)?;
     let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
-    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 1.0))?;
-    Ok(values.in_input_order(&samples))
+    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 0.95))?;
+    in_input_order(
+        &values.curvature,
+        &samples.order,
+        &mut progress.sub(0.95, 1.0),
+    )
 }
 
 /// Curvature at arbitrary `queries` (e.g. the caller's vertices, model units), each fitted
@@ -213,13 +217,21 @@ pub fn estimate_with_queries(
     let setup = Setup::new(scale, opts)?;
     ensure_finite(queries, "query")?;
     let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
-    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 0.6))?;
-    let at_queries = samples.evaluate_at(&values, queries, &setup, &mut progress.sub(0.6, 1.0))?;
-    Ok((values.in_input_order(&samples), at_queries))
+    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 0.58))?;
+    let at_queries =
+        samples.evaluate_at(&values, queries, &setup, &mut progress.sub(0.58, 0.98))?;
+    let at_samples = in_input_order(
+        &values.curvature,
+        &samples.order,
+        &mut progress.sub(0.98, 1.0),
+    )?;
+    Ok((at_samples, at_queries))
 }
 
 /// Share of a call's progress range taken by sorting the samples and building their grid.
 const SETUP: f64 = 0.05;
+/// Share of [`Samples::evaluate_at`]'s progress range taken by sorting the queries.
+const QUERY_SORT: f64 = 0.02;
 
 /// Per-sample results in Morton order.
 struct SampleValues {
@@ -228,15 +240,28 @@ struct SampleValues {
     k1_scaled: Vec<f64>,
 }
 
-impl SampleValues {
-    fn in_input_order(&self, samples: &Samples) -> Vec<Curvature> {
-        let mut out = vec![Curvature::default(); self.curvature.len()];
-        for (c, &i) in self.curvature.iter().zip(&samples.order) {
-            out[i as usize] = *c;
+/// `values` given in the order `order` (`values[k]` belongs to input element `order[k]`),
+/// in input order; reports (and checks for cancellation) every [`ORDER_STEP`] elements
+/// while inverting the permutation, and in the parallel gather after.
+fn in_input_order(
+    values: &[Curvature],
+    order: &[u32],
+    progress: &mut Progress,
+) -> Result<Vec<Curvature>> {
+    let mut position = vec![0u32; order.len()];
+    for (c, chunk) in order.chunks(ORDER_STEP).enumerate() {
+        for (k, &i) in chunk.iter().enumerate() {
+            position[i as usize] = (c * ORDER_STEP + k) as u32;
         }
-        out
+        progress.report(0.2 * ((c + 1) * ORDER_STEP) as f64 / order.len() as f64)?;
     }
+    par_map(order.len(), &mut progress.sub(0.2, 1.0), |i| {
+        values[position[i] as usize]
+    })
 }
+
+/// Elements of a permutation inverted between two progress reports (about a millisecond).
+const ORDER_STEP: usize = 1 << 16;
 
 /// Samples per work item of the first pass, whose neighbour lists are kept for the second.
 /// Small, because `par_map` reports after at least 256 work items (16 × 256 samples are
@@ -300,8 +325,10 @@ impl Samples {
             });
             block
         })?;
-        let k1_scaled: Vec<f64> = blocks.iter().flat_map(|b| &b.k1_scaled).copied().collect();
-        let crease = par_map(n, &mut progress.sub(0.9, 1.0), |k| {
+        let k1_scaled = par_map(n, &mut progress.sub(0.9, 0.91), |k| {
+            blocks[k / BLOCK].k1_scaled[k % BLOCK]
+        })?;
+        let curvature = par_map(n, &mut progress.sub(0.91, 0.99), |k| {
             let block = &blocks[k / BLOCK];
             let j = k % BLOCK;
             let start = if j == 0 {
@@ -315,14 +342,18 @@ impl Samples {
                 .zip(&block.neighbours[run])
                 .map(|(&c, &i)| (f64::from(c), k1_scaled[i as usize]));
             let d2 = crease::second_derivative(terms, k1_scaled[k]);
-            crease::crease_measure(k1_scaled[k], d2)
+            Curvature {
+                crease: crease::crease_measure(k1_scaled[k], d2),
+                ..block.curvature[j]
+            }
         })?;
-        let curvature = blocks
-            .iter()
-            .flat_map(|b| &b.curvature)
-            .zip(&crease)
-            .map(|(c, &crease)| Curvature { crease, ..*c })
-            .collect();
+        // Freeing the blocks (five allocations per 16 samples) takes tens of milliseconds at
+        // millions of samples: in steps, between reports.
+        let mut blocks = blocks;
+        while !blocks.is_empty() {
+            blocks.truncate(blocks.len().saturating_sub(ORDER_STEP / BLOCK));
+            progress.report(0.99 + 0.01 * (1.0 - blocks.len() as f64 * BLOCK as f64 / n as f64))?;
+        }
         Ok(SampleValues {
             curvature,
             k1_scaled,
@@ -346,11 +377,8 @@ impl Samples {
         })?;
         // Only for queries with no sample in reach, to take the nearest one's normal.
         let index = OnceLock::new();
-        // The sort is a step of its own between two reports (cancellation is checked there).
-        progress.report(0.0)?;
-        let order = morton_order(queries);
-        progress.report(0.0)?;
-        let fitted = par_map(queries.len(), progress, |k| {
+        let order = morton_order_with_progress(queries, &mut progress.sub(0.0, QUERY_SORT))?;
+        let fitted = par_map(queries.len(), &mut progress.sub(QUERY_SORT, 0.95), |k| {
             let q = &queries[order[k] as usize];
             // A query on a sample (e.g. a point cloud's own points) repeats that sample's
             // fit (same centre, neighbours and frame); a search of radius 0 finds it.
@@ -386,11 +414,7 @@ impl Samples {
                 }
             })
         })?;
-        let mut out = vec![Curvature::default(); queries.len()];
-        for (k, &i) in order.iter().enumerate() {
-            out[i as usize] = fitted[k];
-        }
-        Ok(out)
+        in_input_order(&fitted, &order, &mut progress.sub(0.95, 1.0))
     }
 }
 
@@ -594,16 +618,14 @@ impl Samples {
             })?;
         }
         progress.report(0.1)?;
-        let order = morton_order(positions);
-        progress.report(0.4)?;
-        let positions: Vec<Point3<f64>> = order.iter().map(|&i| positions[i as usize]).collect();
-        let normals = order
-            .iter()
-            .map(|&i| normals[i as usize].normalize())
-            .collect();
-        progress.report(0.5)?;
-        let grid = CellGrid::new(&positions, setup.radius);
-        progress.report(1.0)?;
+        let order = morton_order_with_progress(positions, &mut progress.sub(0.1, 0.4))?;
+        let positions = par_map(order.len(), &mut progress.sub(0.4, 0.45), |k| {
+            positions[order[k] as usize]
+        })?;
+        let normals = par_map(order.len(), &mut progress.sub(0.45, 0.5), |k| {
+            normals[order[k] as usize].normalize()
+        })?;
+        let grid = CellGrid::with_progress(&positions, setup.radius, &mut progress.sub(0.5, 1.0))?;
         Ok(Samples {
             order,
             positions,
