@@ -7,9 +7,10 @@
 //! - **Cleaning** (before anything else): the outlier test ([`outliers`]) measures every
 //!   input vertex's distance from a robust quadric fit of its neighbours and the input's
 //!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved onto their
-//!   fit. When σ̂ exceeds `smoothing.noise_level`·ε the remaining vertices are projected onto
-//!   their MLS surface ([`smoothing`]). Clean input (no outlier, σ̂ below the level) is used
-//!   exactly as given.
+//!   fit. When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the mesh
+//!   resolves coarsely (`NOISE_SCALE_RATIO`), the remaining vertices are projected onto
+//!   their MLS surface ([`smoothing`]). Clean input (no outlier, no noise) is used exactly
+//!   as given.
 //! - **Meshes** are sampled by uniform Poisson-disk sampling (see [`poisson`]) at radius
 //!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. Samples lie on the
 //!   Phong-tessellated triangles, not the flat ones (which sag inside the surface the mesh
@@ -171,6 +172,11 @@ pub struct SampledSurface {
     pub vertex_to_sample: Vec<u32>,
     /// k-nearest-neighbour graph over the samples.
     pub topology: TopologyGraph,
+    /// The input's robust noise level σ̂ measured by the outlier test (1.4826 × the median
+    /// distance of the input points from their neighbours' fit, before any smoothing; at
+    /// half the test's radius when that is much smaller, i.e. the fit error is detail, not
+    /// noise), model units; 0 when the test is off.
+    pub noise: f64,
 }
 
 impl SampledSurface {
@@ -255,28 +261,50 @@ struct Cleaned {
     positions: Vec<Point3<f64>>,
 }
 
-/// The input after the outlier test and the smoothing, or `None` when neither changed it.
+/// Noise is the same at every fit radius, the error of a quadric fit to detail the mesh
+/// resolves coarsely is not (it grows with the radius³): the noise level σ̂ measured at the
+/// outlier test's radius counts as noise only when the fit at half that radius measures at
+/// least this fraction of it; otherwise the half-radius value is the noise level (an upper
+/// bound). Measured: the noisy scenes 0.69–1.31 (relief-rigid-noisy 1.30, its point cloud
+/// 1.31, windows-folded-noisy 0.69), CGAL's clean elephant 0.28 and armadillo 0.47, whose
+/// σ̂ of 0.34 ε and 0.13 ε would otherwise have smoothed them.
+const NOISE_SCALE_RATIO: f64 = 0.6;
+
+/// The input after the outlier test and the smoothing (`None` when neither changed it),
+/// and its noise level σ̂ (model units, 0 when the test is off; see [`NOISE_SCALE_RATIO`]).
 fn clean(
     input: &SurfaceInput,
     scale: f64,
     opts: &SamplingOptions,
     progress: &mut Progress,
-) -> Result<Option<Cleaned>> {
+) -> Result<(Option<Cleaned>, f64)> {
     let smoothing = opts.smoothing.window * scale;
     if opts.outliers.threshold == 0.0 {
         progress.report(1.0)?;
-        return Ok(None);
+        return Ok((None, 0.0));
     }
     let noise = outliers::detect(
         &input.positions,
         scale,
         &opts.outliers,
-        &mut progress.sub(0.0, 0.5),
+        &mut progress.sub(0.0, 0.3),
     )?;
-    let smooth = smoothing > 0.0 && noise.sigma > opts.smoothing.noise_level * scale;
+    // Noise or detail: see [`NOISE_SCALE_RATIO`].
+    let mut sigma = noise.sigma;
+    if sigma > opts.smoothing.noise_level * scale {
+        let half = OutlierOptions {
+            radius: 0.5 * opts.outliers.radius,
+            ..opts.outliers.clone()
+        };
+        let fine = outliers::detect(&input.positions, scale, &half, &mut progress.sub(0.3, 0.5))?;
+        if fine.sigma < NOISE_SCALE_RATIO * sigma {
+            sigma = fine.sigma;
+        }
+    }
+    let smooth = smoothing > 0.0 && sigma > opts.smoothing.noise_level * scale;
     if noise.count() == 0 && !smooth {
         progress.report(1.0)?;
-        return Ok(None);
+        return Ok((None, sigma));
     }
     let drop = !input.is_mesh();
     let (kept, mut points): (Vec<u32>, Vec<Point3<f64>>) = (input.positions.iter().enumerate())
@@ -290,10 +318,11 @@ fn clean(
         points = smoothing::smooth(&points, smoothing, &mut progress.sub(0.5, 1.0))?;
     }
     progress.report(1.0)?;
-    Ok(Some(Cleaned {
+    let cleaned = Cleaned {
         kept,
         positions: points,
-    }))
+    };
+    Ok((Some(cleaned), sigma))
 }
 
 /// Samples `input` at scale `scale` (ε, model units, > 0) with random seed `seed` (meshes
@@ -320,7 +349,7 @@ pub fn sample(
     ensure_arg(scale.is_finite() && scale > 0.0, || {
         format!("scale must be finite and > 0, got {scale}")
     })?;
-    let cleaned = clean(input, scale, opts, &mut progress.sub(0.0, 0.1))?;
+    let (cleaned, noise) = clean(input, scale, opts, &mut progress.sub(0.0, 0.1))?;
     let (spacing, positions, normals, origin) = if input.is_mesh() {
         let radius = opts.mesh_spacing.max(opts.min_spacing) * scale;
         let repaired = cleaned.map(|c| SurfaceInput {
@@ -409,5 +438,6 @@ pub fn sample(
         origin,
         vertex_to_sample,
         topology,
+        noise,
     })
 }

@@ -26,7 +26,7 @@ pub struct SmoothingOptions {
     /// Input whose robust noise level σ̂ exceeds this is smoothed, in ε, ≥ 0. Default 0.1.
     pub noise_level: f64,
     /// Size of the Gaussian window of the projection, in ε, ≥ 0 (0 = never smooth).
-    /// Default 1.5.
+    /// Default 1.5 (on the noisy scenes 1 and 2 did worse).
     pub window: f64,
 }
 
@@ -115,7 +115,8 @@ mod tests {
         // ~100 points, so the noise falls by far more than 3×; on the clean sphere the
         // quadric fit's bias, O(w²κ²·w), stays below 1% of ε.
         let eps = 0.05;
-        let window = SmoothingOptions::default().window * eps;
+        // The window chosen on the noisy scenes (see `SmoothingOptions::window`).
+        let window = 1.5 * eps;
         let noisy = noisy_sphere(20_000, 0.3 * eps, 1);
         let before = rms_off_sphere(&noisy);
         let after = rms_off_sphere(&smooth(&noisy, window, &mut Progress::none()).unwrap());
@@ -128,7 +129,14 @@ mod tests {
     #[test]
     fn sampling_cleans_noisy_clouds_and_leaves_clean_ones_alone() {
         let eps = 0.05;
-        let opts = SamplingOptions::default();
+        // Smoothing on, at the window chosen on the noisy scenes.
+        let opts = SamplingOptions {
+            smoothing: SmoothingOptions {
+                window: 1.5,
+                ..Default::default()
+            },
+            ..SamplingOptions::default()
+        };
         // Clean: exactly the points a sampling without the cleaning keeps.
         let clean = noisy_sphere(20_000, 0.0, 2);
         let input = SurfaceInput::from_points(clean.clone(), None).unwrap();
