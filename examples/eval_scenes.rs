@@ -5,7 +5,7 @@
 //! positions rounded to float32, as a scene read back from its PLY; `--deform`: a
 //! [`gisd::deform::DeformOptions`] field for tuning, one of `lambda_reg`,
 //! `residual_threshold`, `collision_fraction`, `tight_margin`, `domain_margin`,
-//! `max_domain_growths`, `max_pair_distance`, `feature_weight`) runs sampling → symmetries at each scene's
+//! `max_domain_growths`, `max_pair_distance`, `feature_weight`, `relief_curvature`) runs sampling → symmetries at each scene's
 //! own ε for every scene (default: all five base scenes) and sampling seed, and prints per
 //! ground-truth group the recall, precision and false groupings of
 //! [`gisd::evaluation::evaluate`], the mean IoU of the found instances, the largest instance
@@ -98,6 +98,7 @@ fn main() {
                     "max_domain_growths" => d.max_domain_growths = *v as usize,
                     "max_pair_distance" => d.max_pair_distance = *v,
                     "feature_weight" => d.feature_weight = *v,
+                    "relief_curvature" => d.relief_curvature = *v,
                     _ => panic!("unknown --deform key {k}"),
                 }
             }

@@ -483,7 +483,8 @@ typedef struct gisd_params {
   double feature_weight;
   /**
    * Dense symmetries: region growing treats a point-to-plane distance above this as a
-   * mismatch, in ε, > 0. Default 0.5.
+   * mismatch, in ε, > 0 (raised to 3 times the input's measured noise level when that is
+   * larger). Default 0.5.
    */
   double residual_threshold;
   /**

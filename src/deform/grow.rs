@@ -13,7 +13,7 @@
 //!    maps it to `f_k(u)`, snapped to the nearest sample `t_k`. Instance `k` is *affected*
 //!    when `t_k` is already claimed by another instance (fronts collide; the start instance
 //!    claims the urshape samples themselves) or when the image mismatches (point-to-plane
-//!    distance above `residual_threshold`·ε, farther than `max_pair_distance`·ε from the
+//!    distance above `residual_threshold`·ε or 3 σ̂ of noisy input, farther than `max_pair_distance`·ε from the
 //!    surface, or normals more than `max_normal_angle_degrees` apart). The front stops at
 //!    `u` only when at least `collision_fraction` of the instances (at least one) are
 //!    affected; otherwise `u` is accepted, each unaffected instance claims its `t_k`, and the
@@ -599,6 +599,17 @@ fn drop_failed(
     dropped
 }
 
+/// The point-to-plane distance above which an image mismatches, model units:
+/// `residual_threshold`·ε, or [`RESIDUAL_OVER_NOISE`] times the input's noise level when
+/// that is larger (both surfaces' samples carry the noise).
+fn residual_limit(surface: &SampledSurface, opts: &DeformOptions) -> f64 {
+    (opts.residual_threshold * surface.scale).max(RESIDUAL_OVER_NOISE * surface.noise)
+}
+
+/// See [`residual_limit`]: on relief-rigid-noisy (σ̂ = 0.29 ε) 0.5 ε stopped every front
+/// within a fifth of each leaf (0 of 3 found), 1 ε found 2 of 3.
+const RESIDUAL_OVER_NOISE: f64 = 3.0;
+
 /// Per domain sample and instance (row-major, instance fastest): the snapped image and its
 /// point-to-plane residual, or `None` when it mismatches. Advances `ticker` by 0.8 in all;
 /// once it is cancelled the remaining samples are skipped (all `None`).
@@ -628,7 +639,7 @@ fn images(
                 let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
                 let r = nt.dot(&(p - pt)).abs();
                 let normal = (f.evaluate(&(x + n * h)) - p).try_normalize(1e-12);
-                let ok = r <= opts.residual_threshold * scale
+                let ok = r <= residual_limit(surface, opts)
                     && (p - pt).norm() <= opts.max_pair_distance * scale
                     && normal.is_some_and(|m| m.dot(&nt) >= cos_max);
                 ok.then_some((t, r))
@@ -654,7 +665,7 @@ fn complete(
         .collect();
     let index = PointIndex::new(&deformed);
     let mut queue: VecDeque<u32> = pairs.iter().map(|&(_, t, _)| t).collect();
-    let threshold = opts.residual_threshold * surface.scale;
+    let threshold = residual_limit(surface, opts);
     while let Some(t) = queue.pop_front() {
         for (s, _) in surface.topology.neighbours(t) {
             if owner[s as usize] != NONE {

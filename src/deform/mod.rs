@@ -82,7 +82,9 @@ pub struct DeformOptions {
     /// feature positions are only accurate to about ε/2).
     pub feature_weight: f64,
     /// Region growing: a sample whose image lies farther than this from the instance's
-    /// surface (point-to-plane) is a mismatch, in ε, > 0. Default 0.5.
+    /// surface (point-to-plane) is a mismatch, in ε, > 0; raised to 3 times the input's
+    /// noise level ([`crate::surface::SampledSurface::noise`]) when that is larger.
+    /// Default 0.5.
     pub residual_threshold: f64,
     /// Region growing stops at a sample only when at least this fraction of the instances
     /// collide or mismatch there, in (0, 1]. Default 0.2 (paper).

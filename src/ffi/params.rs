@@ -223,7 +223,8 @@ pub struct gisd_params {
     /// all closest-point pairs, >= 0. Default 0.1.
     pub feature_weight: f64,
     /// Dense symmetries: region growing treats a point-to-plane distance above this as a
-    /// mismatch, in ε, > 0. Default 0.5.
+    /// mismatch, in ε, > 0 (raised to 3 times the input's measured noise level when that is
+    /// larger). Default 0.5.
     pub residual_threshold: f64,
     /// Dense symmetries: region growing stops only where at least this fraction of the
     /// instances collide or mismatch, in (0, 1]. Default 0.2.
