@@ -561,6 +561,11 @@ typedef struct gisd_params {
    * Default 1.5.
    */
   double smoothing_window;
+  /**
+   * Sampling: apply the outlier repair and the smoothing to meshes too (1), not only to
+   * point clouds (0); a mesh's noise level is measured either way. Default 0.
+   */
+  uint32_t clean_meshes;
 } gisd_params;
 
 /**

@@ -324,6 +324,7 @@ fn documented_defaults_are_the_real_ones() {
             "outlier_radius" => p.outlier_radius,
             "smoothing_noise_level" => p.smoothing_noise_level,
             "smoothing_window" => p.smoothing_window,
+            "clean_meshes" => p.clean_meshes.into(),
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -353,5 +354,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 67, "every tunable field documents its default");
+    assert_eq!(checked, 68, "every tunable field documents its default");
 }

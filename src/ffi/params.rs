@@ -272,6 +272,9 @@ pub struct gisd_params {
     /// Sampling: Gaussian window of that smoothing, in ε, in [0, 100], 0 = never smooth.
     /// Default 1.5.
     pub smoothing_window: f64,
+    /// Sampling: apply the outlier repair and the smoothing to meshes too (1), not only to
+    /// point clouds (0); a mesh's noise level is measured either way. Default 0.
+    pub clean_meshes: u32,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -403,6 +406,7 @@ impl gisd_params {
             outlier_radius: s.outliers.radius,
             smoothing_noise_level: s.smoothing.noise_level,
             smoothing_window: s.smoothing.window,
+            clean_meshes: u32::from(s.clean_meshes),
         }
     }
 
@@ -438,6 +442,7 @@ impl gisd_params {
                     noise_level: self.smoothing_noise_level,
                     window: self.smoothing_window,
                 },
+                clean_meshes: flag("clean_meshes", self.clean_meshes)?,
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,

@@ -7,7 +7,7 @@
 //! - **Cleaning** (before anything else): the outlier test ([`outliers`]) measures every
 //!   input vertex's distance from a robust quadric fit of its neighbours and the input's
 //!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved onto their
-//!   fit. When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the mesh
+//!   fit (meshes only with `clean_meshes`). When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the mesh
 //!   resolves coarsely (`NOISE_SCALE_RATIO`), the remaining vertices are projected onto
 //!   their MLS surface ([`smoothing`]). Clean input (no outlier, no noise) is used exactly
 //!   as given.
@@ -98,6 +98,11 @@ pub struct SamplingOptions {
     /// MLS smoothing of noisy input before sampling (see [`smoothing`]), decided by the
     /// outlier test's noise estimate.
     pub smoothing: SmoothingOptions,
+    /// Repair and smooth meshes too, not only point clouds (their noise level is measured
+    /// either way). Default false: a caller's mesh is usually a clean reconstruction, and
+    /// the repair moved vertices of CGAL's coarse elephant (its curvature then no longer
+    /// agreed with CGAL's to the tested 0.73).
+    pub clean_meshes: bool,
 }
 
 impl Default for SamplingOptions {
@@ -113,6 +118,7 @@ impl Default for SamplingOptions {
             max_samples: 20_000_000,
             outliers: OutlierOptions::default(),
             smoothing: SmoothingOptions::default(),
+            clean_meshes: false,
         }
     }
 }
@@ -300,6 +306,10 @@ fn clean(
         if fine.sigma < NOISE_SCALE_RATIO * sigma {
             sigma = fine.sigma;
         }
+    }
+    if input.is_mesh() && !opts.clean_meshes {
+        progress.report(1.0)?;
+        return Ok((None, sigma));
     }
     let smooth = smoothing > 0.0 && sigma > opts.smoothing.noise_level * scale;
     if noise.count() == 0 && !smooth {

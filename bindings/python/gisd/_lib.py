@@ -102,6 +102,7 @@ class Params(Structure):
         ("outlier_radius", c_double),
         ("smoothing_noise_level", c_double),
         ("smoothing_window", c_double),
+        ("clean_meshes", c_uint32),
     ]
 
 
