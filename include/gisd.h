@@ -562,8 +562,8 @@ typedef struct gisd_params {
    */
   double smoothing_window;
   /**
-   * Sampling: apply the outlier repair and the smoothing to meshes too (1), not only to
-   * point clouds (0); a mesh's noise level is measured either way. Default 0.
+   * Sampling: apply the outlier test, its repair and the smoothing to meshes too (1),
+   * not only to point clouds (0). Default 0.
    */
   uint32_t clean_meshes;
 } gisd_params;

@@ -272,8 +272,8 @@ pub struct gisd_params {
     /// Sampling: Gaussian window of that smoothing, in ε, in [0, 100], 0 = never smooth.
     /// Default 1.5.
     pub smoothing_window: f64,
-    /// Sampling: apply the outlier repair and the smoothing to meshes too (1), not only to
-    /// point clouds (0); a mesh's noise level is measured either way. Default 0.
+    /// Sampling: apply the outlier test, its repair and the smoothing to meshes too (1),
+    /// not only to point clouds (0). Default 0.
     pub clean_meshes: u32,
 }
 

@@ -7,7 +7,7 @@
 //! - **Cleaning** (before anything else): the outlier test ([`outliers`]) measures every
 //!   input vertex's distance from a robust quadric fit of its neighbours and the input's
 //!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved onto their
-//!   fit (meshes only with `clean_meshes`). When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the mesh
+//!   fit (meshes are tested only with `clean_meshes`). When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the mesh
 //!   resolves coarsely (`NOISE_SCALE_RATIO`), the remaining vertices are projected onto
 //!   their MLS surface ([`smoothing`]). Clean input (no outlier, no noise) is used exactly
 //!   as given.
@@ -98,10 +98,10 @@ pub struct SamplingOptions {
     /// MLS smoothing of noisy input before sampling (see [`smoothing`]), decided by the
     /// outlier test's noise estimate.
     pub smoothing: SmoothingOptions,
-    /// Repair and smooth meshes too, not only point clouds (their noise level is measured
-    /// either way). Default false: a caller's mesh is usually a clean reconstruction, and
-    /// the repair moved vertices of CGAL's coarse elephant (its curvature then no longer
-    /// agreed with CGAL's to the tested 0.73).
+    /// Test, repair and smooth meshes too, not only point clouds. Default false: a caller's
+    /// mesh is usually a clean reconstruction, and the repair moved vertices of CGAL's
+    /// coarse elephant (its curvature then no longer agreed with CGAL's to the tested
+    /// 0.73).
     pub clean_meshes: bool,
 }
 
@@ -181,7 +181,8 @@ pub struct SampledSurface {
     /// The input's robust noise level σ̂ measured by the outlier test (1.4826 × the median
     /// distance of the input points from their neighbours' fit, before any smoothing; at
     /// half the test's radius when that is much smaller, i.e. the fit error is detail, not
-    /// noise), model units; 0 when the test is off.
+    /// noise), model units; 0 when the test is off (and for meshes without
+    /// `SamplingOptions::clean_meshes`).
     pub noise: f64,
 }
 
@@ -285,7 +286,7 @@ fn clean(
     progress: &mut Progress,
 ) -> Result<(Option<Cleaned>, f64)> {
     let smoothing = opts.smoothing.window * scale;
-    if opts.outliers.threshold == 0.0 {
+    if opts.outliers.threshold == 0.0 || (input.is_mesh() && !opts.clean_meshes) {
         progress.report(1.0)?;
         return Ok((None, 0.0));
     }
@@ -306,10 +307,6 @@ fn clean(
         if fine.sigma < NOISE_SCALE_RATIO * sigma {
             sigma = fine.sigma;
         }
-    }
-    if input.is_mesh() && !opts.clean_meshes {
-        progress.report(1.0)?;
-        return Ok((None, sigma));
     }
     let smooth = smoothing > 0.0 && sigma > opts.smoothing.noise_level * scale;
     if noise.count() == 0 && !smooth {
