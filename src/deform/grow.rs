@@ -13,17 +13,19 @@
 //!    maps it to `f_k(u)`, snapped to the nearest sample `t_k`. Instance `k` is *affected*
 //!    when `t_k` is already claimed by another instance (fronts collide; the start instance
 //!    claims the urshape samples themselves) or when the image mismatches (point-to-plane
-//!    distance above `residual_threshold`·ε or 3 σ̂ of noisy input, farther than `max_pair_distance`·ε from the
-//!    surface, or normals more than `max_normal_angle_degrees` apart). The front stops at
-//!    `u` only when at least `collision_fraction` of the instances (at least one) are
-//!    affected; otherwise `u` is accepted, each unaffected instance claims its `t_k`, and the
-//!    front moves on. An instance whose images mostly land on those of an earlier one (a
-//!    duplicate hypothesis of the discrete match) is dropped first, or every front would
-//!    collide at once; so is an instance whose alignment failed on much of the urshape
-//!    while the others' did not (`drop_failed`), or its mismatches would stop every front. Only samples within `tight_margin`·ε of a matched feature (or of a
-//!    given detail point: any feature line) are grown into; afterwards the unclaimed pockets the grown region encloses (those not reaching
-//!    the domain's border) are accepted under the same test (see the tight-instance note in
-//!    the module docs of [`crate::deform`]).
+//!    distance above `residual_threshold`·ε or 3 times the measured noise level σ̂,
+//!    farther than `max_pair_distance`·ε from the surface, or normals more than
+//!    `max_normal_angle_degrees` apart). The front stops at `u` only when at least
+//!    `collision_fraction` of the instances (at least one) are affected; otherwise `u` is
+//!    accepted, each unaffected instance claims its `t_k`, and the front moves on. An
+//!    instance whose images mostly land on those of an earlier one (a duplicate hypothesis
+//!    of the discrete match) is dropped first, or every front would collide at once; so is
+//!    an instance whose alignment failed on much of the urshape while the others' did not
+//!    (`drop_failed`), or its mismatches would stop every front. Only samples within
+//!    `tight_margin`·ε of a matched feature (or of a given detail point: any feature line)
+//!    are grown into; afterwards the unclaimed pockets the grown region encloses (those not
+//!    reaching the domain's border) are accepted under the same test (see the tight-instance
+//!    note in the module docs of [`crate::deform`]).
 //! 4. *Dense instances:* each instance's claimed samples are completed by the target samples
 //!    next to them that lie within one sample spacing of the instance's deformed urshape
 //!    (snapping leaves gaps where the two samplings differ) and within the residual
