@@ -562,8 +562,10 @@ typedef struct gisd_params {
    */
   double smoothing_window;
   /**
-   * Sampling: apply the outlier test, its repair and the smoothing to meshes too (1),
-   * not only to point clouds (0). Default 0.
+   * Sampling: when the outlier repair and the smoothing apply to meshes (point clouds
+   * always get them): 0 never (used as given), 1 always, 2 only when the measured noise
+   * level says the mesh is noisy rather than coarse (a scan, not a clean
+   * reconstruction). Default 2.
    */
   uint32_t clean_meshes;
 } gisd_params;

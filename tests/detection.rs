@@ -99,8 +99,8 @@ fn noisy_relief_finds_most_leaves() {
     let g = &eval.groups[0];
     // A regression guard below the target (within 0.1 of the clean recall, 1.0):
     // with the outlier removal, the smoothing and the noise-scaled residual limit measured
-    // 2 of 3 leaves (recall 0.67, precision 0.92); without them 0. (Meshes are cleaned
-    // only with `clean_meshes`; the noisy mesh then also gives 2 of 3.)
+    // 2 of 3 leaves (recall 0.67, precision 0.92); without them 0. (The noisy mesh, cleaned
+    // as it measures noisy, also gives 2 of 3.)
     assert!(g.recall >= 0.6, "{eval}");
     assert!(g.precision >= 0.85, "{eval}");
 }

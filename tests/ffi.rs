@@ -465,7 +465,7 @@ fn params_defaults_and_versioning() {
         (|p| p.outlier_radius = 0.0, "outlier_radius"),
         (|p| p.smoothing_noise_level = 1e3, "smoothing_noise_level"),
         (|p| p.smoothing_window = -1.0, "smoothing_window"),
-        (|p| p.clean_meshes = 2, "clean_meshes"),
+        (|p| p.clean_meshes = 3, "clean_meshes"),
     ];
     for (spoil, name) in fields {
         let mut p = defaults(gisd_preset::Generalized);

@@ -11,7 +11,7 @@ use crate::error::{ensure_arg, Error, Result};
 use crate::features::FeatureOptions;
 use crate::matching::{CurvatureCriterion, MatchingOptions, SetScore};
 use crate::params::{Params, Preset};
-use crate::surface::{OutlierOptions, SamplingOptions, SmoothingOptions};
+use crate::surface::{MeshCleaning, OutlierOptions, SamplingOptions, SmoothingOptions};
 
 /// Parameter presets, the starting point of `gisd_params_default`.
 #[allow(non_camel_case_types)]
@@ -272,8 +272,10 @@ pub struct gisd_params {
     /// Sampling: Gaussian window of that smoothing, in ε, in [0, 100], 0 = never smooth.
     /// Default 1.5.
     pub smoothing_window: f64,
-    /// Sampling: apply the outlier test, its repair and the smoothing to meshes too (1),
-    /// not only to point clouds (0). Default 0.
+    /// Sampling: when the outlier repair and the smoothing apply to meshes (point clouds
+    /// always get them): 0 never (used as given), 1 always, 2 only when the measured noise
+    /// level says the mesh is noisy rather than coarse (a scan, not a clean
+    /// reconstruction). Default 2.
     pub clean_meshes: u32,
 }
 
@@ -406,7 +408,11 @@ impl gisd_params {
             outlier_radius: s.outliers.radius,
             smoothing_noise_level: s.smoothing.noise_level,
             smoothing_window: s.smoothing.window,
-            clean_meshes: u32::from(s.clean_meshes),
+            clean_meshes: match s.clean_meshes {
+                MeshCleaning::Never => 0,
+                MeshCleaning::Always => 1,
+                MeshCleaning::WhenNoisy => 2,
+            },
         }
     }
 
@@ -442,7 +448,7 @@ impl gisd_params {
                     noise_level: self.smoothing_noise_level,
                     window: self.smoothing_window,
                 },
-                clean_meshes: flag("clean_meshes", self.clean_meshes)?,
+                clean_meshes: mesh_cleaning(self.clean_meshes)?,
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,
@@ -513,6 +519,21 @@ impl gisd_params {
 fn flag(name: &str, v: u32) -> Result<bool> {
     ensure_arg(v <= 1, || format!("{name} must be 0 or 1, got {v}"))?;
     Ok(v == 1)
+}
+
+/// The library's mesh cleaning for a C value (0 never, 1 always, 2 when noisy), or
+/// `InvalidArgument`.
+fn mesh_cleaning(v: u32) -> Result<MeshCleaning> {
+    let all = [
+        MeshCleaning::Never,
+        MeshCleaning::Always,
+        MeshCleaning::WhenNoisy,
+    ];
+    all.get(v as usize).copied().ok_or_else(|| {
+        Error::InvalidArgument(format!(
+            "clean_meshes must be 0 (never), 1 (always) or 2 (when noisy), got {v}"
+        ))
+    })
 }
 
 /// The library's curvature criterion for a C value, or `InvalidArgument`.

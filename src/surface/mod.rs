@@ -7,9 +7,10 @@
 //! - **Cleaning** (before anything else): the outlier test ([`outliers`]) measures every
 //!   input vertex's distance from a robust quadric fit of its neighbours and the input's
 //!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved onto their
-//!   fit (meshes are tested only with `clean_meshes`). When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the mesh
-//!   resolves coarsely (`NOISE_SCALE_RATIO`), the remaining vertices are projected onto
-//!   their MLS surface ([`smoothing`]). Clean input (no outlier, no noise) is used exactly
+//!   fit. When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the
+//!   mesh resolves coarsely (`NOISE_CORRELATION`), the remaining vertices are projected
+//!   onto their MLS surface ([`smoothing`]); meshes are repaired and smoothed only then
+//!   (`clean_meshes`, [`MeshCleaning`]). Clean input (no outlier, no noise) is used exactly
 //!   as given.
 //! - **Meshes** are sampled by uniform Poisson-disk sampling (see [`poisson`]) at radius
 //!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. Samples lie on the
@@ -98,11 +99,25 @@ pub struct SamplingOptions {
     /// MLS smoothing of noisy input before sampling (see [`smoothing`]), decided by the
     /// outlier test's noise estimate.
     pub smoothing: SmoothingOptions,
-    /// Test, repair and smooth meshes too, not only point clouds. Default false: a caller's
-    /// mesh is usually a clean reconstruction, and the repair moved vertices of CGAL's
-    /// coarse elephant (its curvature then no longer agreed with CGAL's to the tested
-    /// 0.73).
-    pub clean_meshes: bool,
+    /// When meshes are repaired and smoothed (point clouds always are). Default
+    /// [`MeshCleaning::WhenNoisy`].
+    pub clean_meshes: MeshCleaning,
+}
+
+/// When the outlier repair and the smoothing apply to a mesh (see [`SamplingOptions`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshCleaning {
+    /// Meshes are used as given (the outlier test is not run; their noise level is 0).
+    Never,
+    /// Meshes are cleaned like point clouds: outlier vertices moved onto their fit, noisy
+    /// ones smoothed.
+    Always,
+    /// Meshes are cleaned only when their measured σ̂ exceeds `smoothing.noise_level`·ε and
+    /// is noise rather than detail resolved coarsely (see `NOISE_CORRELATION`): a noisy
+    /// scan is repaired, a clean reconstruction is not touched, even where the outlier test
+    /// flags vertices of a coarse mesh's thin parts (on CGAL's elephant such a repair moved
+    /// vertices, and its curvature no longer agreed with CGAL's to the tested 0.73).
+    WhenNoisy,
 }
 
 impl Default for SamplingOptions {
@@ -118,7 +133,7 @@ impl Default for SamplingOptions {
             max_samples: 20_000_000,
             outliers: OutlierOptions::default(),
             smoothing: SmoothingOptions::default(),
-            clean_meshes: false,
+            clean_meshes: MeshCleaning::WhenNoisy,
         }
     }
 }
@@ -181,8 +196,8 @@ pub struct SampledSurface {
     /// The input's robust noise level σ̂ measured by the outlier test (1.4826 × the median
     /// distance of the input points from their neighbours' fit, before any smoothing; at
     /// half the test's radius when that is much smaller, i.e. the fit error is detail, not
-    /// noise), model units; 0 when the test is off (and for meshes without
-    /// `SamplingOptions::clean_meshes`).
+    /// noise), model units; 0 when the test is off (and for meshes with
+    /// [`MeshCleaning::Never`]).
     pub noise: f64,
 }
 
@@ -268,17 +283,20 @@ struct Cleaned {
     positions: Vec<Point3<f64>>,
 }
 
-/// Noise is the same at every fit radius, the error of a quadric fit to detail the mesh
-/// resolves coarsely is not (it grows with the radius³): the noise level σ̂ measured at the
-/// outlier test's radius counts as noise only when the fit at half that radius measures at
-/// least this fraction of it; otherwise the half-radius value is the noise level (an upper
-/// bound). Measured: the noisy scenes 0.69–1.31 (relief-rigid-noisy 1.30, its point cloud
-/// 1.31, windows-folded-noisy 0.69), CGAL's clean elephant 0.28 and armadillo 0.47, whose
-/// σ̂ of 0.34 ε and 0.13 ε would otherwise have smoothed them.
-const NOISE_SCALE_RATIO: f64 = 0.6;
+/// Noise is uncorrelated from point to point, the misfit of detail a coarse mesh resolves
+/// is not: σ̂ counts as noise only when the residuals of neighbouring points correlate less
+/// than this ([`outliers::Outliers::correlation`]); otherwise the fit at half the radius
+/// gives the noise level (an upper bound, as a misfit shrinks with the radius). Measured:
+/// the noisy scenes 0.19–0.29 (relief-rigid-noisy 0.29, windows-folded-noisy 0.19,
+/// relief-rigid-noisy-points 0.27, windows-general-noisy 0.23), CGAL's elephant 0.61 at
+/// the CGAL comparison's ε = 0.025 and 0.83 at 0.05, armadillo 0.44 at its comparison's
+/// ε = 1.59 and 0.90 at 4. (The earlier test, σ̂ at half the radius against σ̂ with a cut
+/// at 0.6 of it, put the elephant at 0.60 and windows-general-noisy at 0.55, both on the
+/// wrong side.)
+const NOISE_CORRELATION: f64 = 0.5;
 
 /// The input after the outlier test and the smoothing (`None` when neither changed it),
-/// and its noise level σ̂ (model units, 0 when the test is off; see [`NOISE_SCALE_RATIO`]).
+/// and its noise level σ̂ (model units, 0 when the test is off; see [`NOISE_CORRELATION`]).
 fn clean(
     input: &SurfaceInput,
     scale: f64,
@@ -286,7 +304,8 @@ fn clean(
     progress: &mut Progress,
 ) -> Result<(Option<Cleaned>, f64)> {
     let smoothing = opts.smoothing.window * scale;
-    if opts.outliers.threshold == 0.0 || (input.is_mesh() && !opts.clean_meshes) {
+    let mesh = input.is_mesh();
+    if opts.outliers.threshold == 0.0 || (mesh && opts.clean_meshes == MeshCleaning::Never) {
         progress.report(1.0)?;
         return Ok((None, 0.0));
     }
@@ -296,24 +315,25 @@ fn clean(
         &opts.outliers,
         &mut progress.sub(0.0, 0.3),
     )?;
-    // Noise or detail: see [`NOISE_SCALE_RATIO`].
+    // Noise or detail: see [`NOISE_CORRELATION`].
     let mut sigma = noise.sigma;
-    if sigma > opts.smoothing.noise_level * scale {
+    let above = sigma > opts.smoothing.noise_level * scale;
+    let noisy = above && noise.correlation < NOISE_CORRELATION;
+    if above && !noisy {
         let half = OutlierOptions {
             radius: 0.5 * opts.outliers.radius,
             ..opts.outliers.clone()
         };
         let fine = outliers::detect(&input.positions, scale, &half, &mut progress.sub(0.3, 0.5))?;
-        if fine.sigma < NOISE_SCALE_RATIO * sigma {
-            sigma = fine.sigma;
-        }
+        sigma = sigma.min(fine.sigma);
     }
-    let smooth = smoothing > 0.0 && sigma > opts.smoothing.noise_level * scale;
-    if noise.count() == 0 && !smooth {
+    let smooth = smoothing > 0.0 && noisy;
+    let skip_mesh = mesh && opts.clean_meshes == MeshCleaning::WhenNoisy && !noisy;
+    if skip_mesh || (noise.count() == 0 && !smooth) {
         progress.report(1.0)?;
         return Ok((None, sigma));
     }
-    let drop = !input.is_mesh();
+    let drop = !mesh;
     let (kept, mut points): (Vec<u32>, Vec<Point3<f64>>) = (input.positions.iter().enumerate())
         .filter_map(|(i, p)| match noise.is_outlier(i) {
             true if drop => None,

@@ -126,7 +126,16 @@ pub struct Outliers {
     /// their residual (which then comes from a fit to the points within the radius beyond
     /// their 4th nearest).
     pub isolated: Vec<bool>,
+    /// Correlation of the residual displacements (residual × fit normal) of neighbouring
+    /// inliers, each with its [`CORRELATION_NEIGHBOURS`] nearest: about 0.2 for noise (only
+    /// the neighbours' shared fits correlate them), towards 1 for the misfit of detail a
+    /// coarse mesh resolves (smooth, the same on neighbouring points); 0 when nothing was
+    /// fitted.
+    pub correlation: f64,
 }
+
+/// Neighbours per point in [`Outliers::correlation`].
+pub const CORRELATION_NEIGHBOURS: usize = 3;
 
 impl Outliers {
     /// True when point `i` is an outlier.
@@ -169,6 +178,7 @@ pub fn detect(
             sigma: 0.0,
             cutoff: f64::INFINITY,
             isolated: vec![false; positions.len()],
+            correlation: 0.0,
         });
     }
     thread_local! {
@@ -178,7 +188,7 @@ pub fn detect(
     let index = PointIndex::new(positions);
     let radius = opts.radius * scale;
     let floor = opts.min_distance * scale;
-    let fits = par_map(positions.len(), progress, |i| {
+    let fits = par_map(positions.len(), &mut progress.sub(0.0, 0.85), |i| {
         let p = positions[i];
         BUFFERS.with_borrow_mut(|(near, deviations)| {
             index.within_into(&p, radius, near);
@@ -222,13 +232,49 @@ pub fn detect(
         isolated,
         sigma,
         cutoff,
+        correlation: 0.0,
     };
     if 2 * found.count() > positions.len() {
         // Too sparse at this scale to tell outliers from the surface: the test abstains.
         found.isolated.fill(false);
         found.cutoff = f64::INFINITY;
     }
+    found.correlation = correlation(positions, &index, &found, &mut progress.sub(0.85, 1.0))?;
     Ok(found)
+}
+
+/// [`Outliers::correlation`]: Σ dᵢ·dⱼ / Σ (|dᵢ|² + |dⱼ|²)/2 over the pairs of an inlier and
+/// each of its nearest inliers, d the residual displacement. Summed in point order, so
+/// the result does not depend on the thread count.
+fn correlation(
+    positions: &[Point3<f64>],
+    index: &PointIndex,
+    found: &Outliers,
+    progress: &mut Progress,
+) -> Result<f64> {
+    let displacement = |i: usize| found.normals[i] * found.residuals[i];
+    let sums = par_map(positions.len(), progress, |i| {
+        if found.is_outlier(i) {
+            return (0.0, 0.0);
+        }
+        let d = displacement(i);
+        index
+            .nearest_k(&positions[i], CORRELATION_NEIGHBOURS + 1)
+            .iter()
+            .map(|nb| nb.index as usize)
+            .filter(|&j| j != i && !found.is_outlier(j))
+            .fold((0.0, 0.0), |(num, den), j| {
+                let e = displacement(j);
+                (
+                    num + d.dot(&e),
+                    den + 0.5 * (d.norm_squared() + e.norm_squared()),
+                )
+            })
+    })?;
+    let (num, den) = sums
+        .iter()
+        .fold((0.0, 0.0), |(a, b), &(n, d)| (a + n, b + d));
+    Ok(if den > 0.0 { num / den } else { 0.0 })
 }
 
 /// The median of |values| (0 for none); reorders `values`.
