@@ -92,7 +92,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 p.coords = p.coords.map(|c| c as f32 as f64);
             }
         }
-        let input = SurfaceInput::from_mesh(positions, scene.triangles.clone())?;
+        let input = if scene.is_point_cloud() {
+            SurfaceInput::from_points(positions, Some(scene.normals.clone()))?
+        } else {
+            SurfaceInput::from_mesh(positions, scene.triangles.clone())?
+        };
         let mut params = params.clone();
         if scene_scale {
             params.scale = scene.scale;

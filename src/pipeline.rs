@@ -291,6 +291,7 @@ impl Analysis {
     /// The Symmetries stage (see [`Analysis::symmetries`]).
     fn dense_symmetries(&self, progress: &mut Progress) -> Result<Vec<Symmetry>> {
         let surface = self.samples()?;
+        let normals: Vec<_> = self.curvature()?.samples.iter().map(|c| c.normal).collect();
         let index = PointIndex::new(&surface.positions);
         let mut graph = self.features()?.clone();
         // Every feature line: instances may grow over their motif's unmatched lines.
@@ -314,7 +315,14 @@ impl Analysis {
                 let mut sp = p.sub(0.8 * k as f64 / count, 0.8 * (k + 1) as f64 / count);
                 let mut input = symmetry_input(&graph, set);
                 input.detail.clone_from(&detail);
-                let dense = deform::dense(surface, &index, &input, &self.params.deform, &mut sp)?;
+                let dense = deform::dense(
+                    surface,
+                    &index,
+                    &normals,
+                    &input,
+                    &self.params.deform,
+                    &mut sp,
+                )?;
                 if dense.instances.len() < 2 {
                     continue;
                 }

@@ -277,6 +277,7 @@ fn check_growing(name: &str) {
     let dense = deform::dense(
         &s.surface,
         &index,
+        &s.surface.normals,
         &symmetry(&s),
         &opts,
         &mut Progress::none(),
@@ -364,6 +365,7 @@ fn dense_symmetries_do_not_depend_on_the_thread_count() {
                 deform::dense(
                     &s.surface,
                     &index,
+                    &s.surface.normals,
                     &input,
                     &DeformOptions::default(),
                     &mut Progress::none(),
@@ -446,7 +448,14 @@ fn dense_rejects_bad_sets() {
         ),
     ];
     for (k, input) in bad.iter().enumerate() {
-        let r = deform::dense(&surface, &index, input, &opts, &mut Progress::none());
+        let r = deform::dense(
+            &surface,
+            &index,
+            &surface.normals,
+            input,
+            &opts,
+            &mut Progress::none(),
+        );
         assert!(
             matches!(r, Err(gisd::Error::InvalidArgument(_))),
             "case {k}: {:?}",
@@ -457,6 +466,7 @@ fn dense_rejects_bad_sets() {
     let ok = deform::dense(
         &surface,
         &index,
+        &surface.normals,
         &set(vec![none, pair], None),
         &opts,
         &mut Progress::none(),

@@ -12,20 +12,28 @@
 //!    the next matched feature it has not reached). At each sample `u` every instance `k`
 //!    maps it to `f_k(u)`, snapped to the nearest sample `t_k`. Instance `k` is *affected*
 //!    when `t_k` is already claimed by another instance (fronts collide; the start instance
-//!    claims the urshape samples themselves) or when the image mismatches (point-to-plane
+//!    claims the urshape samples themselves) or when the image mismatches: more than half
+//!    of `u`'s closed topology neighbourhood fails the per-sample test (point-to-plane
 //!    distance above `residual_threshold`·ε or 3 times the measured noise level σ̂,
 //!    farther than `max_pair_distance`·ε from the surface, or normals more than
-//!    `max_normal_angle_degrees` apart). The front stops at `u` only when at least
-//!    `collision_fraction` of the instances (at least one) are affected; otherwise `u` is
-//!    accepted, each unaffected instance claims its `t_k`, and the front moves on. An
-//!    instance whose images mostly land on those of an earlier one (a duplicate hypothesis
-//!    of the discrete match) is dropped first, or every front would collide at once; so is
-//!    an instance whose alignment failed on much of the urshape while the others' did not
-//!    (`drop_failed`), or its mismatches would stop every front. Only samples within
-//!    `tight_margin`·ε of a matched feature (or of a given detail point: any feature line)
-//!    are grown into; afterwards the unclaimed pockets the grown region encloses (those not
-//!    reaching the domain's border) are accepted under the same test (see the tight-instance
-//!    note in the module docs of [`crate::deform`]).
+//!    `max_normal_angle_degrees` apart), a median filter against the single samples noise
+//!    makes fail. The front stops at `u` only when at least `collision_fraction` of the
+//!    instances (at least one) are affected; otherwise `u` is accepted, each unaffected
+//!    instance claims its `t_k`, and the front moves on. An instance whose images mostly
+//!    land on those of an earlier one (a duplicate hypothesis of the discrete match) is
+//!    dropped first, or every front would collide at once; so is an instance whose
+//!    alignment failed on much of the urshape while the others' did not (`drop_failed`),
+//!    or its mismatches would stop every front; and an instance that claimed less than
+//!    `min_instance_fraction` of the start instance's samples is dropped and the front
+//!    grown again without it (it would be dropped from the result anyway, but its
+//!    mismatches had stopped the others). Only samples within `tight_margin`·ε of a
+//!    matched feature (or of a given detail point: any feature line) are grown into;
+//!    afterwards the unclaimed pockets the grown region encloses are accepted under the
+//!    same test: first the components of samples off that band which do not reach the
+//!    domain's border (the band is their wall even where the front did not reach it, so
+//!    a gap torn into it by noise does not let a motif's whole inside leak out), then
+//!    those of all open samples (see the tight-instance note in the module docs of
+//!    [`crate::deform`]).
 //! 4. *Dense instances:* each instance's claimed samples are completed by the target samples
 //!    next to them that lie within one sample spacing of the instance's deformed urshape
 //!    (snapping leaves gaps where the two samplings differ) and within the residual
@@ -173,19 +181,26 @@ impl DenseSymmetry {
 }
 
 /// Aligns and grows the symmetry set `input` on `surface` (indexed by `index`, built from
-/// `surface.positions`). Reports `progress`, ending with 1.0.
+/// `surface.positions`), with `normals` (unit, one per sample) for the point-to-plane
+/// constraints and the mismatch test: the pipeline passes the curvature stage's MLS
+/// normals, which average the noise of the samples' own over the MLS window. Reports
+/// `progress`, ending with 1.0.
 ///
 /// Errors: `InvalidArgument` for bad options, fewer than two instances, an instance other
-/// than the start one without constraints, or non-finite input; `Cancelled` when the
-/// progress callback asks to stop.
+/// than the start one without constraints, a normal count other than the sample count, or
+/// non-finite input; `Cancelled` when the progress callback asks to stop.
 pub fn dense(
     surface: &SampledSurface,
     index: &PointIndex,
+    normals: &[Vector3<f64>],
     input: &SymmetryInput,
     opts: &DeformOptions,
     progress: &mut Progress,
 ) -> Result<DenseSymmetry> {
     opts.validate()?;
+    ensure_arg(normals.len() == surface.len(), || {
+        format!("{} normals for {} samples", normals.len(), surface.len())
+    })?;
     ensure_arg(input.instances.len() >= 2, || {
         format!(
             "a symmetry set needs at least two instances, got {}",
@@ -237,7 +252,10 @@ pub fn dense(
         |(lo, hi), p| (lo.inf(&p.coords), hi.sup(&p.coords)),
     );
     let margin = Vector3::repeat(opts.domain_margin * scale);
-    let target = Target::new(surface, index);
+    let target = Target {
+        normals,
+        ..Target::new(surface, index)
+    };
     let rounds = opts.max_domain_growths + 1;
     let mut previous: Vec<Option<Deformation>> = vec![None; input.instances.len()];
     let mut round = 0;
@@ -253,10 +271,7 @@ pub fn dense(
             .iter()
             .map(|&s| surface.positions[s as usize])
             .collect();
-        let normals: Vec<Vector3<f64>> = domain
-            .iter()
-            .map(|&s| surface.normals[s as usize])
-            .collect();
+        let normals: Vec<Vector3<f64>> = domain.iter().map(|&s| normals[s as usize]).collect();
         let others = input.instances.len() - 1;
         let aligned = p.sub(0.0, 0.8).polled(|ticker| {
             (0..others)
@@ -336,6 +351,8 @@ fn cut(surface: &SampledSurface, seeds: &[u32], lo: Vector3<f64>, hi: Vector3<f6
 
 /// What region growing produced.
 struct Grown {
+    /// The instance that claimed each sample (by sample index), or [`NONE`].
+    owner: Vec<u32>,
     /// Per instance, `(urshape sample, instance sample)` pairs with the pair's
     /// point-to-plane residual.
     pairs: Vec<Vec<(u32, u32, f64)>>,
@@ -370,7 +387,7 @@ fn grow(
     for (i, &s) in domain.iter().enumerate() {
         local[s as usize] = i as u32;
     }
-    let mut images = images(surface, target, domain, deformations, opts, ticker);
+    let mut images = images(surface, target, domain, &local, deformations, opts, ticker);
     ticker.check()?;
     // Samples within the tight margin of a matched feature, by domain index.
     let near = opts.tight_margin * surface.scale;
@@ -386,6 +403,57 @@ fn grow(
     ticker.advance(0.1);
     let active = drop_duplicates(&mut images, &core, domain, k_count);
     let active = active - drop_failed(&mut images, &core, domain.len(), k_count);
+    let mut active = active;
+    // The front; an instance that claims too little to be kept (`min_instance_fraction`)
+    // would still have stopped the others' fronts at its mismatches: it is dropped and the
+    // front grown again without it.
+    let mut grown = loop {
+        let grown = front(surface, domain, &local, &core, seeds, &images, active, opts);
+        let pairs = &grown.pairs;
+        let min = opts.min_instance_fraction * pairs[0].len() as f64;
+        let small: Vec<usize> = (1..k_count)
+            .filter(|&k| images[k] != Some((DROPPED, 0.0)) && (pairs[k].len() as f64) < min)
+            .collect();
+        if small.is_empty() {
+            break grown;
+        }
+        for &k in &small {
+            for i in 0..domain.len() {
+                images[i * k_count + k] = Some((DROPPED, 0.0));
+            }
+        }
+        active -= small.len();
+        ticker.check()?;
+    };
+    for (k, f) in deformations.iter().enumerate().skip(1) {
+        ticker.check()?;
+        complete(
+            surface,
+            target,
+            f,
+            k as u32,
+            &mut grown.owner,
+            &mut grown.pairs[k],
+            opts,
+        );
+    }
+    Ok(grown)
+}
+
+/// One breadth-first front over the domain (module docs, step 3) and the enclosed pockets,
+/// with `active` instances not dropped from `images`.
+#[allow(clippy::too_many_arguments)]
+fn front(
+    surface: &SampledSurface,
+    domain: &[u32],
+    local: &[u32],
+    core: &[bool],
+    seeds: &[u32],
+    images: &[Option<(u32, f64)>],
+    active: usize,
+    opts: &DeformOptions,
+) -> Grown {
+    let k_count = images.len() / domain.len().max(1);
     let need = ((opts.collision_fraction * active as f64).ceil() as usize).max(1);
     let mut owner = vec![NONE; surface.len()];
     let mut state = vec![State::Open; domain.len()];
@@ -446,54 +514,53 @@ fn grow(
         }
     }
 
-    // Enclosed pockets: components of open samples that do not reach the domain border.
+    // Enclosed pockets: components of open samples that do not reach the domain border,
+    // first of those off the core (the core's band around the features is their wall
+    // even where the front did not reach it: on noisy input a gap in it would otherwise
+    // let the whole inside of a motif leak out to the border), then of all.
     let mut component = Vec::new();
-    for start in 0..domain.len() {
-        if state[start] != State::Open {
-            continue;
-        }
-        component.clear();
-        let mut enclosed = true;
-        state[start] = State::Queued;
-        queue.push_back(start as u32);
-        while let Some(i) = queue.pop_front() {
-            component.push(i);
-            for (t, _) in surface.topology.neighbours(domain[i as usize]) {
-                let l = local[t as usize];
-                if l == NONE {
-                    enclosed = false;
-                } else if state[l as usize] == State::Open {
-                    state[l as usize] = State::Queued;
-                    queue.push_back(l);
+    for walled in [true, false] {
+        for start in 0..domain.len() {
+            if state[start] != State::Open || (walled && core[start]) {
+                continue;
+            }
+            component.clear();
+            let mut enclosed = true;
+            state[start] = State::Queued;
+            queue.push_back(start as u32);
+            while let Some(i) = queue.pop_front() {
+                component.push(i);
+                for (t, _) in surface.topology.neighbours(domain[i as usize]) {
+                    let l = local[t as usize];
+                    if l == NONE {
+                        enclosed = false;
+                    } else if state[l as usize] == State::Open && !(walled && core[l as usize]) {
+                        state[l as usize] = State::Queued;
+                        queue.push_back(l);
+                    }
                 }
             }
-        }
-        if enclosed {
-            component.sort_unstable();
-            for &i in &component {
-                if visit(i as usize, &mut owner, &mut pairs) {
-                    state[i as usize] = State::Accepted;
+            if enclosed {
+                component.sort_unstable();
+                for &i in &component {
+                    if visit(i as usize, &mut owner, &mut pairs) {
+                        state[i as usize] = State::Accepted;
+                    }
+                }
+            } else {
+                // Open again for the next round.
+                for &i in &component {
+                    state[i as usize] = State::Open;
                 }
             }
         }
     }
 
-    for (k, f) in deformations.iter().enumerate().skip(1) {
-        ticker.check()?;
-        complete(
-            surface,
-            target,
-            f,
-            k as u32,
-            &mut owner,
-            &mut pairs[k],
-            opts,
-        );
-    }
-    Ok(Grown {
+    Grown {
+        owner,
         pairs,
         touched_border,
-    })
+    }
 }
 
 /// Marks a dropped instance in the image table: it neither claims samples nor counts as
@@ -613,12 +680,18 @@ fn residual_limit(surface: &SampledSurface, opts: &DeformOptions) -> f64 {
 const RESIDUAL_OVER_NOISE: f64 = 3.0;
 
 /// Per domain sample and instance (row-major, instance fastest): the snapped image and its
-/// point-to-plane residual, or `None` when it mismatches. Advances `ticker` by 0.8 in all;
-/// once it is cancelled the remaining samples are skipped (all `None`).
+/// point-to-plane residual, or `None` when it mismatches. `local` maps samples to domain
+/// indices ([`NONE`] outside). A sample mismatches for an instance when more than half of
+/// its closed neighbourhood in the domain (itself and its topology neighbours) fails the
+/// per-sample test, a median filter: on noisy input single samples fail at random (their
+/// residuals and normals carry the noise), and each would stop a front, since one
+/// instance in five suffices. Advances `ticker` by 0.8 in all; once it is cancelled the
+/// remaining samples are skipped (all `None`).
 fn images(
     surface: &SampledSurface,
     target: &Target,
     domain: &[u32],
+    local: &[u32],
     deformations: &[Deformation],
     opts: &DeformOptions,
     ticker: &Ticker,
@@ -626,25 +699,50 @@ fn images(
     let scale = surface.scale;
     let cos_max = opts.max_normal_angle_degrees.to_radians().cos();
     let h = opts.grid_spacing * scale;
-    domain
+    let limit = residual_limit(surface, opts);
+    // The per-sample test: (snapped image, residual, passes).
+    let raw: Vec<(u32, f64, bool)> = domain
         .par_iter()
         .flat_map_iter(|&s| {
             let skip = ticker.is_cancelled();
-            ticker.advance(0.8 / domain.len() as f64);
-            let (x, n) = (surface.positions[s as usize], surface.normals[s as usize]);
+            ticker.advance(0.7 / domain.len() as f64);
+            let (x, n) = (surface.positions[s as usize], target.normals[s as usize]);
             deformations.iter().map(move |f| {
                 if skip {
-                    return None;
+                    return (NONE, 0.0, false);
                 }
                 let p = f.evaluate(&x);
                 let t = target.nearest(&p);
                 let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
                 let r = nt.dot(&(p - pt)).abs();
                 let normal = (f.evaluate(&(x + n * h)) - p).try_normalize(1e-12);
-                let ok = r <= residual_limit(surface, opts)
+                let ok = r <= limit
                     && (p - pt).norm() <= opts.max_pair_distance * scale
                     && normal.is_some_and(|m| m.dot(&nt) >= cos_max);
-                ok.then_some((t, r))
+                (t, r, ok)
+            })
+        })
+        .collect();
+    let k_count = deformations.len();
+    let raw = &raw;
+    let passes = move |j: usize, k: usize| raw[j * k_count + k].2;
+    (0..domain.len())
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            ticker.advance(0.1 / domain.len() as f64);
+            let ring = move || {
+                surface
+                    .topology
+                    .neighbours(domain[i])
+                    .map(|(t, _)| local[t as usize])
+                    .filter(|&l| l != NONE)
+                    .map(|l| l as usize)
+            };
+            let size = 1 + ring().count();
+            (0..k_count).map(move |k| {
+                let (t, r, _) = raw[i * k_count + k];
+                let passing = usize::from(passes(i, k)) + ring().filter(|&j| passes(j, k)).count();
+                (t != NONE && 2 * passing >= size).then_some((t, r))
             })
         })
         .collect()
