@@ -9,9 +9,11 @@
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use std::num::NonZeroUsize;
+use std::ops::Range;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
 
 use crate::error::Result;
 use crate::progress::Progress;
@@ -27,23 +29,128 @@ pub struct Neighbour {
 }
 
 /// A static k-d tree over a set of 3D points.
+///
+/// Up to [`TREE_POINTS`] points are one kiddo tree over the slice as given. A larger set is
+/// sorted along a Morton curve and cut, at octree cell boundaries, into runs of at most
+/// [`TREE_POINTS`] points, one tree each, so that its build reports progress (and can be
+/// cancelled) between trees: one tree over 4M points takes 0.4–1.3 s to build, one of
+/// [`TREE_POINTS`] about 20 ms. A query visits the tree whose bounding box is nearest first,
+/// then, bounded by what it found, the others whose box is within reach. The results are
+/// those of one tree over all points except for the order of equal distances: with several
+/// trees, [`PointIndex::nearest_k`] orders them by index and [`PointIndex::nearest`] returns
+/// the lowest index among the trees' answers (which of several points tied at the k-th
+/// distance a tree returns is kiddo's choice, fixed for a point set: results are
+/// deterministic either way).
 pub struct PointIndex {
-    tree: ImmutableKdTree<f64, 3>,
+    trees: Vec<Tree>,
+    /// Slice index of every tree item, the trees' runs one after the other; empty when the
+    /// runs are the slice in order (one tree, or points already in Morton order).
+    ids: Vec<u32>,
     len: usize,
 }
+
+/// One tree of a [`PointIndex`] (see [`Tree::new`] for its items) and its bounding box.
+struct Tree {
+    kd: ImmutableKdTree<f64, 3>,
+    start: u32,
+    lo: Point3<f64>,
+    hi: Point3<f64>,
+}
+
+impl Tree {
+    /// A tree over `points` (at most [`TREE_POINTS`]), item k being the k-th point, which
+    /// is `ids[start + k]` of its index (the `start + k`-th slice point without `ids`).
+    fn new<'p>(points: impl Iterator<Item = &'p Point3<f64>>, start: usize) -> Self {
+        let coords: Vec<[f64; 3]> = points.map(|p| [p.x, p.y, p.z]).collect();
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for c in &coords {
+            for axis in 0..3 {
+                lo[axis] = lo[axis].min(c[axis]);
+                hi[axis] = hi[axis].max(c[axis]);
+            }
+        }
+        Self {
+            // Construction only fails for more items than u32 holds.
+            kd: ImmutableKdTree::new_from_slice(&coords).expect("a tree's point count fits u32"),
+            start: start as u32,
+            lo: lo.into(),
+            hi: hi.into(),
+        }
+    }
+
+    /// Squared distance from `q` to the bounding box (0 inside), lowered by [`BOX_SLACK`].
+    fn reach(&self, q: &Point3<f64>) -> f64 {
+        let outside = (self.lo - q).sup(&(q - self.hi)).sup(&Vector3::zeros());
+        outside.norm_squared() * (1.0 - BOX_SLACK)
+    }
+}
+
+/// Most points one tree of a [`PointIndex`] holds (2¹⁸): its build, 15–20 ms of one core
+/// (`cargo run --release --example index_build`), is the longest a build goes without a
+/// progress report. Sets up to this size are one tree, exactly as before the split.
+pub const TREE_POINTS: usize = 1 << 18;
+
+/// Relative slack on the squared distance from a query to a tree's bounding box, so that
+/// rounding never skips a tree holding a point at the pruning distance.
+const BOX_SLACK: f64 = 1e-9;
+
+/// Octree levels of the Morton codes a [`PointIndex`] cuts its runs by (cells down to 2⁻¹⁰
+/// of the extent; runs of equal codes beyond a tree's size are cut evenly): four radix
+/// passes instead of eight.
+const RUN_LEVELS: u32 = 10;
 
 impl PointIndex {
     /// Builds the index. Points must be finite; `points.len()` must fit in `u32`.
     pub fn new(points: &[Point3<f64>]) -> Self {
-        let coords: Vec<[f64; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
-        // Construction only fails for inputs that cannot be indexed by u32 items, which the
-        // surface constructors reject before any index is built.
-        let tree = ImmutableKdTree::new_from_slice(&coords)
-            .expect("point count fits the k-d tree's u32 item type");
-        Self {
-            tree,
-            len: points.len(),
+        Self::with_progress(points, &mut Progress::none())
+            .expect("a sink without a callback never cancels")
+    }
+
+    /// [`PointIndex::new`], reporting progress (and checking for cancellation) between
+    /// trees; the trees between two reports (as many as the sink's pool has threads) are
+    /// built in parallel.
+    pub fn with_progress(points: &[Point3<f64>], progress: &mut Progress) -> Result<Self> {
+        Self::with_tree_points(points, TREE_POINTS, progress)
+    }
+
+    /// [`PointIndex::with_progress`] with at most `tree_points` points per tree.
+    fn with_tree_points(
+        points: &[Point3<f64>],
+        tree_points: usize,
+        progress: &mut Progress,
+    ) -> Result<Self> {
+        let (runs, ids) = if points.len() <= tree_points {
+            (std::iter::once(0..points.len()).collect(), Vec::new())
+        } else {
+            let sorted = morton_sorted(points, RUN_LEVELS, &mut progress.sub(0.0, 0.2))?;
+            let mut runs = Vec::new();
+            octree_runs(&sorted, 0..sorted.len(), RUN_LEVELS, tree_points, &mut runs);
+            let in_order = sorted.iter().enumerate().all(|(k, s)| s.1 as usize == k);
+            let ids = if in_order {
+                Vec::new()
+            } else {
+                sorted.iter().map(|s| s.1).collect()
+            };
+            (runs, ids)
+        };
+        let point = |k: usize| &points[if ids.is_empty() { k } else { ids[k] as usize }];
+        let batch = progress.install(rayon::current_num_threads).max(1);
+        let mut trees = Vec::with_capacity(runs.len());
+        for batch in runs.chunks(batch) {
+            let built: Vec<Tree> = progress.install(|| {
+                batch
+                    .par_iter()
+                    .map(|run| Tree::new(run.clone().map(point), run.start))
+                    .collect()
+            });
+            trees.extend(built);
+            progress.report(0.2 + 0.8 * trees.len() as f64 / runs.len() as f64)?;
         }
+        Ok(Self {
+            trees,
+            ids,
+            len: points.len(),
+        })
     }
 
     /// Number of indexed points.
@@ -56,13 +163,45 @@ impl PointIndex {
         self.len == 0
     }
 
+    /// The slice index of `tree`'s item `item`.
+    fn id(&self, tree: &Tree, item: u32) -> u32 {
+        if self.ids.is_empty() {
+            tree.start + item
+        } else {
+            self.ids[(tree.start + item) as usize]
+        }
+    }
+
+    /// Calls `query(tree, reach)` on the tree whose bounding box is nearest to `q` with an
+    /// infinite reach, then on every other tree whose box is within the reach (a squared
+    /// distance) `query` last returned, with that reach.
+    fn visit(&self, q: &Point3<f64>, mut query: impl FnMut(&Tree, f64) -> f64) {
+        let first = if self.trees.len() == 1 {
+            0
+        } else {
+            (0..self.trees.len())
+                .map(|t| (self.trees[t].reach(q), t))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map_or(0, |(_, t)| t)
+        };
+        let mut reach = query(&self.trees[first], f64::INFINITY);
+        for (t, tree) in self.trees.iter().enumerate() {
+            if t != first && tree.reach(q) <= reach {
+                reach = query(tree, reach);
+            }
+        }
+    }
+
     /// The nearest indexed point, or `None` for an empty index.
     pub fn nearest(&self, q: &Point3<f64>) -> Option<Neighbour> {
         if self.len == 0 {
             return None;
         }
-        let r = self
-            .tree
+        if self.trees.len() > 1 {
+            return self.nearest_k(q, 1).first().copied();
+        }
+        let r = self.trees[0]
+            .kd
             .query(&[q.x, q.y, q.z])
             .nearest_one::<SquaredEuclidean<f64>>()
             .execute();
@@ -77,16 +216,40 @@ impl PointIndex {
         let Some(k) = NonZeroUsize::new(k.min(self.len)) else {
             return Vec::new();
         };
-        self.tree
-            .query(&[q.x, q.y, q.z])
-            .nearest_n::<SquaredEuclidean<f64>>(k)
-            .execute()
-            .into_iter()
-            .map(|r| Neighbour {
-                index: r.item,
-                distance: r.distance.sqrt(),
-            })
-            .collect()
+        let mut found: Vec<Neighbour> = Vec::with_capacity(k.get());
+        self.visit(q, |tree, reach| {
+            let point = [q.x, q.y, q.z];
+            let query = tree.kd.query(&point);
+            let hits = if reach == f64::INFINITY {
+                query.nearest_n::<SquaredEuclidean<f64>>(k).execute()
+            } else {
+                // Bounded: a tree whose points are all far costs little (kiddo explores
+                // most of a tree whose points are all about equally far).
+                query
+                    .nearest_n::<SquaredEuclidean<f64>>(k)
+                    .within(reach)
+                    .execute()
+            };
+            found.extend(hits.into_iter().map(|r| Neighbour {
+                index: self.id(tree, r.item),
+                distance: r.distance,
+            }));
+            if self.trees.len() > 1 {
+                found.sort_unstable_by(|a, b| {
+                    (a.distance.total_cmp(&b.distance)).then(a.index.cmp(&b.index))
+                });
+                found.truncate(k.get());
+            }
+            if found.len() == k.get() {
+                found[k.get() - 1].distance
+            } else {
+                f64::INFINITY
+            }
+        });
+        for n in &mut found {
+            n.distance = n.distance.sqrt();
+        }
+        found
     }
 
     /// All indexed points within `radius` (inclusive) of `q`, in no particular order.
@@ -104,16 +267,20 @@ impl PointIndex {
         if self.len == 0 || radius.is_nan() || radius < 0.0 {
             return;
         }
-        let found = self
-            .tree
-            .query(&[q.x, q.y, q.z])
-            .within::<SquaredEuclidean<f64>>(radius * radius)
-            .unsorted()
-            .execute();
-        out.extend(found.into_iter().map(|r| Neighbour {
-            index: r.item,
-            distance: r.distance.sqrt(),
-        }));
+        let r2 = radius * radius;
+        self.visit(q, |tree, _| {
+            let found = tree
+                .kd
+                .query(&[q.x, q.y, q.z])
+                .within::<SquaredEuclidean<f64>>(r2)
+                .unsorted()
+                .execute();
+            out.extend(found.into_iter().map(|r| Neighbour {
+                index: self.id(tree, r.item),
+                distance: r.distance.sqrt(),
+            }));
+            r2
+        });
         out.sort_unstable_by_key(|n| n.index);
     }
 }
@@ -313,14 +480,30 @@ pub fn morton_order_with_progress(
     points: &[Point3<f64>],
     progress: &mut Progress,
 ) -> Result<Vec<u32>> {
+    let sorted = morton_sorted(points, 21, progress)?;
+    Ok(sorted.into_iter().map(|(_, i)| i).collect())
+}
+
+/// The Morton code and slice index of every point, sorted by code, ties in slice order. The
+/// codes are the top `levels` digits (octree levels, 3 bits each, at most 21) of the
+/// 21-bit-per-axis codes over the bounding box's largest extent, so points sorted by the
+/// full codes are sorted by fewer digits too; fewer digits sort in fewer passes. Points
+/// already in order (a surface's samples) are not sorted again.
+fn morton_sorted(
+    points: &[Point3<f64>],
+    levels: u32,
+    progress: &mut Progress,
+) -> Result<Vec<(u64, u32)>> {
     let (lo, hi) = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
     let extent = (hi - lo).max().max(f64::MIN_POSITIVE);
     let cells = ((1u64 << 21) - 1) as f64;
+    let shift = 3 * (21 - levels.min(21));
     let code = |p: &Point3<f64>| {
         let q = |v: f64, l: f64| (((v - l) / extent * cells).clamp(0.0, cells)) as u64;
-        spread_bits(q(p.x, lo.x))
+        (spread_bits(q(p.x, lo.x))
             | (spread_bits(q(p.y, lo.y)) << 1)
-            | (spread_bits(q(p.z, lo.z)) << 2)
+            | (spread_bits(q(p.z, lo.z)) << 2))
+            >> shift
     };
     let mut keyed = Vec::with_capacity(points.len());
     for (c, chunk) in points.chunks(SORT_STEP).enumerate() {
@@ -332,8 +515,58 @@ pub fn morton_order_with_progress(
         );
         progress.report(0.1 + 0.2 * (keyed.len() as f64 / points.len() as f64))?;
     }
-    let sorted = radix_sort(keyed, &mut progress.sub(0.3, 1.0))?;
-    Ok(sorted.into_iter().map(|(_, i)| i).collect())
+    if keyed.windows(2).all(|w| w[0].0 <= w[1].0) {
+        progress.report(1.0)?;
+        return Ok(keyed);
+    }
+    radix_sort(keyed, &mut progress.sub(0.3, 1.0))
+}
+
+/// Cuts `range` of the sorted Morton `codes`, whose codes share all digits (3 bits each)
+/// above the lowest `level` ones, into runs of at most `max` codes, appended to `runs` in
+/// order: a range that holds too many is split by its next digit into its (up to 8) octree
+/// cells, and consecutive cells that fit together become one run, so that every run lies
+/// in one cell of the parent and the runs' bounding boxes overlap little. Equal codes
+/// beyond `max` (at level 0) are cut into runs of `max`.
+fn octree_runs(
+    codes: &[(u64, u32)],
+    range: Range<usize>,
+    level: u32,
+    max: usize,
+    runs: &mut Vec<Range<usize>>,
+) {
+    if range.len() <= max {
+        runs.push(range);
+        return;
+    }
+    if level == 0 {
+        let end = range.end;
+        runs.extend(range.step_by(max).map(|s| s..(s + max).min(end)));
+        return;
+    }
+    let shift = 3 * (level - 1);
+    let mut merged: Option<Range<usize>> = None;
+    let mut start = range.start;
+    for digit in 0..8 {
+        let end = start + codes[start..range.end].partition_point(|c| (c.0 >> shift) & 7 <= digit);
+        let cell = start..end;
+        start = end;
+        if cell.is_empty() {
+            continue;
+        }
+        match &mut merged {
+            Some(run) if run.len() + cell.len() <= max => run.end = cell.end,
+            _ => {
+                runs.extend(merged.take());
+                if cell.len() <= max {
+                    merged = Some(cell);
+                } else {
+                    octree_runs(codes, cell, level - 1, max, runs);
+                }
+            }
+        }
+    }
+    runs.extend(merged);
 }
 
 /// Elements the sorts and scans of this module process between two progress reports
@@ -434,6 +667,103 @@ mod tests {
             assert!((n.distance - d).abs() < 1e-12);
         }
         assert_eq!(index.nearest(&q).unwrap().index, by_dist[0].1);
+    }
+
+    /// `n` points of a wavy sheet over a grid of unit spacing, jittered by up to `jitter`
+    /// (none: integer x, y and many equal distances), in a seeded random order.
+    fn sheet(n: usize, jitter: f64, seed: u64) -> Vec<Point3<f64>> {
+        use rand::seq::SliceRandom;
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let side = (n as f64).sqrt().ceil() as usize;
+        let mut points: Vec<Point3<f64>> = (0..n)
+            .map(|i| {
+                let mut j = || jitter * (rng.random::<f64>() - 0.5);
+                let (x, y) = ((i % side) as f64 + j(), (i / side) as f64 + j());
+                Point3::new(x, y, if jitter > 0.0 { (x * 0.3).sin() } else { 0.0 })
+            })
+            .collect();
+        points.shuffle(&mut rng);
+        points
+    }
+
+    #[test]
+    fn split_index_matches_one_tree() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for (jitter, sorted) in [(0.4, false), (0.0, false), (0.4, true)] {
+            let mut points = sheet(5000, jitter, 1);
+            if sorted {
+                // Already in Morton order (a surface's samples): no permutation is kept.
+                points = morton_order(&points)
+                    .iter()
+                    .map(|&i| points[i as usize])
+                    .collect();
+            }
+            let none = &mut Progress::none();
+            let one = PointIndex::with_tree_points(&points, usize::MAX, none).unwrap();
+            let split = PointIndex::with_tree_points(&points, 300, none).unwrap();
+            let sizes: Vec<usize> = split.trees.iter().map(|t| t.kd.size()).collect();
+            assert_eq!(one.trees.len(), 1);
+            assert!(sizes.len() >= 17 && sizes.iter().all(|&n| (1..=300).contains(&n)));
+            assert_eq!(sizes.iter().sum::<usize>(), points.len());
+            assert_eq!(split.ids.is_empty(), sorted);
+            let queries = (0..300).map(|i| {
+                if i % 3 == 0 {
+                    points[i]
+                } else {
+                    let mut c = || rng.random::<f64>() * 90.0 - 10.0;
+                    Point3::new(c(), c(), c() * 0.02)
+                }
+            });
+            for q in queries {
+                for r in [0.0, 1.0, 3.5, 200.0] {
+                    assert_eq!(split.within(&q, r), one.within(&q, r), "{q} {r}");
+                }
+                let (a, b) = (one.nearest(&q).unwrap(), split.nearest(&q).unwrap());
+                assert_eq!(a.distance, b.distance);
+                assert_eq!((points[b.index as usize] - q).norm(), b.distance);
+                // More than a tree holds: every tree is visited.
+                for k in [1, 7, 40, 500] {
+                    let (a, b) = (one.nearest_k(&q, k), split.nearest_k(&q, k));
+                    let distances =
+                        |v: &[Neighbour]| v.iter().map(|n| n.distance).collect::<Vec<_>>();
+                    assert_eq!(distances(&a), distances(&b), "{q} {k}");
+                    for w in b.windows(2) {
+                        assert!(w[0].distance < w[1].distance || w[0].index < w[1].index);
+                    }
+                    if jitter > 0.0 {
+                        // No equal distances: the same neighbours in the same order.
+                        assert_eq!(a, b);
+                    } else {
+                        assert!(b
+                            .iter()
+                            .all(|n| (points[n.index as usize] - q).norm() == n.distance));
+                    }
+                }
+            }
+        }
+        let empty = PointIndex::with_tree_points(&[], 300, &mut Progress::none()).unwrap();
+        assert!(empty.is_empty() && empty.nearest(&Point3::origin()).is_none());
+    }
+
+    #[test]
+    fn split_build_reports_and_cancels() {
+        let points = sheet(5000, 0.4, 2);
+        let mut reports = 0;
+        let mut count = |_: crate::progress::Stage, _: f64| {
+            reports += 1;
+            true
+        };
+        let mut p = Progress::new(Some(&mut count), crate::progress::Stage::Samples, None);
+        PointIndex::with_tree_points(&points, 300, &mut p).unwrap();
+        // At least one report per tree (one thread in the test's global pool or more).
+        let threads = rayon::current_num_threads();
+        assert!(reports >= 17 / threads, "{reports} reports");
+        let mut stop = |_: crate::progress::Stage, f: f64| f < 0.5;
+        let mut p = Progress::new(Some(&mut stop), crate::progress::Stage::Samples, None);
+        let built = PointIndex::with_tree_points(&points, 300, &mut p);
+        assert!(matches!(built, Err(crate::error::Error::Cancelled)));
     }
 
     #[test]
