@@ -15,8 +15,9 @@
 #
 # New corpus entries go to fuzz/corpus/TARGET (not committed), the committed seeds are read
 # from fuzz/seeds/TARGET. A crash, timeout (10 s) or memory blow-up (2 GB) fails the script
-# and leaves the input in fuzz/artifacts/TARGET/; turn it into a regression test
-# (tests/fuzz_regressions.rs) before fixing it.
+# and leaves the input in fuzz/artifacts/TARGET/; copy it to fuzz/seeds/TARGET/ under a name
+# saying what it found before fixing it: tests/fuzz_regressions.rs replays every seed
+# through the target's harness (fuzz/harness/TARGET.rs) in `cargo test`.
 set -euo pipefail
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
