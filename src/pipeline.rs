@@ -291,7 +291,7 @@ impl Analysis {
     /// The Symmetries stage (see [`Analysis::symmetries`]).
     fn dense_symmetries(&self, progress: &mut Progress) -> Result<Vec<Symmetry>> {
         let surface = self.samples()?;
-        let index = PointIndex::new(&surface.positions);
+        let index = PointIndex::with_progress(&surface.positions, &mut progress.sub(0.0, 0.0))?;
         let mut graph = self.features()?.clone();
         // Every feature line: instances may grow over their motif's unmatched lines.
         let mut detail: Vec<_> = graph

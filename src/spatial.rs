@@ -764,6 +764,24 @@ mod tests {
         let mut p = Progress::new(Some(&mut stop), crate::progress::Stage::Samples, None);
         let built = PointIndex::with_tree_points(&points, 300, &mut p);
         assert!(matches!(built, Err(crate::error::Error::Cancelled)));
+        // Trees built three at a time answer as those built one at a time.
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build();
+        let mut p = Progress::new(
+            None,
+            crate::progress::Stage::Samples,
+            Some(pool.unwrap().into()),
+        );
+        let three = PointIndex::with_tree_points(&points, 300, &mut p).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build();
+        let mut p = Progress::new(
+            None,
+            crate::progress::Stage::Samples,
+            Some(pool.unwrap().into()),
+        );
+        let one = PointIndex::with_tree_points(&points, 300, &mut p).unwrap();
+        for q in points.iter().step_by(7) {
+            assert_eq!(three.nearest_k(q, 9), one.nearest_k(q, 9));
+        }
     }
 
     #[test]

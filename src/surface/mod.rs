@@ -64,7 +64,7 @@ use nalgebra::{Point3, Vector3};
 
 use crate::error::{ensure_arg, Error, Result};
 use crate::progress::{par_map, Progress};
-use crate::spatial::{morton_order, PointIndex};
+use crate::spatial::{morton_order_with_progress, PointIndex};
 
 /// Options of the sampling stage. Lengths are in units of ε.
 #[derive(Debug, Clone, PartialEq)]
@@ -404,14 +404,13 @@ pub fn sample(
             positions.len()
         )
     })?;
-    let order = morton_order(&positions);
+    let order = morton_order_with_progress(&positions, &mut progress.sub(0.6, 0.605))?;
     let positions: Vec<Point3<f64>> = order.iter().map(|&i| positions[i as usize]).collect();
     let origin: Vec<u32> = order.iter().map(|&i| origin[i as usize]).collect();
     let normals: Option<Vec<Vector3<f64>>> =
         normals.map(|n| order.iter().map(|&i| n[i as usize]).collect());
     progress.sub(0.0, 0.61).report(1.0)?;
-    let index = PointIndex::new(&positions);
-    progress.sub(0.0, 0.62).report(1.0)?;
+    let index = PointIndex::with_progress(&positions, &mut progress.sub(0.61, 0.62))?;
 
     let vertex_to_sample = par_map(input.vertex_count(), &mut progress.sub(0.62, 0.7), |v| {
         index.nearest(&input.positions[v]).map_or(0, |nb| nb.index)

@@ -175,10 +175,10 @@ pub fn detect(
         static BUFFERS: RefCell<(Vec<Neighbour>, Vec<f64>)> =
             const { RefCell::new((Vec::new(), Vec::new())) };
     }
-    let index = PointIndex::new(positions);
+    let index = PointIndex::with_progress(positions, &mut progress.sub(0.0, 0.05))?;
     let radius = opts.radius * scale;
     let floor = opts.min_distance * scale;
-    let fits = par_map(positions.len(), progress, |i| {
+    let fits = par_map(positions.len(), &mut progress.sub(0.05, 1.0), |i| {
         let p = positions[i];
         BUFFERS.with_borrow_mut(|(near, deviations)| {
             index.within_into(&p, radius, near);

@@ -65,9 +65,9 @@ pub(crate) fn smooth(
     thread_local! {
         static NEAR: RefCell<Vec<Neighbour>> = const { RefCell::new(Vec::new()) };
     }
-    let index = PointIndex::new(positions);
+    let index = PointIndex::with_progress(positions, &mut progress.sub(0.0, 0.05))?;
     let inv = 1.0 / (window * window);
-    par_map(positions.len(), progress, |i| {
+    par_map(positions.len(), &mut progress.sub(0.05, 1.0), |i| {
         let p = positions[i];
         NEAR.with_borrow_mut(|near| {
             index.within_into(&p, 2.0 * window, near);
