@@ -2,21 +2,23 @@
 //! work), on a mid-size scene, as a mesh and as a point cloud.
 //!
 //! ```text
-//! cargo run --release --example cancel_latency -- [VERTICES] [THREADS] [isometric]
+//! cargo run --release --example cancel_latency -- [VERTICES] [THREADS] [PRESET] [LAST]
 //! ```
 //!
 //! For every stage it prints, over one uncancelled run: the number of progress reports and
-//! the longest gap between two consecutive ones (the worst case: a cancel request waits at
-//! most this long for the next check) with the fractions reported on either side of it
-//! (which step it is), and over runs cancelled after 5 %, 15 %, …, 95 % of the stage's work
-//! (the stages before it run once): the longest time from the callback's non-zero return to
-//! `run` returning. Work inside `Progress::polled` keeps reporting while it runs, so for
+//! the three longest gaps between two consecutive ones (the longest is the worst case: a
+//! cancel request waits at most this long for the next check) with the fractions reported
+//! on either side of each (which step it is), and over runs cancelled after 5 %, 15 %, …,
+//! 95 % of the stage's work (the stages before it run once): the longest time from the
+//! callback's non-zero return to `run` returning. Work inside `Progress::polled` keeps reporting while it runs, so for
 //! those stages the last column is the one that counts.
 //!
 //! Gaps and latencies are process CPU time on Linux (work done, whatever else loads the
 //! machine; with one worker thread that is the time one core needs), wall clock elsewhere;
-//! stage durations are wall clock. `isometric` runs the isometric preset (geodesic
-//! distances in the matching) instead of the default generalized one.
+//! stage durations are wall clock. PRESET `isometric` runs the isometric preset (geodesic
+//! distances in the matching) instead of the default `generalized` one. LAST (a stage name,
+//! e.g. `sampling`) stops at that stage, for inputs of millions of vertices whose later
+//! stages would take long (the k-d trees over the samples are built in the sampling stage).
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -60,15 +62,26 @@ struct Profile {
     /// The stage's work (see [`work_clock`]).
     work: Duration,
     reports: usize,
-    longest_gap: Duration,
-    /// The stage fractions reported before and after the longest gap (0 before the first).
-    gap_between: (f64, f64),
+    /// The [`GAPS_SHOWN`] longest gaps, longest first, each with the stage fractions
+    /// reported before and after it (0 before the first report).
+    gaps: Vec<(Duration, f64, f64)>,
+}
+
+/// Gaps between reports shown per stage: the longest, and the next ones to show which
+/// steps come close.
+const GAPS_SHOWN: usize = 3;
+
+/// The last stage measured (LAST on the command line, the last implemented one by default).
+static LAST: std::sync::OnceLock<Stage> = std::sync::OnceLock::new();
+
+fn last() -> Stage {
+    *LAST
+        .get()
+        .unwrap_or(&gisd::pipeline::LAST_IMPLEMENTED_STAGE)
 }
 
 fn stages() -> impl Iterator<Item = Stage> {
-    Stage::ALL
-        .into_iter()
-        .filter(|&s| s <= gisd::pipeline::LAST_IMPLEMENTED_STAGE)
+    Stage::ALL.into_iter().filter(|&s| s <= last())
 }
 
 /// Per stage: duration, reports and the longest gap between reports (from the stage's start
@@ -81,8 +94,7 @@ fn profile(input: &Arc<SurfaceInput>, params: &Params) -> Vec<Profile> {
         times.push((stage, Instant::now(), work_clock(), fraction));
         true
     };
-    a.run(gisd::pipeline::LAST_IMPLEMENTED_STAGE, Some(&mut cb))
-        .expect("the run succeeds");
+    a.run(last(), Some(&mut cb)).expect("the run succeeds");
     let mut stage_start = start;
     stages()
         .map(|stage| {
@@ -93,21 +105,18 @@ fn profile(input: &Arc<SurfaceInput>, params: &Params) -> Vec<Profile> {
                 .collect();
             let end = *own.last().expect("every stage reports");
             let mut previous = (stage_start.1, 0.0);
-            let mut longest_gap = Duration::ZERO;
-            let mut gap_between = (0.0, 0.0);
+            let mut gaps = Vec::with_capacity(own.len());
             for &(_, work, fraction) in &own {
-                if work - previous.0 > longest_gap {
-                    longest_gap = work - previous.0;
-                    gap_between = (previous.1, fraction);
-                }
+                gaps.push((work - previous.0, previous.1, fraction));
                 previous = (work, fraction);
             }
+            gaps.sort_by_key(|g| std::cmp::Reverse(g.0));
+            gaps.truncate(GAPS_SHOWN);
             let p = Profile {
                 duration: end.0 - stage_start.0,
                 work: end.1 - stage_start.1,
                 reports: own.len(),
-                longest_gap,
-                gap_between,
+                gaps,
             };
             stage_start = (end.0, end.1);
             p
@@ -171,9 +180,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some("isometric") => Preset::Isometric,
         Some(other) => return Err(format!("unknown preset '{other}'").into()),
     };
+    if let Some(name) = args.get(3) {
+        let stage = stages()
+            .find(|s| s.name() == name)
+            .ok_or_else(|| format!("unknown stage '{name}'"))?;
+        LAST.set(stage).expect("set once");
+    }
     println!("{vertices} vertices, {threads} worker thread(s), {preset:?} preset");
     println!(
-        "| input | stage | stage ms (wall) | reports | longest gap ms (between fractions) | \
+        "| input | stage | stage ms (wall) | reports | longest gaps ms (between fractions) | \
          cancel → return ms (worst of 10) |"
     );
     println!("|---|---|---|---|---|---|");
@@ -190,14 +205,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         for (stage, p) in stages().zip(profile(&input, &params)) {
             let latency = cancel_latency(&input, &params, stage, p.work);
+            let gaps: Vec<String> = p
+                .gaps
+                .iter()
+                .map(|&(gap, from, to)| format!("{} ({from:.3}–{to:.3})", ms(gap)))
+                .collect();
             println!(
-                "| {name} | {} | {} | {} | {} ({:.3}–{:.3}) | {} |",
+                "| {name} | {} | {} | {} | {} | {} |",
                 stage.name(),
                 ms(p.duration),
                 p.reports,
-                ms(p.longest_gap),
-                p.gap_between.0,
-                p.gap_between.1,
+                gaps.join(", "),
                 ms(latency)
             );
         }

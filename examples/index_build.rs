@@ -13,6 +13,10 @@
 //! and `within` a radius of 2 mean spacings. The single tree's results are checked to be
 //! the index's (same distances).
 
+#[allow(dead_code)]
+#[path = "common/resources.rs"]
+mod resources;
+
 use std::num::NonZeroUsize;
 use std::sync::Arc;
 use std::time::Duration;
@@ -27,13 +31,7 @@ use rand_chacha::ChaCha8Rng;
 
 /// CPU time of the whole process so far.
 fn cpu() -> Duration {
-    let mut t = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime only writes the timespec it is given.
-    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
-    Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
+    Duration::from_secs_f64(resources::cpu_ms() * 1e-3)
 }
 
 fn ms(d: Duration) -> f64 {

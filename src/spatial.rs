@@ -33,7 +33,7 @@ pub struct Neighbour {
 /// Up to [`TREE_POINTS`] points are one kiddo tree over the slice as given. A larger set is
 /// sorted along a Morton curve and cut, at octree cell boundaries, into runs of at most
 /// [`TREE_POINTS`] points, one tree each, so that its build reports progress (and can be
-/// cancelled) between trees: one tree over 4M points takes 0.4–1.3 s to build, one of
+/// cancelled) between trees: one tree over 4M points takes 0.4–1.5 s to build, one of
 /// [`TREE_POINTS`] about 20 ms. A query visits the tree whose bounding box is nearest first,
 /// then, bounded by what it found, the others whose box is within reach. The results are
 /// those of one tree over all points except for the order of equal distances: with several
@@ -43,39 +43,38 @@ pub struct Neighbour {
 /// deterministic either way).
 pub struct PointIndex {
     trees: Vec<Tree>,
-    /// Slice index of every tree item, the trees' runs one after the other; empty when the
-    /// runs are the slice in order (one tree, or points already in Morton order).
-    ids: Vec<u32>,
     len: usize,
 }
 
-/// One tree of a [`PointIndex`] (see [`Tree::new`] for its items) and its bounding box.
+/// One tree of a [`PointIndex`], whose items are indices into the indexed slice, and its
+/// points' bounding box.
 struct Tree {
     kd: ImmutableKdTree<f64, 3>,
-    start: u32,
     lo: Point3<f64>,
     hi: Point3<f64>,
 }
 
 impl Tree {
-    /// A tree over `points` (at most [`TREE_POINTS`]), item k being the k-th point, which
-    /// is `ids[start + k]` of its index (the `start + k`-th slice point without `ids`).
-    fn new<'p>(points: impl Iterator<Item = &'p Point3<f64>>, start: usize) -> Self {
-        let coords: Vec<[f64; 3]> = points.map(|p| [p.x, p.y, p.z]).collect();
-        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-        for c in &coords {
-            for axis in 0..3 {
-                lo[axis] = lo[axis].min(c[axis]);
-                hi[axis] = hi[axis].max(c[axis]);
+    /// A tree over the points `points[i]` for every `i` of `ids` (at most [`TREE_POINTS`]),
+    /// or, without `ids`, over the whole slice as given.
+    fn new(points: &[Point3<f64>], ids: Option<&[u32]>) -> Self {
+        let xyz = |p: &Point3<f64>| [p.x, p.y, p.z];
+        // Construction only fails for more items than u32 holds.
+        let fits = "a tree's point count fits u32";
+        let (kd, (lo, hi)) = match ids {
+            None => {
+                let coords: Vec<[f64; 3]> = points.iter().map(xyz).collect();
+                let kd = ImmutableKdTree::new_from_slice(&coords).expect(fits);
+                (kd, bounds(coords.iter()))
             }
-        }
-        Self {
-            // Construction only fails for more items than u32 holds.
-            kd: ImmutableKdTree::new_from_slice(&coords).expect("a tree's point count fits u32"),
-            start: start as u32,
-            lo: lo.into(),
-            hi: hi.into(),
-        }
+            Some(ids) => {
+                let entries: Vec<(u32, [f64; 3])> =
+                    ids.iter().map(|&i| (i, xyz(&points[i as usize]))).collect();
+                let kd = ImmutableKdTree::new_from_entries(&entries).expect(fits);
+                (kd, bounds(entries.iter().map(|e| &e.1)))
+            }
+        };
+        Self { kd, lo, hi }
     }
 
     /// Squared distance from `q` to the bounding box (0 inside), lowered by [`BOX_SLACK`].
@@ -83,6 +82,18 @@ impl Tree {
         let outside = (self.lo - q).sup(&(q - self.hi)).sup(&Vector3::zeros());
         outside.norm_squared() * (1.0 - BOX_SLACK)
     }
+}
+
+/// The component-wise minimum and maximum of `coords` (infinities when empty).
+fn bounds<'c>(coords: impl Iterator<Item = &'c [f64; 3]>) -> (Point3<f64>, Point3<f64>) {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for c in coords {
+        for axis in 0..3 {
+            lo[axis] = lo[axis].min(c[axis]);
+            hi[axis] = hi[axis].max(c[axis]);
+        }
+    }
+    (lo.into(), hi.into())
 }
 
 /// Most points one tree of a [`PointIndex`] holds (2¹⁸): its build, 15–20 ms of one core
@@ -119,28 +130,25 @@ impl PointIndex {
         tree_points: usize,
         progress: &mut Progress,
     ) -> Result<Self> {
-        let (runs, ids) = if points.len() <= tree_points {
-            (std::iter::once(0..points.len()).collect(), Vec::new())
-        } else {
-            let sorted = morton_sorted(points, RUN_LEVELS, &mut progress.sub(0.0, 0.2))?;
-            let mut runs = Vec::new();
-            octree_runs(&sorted, 0..sorted.len(), RUN_LEVELS, tree_points, &mut runs);
-            let in_order = sorted.iter().enumerate().all(|(k, s)| s.1 as usize == k);
-            let ids = if in_order {
-                Vec::new()
-            } else {
-                sorted.iter().map(|s| s.1).collect()
-            };
-            (runs, ids)
-        };
-        let point = |k: usize| &points[if ids.is_empty() { k } else { ids[k] as usize }];
+        if points.len() <= tree_points {
+            let trees = vec![Tree::new(points, None)];
+            progress.report(1.0)?;
+            return Ok(Self {
+                trees,
+                len: points.len(),
+            });
+        }
+        let sorted = morton_sorted(points, RUN_LEVELS, &mut progress.sub(0.0, 0.2))?;
+        let mut runs = Vec::new();
+        octree_runs(&sorted, 0..sorted.len(), RUN_LEVELS, tree_points, &mut runs);
+        let ids: Vec<u32> = sorted.into_iter().map(|(_, i)| i).collect();
         let batch = progress.install(rayon::current_num_threads).max(1);
         let mut trees = Vec::with_capacity(runs.len());
         for batch in runs.chunks(batch) {
             let built: Vec<Tree> = progress.install(|| {
                 batch
                     .par_iter()
-                    .map(|run| Tree::new(run.clone().map(point), run.start))
+                    .map(|run| Tree::new(points, Some(&ids[run.clone()])))
                     .collect()
             });
             trees.extend(built);
@@ -148,7 +156,6 @@ impl PointIndex {
         }
         Ok(Self {
             trees,
-            ids,
             len: points.len(),
         })
     }
@@ -161,15 +168,6 @@ impl PointIndex {
     /// True when no point is indexed.
     pub fn is_empty(&self) -> bool {
         self.len == 0
-    }
-
-    /// The slice index of `tree`'s item `item`.
-    fn id(&self, tree: &Tree, item: u32) -> u32 {
-        if self.ids.is_empty() {
-            tree.start + item
-        } else {
-            self.ids[(tree.start + item) as usize]
-        }
     }
 
     /// Calls `query(tree, reach)` on the tree whose bounding box is nearest to `q` with an
@@ -231,7 +229,7 @@ impl PointIndex {
                     .execute()
             };
             found.extend(hits.into_iter().map(|r| Neighbour {
-                index: self.id(tree, r.item),
+                index: r.item,
                 distance: r.distance,
             }));
             if self.trees.len() > 1 {
@@ -276,7 +274,7 @@ impl PointIndex {
                 .unsorted()
                 .execute();
             out.extend(found.into_iter().map(|r| Neighbour {
-                index: self.id(tree, r.item),
+                index: r.item,
                 distance: r.distance.sqrt(),
             }));
             r2
@@ -707,7 +705,6 @@ mod tests {
             assert_eq!(one.trees.len(), 1);
             assert!(sizes.len() >= 17 && sizes.iter().all(|&n| (1..=300).contains(&n)));
             assert_eq!(sizes.iter().sum::<usize>(), points.len());
-            assert_eq!(split.ids.is_empty(), sorted);
             let queries = (0..300).map(|i| {
                 if i % 3 == 0 {
                     points[i]
@@ -765,20 +762,13 @@ mod tests {
         let built = PointIndex::with_tree_points(&points, 300, &mut p);
         assert!(matches!(built, Err(crate::error::Error::Cancelled)));
         // Trees built three at a time answer as those built one at a time.
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build();
-        let mut p = Progress::new(
-            None,
-            crate::progress::Stage::Samples,
-            Some(pool.unwrap().into()),
-        );
-        let three = PointIndex::with_tree_points(&points, 300, &mut p).unwrap();
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build();
-        let mut p = Progress::new(
-            None,
-            crate::progress::Stage::Samples,
-            Some(pool.unwrap().into()),
-        );
-        let one = PointIndex::with_tree_points(&points, 300, &mut p).unwrap();
+        let build_in = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build();
+            let stage = crate::progress::Stage::Samples;
+            let mut p = Progress::new(None, stage, Some(pool.unwrap().into()));
+            PointIndex::with_tree_points(&points, 300, &mut p).unwrap()
+        };
+        let (three, one) = (build_in(3), build_in(1));
         for q in points.iter().step_by(7) {
             assert_eq!(three.nearest_k(q, 9), one.nearest_k(q, 9));
         }

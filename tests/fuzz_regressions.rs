@@ -8,6 +8,9 @@
 mod analysis;
 #[path = "../fuzz/harness/read_mesh.rs"]
 mod read_mesh;
+#[allow(dead_code)]
+#[path = "../examples/common/resources.rs"]
+mod resources;
 #[path = "../fuzz/harness/surface.rs"]
 mod surface;
 
@@ -33,13 +36,7 @@ fn seeds(target: &str) -> Vec<(String, Vec<u8>)> {
 
 /// CPU time of this process so far (this file's tests run one at a time, see below).
 fn cpu() -> Duration {
-    let mut t = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime only writes the timespec it is given.
-    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
-    Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
+    Duration::from_secs_f64(resources::cpu_ms() * 1e-3)
 }
 
 /// A fuzz target's harness: returns, or panics on a finding.
