@@ -1,6 +1,6 @@
 //! Neighbour queries over a fixed point set — a thin layer over kiddo's immutable k-d tree
 //! ([`PointIndex`]: nearest, k nearest, any radius) and a uniform cell grid ([`CellGrid`]:
-//! fixed-radius queries without allocation, the hot loop of the MLS fits) — and Morton
+//! fixed-radius queries into a reused buffer, the hot loop of the MLS fits) — and Morton
 //! (Z-order) sorting, which keeps neighbouring points close in memory.
 //!
 //! All distances given to and returned by this module are Euclidean distances in model
@@ -137,24 +137,27 @@ impl Hasher for CellKeyHasher {
     }
 }
 
-/// Points bucketed in cubic cells of one size, for fixed-radius neighbour queries that
-/// allocate nothing. Points are stored cell after cell, the cells in Morton order of their
-/// coordinates (so that points close in space are close in memory) and each cell's points in
-/// slice order. A row index maps each x-row of cells (its y, z coordinates) to its cells
-/// sorted by x: a query looks up one row per (y, z) of its box, and visits the rows in a
-/// fixed order and each row's cells by x, so the order of the neighbours (and any sum over
-/// them) is deterministic.
+/// Points bucketed in cubic cells of one size, for fixed-radius neighbour queries into a
+/// reused buffer. Points are stored row after row of cells (a row: the cells of one y, z
+/// coordinate pair), each row's cells by x and each cell's points in slice order, so the
+/// cells of a row that a query overlaps hold one contiguous run of points. A row index
+/// maps each row's (y, z) to its cells: a query looks up one row per (y, z) of its box and
+/// visits the rows in a fixed order, so the order of the neighbours (and any sum over them)
+/// is deterministic.
 pub struct CellGrid {
     cell: f64,
     origin: Point3<f64>,
-    /// Row key (y, z cell coordinates) → range of the row's cells in `cell_x` and
-    /// `cell_points`.
+    /// Row key (y, z cell coordinates) → range of the row's cells in `cell_x`.
     rows: HashMap<u64, (u32, u32), BuildHasherDefault<CellKeyHasher>>,
     /// x cell coordinate of every non-empty cell, rows one after the other, by x in a row.
     cell_x: Vec<u32>,
-    /// Range of every cell's points in `points`, in the order of `cell_x`.
-    cell_points: Vec<(u32, u32)>,
-    points: Vec<Point3<f64>>,
+    /// Start of every cell's points, in the order of `cell_x`, and the point count last.
+    cell_start: Vec<u32>,
+    /// The points' coordinates, one array per axis (the distance test reads them in runs).
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    zs: Vec<f64>,
+    /// Index of every point in the slice the grid was built from.
     ids: Vec<u32>,
 }
 
@@ -174,71 +177,67 @@ impl CellGrid {
         progress: &mut Progress,
     ) -> Result<Self> {
         let (lo, _) = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
+        let n = points.len();
         let mut grid = CellGrid {
             cell,
             origin: lo,
             rows: HashMap::default(),
             cell_x: Vec::new(),
-            cell_points: Vec::new(),
-            points: Vec::with_capacity(points.len()),
-            ids: Vec::with_capacity(points.len()),
+            cell_start: Vec::new(),
+            xs: Vec::with_capacity(n),
+            ys: Vec::with_capacity(n),
+            zs: Vec::with_capacity(n),
+            ids: Vec::with_capacity(n),
         };
-        // Stable by slice index among the points of one cell.
-        let mut keyed = Vec::with_capacity(points.len());
+        // Keyed by (row, x); the sort is stable, so a cell's points keep slice order.
+        let mut keyed = Vec::with_capacity(n);
         for (c, chunk) in points.chunks(SORT_STEP).enumerate() {
             keyed.extend(chunk.iter().enumerate().map(|(k, p)| {
-                let [x, y, z] = grid.coords(p).map(|v| u64::from(cell_part(v)));
-                let code = spread_bits(x) | (spread_bits(y) << 1) | (spread_bits(z) << 2);
-                (code, (c * SORT_STEP + k) as u32)
-            }));
-            progress.report(0.1 + 0.1 * (keyed.len() as f64 / points.len() as f64))?;
-        }
-        let keyed = radix_sort(keyed, &mut progress.sub(0.2, 0.8))?;
-        // The cells, in Morton order, keyed by (row, x) for the row index.
-        let mut cells: Vec<(u64, u32)> = Vec::new();
-        let mut starts = Vec::new();
-        for (k, &(code, i)) in keyed.iter().enumerate() {
-            if k == 0 || keyed[k - 1].0 != code {
-                let p = &points[i as usize];
                 let [x, y, z] = grid.coords(p);
-                cells.push((
-                    (row_key(y, z) << 21) | u64::from(cell_part(x)),
-                    cells.len() as u32,
-                ));
-                starts.push(k as u32);
+                let key = (row_key(y, z) << 21) | u64::from(cell_part(x));
+                (key, (c * SORT_STEP + k) as u32)
+            }));
+            progress.report(0.1 + 0.1 * (keyed.len() as f64 / n as f64))?;
+        }
+        let keyed = radix_sort(keyed, &mut progress.sub(0.2, 0.9))?;
+        let mut row_start = 0;
+        for (k, &(key, i)) in keyed.iter().enumerate() {
+            if k == 0 || keyed[k - 1].0 != key {
+                let cell = grid.cell_x.len() as u32;
+                if k > 0 && keyed[k - 1].0 >> 21 != key >> 21 {
+                    grid.rows.insert(keyed[k - 1].0 >> 21, (row_start, cell));
+                    row_start = cell;
+                }
+                grid.cell_x.push((key & 0x1f_ffff) as u32);
+                grid.cell_start.push(k as u32);
             }
-            grid.points.push(points[i as usize]);
+            let p = &points[i as usize];
+            grid.xs.push(p.x);
+            grid.ys.push(p.y);
+            grid.zs.push(p.z);
             grid.ids.push(i);
             if k % SORT_STEP == SORT_STEP - 1 {
-                progress.report(0.8 + 0.1 * (k as f64 / keyed.len() as f64))?;
+                progress.report(0.9 + 0.1 * (k as f64 / n as f64))?;
             }
         }
-        starts.push(keyed.len() as u32);
-        drop(keyed);
-        let by_row = radix_sort(cells, &mut progress.sub(0.9, 1.0))?;
-        let mut row_start = 0;
-        for (k, &(key, cell)) in by_row.iter().enumerate() {
-            let row = key >> 21;
-            if k > 0 && by_row[k - 1].0 >> 21 != row {
-                grid.rows
-                    .insert(by_row[k - 1].0 >> 21, (row_start, k as u32));
-                row_start = k as u32;
-            }
-            grid.cell_x.push((key & 0x1f_ffff) as u32);
-            grid.cell_points
-                .push((starts[cell as usize], starts[cell as usize + 1]));
-        }
-        if let Some(&(key, _)) = by_row.last() {
+        if let Some(&(key, _)) = keyed.last() {
             grid.rows
-                .insert(key >> 21, (row_start, by_row.len() as u32));
+                .insert(key >> 21, (row_start, grid.cell_x.len() as u32));
         }
+        grid.cell_start.push(n as u32);
         progress.report(1.0)?;
         Ok(grid)
     }
 
     /// Integer cell coordinates of `p` (clamped into the 21-bit range of a key).
     fn coords(&self, p: &Point3<f64>) -> [i64; 3] {
-        let c = |v: f64, o: f64| (((v - o) / self.cell).floor()).clamp(-1.0, 2_097_150.0) as i64;
+        // floor() is a library call on baseline x86-64 (no SSE4.1 rounding instruction):
+        // truncation and a correction for negative fractions instead.
+        let c = |v: f64, o: f64| {
+            let x = ((v - o) / self.cell).clamp(-1.0, 2_097_150.0);
+            let t = x as i64;
+            t - i64::from(x < t as f64)
+        };
         [
             c(p.x, self.origin.x),
             c(p.y, self.origin.y),
@@ -246,10 +245,12 @@ impl CellGrid {
         ]
     }
 
-    /// Calls `visit(index, squared_distance)` for every point within `radius` (inclusive)
-    /// of `q`, where `index` is the point's index in the slice the grid was built from.
-    pub fn for_each_within(&self, q: &Point3<f64>, radius: f64, mut visit: impl FnMut(u32, f64)) {
-        if self.points.is_empty() || radius.is_nan() || radius < 0.0 {
+    /// Replaces the contents of `out` by the indices (into the slice the grid was built
+    /// from) of the points within `radius` (inclusive) of `q`, in a deterministic order:
+    /// rows of cells by z then y, each row's cells by x, each cell's points in slice order.
+    pub fn indices_within(&self, q: &Point3<f64>, radius: f64, out: &mut Vec<u32>) {
+        out.clear();
+        if self.ids.is_empty() || radius.is_nan() || radius < 0.0 {
             return;
         }
         let r2 = radius * radius;
@@ -264,15 +265,22 @@ impl CellGrid {
                 let row = &self.cell_x[first as usize..last as usize];
                 let from = first as usize + row.partition_point(|&x| x < x_lo);
                 let to = first as usize + row.partition_point(|&x| x <= x_hi);
-                for &(start, end) in &self.cell_points[from..to] {
-                    let points = start as usize..end as usize;
-                    for (p, &id) in self.points[points.clone()].iter().zip(&self.ids[points]) {
-                        let d2 = (p - q).norm_squared();
-                        if d2 <= r2 {
-                            visit(id, d2);
-                        }
-                    }
+                let run = self.cell_start[from] as usize..self.cell_start[to] as usize;
+                // About two thirds of the candidates are outside, in no predictable pattern:
+                // each is written and the length advanced only for those inside, without a
+                // branch.
+                let base = out.len();
+                out.resize(base + run.len(), 0);
+                let mut n = base;
+                let xs = &self.xs[run.clone()];
+                let ys = &self.ys[run.clone()];
+                let zs = &self.zs[run.clone()];
+                for (k, &id) in self.ids[run].iter().enumerate() {
+                    let (dx, dy, dz) = (xs[k] - q.x, ys[k] - q.y, zs[k] - q.z);
+                    out[n] = id;
+                    n += usize::from(dx * dx + dy * dy + dz * dz <= r2);
                 }
+                out.truncate(n);
             }
         }
     }
@@ -448,11 +456,8 @@ mod tests {
             let grid = CellGrid::new(&points, cell);
             for q in [Point3::new(0.1, 0.2, 0.0), Point3::new(-1.0, 1.0, 0.4)] {
                 for r in [0.0, 0.1, 0.3, 2.5] {
-                    let mut got = Vec::new();
-                    grid.for_each_within(&q, r, |i, d2| {
-                        assert!((d2 - (points[i as usize] - q).norm_squared()).abs() < 1e-12);
-                        got.push(i);
-                    });
+                    let mut got = vec![7];
+                    grid.indices_within(&q, r, &mut got);
                     got.sort_unstable();
                     assert_eq!(got, brute_within(&points, &q, r), "cell {cell} r {r}");
                 }

@@ -9,9 +9,7 @@
 //! neighbour (f32), and the second pass is a dot product instead of a second pass over the
 //! neighbourhood.
 
-use nalgebra::Vector3;
-
-use super::fit::{Frame, QuadraticFit};
+use super::fit::QuadraticFit;
 
 /// The coefficients of ∂²κ1/∂t1² at one fit centre as a linear combination of the
 /// neighbours' κ1 values.
@@ -19,30 +17,22 @@ use super::fit::{Frame, QuadraticFit};
 pub(crate) struct CreaseStencil {
     /// A⁻¹·(0, 0, 0, 2, 0, 0): the second derivative along t1 of the fit's basis.
     g: [f64; 6],
-    /// The principal frame (its tangents give the neighbours' (u, v)).
-    frame: Frame,
 }
 
 impl CreaseStencil {
-    /// The stencil of the fit over the (scaled offset, weight) `points` in the principal
-    /// `frame` (t1 the direction of κ1); `None` when its normal equations are singular
-    /// (see [`QuadraticFit::factor`]).
-    pub fn new<'a>(
-        points: impl Iterator<Item = (&'a Vector3<f64>, f64)>,
-        frame: &Frame,
-    ) -> Option<CreaseStencil> {
-        let mut fit = QuadraticFit::default();
-        for (d, w) in points {
-            fit.add_point(d.dot(&frame.t1), d.dot(&frame.t2), w);
-        }
+    /// The stencil of the fit whose normal equations `fit` holds (the neighbours' (u, v) in
+    /// the principal frame, t1 the direction of κ1, and their weights, added with
+    /// [`QuadraticFit::add_point`]); `None` when they are singular (see
+    /// [`QuadraticFit::factor`]).
+    pub fn new(fit: &QuadraticFit) -> Option<CreaseStencil> {
         let g = fit.factor()?.solve([0.0, 0.0, 0.0, 2.0, 0.0, 0.0]);
-        Some(CreaseStencil { g, frame: *frame })
+        Some(CreaseStencil { g })
     }
 
-    /// The coefficient cⱼ of a neighbour at scaled offset `d` with fit weight `w`.
+    /// The coefficient cⱼ of a neighbour at `(u, v)` in the principal frame with fit
+    /// weight `w`.
     #[inline]
-    pub fn coefficient(&self, d: &Vector3<f64>, w: f64) -> f64 {
-        let (u, v) = (d.dot(&self.frame.t1), d.dot(&self.frame.t2));
+    pub fn coefficient(&self, u: f64, v: f64, w: f64) -> f64 {
         let g = &self.g;
         w * (g[0] + u * (g[1] + g[3] * u + g[4] * v) + v * (g[2] + g[5] * v))
     }
@@ -66,7 +56,8 @@ pub(crate) fn crease_measure(k1_scaled: f64, d2k1_scaled: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::curvature::fit::QuadraticFit;
+    use crate::curvature::fit::Frame;
+    use nalgebra::Vector3;
 
     #[test]
     fn stencil_is_the_second_fit_and_differentiates_a_quadratic_field_exactly() {
@@ -95,11 +86,18 @@ mod tests {
                 points.push((d, w, field(u, v)));
             }
         }
-        let stencil = CreaseStencil::new(points.iter().map(|(d, w, _)| (d, *w)), &principal)
-            .expect("regular");
+        let mut fit = QuadraticFit::default();
+        for (d, w, _) in &points {
+            let (u, v, _) = principal.coords(d);
+            fit.add_point(u, v, *w);
+        }
+        let stencil = CreaseStencil::new(&fit).expect("regular");
         let c: Vec<f64> = points
             .iter()
-            .map(|(d, w, _)| stencil.coefficient(d, *w))
+            .map(|(d, w, _)| {
+                let (u, v, _) = principal.coords(d);
+                stencil.coefficient(u, v, *w)
+            })
             .collect();
         let terms = c.iter().zip(&points).map(|(&c, p)| (c, p.2));
         let got = second_derivative(terms, 0.4);

@@ -81,7 +81,7 @@ impl QuadraticFit {
     }
 
     /// Adds the point `(u, v)` with weight `w` to the normal equations only (not to the
-    /// right-hand side), for a fit whose data come later (see [`Cholesky::solve`]); returns
+    /// right-hand side), for a fit whose data come later (see [`Ldlt::solve`]); returns
     /// w·φ(u, v).
     #[inline]
     pub fn add_point(&mut self, u: f64, v: f64, w: f64) -> [f64; 6] {
@@ -122,74 +122,89 @@ impl QuadraticFit {
         self.factor().map(|f| f.solve(self.r))
     }
 
-    /// The Cholesky factor of the normal equations, or `None` when they are singular or too
-    /// badly conditioned to trust (a pivot below 1e-10 of its diagonal entry, e.g. all points
-    /// on a line).
-    pub fn factor(&self) -> Option<Cholesky> {
+    /// The LDLᵀ factorisation of the normal equations, or `None` when they are singular or
+    /// too badly conditioned to trust (a pivot below 1e-10 of its diagonal entry, e.g. all
+    /// points on a line).
+    pub fn factor(&self) -> Option<Ldlt> {
         let mut a = [[0.0; 6]; 6];
         for (k, row) in a.iter_mut().enumerate() {
             for (l, x) in row.iter_mut().enumerate().take(k + 1) {
                 *x = self.m[MOMENT_OF[k][l]];
             }
         }
-        // In-place Cholesky factorisation A = L Lᵀ of the lower triangle, one column at a
-        // time with the column index a constant, so that every loop has a fixed length and
-        // is unrolled (their varying lengths were a mispredicted branch each).
-        let ok = factor_column::<0>(&mut a)
-            && factor_column::<1>(&mut a)
-            && factor_column::<2>(&mut a)
-            && factor_column::<3>(&mut a)
-            && factor_column::<4>(&mut a)
-            && factor_column::<5>(&mut a);
-        ok.then_some(Cholesky { l: a })
+        // In place, one column at a time with the column index a constant, so that every
+        // loop has a fixed length and is unrolled (their varying lengths were a mispredicted
+        // branch each). LDLᵀ rather than LLᵀ: no square roots, and one division per column
+        // (the pivot's reciprocal), which were the latency chain of the factorisation.
+        let (mut d, mut inv_d) = ([0.0; 6], [0.0; 6]);
+        let ok = factor_column::<0>(&mut a, &mut d, &mut inv_d)
+            && factor_column::<1>(&mut a, &mut d, &mut inv_d)
+            && factor_column::<2>(&mut a, &mut d, &mut inv_d)
+            && factor_column::<3>(&mut a, &mut d, &mut inv_d)
+            && factor_column::<4>(&mut a, &mut d, &mut inv_d)
+            && factor_column::<5>(&mut a, &mut d, &mut inv_d);
+        ok.then_some(Ldlt { l: a, inv_d })
     }
 }
 
-/// Column `J` of the in-place Cholesky factorisation of `a` (columns before it done);
-/// false when the pivot is not positive or is below 1e-10 of its diagonal entry (also for
-/// NaN, from non-finite input coordinates).
+/// Column `J` of the in-place LDLᵀ factorisation of the lower triangle of `a` (columns
+/// before it done: L's entries below the diagonal, the pivots in `d` and their reciprocals
+/// in `inv_d`); false when the pivot is not positive or is below 1e-10 of its diagonal
+/// entry (also for NaN, from non-finite input coordinates).
 #[inline(always)]
-fn factor_column<const J: usize>(a: &mut [[f64; 6]; 6]) -> bool {
-    let diag = a[J][J];
-    let mut s = diag;
-    for x in &a[J][..J] {
-        s -= x * x;
+fn factor_column<const J: usize>(
+    a: &mut [[f64; 6]; 6],
+    d: &mut [f64; 6],
+    inv_d: &mut [f64; 6],
+) -> bool {
+    // L[J][k]·d[k], shared by the pivot and every entry of the column.
+    let mut w = [0.0; J];
+    for (k, x) in w.iter_mut().enumerate() {
+        *x = a[J][k] * d[k];
     }
-    if s.is_nan() || s <= 1e-10 * diag {
+    let diag = a[J][J];
+    let mut pivot = diag;
+    for (p, q) in a[J][..J].iter().zip(&w) {
+        pivot -= p * q;
+    }
+    if pivot.is_nan() || pivot <= 1e-10 * diag {
         return false;
     }
-    let ljj = s.sqrt();
-    a[J][J] = ljj;
-    for i in J + 1..6 {
-        let (upper, lower) = a.split_at_mut(i);
-        let mut x = lower[0][J];
-        for (p, q) in lower[0][..J].iter().zip(&upper[J][..J]) {
+    d[J] = pivot;
+    inv_d[J] = 1.0 / pivot;
+    for row in &mut a[J + 1..] {
+        let mut x = row[J];
+        for (p, q) in row[..J].iter().zip(&w) {
             x -= p * q;
         }
-        lower[0][J] = x / ljj;
+        row[J] = x * inv_d[J];
     }
     true
 }
 
-/// The factor L (lower triangle) of the normal equations A = L Lᵀ of a [`QuadraticFit`], for
-/// solving them with any right-hand side.
+/// The factorisation A = L·D·Lᵀ (L unit lower triangular, D diagonal) of the normal
+/// equations of a [`QuadraticFit`], for solving them with any right-hand side.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Cholesky {
+pub(crate) struct Ldlt {
+    /// L below the diagonal (the diagonal and above are not used).
     l: [[f64; 6]; 6],
+    /// 1/D.
+    inv_d: [f64; 6],
 }
 
-impl Cholesky {
-    /// A⁻¹ b, by forward then backward substitution.
+impl Ldlt {
+    /// A⁻¹ b, by forward substitution, scaling by 1/D and backward substitution.
     pub fn solve(&self, b: [f64; 6]) -> [f64; 6] {
         let mut x = b;
         // Row by row with constant indices, as in the factorisation.
-        self.forward::<0>(&mut x);
         self.forward::<1>(&mut x);
         self.forward::<2>(&mut x);
         self.forward::<3>(&mut x);
         self.forward::<4>(&mut x);
         self.forward::<5>(&mut x);
-        self.backward::<5>(&mut x);
+        for (x, s) in x.iter_mut().zip(&self.inv_d) {
+            *x *= s;
+        }
         self.backward::<4>(&mut x);
         self.backward::<3>(&mut x);
         self.backward::<2>(&mut x);
@@ -201,21 +216,17 @@ impl Cholesky {
     /// Row `I` of L y = b (rows before it done).
     #[inline(always)]
     fn forward<const I: usize>(&self, x: &mut [f64; 6]) {
-        let a = &self.l;
         for k in 0..I {
-            x[I] -= a[I][k] * x[k];
+            x[I] -= self.l[I][k] * x[k];
         }
-        x[I] /= a[I][I];
     }
 
     /// Row `I` of Lᵀ x = y (rows after it done).
     #[inline(always)]
     fn backward<const I: usize>(&self, x: &mut [f64; 6]) {
-        let a = &self.l;
         for k in I + 1..6 {
-            x[I] -= a[k][I] * x[k];
+            x[I] -= self.l[k][I] * x[k];
         }
-        x[I] /= a[I][I];
     }
 }
 

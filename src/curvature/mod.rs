@@ -302,20 +302,24 @@ impl Samples {
             let samples = range.len();
             with_neighbourhood(|nb| {
                 for k in range {
-                    nb.gather_facing(self, &self.positions[k], &self.normals[k], setup);
-                    let local = setup.local(nb, &self.normals[k]);
-                    if let Some(stencil) = &local.stencil {
+                    let normal = &self.normals[k];
+                    nb.gather(self, &self.positions[k], setup.radius);
+                    nb.keep_facing(self, &self.positions[k], normal, setup);
+                    let local = setup.local(nb, normal);
+                    if local.stencil {
                         if block.neighbours.capacity() == 0 {
                             // Neighbour counts vary slowly along the Morton order: room for
                             // the block at this sample's count, not a growth step per doubling.
-                            block.neighbours.reserve(samples * nb.points.len());
-                            block.coefficients.reserve(samples * nb.points.len());
+                            block.neighbours.reserve(samples * nb.supported);
+                            block.coefficients.reserve(samples * nb.supported);
                         }
-                        for p in nb.supported() {
-                            block.neighbours.push(p.index);
-                            block
-                                .coefficients
-                                .push(stencil.coefficient(&p.offset, p.weight) as f32);
+                        for ((&i, &c), &w) in
+                            nb.indices.iter().zip(&nb.coefficients).zip(&nb.weights)
+                        {
+                            if w > 0.0 {
+                                block.neighbours.push(i);
+                                block.coefficients.push(c as f32);
+                            }
                         }
                     }
                     block.curvature.push(local.curvature);
@@ -382,15 +386,13 @@ impl Samples {
             let q = &queries[order[k] as usize];
             // A query on a sample (e.g. a point cloud's own points) repeats that sample's
             // fit (same centre, neighbours and frame); a search of radius 0 finds it.
-            let mut at_sample = None;
-            self.grid
-                .for_each_within(q, 0.0, |i, _| _ = at_sample.get_or_insert(i));
-            if let Some(i) = at_sample {
-                return values.curvature[i as usize];
-            }
             with_neighbourhood(|nb| {
-                nb.gather(self, q, setup);
-                let nearest = match nb.nearest() {
+                nb.gather(self, q, 0.0);
+                if let Some(&i) = nb.found.first() {
+                    return values.curvature[i as usize];
+                }
+                nb.gather(self, q, setup.radius);
+                let nearest = match nb.nearest(self, q) {
                     Some(i) => i,
                     None => {
                         let index = index.get_or_init(|| PointIndex::new(&self.positions));
@@ -398,16 +400,19 @@ impl Samples {
                     }
                 };
                 let normal = &self.normals[nearest as usize];
-                nb.retain_facing(self, normal);
+                nb.keep_facing(self, q, normal, setup);
                 let local = setup.local(nb, normal);
-                let crease = local.stencil.map_or(0.0, |stencil| {
-                    let terms = nb.supported().map(|p| {
-                        let c = stencil.coefficient(&p.offset, p.weight);
-                        (c, values.k1_scaled[p.index as usize])
-                    });
+                let crease = if local.stencil {
+                    let terms = nb
+                        .coefficients
+                        .iter()
+                        .zip(&nb.indices)
+                        .map(|(&c, &i)| (c, values.k1_scaled[i as usize]));
                     let d2 = crease::second_derivative(terms, local.k1_scaled);
                     crease::crease_measure(local.k1_scaled, d2)
-                });
+                } else {
+                    0.0
+                };
                 Curvature {
                     crease,
                     ..local.curvature
@@ -445,115 +450,85 @@ fn weight(r2: f64) -> f64 {
 /// both faces of any crease up to 120° sharp (fandisk's 90° edges included).
 const MIN_NORMAL_COSINE: f64 = -0.5;
 
-/// One sample around a fit centre.
-#[derive(Debug, Clone, Copy)]
-struct Neighbour {
-    /// `(sample − centre) / ε`.
-    offset: Vector3<f64>,
-    /// The fits' Gaussian weight of the offset; 0 outside the support (inside it the weight
-    /// is at least e⁻¹⁰⁰ > 0).
-    weight: f64,
-    /// Sample index (into the Morton-ordered arrays).
-    index: u32,
-}
-
-/// The samples around one fit centre, in the grid's deterministic order.
+/// The samples around one fit centre, in the grid's deterministic order, as parallel arrays.
 #[derive(Default)]
 struct Neighbourhood {
-    points: Vec<Neighbour>,
-    /// Σ weight · unit normal over the points: the direction of the fit frame.
+    /// Sample indices within the query radius, before the facing test.
+    found: Vec<u32>,
+    /// `(sample − centre) / ε` of each neighbour kept.
+    offsets: Vec<Vector3<f64>>,
+    /// The fits' Gaussian weight of each; 0 outside the support (inside it the weight is at
+    /// least e⁻¹⁰⁰ > 0).
+    weights: Vec<f64>,
+    /// Sample index (into the Morton-ordered arrays) of each.
+    indices: Vec<u32>,
+    /// Number of neighbours of non-zero weight.
+    supported: usize,
+    /// Σ weight · unit normal over the neighbours: the direction of the fit frame.
     normal_sum: Vector3<f64>,
-    /// Buffer of the square-window pass.
+    /// The crease stencil's coefficient of each neighbour (0 outside the support), set by
+    /// [`Setup::local`] when it returns a stencil.
+    coefficients: Vec<f64>,
+    /// (u, v) of each neighbour in the principal frame.
+    tangent: Vec<[f64; 2]>,
+    /// (u, v, h) of the neighbours in the square window.
     window: Vec<[f64; 3]>,
 }
 
 impl Neighbourhood {
-    /// Replaces the contents by the samples within the query radius of `centre` whose
-    /// normal is within 120° of the unit `facing` (see [`MIN_NORMAL_COSINE`]).
-    fn gather_facing(
+    /// Replaces `found` by the samples within `radius` (model units) of `centre`.
+    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64) {
+        samples.grid.indices_within(centre, radius, &mut self.found);
+    }
+
+    /// The found sample nearest to `centre` (the first of equals), `None` when none is.
+    fn nearest(&self, samples: &Samples, centre: &Point3<f64>) -> Option<u32> {
+        let mut best: Option<(u32, f64)> = None;
+        for &i in &self.found {
+            let r2 = (samples.positions[i as usize] - centre).norm_squared();
+            if best.is_none_or(|(_, b)| r2 < b) {
+                best = Some((i, r2));
+            }
+        }
+        best.map(|(i, _)| i)
+    }
+
+    /// Replaces the neighbours by the found samples whose normal is within 120° of the unit
+    /// `facing` (see [`MIN_NORMAL_COSINE`]), with their offsets from `centre` and weights.
+    fn keep_facing(
         &mut self,
         samples: &Samples,
         centre: &Point3<f64>,
         facing: &Vector3<f64>,
         setup: &Setup,
     ) {
-        self.points.clear();
-        self.normal_sum = Vector3::zeros();
-        samples.grid.for_each_within(centre, setup.radius, |i, d2| {
-            let normal = &samples.normals[i as usize];
-            if normal.dot(facing) >= MIN_NORMAL_COSINE {
-                let p = Neighbour::new(samples, centre, i, d2, setup);
-                self.normal_sum += normal * p.weight;
-                self.points.push(p);
-            }
-        });
-    }
-
-    /// Replaces the contents by all samples within the query radius of `centre`
-    /// (`normal_sum` is left for [`Neighbourhood::retain_facing`]).
-    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, setup: &Setup) {
-        self.points.clear();
-        samples.grid.for_each_within(centre, setup.radius, |i, d2| {
-            self.points
-                .push(Neighbour::new(samples, centre, i, d2, setup));
-        });
-    }
-
-    /// The points of non-zero weight (inside the support).
-    fn supported(&self) -> impl Iterator<Item = &Neighbour> {
-        self.points.iter().filter(|p| p.weight > 0.0)
-    }
-
-    /// The sample nearest to the centre (the first of equals), `None` when empty.
-    fn nearest(&self) -> Option<u32> {
-        let mut best: Option<(u32, f64)> = None;
-        for p in &self.points {
-            let r2 = p.offset.norm_squared();
-            if best.is_none_or(|(_, b)| r2 < b) {
-                best = Some((p.index, r2));
-            }
-        }
-        best.map(|(i, _)| i)
-    }
-
-    /// Keeps the samples whose normal is within 120° of the unit `facing` (see
-    /// [`MIN_NORMAL_COSINE`]) and sums their weighted normals.
-    fn retain_facing(&mut self, samples: &Samples, facing: &Vector3<f64>) {
+        // Written in place and compacted (a neighbour not facing is overwritten by the next)
+        // rather than pushed: the arrays are sized for all found samples.
+        let n = self.found.len();
+        self.offsets.resize(n, Vector3::zeros());
+        self.weights.resize(n, 0.0);
+        self.indices.resize(n, 0);
+        let (mut kept, mut supported) = (0, 0);
         let mut sum = Vector3::zeros();
-        self.points.retain(|p| {
-            let normal = &samples.normals[p.index as usize];
-            let keep = normal.dot(facing) >= MIN_NORMAL_COSINE;
-            if keep {
-                sum += normal * p.weight;
-            }
-            keep
-        });
-        self.normal_sum = sum;
-    }
-}
-
-impl Neighbour {
-    #[inline]
-    /// Sample `index` at squared distance `d2` (model units) from `centre`.
-    fn new(
-        samples: &Samples,
-        centre: &Point3<f64>,
-        index: u32,
-        d2: f64,
-        setup: &Setup,
-    ) -> Neighbour {
-        let offset = (samples.positions[index as usize] - centre) * setup.inv_scale;
-        let r2 = d2 * setup.inv_scale_sq;
-        let weight = if r2 <= setup.support_sq {
-            weight(r2)
-        } else {
-            0.0
-        };
-        Neighbour {
-            offset,
-            weight,
-            index,
+        for &i in &self.found {
+            let normal = &samples.normals[i as usize];
+            let offset = (samples.positions[i as usize] - centre) * setup.inv_scale;
+            let r2 = offset.norm_squared();
+            let inside = r2 <= setup.support_sq;
+            let w = if inside { weight(r2) } else { 0.0 };
+            let facing = normal.dot(facing) >= MIN_NORMAL_COSINE;
+            sum += normal * if facing { w } else { 0.0 };
+            self.offsets[kept] = offset;
+            self.weights[kept] = w;
+            self.indices[kept] = i;
+            kept += usize::from(facing);
+            supported += usize::from(facing & inside);
         }
+        self.offsets.truncate(kept);
+        self.weights.truncate(kept);
+        self.indices.truncate(kept);
+        self.supported = supported;
+        self.normal_sum = sum;
     }
 }
 
@@ -641,15 +616,14 @@ struct Local {
     curvature: Curvature,
     /// κ1·ε.
     k1_scaled: f64,
-    /// The crease stencil, `None` for the fallback.
-    stencil: Option<CreaseStencil>,
+    /// Whether the neighbourhood's `coefficients` hold a crease stencil (not for the
+    /// fallback or a singular stencil).
+    stencil: bool,
 }
 
 /// Scale-dependent constants shared by every point of one call.
 struct Setup {
     inv_scale: f64,
-    /// 1/ε².
-    inv_scale_sq: f64,
     /// support², in ε².
     support_sq: f64,
     gaussian_window: f64,
@@ -668,7 +642,6 @@ impl Setup {
         let reach = opts.support.max(3f64.sqrt() * opts.gaussian_window);
         Ok(Setup {
             inv_scale: 1.0 / scale,
-            inv_scale_sq: 1.0 / (scale * scale),
             support_sq: opts.support * opts.support,
             gaussian_window: opts.gaussian_window,
             min_neighbours: opts.min_neighbours,
@@ -678,20 +651,22 @@ impl Setup {
 
     /// Weighted surface fit in `frame`, `None` when under-determined.
     fn surface_fit(&self, nb: &Neighbourhood, frame: &Frame) -> Option<Principal> {
-        let mut fit = QuadraticFit::default();
-        for p in nb.supported() {
-            let (u, v, h) = frame.coords(&p.offset);
-            fit.add(u, v, h, p.weight);
-        }
-        if fit.count() < self.min_neighbours {
+        if nb.supported < self.min_neighbours {
             return None;
+        }
+        // Points outside the support have weight 0 and add nothing.
+        let mut fit = QuadraticFit::default();
+        for (d, &w) in nb.offsets.iter().zip(&nb.weights) {
+            let (u, v, h) = frame.coords(d);
+            fit.add(u, v, h, w);
         }
         fit.solve().map(|c| fit::principal(&c, frame))
     }
 
-    /// First pass at the centre of `nb` (gathered facing the unit input normal `normal`):
-    /// surface fit in the frame of the neighbours' weighted mean normal, and square-window
-    /// Gaussian curvature.
+    /// First pass at the centre of `nb` (its neighbours kept facing the unit input normal
+    /// `normal`): surface fit in the frame of the neighbours' weighted mean normal, then, in
+    /// one pass over the neighbours in the principal frame, the square-window Gaussian
+    /// curvature and the crease stencil (left in `nb.coefficients`).
     fn local(&self, nb: &mut Neighbourhood, normal: &Vector3<f64>) -> Local {
         let mean = nb.normal_sum.try_normalize(1e-12).unwrap_or(*normal);
         let frame = Frame::around(mean);
@@ -704,18 +679,36 @@ impl Setup {
                     ..Curvature::default()
                 },
                 k1_scaled: 0.0,
-                stencil: None,
+                stencil: false,
             };
         };
         let principal = p.frame();
-        let gaussian = gaussian::square_window_gaussian(
-            nb.points.iter().map(|p| &p.offset),
-            &principal,
-            self.gaussian_window,
-            self.min_neighbours,
-            &mut nb.window,
-        )
-        .unwrap_or(p.k1 * p.k2);
+        let mut crease_fit = QuadraticFit::default();
+        nb.tangent.clear();
+        nb.window.resize(nb.offsets.len(), [0.0; 3]);
+        let mut inside = 0;
+        for (d, &w) in nb.offsets.iter().zip(&nb.weights) {
+            let (u, v, h) = principal.coords(d);
+            nb.tangent.push([u, v]);
+            crease_fit.add_point(u, v, w);
+            // About half of the points fall outside the window, in no predictable pattern:
+            // they are compacted without a branch (each written, the count advanced only for
+            // those inside).
+            nb.window[inside] = [u, v, h];
+            inside += usize::from(gaussian::in_window(u, v, h, self.gaussian_window));
+        }
+        let gaussian = gaussian::square_window_gaussian(&nb.window[..inside], self.min_neighbours)
+            .unwrap_or(p.k1 * p.k2);
+        let stencil = CreaseStencil::new(&crease_fit);
+        if let Some(stencil) = &stencil {
+            nb.coefficients.clear();
+            nb.coefficients.extend(
+                nb.tangent
+                    .iter()
+                    .zip(&nb.weights)
+                    .map(|(&[u, v], &w)| stencil.coefficient(u, v, w)),
+            );
+        }
         let s = self.inv_scale;
         Local {
             curvature: Curvature {
@@ -728,7 +721,7 @@ impl Setup {
                 gaussian: gaussian * s * s,
             },
             k1_scaled: p.k1,
-            stencil: CreaseStencil::new(nb.supported().map(|p| (&p.offset, p.weight)), &principal),
+            stencil: stencil.is_some(),
         }
     }
 }
