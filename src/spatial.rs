@@ -9,6 +9,7 @@
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use std::num::NonZeroUsize;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Point3, Vector3};
@@ -145,6 +146,8 @@ impl Hasher for CellKeyHasher {
 /// visits the rows in a fixed order, so the order of the neighbours (and any sum over them)
 /// is deterministic.
 pub struct CellGrid {
+    /// Unique among the grids of the process (for [`GridRuns`]).
+    id: u64,
     cell: f64,
     origin: Point3<f64>,
     /// Row key (y, z cell coordinates) → range of the row's cells in `cell_x`.
@@ -179,6 +182,7 @@ impl CellGrid {
         let (lo, _) = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
         let n = points.len();
         let mut grid = CellGrid {
+            id: NEXT_GRID_ID.fetch_add(1, Ordering::Relaxed),
             cell,
             origin: lo,
             rows: HashMap::default(),
@@ -248,14 +252,53 @@ impl CellGrid {
     /// Replaces the contents of `out` by the indices (into the slice the grid was built
     /// from) of the points within `radius` (inclusive) of `q`, in a deterministic order:
     /// rows of cells by z then y, each row's cells by x, each cell's points in slice order.
-    pub fn indices_within(&self, q: &Point3<f64>, radius: f64, out: &mut Vec<u32>) {
+    /// `runs` keeps the runs of points of the query's box for the next query.
+    pub fn indices_within(
+        &self,
+        q: &Point3<f64>,
+        radius: f64,
+        runs: &mut GridRuns,
+        out: &mut Vec<u32>,
+    ) {
         out.clear();
         if self.ids.is_empty() || radius.is_nan() || radius < 0.0 {
             return;
         }
-        let r2 = radius * radius;
         let lo = self.coords(&(q - Vector3::repeat(radius)));
         let hi = self.coords(&(q + Vector3::repeat(radius)));
+        if (runs.grid, runs.lo, runs.hi) != (self.id, lo, hi) {
+            self.find_runs(lo, hi, runs);
+        }
+        let r2 = radius * radius;
+        for &(start, end) in &runs.runs {
+            let run = start as usize..end as usize;
+            // About two thirds of the candidates are outside, in no predictable pattern:
+            // each is written and the length advanced only for those inside, without a
+            // branch.
+            let base = out.len();
+            out.resize(base + run.len(), 0);
+            let mut n = base;
+            let (xs, ys, zs) = (
+                &self.xs[run.clone()],
+                &self.ys[run.clone()],
+                &self.zs[run.clone()],
+            );
+            for (k, &id) in self.ids[run].iter().enumerate() {
+                let (dx, dy, dz) = (xs[k] - q.x, ys[k] - q.y, zs[k] - q.z);
+                out[n] = id;
+                n += usize::from(dx * dx + dy * dy + dz * dz <= r2);
+            }
+            out.truncate(n);
+        }
+    }
+
+    /// Sets `runs` to the runs of points of the cells from `lo` to `hi` (inclusive), one per
+    /// row of cells.
+    fn find_runs(&self, lo: [i64; 3], hi: [i64; 3], runs: &mut GridRuns) {
+        runs.grid = self.id;
+        runs.lo = lo;
+        runs.hi = hi;
+        runs.runs.clear();
         let (x_lo, x_hi) = (cell_part(lo[0]), cell_part(hi[0]));
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
@@ -265,25 +308,28 @@ impl CellGrid {
                 let row = &self.cell_x[first as usize..last as usize];
                 let from = first as usize + row.partition_point(|&x| x < x_lo);
                 let to = first as usize + row.partition_point(|&x| x <= x_hi);
-                let run = self.cell_start[from] as usize..self.cell_start[to] as usize;
-                // About two thirds of the candidates are outside, in no predictable pattern:
-                // each is written and the length advanced only for those inside, without a
-                // branch.
-                let base = out.len();
-                out.resize(base + run.len(), 0);
-                let mut n = base;
-                let xs = &self.xs[run.clone()];
-                let ys = &self.ys[run.clone()];
-                let zs = &self.zs[run.clone()];
-                for (k, &id) in self.ids[run].iter().enumerate() {
-                    let (dx, dy, dz) = (xs[k] - q.x, ys[k] - q.y, zs[k] - q.z);
-                    out[n] = id;
-                    n += usize::from(dx * dx + dy * dy + dz * dz <= r2);
+                if from < to {
+                    runs.runs.push((self.cell_start[from], self.cell_start[to]));
                 }
-                out.truncate(n);
             }
         }
     }
+}
+
+/// Source of [`CellGrid`] ids (0 is never one, so a default [`GridRuns`] matches no grid).
+static NEXT_GRID_ID: AtomicU64 = AtomicU64::new(1);
+
+/// The runs of points of the last box of cells a thread queried in a [`CellGrid`]: the
+/// neighbouring points of a Morton-ordered sequence of queries mostly share their box,
+/// whose rows then need not be looked up again.
+#[derive(Debug, Default)]
+pub struct GridRuns {
+    /// Id of the grid the runs belong to.
+    grid: u64,
+    lo: [i64; 3],
+    hi: [i64; 3],
+    /// Ranges of points in the grid's storage, one per row of cells the box overlaps.
+    runs: Vec<(u32, u32)>,
 }
 
 /// One cell coordinate (in −1..2²¹−1) as the unsigned 21-bit part of a key.
@@ -452,12 +498,14 @@ mod tests {
                 Point3::new((t * 0.37).sin(), (t * 0.61).cos(), (t * 0.13).sin() * 0.5)
             })
             .collect();
+        // One `GridRuns` for all grids and queries: reused runs must never be stale.
+        let mut runs = GridRuns::default();
         for cell in [0.05, 0.2, 1.0] {
             let grid = CellGrid::new(&points, cell);
             for q in [Point3::new(0.1, 0.2, 0.0), Point3::new(-1.0, 1.0, 0.4)] {
                 for r in [0.0, 0.1, 0.3, 2.5] {
                     let mut got = vec![7];
-                    grid.indices_within(&q, r, &mut got);
+                    grid.indices_within(&q, r, &mut runs, &mut got);
                     got.sort_unstable();
                     assert_eq!(got, brute_within(&points, &q, r), "cell {cell} r {r}");
                 }

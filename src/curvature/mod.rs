@@ -62,7 +62,7 @@ use nalgebra::{Point3, Vector3};
 
 use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
-use crate::spatial::{morton_order_with_progress, CellGrid, PointIndex};
+use crate::spatial::{morton_order_with_progress, CellGrid, GridRuns, PointIndex};
 use crease::CreaseStencil;
 use fit::{Frame, Principal, QuadraticFit};
 pub use project::MlsSurface;
@@ -387,8 +387,7 @@ impl Samples {
             // A query on a sample (e.g. a point cloud's own points) repeats that sample's
             // fit (same centre, neighbours and frame); a search of radius 0 finds it.
             with_neighbourhood(|nb| {
-                nb.gather(self, q, 0.0);
-                if let Some(&i) = nb.found.first() {
+                if let Some(i) = nb.coincident(self, q) {
                     return values.curvature[i as usize];
                 }
                 nb.gather(self, q, setup.radius);
@@ -455,6 +454,10 @@ const MIN_NORMAL_COSINE: f64 = -0.5;
 struct Neighbourhood {
     /// Sample indices within the query radius, before the facing test.
     found: Vec<u32>,
+    /// The grid's runs of points around the last centre.
+    runs: GridRuns,
+    /// The same for the last search for a coincident sample (a box of its own).
+    probe_runs: GridRuns,
     /// `(sample − centre) / ε` of each neighbour kept.
     offsets: Vec<Vector3<f64>>,
     /// The fits' Gaussian weight of each; 0 outside the support (inside it the weight is at
@@ -478,7 +481,17 @@ struct Neighbourhood {
 impl Neighbourhood {
     /// Replaces `found` by the samples within `radius` (model units) of `centre`.
     fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64) {
-        samples.grid.indices_within(centre, radius, &mut self.found);
+        samples
+            .grid
+            .indices_within(centre, radius, &mut self.runs, &mut self.found);
+    }
+
+    /// The first sample (in the grid's order) at `centre` exactly, if any.
+    fn coincident(&mut self, samples: &Samples, centre: &Point3<f64>) -> Option<u32> {
+        samples
+            .grid
+            .indices_within(centre, 0.0, &mut self.probe_runs, &mut self.found);
+        self.found.first().copied()
     }
 
     /// The found sample nearest to `centre` (the first of equals), `None` when none is.
