@@ -427,20 +427,25 @@ impl Samples {
 ///
 /// libm's `exp` was ~20% of the stage: here e^−r² = 2^−n · e^−t with n = round(r²·log₂e)
 /// and |t| ≤ ln2/2, e^−t by its degree-7 Taylor polynomial (remainder ≤ 0.35⁸/8! < 6e-9,
-/// relative to e^−t ≥ 0.7 below 1e-8), 2^−n by building the exponent bits.
+/// relative to e^−t ≥ 0.7 below 1e-8), 2^−n by building the exponent bits. Every step is
+/// a plain float or 64-bit integer operation, so a loop over weights is vectorised.
 #[inline]
 fn weight(r2: f64) -> f64 {
     debug_assert!((0.0..=100.0).contains(&r2));
-    // r2·log₂e ≥ 0, so truncating (x + ½) rounds to nearest; n ≤ 145 < 1023. (i64, not
-    // u64: x86-64 converts between f64 and i64 in one instruction, not u64.)
-    let n = (r2 * std::f64::consts::LOG2_E + 0.5) as i64;
-    let t = r2 - n as f64 * std::f64::consts::LN_2;
+    // Adding 1.5·2⁵² rounds x = r2·log₂e ∈ [0, 145] to the nearest integer n and leaves n
+    // in the low bits of the sum (no float-to-integer conversion, which baseline x86-64
+    // cannot vectorise).
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let shifted = r2 * std::f64::consts::LOG2_E + SHIFT;
+    let n = shifted - SHIFT;
+    let t = r2 - n * std::f64::consts::LN_2;
     let mut p = -1.0 / 5040.0;
     for c in [1.0 / 720.0, -1.0 / 120.0, 1.0 / 24.0, -1.0 / 6.0, 0.5, -1.0] {
         p = p * t + c;
     }
     let e = p * t + 1.0; // e^−t
-    e * f64::from_bits(((1023 - n) as u64) << 52)
+    let n_bits = shifted.to_bits().wrapping_sub(SHIFT.to_bits());
+    e * f64::from_bits((1023u64 << 52).wrapping_sub(n_bits << 52))
 }
 
 /// cos 120°: neighbours whose normal deviates more than 120° from the centre's are left out
@@ -521,26 +526,36 @@ impl Neighbourhood {
         self.offsets.resize(n, Vector3::zeros());
         self.weights.resize(n, 0.0);
         self.indices.resize(n, 0);
-        let (mut kept, mut supported) = (0, 0);
-        let mut sum = Vector3::zeros();
+        let mut kept = 0;
         for &i in &self.found {
             let normal = &samples.normals[i as usize];
             let offset = (samples.positions[i as usize] - centre) * setup.inv_scale;
-            let r2 = offset.norm_squared();
-            let inside = r2 <= setup.support_sq;
-            let w = if inside { weight(r2) } else { 0.0 };
-            let facing = normal.dot(facing) >= MIN_NORMAL_COSINE;
-            sum += normal * if facing { w } else { 0.0 };
             self.offsets[kept] = offset;
-            self.weights[kept] = w;
+            self.weights[kept] = offset.norm_squared(); // r², turned into the weight below
             self.indices[kept] = i;
-            kept += usize::from(facing);
-            supported += usize::from(facing & inside);
+            kept += usize::from(normal.dot(facing) >= MIN_NORMAL_COSINE);
         }
         self.offsets.truncate(kept);
         self.weights.truncate(kept);
         self.indices.truncate(kept);
+        // In a loop of its own, which is vectorised (the weight computed for every point,
+        // 0 kept outside the support).
+        let (support_sq, mut supported) = (setup.support_sq, 0);
+        for w in &mut self.weights {
+            let r2 = *w;
+            let inside = r2 <= support_sq;
+            *w = if inside {
+                weight(r2.min(support_sq))
+            } else {
+                0.0
+            };
+            supported += usize::from(inside);
+        }
         self.supported = supported;
+        let mut sum = Vector3::zeros();
+        for (&i, &w) in self.indices.iter().zip(&self.weights) {
+            sum += samples.normals[i as usize] * w;
+        }
         self.normal_sum = sum;
     }
 }
