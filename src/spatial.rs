@@ -1,6 +1,6 @@
 //! Neighbour queries over a fixed point set — a thin layer over kiddo's immutable k-d tree
 //! ([`PointIndex`]: nearest, k nearest, any radius) and a uniform cell grid ([`CellGrid`]:
-//! fixed-radius queries without allocation, the hot loop of the MLS fits) — and Morton
+//! fixed-radius queries into a reused buffer, the hot loop of the MLS fits) — and Morton
 //! (Z-order) sorting, which keeps neighbouring points close in memory.
 //!
 //! All distances given to and returned by this module are Euclidean distances in model
@@ -10,6 +10,7 @@ use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use std::num::NonZeroUsize;
 use std::ops::Range;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Point3, Vector3};
@@ -302,24 +303,29 @@ impl Hasher for CellKeyHasher {
     }
 }
 
-/// Points bucketed in cubic cells of one size, for fixed-radius neighbour queries that
-/// allocate nothing. Points are stored cell after cell, the cells in Morton order of their
-/// coordinates (so that points close in space are close in memory) and each cell's points in
-/// slice order. A row index maps each x-row of cells (its y, z coordinates) to its cells
-/// sorted by x: a query looks up one row per (y, z) of its box, and visits the rows in a
-/// fixed order and each row's cells by x, so the order of the neighbours (and any sum over
-/// them) is deterministic.
+/// Points bucketed in cubic cells of one size, for fixed-radius neighbour queries into a
+/// reused buffer. Points are stored row after row of cells (a row: the cells of one y, z
+/// coordinate pair), each row's cells by x and each cell's points in slice order, so the
+/// cells of a row that a query overlaps hold one contiguous run of points. A row index
+/// maps each row's (y, z) to its cells: a query looks up one row per (y, z) of its box and
+/// visits the rows in a fixed order, so the order of the neighbours (and any sum over them)
+/// is deterministic.
 pub struct CellGrid {
+    /// Unique among the grids of the process (for [`GridRuns`]).
+    id: u64,
     cell: f64,
     origin: Point3<f64>,
-    /// Row key (y, z cell coordinates) → range of the row's cells in `cell_x` and
-    /// `cell_points`.
+    /// Row key (y, z cell coordinates) → range of the row's cells in `cell_x`.
     rows: HashMap<u64, (u32, u32), BuildHasherDefault<CellKeyHasher>>,
     /// x cell coordinate of every non-empty cell, rows one after the other, by x in a row.
     cell_x: Vec<u32>,
-    /// Range of every cell's points in `points`, in the order of `cell_x`.
-    cell_points: Vec<(u32, u32)>,
-    points: Vec<Point3<f64>>,
+    /// Start of every cell's points, in the order of `cell_x`, and the point count last.
+    cell_start: Vec<u32>,
+    /// The points' coordinates, one array per axis (the distance test reads them in runs).
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    zs: Vec<f64>,
+    /// Index of every point in the slice the grid was built from.
     ids: Vec<u32>,
 }
 
@@ -339,71 +345,68 @@ impl CellGrid {
         progress: &mut Progress,
     ) -> Result<Self> {
         let (lo, _) = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
+        let n = points.len();
         let mut grid = CellGrid {
+            id: NEXT_GRID_ID.fetch_add(1, Ordering::Relaxed),
             cell,
             origin: lo,
             rows: HashMap::default(),
             cell_x: Vec::new(),
-            cell_points: Vec::new(),
-            points: Vec::with_capacity(points.len()),
-            ids: Vec::with_capacity(points.len()),
+            cell_start: Vec::new(),
+            xs: Vec::with_capacity(n),
+            ys: Vec::with_capacity(n),
+            zs: Vec::with_capacity(n),
+            ids: Vec::with_capacity(n),
         };
-        // Stable by slice index among the points of one cell.
-        let mut keyed = Vec::with_capacity(points.len());
+        // Keyed by (row, x); the sort is stable, so a cell's points keep slice order.
+        let mut keyed = Vec::with_capacity(n);
         for (c, chunk) in points.chunks(SORT_STEP).enumerate() {
             keyed.extend(chunk.iter().enumerate().map(|(k, p)| {
-                let [x, y, z] = grid.coords(p).map(|v| u64::from(cell_part(v)));
-                let code = spread_bits(x) | (spread_bits(y) << 1) | (spread_bits(z) << 2);
-                (code, (c * SORT_STEP + k) as u32)
-            }));
-            progress.report(0.1 + 0.1 * (keyed.len() as f64 / points.len() as f64))?;
-        }
-        let keyed = radix_sort(keyed, &mut progress.sub(0.2, 0.8))?;
-        // The cells, in Morton order, keyed by (row, x) for the row index.
-        let mut cells: Vec<(u64, u32)> = Vec::new();
-        let mut starts = Vec::new();
-        for (k, &(code, i)) in keyed.iter().enumerate() {
-            if k == 0 || keyed[k - 1].0 != code {
-                let p = &points[i as usize];
                 let [x, y, z] = grid.coords(p);
-                cells.push((
-                    (row_key(y, z) << 21) | u64::from(cell_part(x)),
-                    cells.len() as u32,
-                ));
-                starts.push(k as u32);
+                let key = (row_key(y, z) << 21) | u64::from(cell_part(x));
+                (key, (c * SORT_STEP + k) as u32)
+            }));
+            progress.report(0.1 + 0.1 * (keyed.len() as f64 / n as f64))?;
+        }
+        let keyed = radix_sort(keyed, &mut progress.sub(0.2, 0.9))?;
+        let mut row_start = 0;
+        for (k, &(key, i)) in keyed.iter().enumerate() {
+            if k == 0 || keyed[k - 1].0 != key {
+                let cell = grid.cell_x.len() as u32;
+                if k > 0 && keyed[k - 1].0 >> 21 != key >> 21 {
+                    grid.rows.insert(keyed[k - 1].0 >> 21, (row_start, cell));
+                    row_start = cell;
+                }
+                grid.cell_x.push((key & 0x1f_ffff) as u32);
+                grid.cell_start.push(k as u32);
             }
-            grid.points.push(points[i as usize]);
+            let p = &points[i as usize];
+            grid.xs.push(p.x);
+            grid.ys.push(p.y);
+            grid.zs.push(p.z);
             grid.ids.push(i);
             if k % SORT_STEP == SORT_STEP - 1 {
-                progress.report(0.8 + 0.1 * (k as f64 / keyed.len() as f64))?;
+                progress.report(0.9 + 0.1 * (k as f64 / n as f64))?;
             }
         }
-        starts.push(keyed.len() as u32);
-        drop(keyed);
-        let by_row = radix_sort(cells, &mut progress.sub(0.9, 1.0))?;
-        let mut row_start = 0;
-        for (k, &(key, cell)) in by_row.iter().enumerate() {
-            let row = key >> 21;
-            if k > 0 && by_row[k - 1].0 >> 21 != row {
-                grid.rows
-                    .insert(by_row[k - 1].0 >> 21, (row_start, k as u32));
-                row_start = k as u32;
-            }
-            grid.cell_x.push((key & 0x1f_ffff) as u32);
-            grid.cell_points
-                .push((starts[cell as usize], starts[cell as usize + 1]));
-        }
-        if let Some(&(key, _)) = by_row.last() {
+        if let Some(&(key, _)) = keyed.last() {
             grid.rows
-                .insert(key >> 21, (row_start, by_row.len() as u32));
+                .insert(key >> 21, (row_start, grid.cell_x.len() as u32));
         }
+        grid.cell_start.push(n as u32);
         progress.report(1.0)?;
         Ok(grid)
     }
 
     /// Integer cell coordinates of `p` (clamped into the 21-bit range of a key).
     fn coords(&self, p: &Point3<f64>) -> [i64; 3] {
-        let c = |v: f64, o: f64| (((v - o) / self.cell).floor()).clamp(-1.0, 2_097_150.0) as i64;
+        // floor() is a library call on baseline x86-64 (no SSE4.1 rounding instruction):
+        // truncation and a correction for negative fractions instead.
+        let c = |v: f64, o: f64| {
+            let x = ((v - o) / self.cell).clamp(-1.0, 2_097_150.0);
+            let t = x as i64;
+            t - i64::from(x < t as f64)
+        };
         [
             c(p.x, self.origin.x),
             c(p.y, self.origin.y),
@@ -411,15 +414,56 @@ impl CellGrid {
         ]
     }
 
-    /// Calls `visit(index, squared_distance)` for every point within `radius` (inclusive)
-    /// of `q`, where `index` is the point's index in the slice the grid was built from.
-    pub fn for_each_within(&self, q: &Point3<f64>, radius: f64, mut visit: impl FnMut(u32, f64)) {
-        if self.points.is_empty() || radius.is_nan() || radius < 0.0 {
+    /// Replaces the contents of `out` by the indices (into the slice the grid was built
+    /// from) of the points within `radius` (inclusive) of `q`, in a deterministic order:
+    /// rows of cells by z then y, each row's cells by x, each cell's points in slice order.
+    /// `runs` keeps the runs of points of the query's box for the next query.
+    pub fn indices_within(
+        &self,
+        q: &Point3<f64>,
+        radius: f64,
+        runs: &mut GridRuns,
+        out: &mut Vec<u32>,
+    ) {
+        out.clear();
+        if self.ids.is_empty() || radius.is_nan() || radius < 0.0 {
             return;
         }
-        let r2 = radius * radius;
         let lo = self.coords(&(q - Vector3::repeat(radius)));
         let hi = self.coords(&(q + Vector3::repeat(radius)));
+        if (runs.grid, runs.lo, runs.hi) != (self.id, lo, hi) {
+            self.find_runs(lo, hi, runs);
+        }
+        let r2 = radius * radius;
+        for &(start, end) in &runs.runs {
+            let run = start as usize..end as usize;
+            // About two thirds of the candidates are outside, in no predictable pattern:
+            // each is written and the length advanced only for those inside, without a
+            // branch.
+            let base = out.len();
+            out.resize(base + run.len(), 0);
+            let mut n = base;
+            let (xs, ys, zs) = (
+                &self.xs[run.clone()],
+                &self.ys[run.clone()],
+                &self.zs[run.clone()],
+            );
+            for (k, &id) in self.ids[run].iter().enumerate() {
+                let (dx, dy, dz) = (xs[k] - q.x, ys[k] - q.y, zs[k] - q.z);
+                out[n] = id;
+                n += usize::from(dx * dx + dy * dy + dz * dz <= r2);
+            }
+            out.truncate(n);
+        }
+    }
+
+    /// Sets `runs` to the runs of points of the cells from `lo` to `hi` (inclusive), one per
+    /// row of cells.
+    fn find_runs(&self, lo: [i64; 3], hi: [i64; 3], runs: &mut GridRuns) {
+        runs.grid = self.id;
+        runs.lo = lo;
+        runs.hi = hi;
+        runs.runs.clear();
         let (x_lo, x_hi) = (cell_part(lo[0]), cell_part(hi[0]));
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
@@ -429,18 +473,28 @@ impl CellGrid {
                 let row = &self.cell_x[first as usize..last as usize];
                 let from = first as usize + row.partition_point(|&x| x < x_lo);
                 let to = first as usize + row.partition_point(|&x| x <= x_hi);
-                for &(start, end) in &self.cell_points[from..to] {
-                    let points = start as usize..end as usize;
-                    for (p, &id) in self.points[points.clone()].iter().zip(&self.ids[points]) {
-                        let d2 = (p - q).norm_squared();
-                        if d2 <= r2 {
-                            visit(id, d2);
-                        }
-                    }
+                if from < to {
+                    runs.runs.push((self.cell_start[from], self.cell_start[to]));
                 }
             }
         }
     }
+}
+
+/// Source of [`CellGrid`] ids (0 is never one, so a default [`GridRuns`] matches no grid).
+static NEXT_GRID_ID: AtomicU64 = AtomicU64::new(1);
+
+/// The runs of points of the last box of cells a thread queried in a [`CellGrid`]: the
+/// neighbouring points of a Morton-ordered sequence of queries mostly share their box,
+/// whose rows then need not be looked up again.
+#[derive(Debug, Default)]
+pub struct GridRuns {
+    /// Id of the grid the runs belong to.
+    grid: u64,
+    lo: [i64; 3],
+    hi: [i64; 3],
+    /// Ranges of points in the grid's storage, one per row of cells the box overlaps.
+    runs: Vec<(u32, u32)>,
 }
 
 /// One cell coordinate (in −1..2²¹−1) as the unsigned 21-bit part of a key.
@@ -782,15 +836,14 @@ mod tests {
                 Point3::new((t * 0.37).sin(), (t * 0.61).cos(), (t * 0.13).sin() * 0.5)
             })
             .collect();
+        // One `GridRuns` for all grids and queries: reused runs must never be stale.
+        let mut runs = GridRuns::default();
         for cell in [0.05, 0.2, 1.0] {
             let grid = CellGrid::new(&points, cell);
             for q in [Point3::new(0.1, 0.2, 0.0), Point3::new(-1.0, 1.0, 0.4)] {
                 for r in [0.0, 0.1, 0.3, 2.5] {
-                    let mut got = Vec::new();
-                    grid.for_each_within(&q, r, |i, d2| {
-                        assert!((d2 - (points[i as usize] - q).norm_squared()).abs() < 1e-12);
-                        got.push(i);
-                    });
+                    let mut got = vec![7];
+                    grid.indices_within(&q, r, &mut runs, &mut got);
                     got.sort_unstable();
                     assert_eq!(got, brute_within(&points, &q, r), "cell {cell} r {r}");
                 }
