@@ -4,9 +4,9 @@
 //! cargo run --release --example features_dump -- [VERTICES] [CREASE_THRESHOLD] [OPTION=VALUE...] [SCENE...]
 //! ```
 //!
-//! Options: `seed_factor` (crease_seed_factor), `sphere` (sphere_radius), `shrink` (shrink_radius), `iterations`, `gap`
-//! (gap_extension), `spur` (min_spur_length), `gauss` (gaussian_threshold), `scale`
-//! (multiplier of the automatic ε), `seed` (sampling seed), `crease_angle` (sampling's
+//! Options: `seed_factor` (crease_seed_factor), `bridge` (bridge_distance), `sphere`
+//! (sphere_radius), `shrink` (shrink_radius), `iterations`, `gap` (gap_extension), `spur`
+//! (min_spur_length), `gauss` (gaussian_threshold), `scale` (multiplier of the automatic ε), `seed` (sampling seed), `crease_angle` (sampling's
 //! `crease_angle_degrees`; 0 = flat-triangle sampling), `scene_eps` (1 = the scene's own ε,
 //! as `eval_scenes` and the scene tests use, instead of the automatic one), `smoothing`
 //! (sampling's smoothing window; 0 = off), `outliers` (sampling's outlier threshold; 0 = off).
@@ -39,6 +39,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for arg in args.iter().skip(2) {
         match arg.split_once('=') {
             Some(("seed_factor", v)) => opts.crease_seed_factor = v.parse()?,
+            Some(("bridge", v)) => opts.bridge_distance = v.parse()?,
             Some(("sphere", v)) => opts.sphere_radius = v.parse()?,
             Some(("shrink", v)) => opts.shrink_radius = v.parse()?,
             Some(("iterations", v)) => opts.shrink_iterations = v.parse()?,

@@ -566,6 +566,13 @@ typedef struct gisd_params {
    * not only to point clouds (0). Default 0.
    */
   uint32_t clean_meshes;
+  /**
+   * Feature lines: candidates closer than this to each other but far apart along the
+   * candidates, each a line end or bend facing the other, are joined before shrinking
+   * (an X-junction the classification split into two bends), in ε, >= 0 (0 = never).
+   * Default 2.5.
+   */
+  double bridge_distance;
 } gisd_params;
 
 /**

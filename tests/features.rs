@@ -272,6 +272,8 @@ fn bent_relief_preserves_intrinsic_edge_lengths() {
 struct Subgraph {
     histogram: [usize; 8],
     total_length: f64,
+    /// Lengths of the edges with both ends inside, ascending, model units.
+    lengths: Vec<f64>,
 }
 
 impl Subgraph {
@@ -285,7 +287,8 @@ impl Subgraph {
     }
 }
 
-/// The subgraphs of `g` in the leaf instances and in the distractors of `scene`.
+/// The subgraphs of `g` in the instances of the first group (the leaves, the windows) and
+/// in the distractors of `scene`.
 fn subgraphs(scene: &Scene, g: &FeatureGraph) -> (Vec<Subgraph>, Vec<Subgraph>) {
     let at = scene_vertices(scene, g);
     let adjacency = g.adjacency();
@@ -297,15 +300,17 @@ fn subgraphs(scene: &Scene, g: &FeatureGraph) -> (Vec<Subgraph>, Vec<Subgraph>) 
                 histogram[adjacency.degree(v).min(7)] += 1;
             }
         }
-        let total_length = g
+        let mut lengths: Vec<f64> = g
             .edges
             .iter()
             .filter(|e| inside(e.from) && inside(e.to))
             .map(|e| e.length)
-            .sum();
+            .collect();
+        lengths.sort_by(f64::total_cmp);
         Subgraph {
             histogram,
-            total_length,
+            total_length: lengths.iter().sum(),
+            lengths,
         }
     };
     let leaves = scene.ground_truth.groups[0]
@@ -378,6 +383,52 @@ fn relief_leaves_give_similar_subgraphs_and_distractors_differ() {
                 let differs = a.degree_distance(d) > spread
                     || (a.total_length / d.total_length - 1.0).abs() > 0.3;
                 assert!(differs, "{name}: {all:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn windows_give_equal_subgraphs() {
+    // Four sampling seeds: the junctions of the tracery (the mullion crossing the transom
+    // and the circle) must not come and go with the sampling. A window is 7 junctions: the
+    // apex, the sill's midpoint and the two springing points of degree 3, the transom's and
+    // the circle's two crossings with the mullion of degree 4 (the sill's corners are bends).
+    for (name, seed) in ["windows-folded", "windows-general"]
+        .into_iter()
+        .flat_map(|name| (0..4).map(move |seed| (name, seed)))
+    {
+        let (scene, s, k) = scene_at_its_scale(name, seed);
+        let opts = FeatureOptions::default();
+        let g = features::extrinsic(&s, &k, &opts, &mut Progress::none()).unwrap();
+        let (windows, _) = subgraphs(&scene, &g);
+        let report = |x: &Subgraph| format!("{:?} {:?}", x.histogram, x.lengths);
+        let all: Vec<String> = windows.iter().map(report).collect();
+        let name = format!("{name} seed {seed}");
+        let mut expected = [0; 8];
+        (expected[3], expected[4]) = (4, 3);
+        for (i, w) in windows.iter().enumerate() {
+            // The same degrees in every window (the issue's test), exactly.
+            assert_eq!(w.histogram, expected, "{name} window {i}: {all:?}");
+        }
+        if name.starts_with("windows-general") {
+            continue; // stretched and sheared: lengths differ by design
+        }
+        // The folded window is an isometric copy: the edges' lengths agree rank by rank,
+        // relative to each window's total, within two sphere radii (each end vertex sits
+        // somewhere in its junction's blob, which reaches a sphere radius along each
+        // branch; measured: at most 5ε), and the totals within 5% (measured: at most 2%).
+        let tolerance = 2.0 * opts.sphere_radius * s.scale;
+        let first = &windows[0];
+        for (i, w) in windows.iter().enumerate().skip(1) {
+            let ratio = first.total_length / w.total_length;
+            assert!((ratio - 1.0).abs() < 0.05, "{name} window {i}: {all:?}");
+            assert_eq!(w.lengths.len(), first.lengths.len(), "{name}: {all:?}");
+            for (a, b) in first.lengths.iter().zip(&w.lengths) {
+                assert!(
+                    (a - b * ratio).abs() <= tolerance,
+                    "{name} window {i}: {all:?}"
+                );
             }
         }
     }
@@ -541,13 +592,13 @@ fn scales_are_combined_side_by_side() {
 /// threshold is 0.1: the default 0.3 is tuned for embossed ridges (the relief scenes' crests
 /// reach a crease measure of ~2), while a CAD model's 90° dihedral edges, blurred by a
 /// window of size ε, reach only 0.1–1 (measured: 99th percentile 0.97) and give 4 vertices
-/// at 0.3. `scripts/test.sh` fetches the data before `cargo test`; without it (a bare
-/// `cargo test`) the test says so and checks nothing, unless `GISD_REQUIRE_CGAL_DATA` is set
-/// (as the test command does).
+/// at 0.3. Measured: 15 vertices at sampling seed 7, 14 at seed 8 and 14 with the noise
+/// (−7% each); over sampling seeds 0–9, 12–15 clean and 12–14 noisy. At the automatic ε
+/// (0.038, 1/38 of the diagonal) several of the fandisk's corners are 1–3 ε apart, so their
+/// junctions merge into one vertex or two depending on the sampling. `scripts/test.sh`
+/// fetches the data before `cargo test`; without it (a bare `cargo test`) the test says so
+/// and checks nothing, unless `GISD_REQUIRE_CGAL_DATA` is set (as the test command does).
 #[test]
-#[ignore = "issue 5 is open: measured 15 vertices (sampling seed 7), 13 (seed 8, -13%) and 10 \
-            (0.1% noise, -33%); the CAD edges' crease measure sits near the threshold, so line \
-            pieces come and go"]
 fn fandisk_graph_is_stable_under_resampling_and_noise() {
     use rand::{RngExt, SeedableRng};
     let Some(data) = cgal_data::cgal_data("meshes/fandisk.off") else {

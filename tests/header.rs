@@ -325,6 +325,7 @@ fn documented_defaults_are_the_real_ones() {
             "smoothing_noise_level" => p.smoothing_noise_level,
             "smoothing_window" => p.smoothing_window,
             "clean_meshes" => p.clean_meshes.into(),
+            "bridge_distance" => p.bridge_distance,
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -354,5 +355,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 68, "every tunable field documents its default");
+    assert_eq!(checked, 69, "every tunable field documents its default");
 }

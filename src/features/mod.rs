@@ -13,26 +13,35 @@
 //!    processed separately and their graphs kept side by side: an embossed ridge is flanked
 //!    by two weaker valleys at its foot, which would otherwise merge with it into one wide
 //!    band.
-//! 2. *Shrinking:* each candidate moves to the centroid of the candidates within graph
+//! 2. *Bridges:* a candidate is joined (a new line-graph edge) to its nearest candidate
+//!    within `bridge_distance`·ε that is more than four times that far away along the
+//!    candidates (or not connected at all), when the two face each other and at least one
+//!    is the corner of a bend (of 60°–130°; both in pieces at least `min_spur_length`·ε
+//!    long). Where two crests cross, the crease measure vanishes and the classification
+//!    often leaves the X as two right-angled bends touching across a hole, which the
+//!    sphere test sees as two separate segments; bridged, they shrink into one junction.
+//!    Two facing line ends are left to gap closing (step 7), lines running side by side
+//!    are not bridged (neither bends towards the other).
+//! 3. *Shrinking:* each candidate moves to the centroid of the candidates within graph
 //!    distance `shrink_radius`·ε (over the topology graph restricted to candidates; the
 //!    neighbourhoods are found once), and is projected back onto the MLS surface
 //!    ([`MlsSurface::project`]); `shrink_iterations` times. The bands collapse onto their
 //!    centre lines; line ends recede by about `shrink_radius`/2·ε per iteration.
-//! 3. *Sphere-crossing test:* around each line point a sphere of radius `sphere_radius`·ε;
+//! 4. *Sphere-crossing test:* around each line point a sphere of radius `sphere_radius`·ε;
 //!    the line-graph edges leaving the part of the line graph inside the sphere that is
 //!    connected to the centre cross it, crossings within `crossing_merge`·ε of each other
 //!    count once: 1 = dead end, 2 = segment, ≥ 3 = crossing (0, a piece shorter than the
 //!    sphere, counts as segment). Only the centre's own connected piece is looked at, so a
 //!    nearby unrelated line does not turn a segment into a crossing.
-//! 4. *Vertices:* each connected component of dead-end points and of crossing points is one
+//! 5. *Vertices:* each connected component of dead-end points and of crossing points is one
 //!    vertex, placed at the component point farthest (in graph distance) from the rest of the
 //!    line: the line's end for a dead end, the junction for a crossing.
-//! 5. *Edges:* a multi-source Dijkstra from all vertices over the line graph (lengths between
+//! 6. *Edges:* a multi-source Dijkstra from all vertices over the line graph (lengths between
 //!    the shrunk positions) gives graph-Voronoi regions; where two regions meet, their
 //!    vertices are joined by the shortest path through the meeting edge. Two vertices may be
 //!    joined more than once (e.g. the two arcs of a circle through two crossings) when the
 //!    meeting points are more than `sphere_radius`·ε apart.
-//! 6. *Additional edges:* dead ends facing each other across a gap (within
+//! 7. *Additional edges:* dead ends facing each other across a gap (within
 //!    `gap_extension`·ε, each in front of the other's tangent) merge into one vertex at their
 //!    centroid — a crossing where three or more meet (the detector tends to leave an
 //!    X-junction as four dead ends around a hole) — or, when another line passes within
@@ -42,7 +51,7 @@
 //!    edge, the dead end is removed, its edge continued to the hit point, and the hit edge
 //!    split there by a new crossing (or joined to the hit edge's end vertex when that is
 //!    within `sphere_radius`·ε of arc length).
-//! 7. *Clean-up:* edges that end in a dead end and are shorter than `min_spur_length`·ε
+//! 8. *Clean-up:* edges that end in a dead end and are shorter than `min_spur_length`·ε
 //!    or weak, with fewer than a quarter of their samples above
 //!    `crease_seed_factor`·`crease_threshold` (a strong band's weak fringe shrinks into such
 //!    a spur; weak ones go already before gap closing), are dropped; vertices left with exactly two edge ends are dissolved (their edges joined);
@@ -113,6 +122,15 @@ pub struct FeatureOptions {
     /// thresholding). Default 3: the relief scenes' spurious pieces peak below 0.9, their
     /// real crease lines above 2.
     pub crease_seed_factor: f64,
+    /// Bridges: line candidates closer than this to each other but more than four times as
+    /// far apart along the candidates (or not connected at all), facing each other, one a
+    /// bend, are joined before shrinking (see the module docs), in ε, ≥ 0 (0 = no bridges).
+    /// Default 2.5: on windows-folded and windows-general at sampling seeds 0–3 (32
+    /// windows), windows whose junction degrees differ from the motif's (4 of degree 3, 3 of
+    /// degree 4) were 17 without bridges, 1 at 2, none at 2.5 and 3.5 (the smallest is
+    /// taken); the relief leaves' graphs stay the same at 2.5 (one of relief-general's gains
+    /// its missing crossing), and so do the fandisk's vertex counts.
+    pub bridge_distance: f64,
     /// Shrinking neighbourhood: candidates within this graph distance, in ε, > 0.
     /// Default 1.5.
     pub shrink_radius: f64,
@@ -160,6 +178,7 @@ impl Default for FeatureOptions {
         FeatureOptions {
             crease_threshold: 0.3,
             crease_seed_factor: 3.0,
+            bridge_distance: 2.5,
             shrink_radius: 1.5,
             shrink_iterations: 3,
             sphere_radius: 3.0,
@@ -200,6 +219,7 @@ impl FeatureOptions {
                 )
             },
         )?;
+        check("bridge_distance", self.bridge_distance, true)?;
         check("shrink_radius", self.shrink_radius, false)?;
         check("sphere_radius", self.sphere_radius, false)?;
         check("crossing_merge", self.crossing_merge, false)?;

@@ -275,6 +275,11 @@ pub struct gisd_params {
     /// Sampling: apply the outlier test, its repair and the smoothing to meshes too (1),
     /// not only to point clouds (0). Default 0.
     pub clean_meshes: u32,
+    /// Feature lines: candidates closer than this to each other but far apart along the
+    /// candidates, each a line end or bend facing the other, are joined before shrinking
+    /// (an X-junction the classification split into two bends), in ε, >= 0 (0 = never).
+    /// Default 2.5.
+    pub bridge_distance: f64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -407,6 +412,7 @@ impl gisd_params {
             smoothing_noise_level: s.smoothing.noise_level,
             smoothing_window: s.smoothing.window,
             clean_meshes: u32::from(s.clean_meshes),
+            bridge_distance: f.bridge_distance,
         }
     }
 
@@ -464,6 +470,7 @@ impl gisd_params {
                 peak_neighbours: self.peak_neighbours as usize,
                 scales: self.feature_scales[..count].to_vec(),
                 crease_seed_factor: self.crease_seed_factor,
+                bridge_distance: self.bridge_distance,
             },
             matching: MatchingOptions {
                 match_lengths: flag("match_lengths", self.match_lengths)?,

@@ -183,6 +183,36 @@ impl TopologyGraph {
         }
     }
 
+    /// This graph plus the undirected edges `extra` (vertex pairs; pairs already joined are
+    /// not duplicated), with every edge length recomputed from `positions` (one per vertex,
+    /// model units).
+    pub fn with_edges(&self, extra: &[[u32; 2]], positions: &[Point3<f64>]) -> TopologyGraph {
+        let n = self.vertex_count();
+        assert_eq!(n, positions.len(), "one position per vertex");
+        let mut pairs: Vec<(u32, u32)> = (0..n as u32)
+            .flat_map(|v| self.neighbours(v).map(move |(w, _)| (v, w)))
+            .chain(extra.iter().flat_map(|&[a, b]| [(a, b), (b, a)]))
+            .filter(|&(a, b)| a != b)
+            .collect();
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut offsets = vec![0usize; n + 1];
+        for &(a, _) in &pairs {
+            offsets[a as usize + 1] += 1;
+        }
+        for i in 0..n {
+            offsets[i + 1] += offsets[i];
+        }
+        TopologyGraph {
+            offsets,
+            lengths: pairs
+                .iter()
+                .map(|&(a, b)| (positions[a as usize] - positions[b as usize]).norm() as f32)
+                .collect(),
+            targets: pairs.into_iter().map(|(_, b)| b).collect(),
+        }
+    }
+
     /// Number of vertices (samples).
     pub fn vertex_count(&self) -> usize {
         self.offsets.len().saturating_sub(1)
@@ -251,5 +281,18 @@ mod tests {
         assert_eq!(s.edge_count(), 1);
         let n: Vec<(u32, f64)> = s.neighbours(0).collect();
         assert_eq!(n, vec![(1, 2.0)]);
+    }
+
+    #[test]
+    fn with_edges_adds_new_edges_once() {
+        // The path 0–1–2–3 closed into a ring by 3–0; 1–2 is already there.
+        let points: Vec<Point3<f64>> = (0..4).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
+        let index = PointIndex::new(&points);
+        let g = TopologyGraph::build(&points, &index, 2, 1.5, &mut Progress::none()).unwrap();
+        let ring = g.with_edges(&[[3, 0], [1, 2]], &points);
+        assert_eq!((g.edge_count(), ring.edge_count()), (3, 4));
+        let n: Vec<(u32, f64)> = ring.neighbours(0).collect();
+        assert_eq!(n, vec![(1, 1.0), (3, 3.0)]);
+        assert!((0..4).all(|v| ring.degree(v) == 2));
     }
 }

@@ -103,6 +103,7 @@ class Params(Structure):
         ("smoothing_noise_level", c_double),
         ("smoothing_window", c_double),
         ("clean_meshes", c_uint32),
+        ("bridge_distance", c_double),
     ]
 
 
