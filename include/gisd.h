@@ -568,9 +568,10 @@ typedef struct gisd_params {
   uint32_t clean_meshes;
   /**
    * Feature lines: candidates closer than this to each other but far apart along the
-   * candidates, each a line end or bend facing the other, are joined before shrinking
+   * candidates, facing each other, one of them a bend, are joined before shrinking
    * (an X-junction the classification split into two bends), in ε, >= 0 (0 = never).
-   * Default 2.5.
+   * Default 0 (2.5 gives the windows' junctions at every sampling seed tried, but the
+   * matching does worse with it).
    */
   double bridge_distance;
 } gisd_params;
