@@ -277,6 +277,12 @@ pub struct gisd_params {
     /// level says the mesh is noisy rather than coarse (a scan, not a clean
     /// reconstruction). Default 2.
     pub clean_meshes: u32,
+    /// Feature lines: candidates closer than this to each other but far apart along the
+    /// candidates, facing each other, one of them a bend, are joined before shrinking
+    /// (an X-junction the classification split into two bends), in ε, >= 0 (0 = never).
+    /// Default 0 (2.5 gives the windows' junctions at every sampling seed tried, but the
+    /// matching does worse with it).
+    pub bridge_distance: f64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -413,6 +419,7 @@ impl gisd_params {
                 MeshCleaning::Always => 1,
                 MeshCleaning::WhenNoisy => 2,
             },
+            bridge_distance: f.bridge_distance,
         }
     }
 
@@ -470,6 +477,7 @@ impl gisd_params {
                 peak_neighbours: self.peak_neighbours as usize,
                 scales: self.feature_scales[..count].to_vec(),
                 crease_seed_factor: self.crease_seed_factor,
+                bridge_distance: self.bridge_distance,
             },
             matching: MatchingOptions {
                 match_lengths: flag("match_lengths", self.match_lengths)?,
