@@ -100,7 +100,7 @@ pub(crate) fn orient(
     }
     let mut in_tree = vec![false; n];
     let mut heap = BinaryHeap::new();
-    let mut reached = 0usize;
+    let (mut reached, mut pops) = (0usize, 0usize);
     for (c, &r) in root.iter().enumerate() {
         let out = positions[r as usize].coords - centroid[c];
         if normals[r as usize].dot(&out) < 0.0 {
@@ -112,6 +112,12 @@ pub(crate) fn orient(
             from: r,
         });
         while let Some(Edge { to, from, .. }) = heap.pop() {
+            // Counted per pop, not per point added: the stale entries left at the end of a
+            // component take long enough to drain that cancellation must reach them too.
+            pops += 1;
+            if pops.is_multiple_of(REPORT_EVERY) {
+                progress.report(reached as f64 / n as f64)?;
+            }
             if in_tree[to as usize] {
                 continue;
             }
@@ -130,9 +136,6 @@ pub(crate) fn orient(
                 }
             }
             reached += 1;
-            if reached.is_multiple_of(REPORT_EVERY) {
-                progress.report(reached as f64 / n as f64)?;
-            }
         }
     }
     progress.report(1.0)
