@@ -402,8 +402,7 @@ fn grow(
     ticker.check()?;
     ticker.advance(0.1);
     let active = drop_duplicates(&mut images, &core, domain, k_count);
-    let active = active - drop_failed(&mut images, &core, domain.len(), k_count);
-    let mut active = active;
+    let mut active = active - drop_failed(&mut images, &core, domain.len(), k_count);
     // The front; an instance that claims too little to be kept (`min_instance_fraction`)
     // would still have stopped the others' fronts at its mismatches: it is dropped and the
     // front grown again without it.

@@ -285,7 +285,7 @@ struct Cleaned {
 
 /// Noise is uncorrelated from point to point, the misfit of detail a coarse mesh resolves
 /// is not: σ̂ counts as noise only when the residuals of neighbouring points correlate less
-/// than this ([`outliers::Outliers::correlation`]); otherwise the fit at half the radius
+/// than this ([`outliers::Outliers::residual_correlation`]); otherwise the fit at half the radius
 /// gives the noise level (an upper bound, as a misfit shrinks with the radius). Measured:
 /// the noisy scenes 0.19–0.29 (relief-rigid-noisy 0.29, windows-folded-noisy 0.19,
 /// relief-rigid-noisy-points 0.27, windows-general-noisy 0.23), CGAL's elephant 0.61 at
@@ -313,12 +313,14 @@ fn clean(
         &input.positions,
         scale,
         &opts.outliers,
-        &mut progress.sub(0.0, 0.3),
+        &mut progress.sub(0.0, 0.25),
     )?;
     // Noise or detail: see [`NOISE_CORRELATION`].
     let mut sigma = noise.sigma;
     let above = sigma > opts.smoothing.noise_level * scale;
-    let noisy = above && noise.correlation < NOISE_CORRELATION;
+    let noisy = above
+        && noise.residual_correlation(&input.positions, &mut progress.sub(0.25, 0.3))?
+            < NOISE_CORRELATION;
     if above && !noisy {
         let half = OutlierOptions {
             radius: 0.5 * opts.outliers.radius,

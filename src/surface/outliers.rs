@@ -126,15 +126,9 @@ pub struct Outliers {
     /// their residual (which then comes from a fit to the points within the radius beyond
     /// their 4th nearest).
     pub isolated: Vec<bool>,
-    /// Correlation of the residual displacements (residual × fit normal) of neighbouring
-    /// inliers, each with its [`CORRELATION_NEIGHBOURS`] nearest: about 0.2 for noise (only
-    /// the neighbours' shared fits correlate them), towards 1 for the misfit of detail a
-    /// coarse mesh resolves (smooth, the same on neighbouring points); 0 when nothing was
-    /// fitted.
-    pub correlation: f64,
 }
 
-/// Neighbours per point in [`Outliers::correlation`].
+/// Neighbours per point in [`Outliers::residual_correlation`].
 pub const CORRELATION_NEIGHBOURS: usize = 3;
 
 impl Outliers {
@@ -153,6 +147,23 @@ impl Outliers {
     /// Point `i` moved onto its neighbours' fit.
     pub fn projected(&self, i: usize, p: &Point3<f64>) -> Point3<f64> {
         p - self.normals[i] * self.residuals[i]
+    }
+
+    /// Correlation of the residual displacements (residual × fit normal) of neighbouring
+    /// inliers of `positions` (the points this test ran on), each with its
+    /// [`CORRELATION_NEIGHBOURS`] nearest: Σ dᵢ·dⱼ / Σ (|dᵢ|² + |dⱼ|²)/2 over those pairs.
+    /// About 0.2 for noise (only the neighbours' shared fits correlate them), towards 1 for
+    /// the misfit of detail a coarse mesh resolves (smooth, the same on neighbouring
+    /// points); 0 when nothing was fitted. Computed on demand (one neighbour query per
+    /// point), summed in point order, so the result does not depend on the thread count.
+    /// Reports `progress` (ending with 1.0); fails with `Cancelled` when it asks to stop.
+    pub fn residual_correlation(
+        &self,
+        positions: &[Point3<f64>],
+        progress: &mut Progress,
+    ) -> Result<f64> {
+        let index = PointIndex::with_progress(positions, &mut progress.sub(0.0, 0.1))?;
+        correlation(positions, &index, self, &mut progress.sub(0.1, 1.0))
     }
 }
 
@@ -178,7 +189,6 @@ pub fn detect(
             sigma: 0.0,
             cutoff: f64::INFINITY,
             isolated: vec![false; positions.len()],
-            correlation: 0.0,
         });
     }
     thread_local! {
@@ -188,7 +198,7 @@ pub fn detect(
     let index = PointIndex::with_progress(positions, &mut progress.sub(0.0, 0.05))?;
     let radius = opts.radius * scale;
     let floor = opts.min_distance * scale;
-    let fits = par_map(positions.len(), &mut progress.sub(0.05, 0.85), |i| {
+    let fits = par_map(positions.len(), &mut progress.sub(0.05, 1.0), |i| {
         let p = positions[i];
         BUFFERS.with_borrow_mut(|(near, deviations)| {
             index.within_into(&p, radius, near);
@@ -232,20 +242,16 @@ pub fn detect(
         isolated,
         sigma,
         cutoff,
-        correlation: 0.0,
     };
     if 2 * found.count() > positions.len() {
         // Too sparse at this scale to tell outliers from the surface: the test abstains.
         found.isolated.fill(false);
         found.cutoff = f64::INFINITY;
     }
-    found.correlation = correlation(positions, &index, &found, &mut progress.sub(0.85, 1.0))?;
     Ok(found)
 }
 
-/// [`Outliers::correlation`]: Σ dᵢ·dⱼ / Σ (|dᵢ|² + |dⱼ|²)/2 over the pairs of an inlier and
-/// each of its nearest inliers, d the residual displacement. Summed in point order, so
-/// the result does not depend on the thread count.
+/// See [`Outliers::residual_correlation`].
 fn correlation(
     positions: &[Point3<f64>],
     index: &PointIndex,
