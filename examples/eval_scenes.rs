@@ -1,11 +1,13 @@
 //! Recall and precision of the whole pipeline on the test scenes: a table, not a test.
 //!
 //! `cargo run --release --example eval_scenes -- [--vertices N] [--seeds A..B]
-//! [--preset generalized|isometric] [--f32] [--deform KEY=VALUE]... [SCENE ...]` (`--f32`:
+//! [--preset generalized|isometric] [--f32] [--deform KEY=VALUE]... [--features KEY=VALUE]...
+//! [SCENE ...]` (`--f32`:
 //! positions rounded to float32, as a scene read back from its PLY; `--deform`: a
 //! [`gisd::deform::DeformOptions`] field for tuning, one of `lambda_reg`,
 //! `residual_threshold`, `collision_fraction`, `tight_margin`, `domain_margin`,
-//! `max_domain_growths`, `max_pair_distance`, `feature_weight`, `relief_curvature`) runs sampling → symmetries at each scene's
+//! `max_domain_growths`, `max_pair_distance`, `feature_weight`, `relief_curvature`;
+//! `--features`: `crease_threshold` or `bridge_distance` of [`gisd::features::FeatureOptions`]) runs sampling → symmetries at each scene's
 //! own ε for every scene (default: all five base scenes) and sampling seed, and prints per
 //! ground-truth group the recall, precision and false groupings of
 //! [`gisd::evaluation::evaluate`], the mean IoU of the found instances, the largest instance
@@ -37,10 +39,15 @@ fn main() {
                 seeds = a.parse().expect("A")..b.parse().expect("B");
             }
             "--f32" => f32_round_trip = true,
-            "--deform" => {
+            "--deform" | "--features" => {
+                let group = if a == "--deform" {
+                    "deform"
+                } else {
+                    "features"
+                };
                 let kv = args.next().expect("KEY=VALUE");
                 let (k, v) = kv.split_once('=').expect("KEY=VALUE");
-                overrides.push((k.to_string(), v.parse().expect("a number")));
+                overrides.push((format!("{group}.{k}"), v.parse().expect("a number")));
             }
             "--preset" => {
                 preset = match args.next().expect("preset").as_str() {
@@ -89,17 +96,20 @@ fn main() {
             params.seed = seed;
             for (k, v) in &overrides {
                 let d = &mut params.deform;
+                let f = &mut params.features;
                 match k.as_str() {
-                    "lambda_reg" => d.lambda_reg = *v,
-                    "residual_threshold" => d.residual_threshold = *v,
-                    "collision_fraction" => d.collision_fraction = *v,
-                    "tight_margin" => d.tight_margin = *v,
-                    "domain_margin" => d.domain_margin = *v,
-                    "max_domain_growths" => d.max_domain_growths = *v as usize,
-                    "max_pair_distance" => d.max_pair_distance = *v,
-                    "feature_weight" => d.feature_weight = *v,
-                    "relief_curvature" => d.relief_curvature = *v,
-                    _ => panic!("unknown --deform key {k}"),
+                    "features.crease_threshold" => f.crease_threshold = *v,
+                    "features.bridge_distance" => f.bridge_distance = *v,
+                    "deform.lambda_reg" => d.lambda_reg = *v,
+                    "deform.residual_threshold" => d.residual_threshold = *v,
+                    "deform.collision_fraction" => d.collision_fraction = *v,
+                    "deform.tight_margin" => d.tight_margin = *v,
+                    "deform.domain_margin" => d.domain_margin = *v,
+                    "deform.max_domain_growths" => d.max_domain_growths = *v as usize,
+                    "deform.max_pair_distance" => d.max_pair_distance = *v,
+                    "deform.feature_weight" => d.feature_weight = *v,
+                    "deform.relief_curvature" => d.relief_curvature = *v,
+                    _ => panic!("unknown option {k}"),
                 }
             }
             let mut analysis = Analysis::new(Arc::new(surface), params).expect("analysis");

@@ -11,7 +11,7 @@
 //! as `eval_scenes` and the scene tests use, instead of the automatic one), `smoothing`
 //! (sampling's smoothing window; 0 = off), `outliers` (sampling's outlier threshold; 0 = off).
 //!
-//! For each scene: sample count, ε, line points, vertex and edge counts by kind, the
+//! For each scene: sample count, ε, the crease measure's quantiles, line points, vertex and edge counts by kind, the
 //! vertex-degree histogram, and for every ground-truth instance and distractor the feature
 //! vertices inside it (degree multiset) and its edges' lengths (model units, sorted), for
 //! the extrinsic and the intrinsic graph; then, for the extrinsic graph, every instance's
@@ -90,6 +90,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &mut Progress::none(),
         )?;
         let before = start.elapsed();
+        let mut crease: Vec<f64> = k.iter().map(|c| c.crease).collect();
+        crease.sort_by(f64::total_cmp);
+        let quantile = |q: f64| crease[((crease.len() - 1) as f64 * q) as usize];
+        println!(
+            "  crease measure quantiles 0.5 / 0.75 / 0.9 / 0.99: {:.3} / {:.3} / {:.3} / {:.3}",
+            quantile(0.5),
+            quantile(0.75),
+            quantile(0.9),
+            quantile(0.99)
+        );
         let t = std::time::Instant::now();
         let ext = features::extrinsic(&s, &k, &opts, &mut Progress::none())?;
         let t_ext = t.elapsed();
