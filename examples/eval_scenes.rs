@@ -7,7 +7,7 @@
 //! [`gisd::deform::DeformOptions`] field for tuning, one of `lambda_reg`,
 //! `residual_threshold`, `collision_fraction`, `tight_margin`, `domain_margin`,
 //! `max_domain_growths`, `max_pair_distance`, `feature_weight`, `relief_curvature`;
-//! `--features`: `crease_threshold` or `bridge_distance` of [`gisd::features::FeatureOptions`]) runs sampling → symmetries at each scene's
+//! `--features`: `crease_threshold`, `crease_seed_factor` or `bridge_distance` of [`gisd::features::FeatureOptions`]) runs sampling → symmetries at each scene's
 //! own ε for every scene (default: all five base scenes) and sampling seed, and prints per
 //! ground-truth group the recall, precision and false groupings of
 //! [`gisd::evaluation::evaluate`], the mean IoU of the found instances, the largest instance
@@ -100,6 +100,7 @@ fn main() {
                 match k.as_str() {
                     "features.crease_threshold" => f.crease_threshold = *v,
                     "features.bridge_distance" => f.bridge_distance = *v,
+                    "features.crease_seed_factor" => f.crease_seed_factor = *v,
                     "deform.lambda_reg" => d.lambda_reg = *v,
                     "deform.residual_threshold" => d.residual_threshold = *v,
                     "deform.collision_fraction" => d.collision_fraction = *v,

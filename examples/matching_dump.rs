@@ -8,7 +8,7 @@
 //! `PRESET` is `generalized`, `isometric` or `intrinsic` ([`Params::preset`]). Options:
 //! `length`, `geodesic`, `angle` (σ values: ε, ε, degrees), `curvature` (σ, 1/ε), `mode`
 //! (`ignore`, `value`, `sign`), `trials`, `kmin`, `skip`, `score` (`sum`, `product`),
-//! `crease` (the features' crease_threshold), `seed` (matching seed), `sampling_seed`, `structure` (0/1), `penalty` (structure
+//! `crease`, `seed_factor` (the features' crease_threshold, crease_seed_factor), `seed` (matching seed), `sampling_seed`, `structure` (0/1), `penalty` (structure
 //! penalty), `relative` (min_relative_size), `product` (geodesic_product, 0/1), `f32`
 //! (1: positions rounded to float32, as a scene read back from its PLY), `scene_scale` (1:
 //! ε = the scene's own, as `eval_scenes`; default automatic).
@@ -43,6 +43,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for arg in args.iter().skip(2) {
         match arg.split_once('=') {
             Some(("crease", v)) => f.crease_threshold = v.parse()?,
+            Some(("seed_factor", v)) => f.crease_seed_factor = v.parse()?,
             Some(("length", v)) => m.sigma_length = v.parse()?,
             Some(("geodesic", v)) => m.sigma_geodesic = v.parse()?,
             Some(("angle", v)) => m.sigma_angle_degrees = v.parse()?,
