@@ -14,6 +14,8 @@
 //! goes through [`Progress::polled`]: it runs on a helper thread and advances a shared
 //! [`Ticker`], which the calling thread reads and reports every [`REPORT_INTERVAL`]; a cancel
 //! sets the ticker's flag, which the work polls (e.g. once per conjugate-gradient iteration).
+//! Inside such work, [`Progress::polling`] turns the ticker into a sink, so that code taking
+//! a [`Progress`] (a [`crate::spatial::PointIndex`] build, [`par_map`]) stops there too.
 
 use std::cell::Cell;
 use std::rc::Rc;
@@ -76,6 +78,8 @@ pub struct Progress<'a, 'b> {
     last: Rc<Cell<f64>>,
     /// Pool for parallel work; `None` = rayon's global pool.
     pool: Option<Arc<rayon::ThreadPool>>,
+    /// Cancels the sink once cancelled (see [`Progress::polling`]).
+    ticker: Option<&'a Ticker>,
 }
 
 impl<'a, 'b> Progress<'a, 'b> {
@@ -88,6 +92,17 @@ impl<'a, 'b> Progress<'a, 'b> {
             hi: 1.0,
             last: Rc::new(Cell::new(0.0)),
             pool: None,
+            ticker: None,
+        }
+    }
+
+    /// A sink for work running inside [`Progress::polled`]: it reports nothing and cancels
+    /// once `ticker` is cancelled; parallel work runs in the current pool (the polled
+    /// work's).
+    pub fn polling(ticker: &'a Ticker) -> Progress<'a, 'static> {
+        Progress {
+            ticker: Some(ticker),
+            ..Progress::none()
         }
     }
 
@@ -105,6 +120,7 @@ impl<'a, 'b> Progress<'a, 'b> {
             hi: 1.0,
             last: Rc::new(Cell::new(0.0)),
             pool,
+            ticker: None,
         }
     }
 
@@ -128,7 +144,7 @@ impl<'a, 'b> Progress<'a, 'b> {
                 return Err(Error::Cancelled);
             }
         }
-        Ok(())
+        self.ticker.map_or(Ok(()), Ticker::check)
     }
 
     /// Runs `op` in this analysis's thread pool (any rayon call inside uses that pool).
@@ -149,6 +165,7 @@ impl<'a, 'b> Progress<'a, 'b> {
             hi: self.lo + span * b.clamp(0.0, 1.0),
             last: Rc::clone(&self.last),
             pool: self.pool.clone(),
+            ticker: self.ticker,
         }
     }
 }
@@ -330,6 +347,16 @@ mod tests {
         }));
         let message = caught.unwrap_err();
         assert_eq!(message.downcast_ref::<&str>(), Some(&"in the worker"));
+    }
+
+    #[test]
+    fn polling_sinks_cancel_with_their_ticker() {
+        let ticker = Ticker::default();
+        let mut p = Progress::polling(&ticker);
+        assert_eq!(p.sub(0.0, 0.5).report(0.3), Ok(()));
+        ticker.cancel();
+        assert_eq!(p.sub(0.5, 1.0).report(0.3), Err(Error::Cancelled));
+        assert_eq!(par_map(10, &mut p, |i| i).err(), Some(Error::Cancelled));
     }
 
     #[test]

@@ -34,7 +34,7 @@ use super::grid::{Basis, Deformation, SparseGrid};
 use super::solve::System;
 use super::DeformOptions;
 use crate::error::{ensure_arg, Result};
-use crate::progress::Ticker;
+use crate::progress::{Progress, Ticker};
 use crate::spatial::PointIndex;
 use crate::surface::SampledSurface;
 
@@ -224,7 +224,7 @@ pub fn align(
     })?;
 
     let h = opts.grid_spacing * scale;
-    let source_index = PointIndex::new(source);
+    let source_index = PointIndex::with_progress(source, &mut Progress::polling(ticker))?;
     let source_normal =
         |p: &Point3<f64>| source_normals[source_index.nearest(p).map_or(0, |nb| nb.index) as usize];
     // Constraint points: pairs, pair copies, samples, sample copies.
