@@ -69,8 +69,10 @@ impl PartialOrd for Edge {
     }
 }
 
-/// Samples added to the spanning tree between two progress reports (about 15 ms).
+/// Heap entries popped by the spanning tree between two progress reports (about 15 ms).
 const REPORT_EVERY: usize = 1 << 13;
+/// Points per progress report in the linear passes over all points (about 1 ms).
+const SCAN_STEP: usize = 1 << 18;
 
 /// Flips normals so that they agree along the minimum spanning tree of every component of
 /// `graph` (Prim's algorithm), each component's root pointing away from its centroid.
@@ -81,10 +83,13 @@ pub(crate) fn orient(
     progress: &mut Progress,
 ) -> Result<()> {
     let n = positions.len();
-    let (count, label) = graph.components();
+    let (count, label) = graph.components_with_progress(&mut progress.sub(0.0, 0.08))?;
     let mut sum = vec![Vector3::zeros(); count];
     let mut size = vec![0usize; count];
-    for (p, &c) in positions.iter().zip(&label) {
+    for (i, (p, &c)) in positions.iter().zip(&label).enumerate() {
+        if i.is_multiple_of(SCAN_STEP) {
+            progress.report(0.08 + 0.01 * i as f64 / n as f64)?;
+        }
         sum[c as usize] += p.coords;
         size[c as usize] += 1;
     }
@@ -92,12 +97,16 @@ pub(crate) fn orient(
     let mut root = vec![u32::MAX; count];
     let mut farthest = vec![-1.0; count];
     for (i, (p, &c)) in positions.iter().zip(&label).enumerate() {
+        if i.is_multiple_of(SCAN_STEP) {
+            progress.report(0.09 + 0.01 * i as f64 / n as f64)?;
+        }
         let d = (p.coords - centroid[c as usize]).norm_squared();
         if d > farthest[c as usize] {
             farthest[c as usize] = d;
             root[c as usize] = i as u32;
         }
     }
+    let mut tree = progress.sub(0.1, 1.0);
     let mut in_tree = vec![false; n];
     let mut heap = BinaryHeap::new();
     let (mut reached, mut pops) = (0usize, 0usize);
@@ -116,7 +125,7 @@ pub(crate) fn orient(
             // component take long enough to drain that cancellation must reach them too.
             pops += 1;
             if pops.is_multiple_of(REPORT_EVERY) {
-                progress.report(reached as f64 / n as f64)?;
+                tree.report(reached as f64 / n as f64)?;
             }
             if in_tree[to as usize] {
                 continue;
@@ -138,5 +147,5 @@ pub(crate) fn orient(
             reached += 1;
         }
     }
-    progress.report(1.0)
+    tree.report(1.0)
 }

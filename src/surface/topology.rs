@@ -43,11 +43,16 @@ impl TopologyGraph {
             "the topology graph needs k >= 1 neighbours".into()
         })?;
         let n = positions.len();
-        let mut rows = vec![NONE; n * k];
+        // Filled block by block: the memory is touched (its pages faulted in, tens of ms for
+        // the 96 MB of 2M points) between progress reports, not all before the first.
+        let mut rows = Vec::with_capacity(n * k);
         let mut done = 0;
         progress.report(0.0)?;
-        for block in rows.chunks_mut(BLOCK * k) {
+        while done < n {
             let first = done;
+            let start = rows.len();
+            rows.resize(start + (n - first).min(BLOCK) * k, NONE);
+            let block = &mut rows[start..];
             progress.install(|| {
                 block.par_chunks_mut(k).enumerate().for_each(|(j, row)| {
                     let i = first + j;
@@ -116,25 +121,26 @@ impl TopologyGraph {
         }
         // Sort each row and fill in its edge lengths, in parallel, block by block.
         let mut lengths = vec![0f32; targets.len()];
-        let mut rows_out = Vec::with_capacity(n);
-        let (mut t_rest, mut l_rest) = (targets.as_mut_slice(), lengths.as_mut_slice());
-        for d in &degree {
-            let (t, t_tail) = t_rest.split_at_mut(*d);
-            let (l, l_tail) = l_rest.split_at_mut(*d);
-            rows_out.push((t, l));
-            (t_rest, l_rest) = (t_tail, l_tail);
-        }
-        for (b, block) in rows_out.chunks_mut(BLOCK).enumerate() {
+        for first in (0..n).step_by(BLOCK) {
+            let end = (first + BLOCK).min(n);
+            let span = offsets[first]..offsets[end];
+            let (mut t_rest, mut l_rest) = (&mut targets[span.clone()], &mut lengths[span]);
+            let mut block = Vec::with_capacity(end - first);
+            for (i, &d) in (first..end).zip(&degree[first..end]) {
+                let (t, t_tail) = t_rest.split_at_mut(d);
+                let (l, l_tail) = l_rest.split_at_mut(d);
+                block.push((i, t, l));
+                (t_rest, l_rest) = (t_tail, l_tail);
+            }
             progress.install(|| {
-                block.par_iter_mut().enumerate().for_each(|(r, (t, l))| {
-                    let i = b * BLOCK + r;
+                block.par_iter_mut().for_each(|(i, t, l)| {
                     t.sort_unstable();
                     for (len, &j) in l.iter_mut().zip(t.iter()) {
-                        *len = (positions[i] - positions[j as usize]).norm() as f32;
+                        *len = (positions[*i] - positions[j as usize]).norm() as f32;
                     }
                 })
             });
-            progress.report(0.8 + 0.2 * ((b + 1) * BLOCK).min(n) as f64 / n as f64)?;
+            progress.report(0.8 + 0.2 * end as f64 / n as f64)?;
         }
         Ok(TopologyGraph {
             offsets,
@@ -241,10 +247,19 @@ impl TopologyGraph {
     /// Connected components: `(count, label per vertex)`, labels numbered in order of each
     /// component's smallest vertex.
     pub fn components(&self) -> (usize, Vec<u32>) {
+        self.components_with_progress(&mut Progress::none())
+            .expect("a sink without a callback never cancels")
+    }
+
+    /// [`TopologyGraph::components`], reporting progress (and checking for cancellation)
+    /// every [`LABEL_STEP`] vertices labelled.
+    pub fn components_with_progress(&self, progress: &mut Progress) -> Result<(usize, Vec<u32>)> {
         let n = self.vertex_count();
         let mut label = vec![NONE; n];
         let mut count = 0u32;
+        let mut labelled = 0usize;
         let mut stack = Vec::new();
+        progress.report(0.0)?;
         for start in 0..n {
             if label[start] != NONE {
                 continue;
@@ -252,6 +267,10 @@ impl TopologyGraph {
             label[start] = count;
             stack.push(start as u32);
             while let Some(v) = stack.pop() {
+                labelled += 1;
+                if labelled.is_multiple_of(LABEL_STEP) {
+                    progress.report(labelled as f64 / n as f64)?;
+                }
                 for (w, _) in self.neighbours(v) {
                     if label[w as usize] == NONE {
                         label[w as usize] = count;
@@ -261,9 +280,14 @@ impl TopologyGraph {
             }
             count += 1;
         }
-        (count as usize, label)
+        progress.report(1.0)?;
+        Ok((count as usize, label))
     }
 }
+
+/// Vertices labelled by [`TopologyGraph::components_with_progress`] between two progress
+/// reports (a few milliseconds: each visits the vertex's dozen or so neighbours).
+const LABEL_STEP: usize = 1 << 15;
 
 #[cfg(test)]
 mod tests {
