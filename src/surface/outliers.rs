@@ -50,6 +50,8 @@ const QUADRIC_POINTS: usize = 6;
 const TRIM: f64 = 3.0;
 /// Scale of the MAD that makes it a consistent estimate of a Gaussian's σ: 1/Φ⁻¹(3/4).
 const MAD_TO_SIGMA: f64 = 1.4826;
+/// Points per progress report in the linear pass after the fits (about 1 ms).
+const SCAN_STEP: usize = 1 << 17;
 
 /// Options of the outlier test. Lengths are in units of ε.
 #[derive(Debug, Clone, PartialEq)]
@@ -198,7 +200,7 @@ pub fn detect(
     let index = PointIndex::with_progress(positions, &mut progress.sub(0.0, 0.05))?;
     let radius = opts.radius * scale;
     let floor = opts.min_distance * scale;
-    let fits = par_map(positions.len(), &mut progress.sub(0.05, 1.0), |i| {
+    let fits = par_map(positions.len(), &mut progress.sub(0.05, 0.95), |i| {
         let p = positions[i];
         BUFFERS.with_borrow_mut(|(near, deviations)| {
             index.within_into(&p, radius, near);
@@ -228,13 +230,27 @@ pub fn detect(
             (fit.height(&p), fit.normal(), isolated)
         })
     })?;
-    let isolated: Vec<bool> = fits.iter().map(|f| f.2).collect();
-    let fits: Vec<(f64, Vector3<f64>)> = fits.into_iter().map(|f| (f.0, f.1)).collect();
-    let (residuals, normals): (Vec<f64>, Vec<Vector3<f64>>) = fits.into_iter().unzip();
-    let mut surface: Vec<f64> = (residuals.iter().zip(&isolated))
-        .filter_map(|(&r, &alone)| (!alone).then_some(r))
-        .collect();
+    // The fits' outcomes split into the result's arrays in one pass, reporting as it goes
+    // (at 2M points the arrays are 80 MB whose pages are touched here for the first time).
+    let mut tail = progress.sub(0.95, 1.0);
+    let n = fits.len();
+    let (mut residuals, mut normals) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut isolated, mut surface) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for (i, (residual, normal, alone)) in fits.into_iter().enumerate() {
+        if i.is_multiple_of(SCAN_STEP) {
+            tail.report(0.7 * i as f64 / n as f64)?;
+        }
+        residuals.push(residual);
+        normals.push(normal);
+        isolated.push(alone);
+        if !alone {
+            surface.push(residual.abs());
+        }
+    }
+    tail.report(0.7)?;
+    // One (linear) selection over the non-isolated points.
     let sigma = MAD_TO_SIGMA * median_abs(&mut surface);
+    tail.report(0.9)?;
     let cutoff = (opts.threshold * sigma).max(opts.min_distance * scale);
     let mut found = Outliers {
         residuals,
@@ -248,6 +264,7 @@ pub fn detect(
         found.isolated.fill(false);
         found.cutoff = f64::INFINITY;
     }
+    tail.report(1.0)?;
     Ok(found)
 }
 
