@@ -467,7 +467,10 @@ fn per_scale(
             surface.len()
         )
     })?;
-    let index = crate::spatial::PointIndex::new(&surface.positions);
+    let index = crate::spatial::PointIndex::with_progress(
+        &surface.positions,
+        &mut progress.sub(0.0, 0.02),
+    )?;
     let curvature_opts = CurvatureOptions::default();
     let mut out = FeatureGraph::default();
     let count = opts.scales.len() as f64;
