@@ -605,3 +605,54 @@ fn cancelling_polled_work_is_clean_and_the_analysis_runs_again() {
         );
     }
 }
+
+/// The automatic ε of a point cloud (chosen in `gisd_analysis_new`, which cannot be
+/// cancelled) indexes at most 2¹⁸ points: above that, a seeded random subsample, whose
+/// density spacing scaled by √(m/n) agrees with the whole cloud's (the measure up to 2¹⁸
+/// points: r₈·√(π/8) over 20 000 evenly strided points, computed here with an index over
+/// every point).
+#[test]
+fn automatic_scale_of_a_large_cloud_comes_from_a_subsample_that_agrees() {
+    use gisd::spatial::PointIndex;
+    use gisd::surface::{auto_scale, SamplingOptions, SurfaceInput};
+    use nalgebra::{Point3, Vector3};
+    use rand::{RngExt, SeedableRng};
+    // Uniform random points on the unit sphere: the subsample is a random cloud like the
+    // whole, so both measure the same statistic.
+    let n = 600_000;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let points: Vec<Point3<f64>> = (0..n)
+        .map(|_| loop {
+            let v = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            let r = v.norm();
+            if (0.1..=1.0).contains(&r) {
+                break Point3::from(v / r);
+            }
+        })
+        .collect();
+    let index = PointIndex::new(&points);
+    let mut spacings: Vec<f64> = points
+        .iter()
+        .step_by(n / 20_000)
+        .map(|p| index.nearest_k(p, 9)[8].distance * (std::f64::consts::PI / 8.0).sqrt())
+        .collect();
+    let mid = spacings.len() / 2;
+    let whole = *spacings.select_nth_unstable_by(mid, f64::total_cmp).1;
+    let opts = SamplingOptions::default();
+    let input = SurfaceInput::from_points(points, None).unwrap();
+    let measured = auto_scale(&input, &opts) / opts.auto_scale_factor;
+    // Both are medians over 20 000 points of r₈, whose relative spread is about 1/(2√8):
+    // each median is within 0.2 % (one standard error) of its expectation, and the
+    // subsample's r₈ spans 1.5 times the distance on a sphere whose radius is 100 times
+    // larger (curvature: well below 0.1 %); 1.5 % leaves room for the odd outlier.
+    assert!(
+        (measured / whole - 1.0).abs() < 0.015,
+        "subsample {measured} vs whole cloud {whole}"
+    );
+    // Not the whole cloud's value by chance: the subsample is a different point set.
+    assert_ne!(measured, whole);
+}

@@ -37,7 +37,9 @@
 //! 20 000 evenly strided triangles, zero-length edges ignored) or, for a point cloud, its
 //! density spacing 1/√(points per area): the median over at most 20 000 evenly strided
 //! points of `r₈·√(π/8)`, `r₈` the distance to the 8th nearest other point (duplicates
-//! ignored), since 8 points of a uniform density ρ fill a disc of radius √(8/(πρ)). The
+//! ignored), since 8 points of a uniform density ρ fill a disc of radius √(8/(πρ)) (a cloud
+//! of n > 2¹⁸ points: over a seeded random subsample of m ≈ 2¹⁸ of them, times √(m/n), so
+//! that the cost does not grow with the cloud). The
 //! nearest-neighbour distance would not do: on a random (not blue-noise) cloud its median
 //! is only 0.47/√ρ, and an ε from it leaves about a sixth of the points with fewer than 8
 //! neighbours in their MLS support (5000 random points on a sphere: 741 fell back to zero
@@ -239,8 +241,8 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
             })
             .collect()
     } else {
-        let pts = &input.positions;
-        let index = PointIndex::new(pts);
+        let (pts, thinning) = density_subsample(&input.positions);
+        let index = PointIndex::new(&pts);
         pts.iter()
             .step_by(stride(pts.len()))
             .filter_map(|p| {
@@ -251,6 +253,7 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
                     .filter(|&d| d > 0.0)
                     .nth(DENSITY_NEIGHBOURS - 1)
                     .map(|r| r * (std::f64::consts::PI / DENSITY_NEIGHBOURS as f64).sqrt())
+                    .map(|spacing| spacing * thinning)
             })
             .collect()
     };
@@ -261,6 +264,39 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
     let mid = spacings.len() / 2;
     let (_, median, _) = spacings.select_nth_unstable_by(mid, f64::total_cmp);
     opts.auto_scale_factor * *median
+}
+
+/// Most points [`auto_scale`] indexes for a point cloud's density spacing (one k-d tree):
+/// `Analysis::new`, which calls it, reports no progress and cannot be cancelled, so its
+/// cost must not grow with the cloud (about 90 ms of one core, most of it the 20 000
+/// queries; `cargo run --release --example cancel_latency`).
+const AUTO_SCALE_POINTS: usize = 1 << 18;
+
+/// Seed of [`density_subsample`]'s choice.
+const AUTO_SCALE_SEED: u64 = 0x5ca1e;
+
+/// The points whose density [`auto_scale`] measures and the factor from their spacing to
+/// that of `points`: `points` itself (factor 1) up to [`AUTO_SCALE_POINTS`], otherwise a
+/// seeded random subsample of about that many (each point drawn at most once, in input
+/// order), whose density is `m/n` times the cloud's, so the factor is √(m/n). A random
+/// subsample of a random cloud is a random cloud: the two measures agree (to 0.05 % on
+/// 600 000 random points on a sphere, `tests/hardening.rs`); on a more regular cloud they
+/// differ by the regularity's effect on r₈ (the 2M-point relief scene, a jittered grid:
+/// 2.3 % smaller).
+fn density_subsample(points: &[Point3<f64>]) -> (std::borrow::Cow<'_, [Point3<f64>]>, f64) {
+    use rand::{RngExt, SeedableRng};
+    if points.len() <= AUTO_SCALE_POINTS {
+        return (points.into(), 1.0);
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(AUTO_SCALE_SEED);
+    let mut ids: Vec<usize> = (0..AUTO_SCALE_POINTS)
+        .map(|_| rng.random_range(0..points.len()))
+        .collect();
+    ids.sort_unstable();
+    ids.dedup();
+    let thinning = (ids.len() as f64 / points.len() as f64).sqrt();
+    let subsample: Vec<Point3<f64>> = ids.into_iter().map(|i| points[i]).collect();
+    (subsample.into(), thinning)
 }
 
 /// `OutOfMemory` when `count` samples exceed the `max_samples` limit.
