@@ -2,7 +2,7 @@
 //! work), on a mid-size scene, as a mesh and as a point cloud.
 //!
 //! ```text
-//! cargo run --release --example cancel_latency -- [VERTICES] [THREADS] [PRESET] [LAST]
+//! cargo run --release --example cancel_latency -- [VERTICES] [THREADS] [PRESET] [LAST] [CANCEL]
 //! ```
 //!
 //! For every stage it prints, over one uncancelled run: the number of progress reports and
@@ -19,6 +19,9 @@
 //! distances in the matching) instead of the default `generalized` one. LAST (a stage name,
 //! e.g. `sampling`) stops at that stage, for inputs of millions of vertices whose later
 //! stages would take long (the k-d trees over the samples are built in the sampling stage).
+//! CANCEL (stage names separated by commas, `all` by default, `none`) limits the cancelled
+//! runs to those stages: at millions of vertices each costs about five runs of its stage,
+//! while one uncancelled run profiles every stage up to LAST.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -180,12 +183,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some("isometric") => Preset::Isometric,
         Some(other) => return Err(format!("unknown preset '{other}'").into()),
     };
-    if let Some(name) = args.get(3) {
-        let stage = stages()
+    let stage_named = |name: &str| {
+        Stage::ALL
+            .into_iter()
             .find(|s| s.name() == name)
-            .ok_or_else(|| format!("unknown stage '{name}'"))?;
-        LAST.set(stage).expect("set once");
+            .ok_or_else(|| format!("unknown stage '{name}'"))
+    };
+    if let Some(name) = args.get(3) {
+        LAST.set(stage_named(name)?).expect("set once");
     }
+    let cancelled: Vec<Stage> = match args.get(4).map(String::as_str) {
+        None | Some("all") => stages().collect(),
+        Some("none") => Vec::new(),
+        Some(names) => names
+            .split(',')
+            .map(stage_named)
+            .collect::<Result<_, _>>()?,
+    };
     println!("{vertices} vertices, {threads} worker thread(s), {preset:?} preset");
     println!(
         "| input | stage | stage ms (wall) | reports | longest gaps ms (between fractions) | \
@@ -203,8 +217,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             threads,
             ..Params::preset(preset)
         };
+        // `Analysis::new` chooses ε (scale 0: automatic) and cannot be cancelled.
+        let began = work_clock();
+        let scale = Analysis::new(Arc::clone(&input), params.clone())?.scale();
+        println!(
+            "| {name} | new (automatic ε = {scale:.3e}) | — | — | {} | — |",
+            ms(work_clock() - began)
+        );
         for (stage, p) in stages().zip(profile(&input, &params)) {
-            let latency = cancel_latency(&input, &params, stage, p.work);
+            let latency = if cancelled.contains(&stage) {
+                ms(cancel_latency(&input, &params, stage, p.work))
+            } else {
+                "—".into()
+            };
             let gaps: Vec<String> = p
                 .gaps
                 .iter()
@@ -216,7 +241,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ms(p.duration),
                 p.reports,
                 gaps.join(", "),
-                ms(latency)
+                latency
             );
         }
     }
