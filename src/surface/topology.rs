@@ -252,7 +252,7 @@ impl TopologyGraph {
     }
 
     /// [`TopologyGraph::components`], reporting progress (and checking for cancellation)
-    /// every [`LABEL_STEP`] vertices labelled.
+    /// every 2¹⁵ vertices labelled (a few milliseconds).
     pub fn components_with_progress(&self, progress: &mut Progress) -> Result<(usize, Vec<u32>)> {
         let n = self.vertex_count();
         let mut label = vec![NONE; n];
@@ -286,7 +286,7 @@ impl TopologyGraph {
 }
 
 /// Vertices labelled by [`TopologyGraph::components_with_progress`] between two progress
-/// reports (a few milliseconds: each visits the vertex's dozen or so neighbours).
+/// reports (each visits its dozen or so neighbours).
 const LABEL_STEP: usize = 1 << 15;
 
 #[cfg(test)]
