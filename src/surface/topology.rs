@@ -308,6 +308,31 @@ mod tests {
     }
 
     #[test]
+    fn components_report_and_cancel() {
+        // Three pieces along the x axis: 0–1–2, 10–11 and 20 (edges longer than 1.5 dropped).
+        let xs = [0.0, 1.0, 2.0, 10.0, 11.0, 20.0];
+        let points: Vec<Point3<f64>> = xs.iter().map(|&x| Point3::new(x, 0.0, 0.0)).collect();
+        let index = PointIndex::new(&points);
+        let g = TopologyGraph::build(&points, &index, 2, 1.5, &mut Progress::none()).unwrap();
+        assert_eq!(g.components(), (3, vec![0, 0, 0, 1, 1, 2]));
+        let mut seen = Vec::new();
+        let mut record = |_: crate::progress::Stage, f: f64| {
+            seen.push(f);
+            true
+        };
+        let stage = crate::progress::Stage::Samples;
+        let mut p = Progress::new(Some(&mut record), stage, None);
+        assert_eq!(g.components_with_progress(&mut p), Ok(g.components()));
+        assert_eq!(seen, vec![0.0, 1.0]);
+        let mut stop = |_: crate::progress::Stage, _: f64| false;
+        let mut p = Progress::new(Some(&mut stop), stage, None);
+        assert_eq!(
+            g.components_with_progress(&mut p),
+            Err(crate::error::Error::Cancelled)
+        );
+    }
+
+    #[test]
     fn with_edges_adds_new_edges_once() {
         // The path 0–1–2–3 closed into a ring by 3–0; 1–2 is already there.
         let points: Vec<Point3<f64>> = (0..4).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
