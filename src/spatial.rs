@@ -645,13 +645,23 @@ fn bounding_box(
     Ok((lo, hi))
 }
 
-/// Sorts `items` by key, stably (equal keys keep their order): a least-significant-digit
-/// radix sort a byte at a time, skipping the bytes all keys share, in linear time and with
-/// a progress report every [`SORT_STEP`] elements moved.
+/// Sorts `items` by key, stably (equal keys keep their order); see [`radix_sort_by_key`].
 fn radix_sort(items: Vec<(u64, u32)>, progress: &mut Progress) -> Result<Vec<(u64, u32)>> {
+    radix_sort_by_key(items, |&(key, _)| key, progress)
+}
+
+/// Sorts `items` by `key`, stably (equal keys keep their order): a least-significant-digit
+/// radix sort a byte at a time, skipping the bytes all keys share, in linear time and with
+/// a progress report (a cancellation check) every [`SORT_STEP`] elements moved.
+pub(crate) fn radix_sort_by_key<T: Copy + Default>(
+    items: Vec<T>,
+    key: impl Fn(&T) -> u64,
+    progress: &mut Progress,
+) -> Result<Vec<T>> {
     let mut counts = [[0usize; 256]; 8];
     for (c, chunk) in items.chunks(SORT_STEP).enumerate() {
-        for &(key, _) in chunk {
+        for item in chunk {
+            let key = key(item);
             for (byte, count) in counts.iter_mut().enumerate() {
                 count[(key >> (8 * byte)) as usize & 0xff] += 1;
             }
@@ -662,7 +672,7 @@ fn radix_sort(items: Vec<(u64, u32)>, progress: &mut Progress) -> Result<Vec<(u6
         .filter(|&byte| !counts[byte].contains(&items.len()))
         .collect();
     let mut src = items;
-    let mut dst = vec![(0, 0); src.len()];
+    let mut dst = vec![T::default(); src.len()];
     for (pass, &byte) in passes.iter().enumerate() {
         let mut next = [0usize; 256];
         let mut sum = 0;
@@ -672,7 +682,7 @@ fn radix_sort(items: Vec<(u64, u32)>, progress: &mut Progress) -> Result<Vec<(u6
         }
         for (c, chunk) in src.chunks(SORT_STEP).enumerate() {
             for &item in chunk {
-                let digit = (item.0 >> (8 * byte)) as usize & 0xff;
+                let digit = (key(&item) >> (8 * byte)) as usize & 0xff;
                 dst[next[digit]] = item;
                 next[digit] += 1;
             }

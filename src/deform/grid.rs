@@ -14,7 +14,8 @@ use std::sync::Arc;
 use nalgebra::{Matrix4, Point3, Vector3, Vector4};
 
 use crate::error::{ensure_geometry, Result};
-use crate::spatial::PointIndex;
+use crate::progress::{Progress, Ticker};
+use crate::spatial::{radix_sort_by_key, PointIndex};
 
 /// Bits per axis of a packed node key.
 const BITS: u32 = 21;
@@ -23,6 +24,8 @@ const MAX_COORD: i64 = (1 << BITS) - 1;
 /// Cells of padding between the points' bounding box and the grid origin (the extra layer
 /// plus one, so every dilated cell and its corners have non-negative coordinates).
 const PAD: f64 = 2.0;
+/// Cells expanded between two cancellation checks.
+const CHECK_CELLS: usize = 1 << 16;
 /// Support radius of the Wendland basis, in cells: the nodes within it of any point of an
 /// active cell exist (the extra layer reaches one cell beyond every point's cell).
 pub(crate) const WENDLAND_SUPPORT: f64 = 1.5;
@@ -147,8 +150,8 @@ fn unpack(k: u64) -> [i64; 3] {
 impl SparseGrid {
     /// The grid of cell size `cell` (model units, > 0) around `points` (finite, at least
     /// one). Fails with `InvalidGeometry` when the points span more than 2²¹ − 8 cells along
-    /// an axis.
-    pub(crate) fn new(points: &[Point3<f64>], cell: f64) -> Result<Self> {
+    /// an axis, with `Cancelled` once `ticker` is cancelled (checked every 2¹⁶ cells).
+    pub(crate) fn new(points: &[Point3<f64>], cell: f64, ticker: &Ticker) -> Result<Self> {
         let lo = points
             .iter()
             .fold(Vector3::repeat(f64::INFINITY), |lo, p| lo.inf(&p.coords));
@@ -170,27 +173,31 @@ impl SparseGrid {
             let q = (p - origin) / cell;
             [q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64]
         };
-        let mut cells: Vec<u64> = points.iter().filter_map(|p| pack(cell_of(p))).collect();
-        cells.sort_unstable();
-        cells.dedup();
-        let expand = |keys: &[u64], offsets: &[[i64; 3]]| {
-            let mut out: Vec<u64> = keys
-                .iter()
-                .flat_map(|&k| {
+        // Sorted and deduplicated by a radix sort that checks for cancellation as it goes
+        // (a large domain has tens of millions of expanded keys).
+        let sorted = |keys: Vec<u64>| -> Result<Vec<u64>> {
+            let mut keys = radix_sort_by_key(keys, |&k| k, &mut Progress::polling(ticker))?;
+            keys.dedup();
+            Ok(keys)
+        };
+        let cells = sorted(points.iter().filter_map(|p| pack(cell_of(p))).collect())?;
+        let expand = |keys: &[u64], offsets: &[[i64; 3]]| -> Result<Vec<u64>> {
+            let mut out = Vec::with_capacity(keys.len() * offsets.len());
+            for chunk in keys.chunks(CHECK_CELLS) {
+                ticker.check()?;
+                out.extend(chunk.iter().flat_map(|&k| {
                     let c = unpack(k);
                     offsets
                         .iter()
                         .filter_map(move |o| pack([c[0] + o[0], c[1] + o[1], c[2] + o[2]]))
-                })
-                .collect();
-            out.sort_unstable();
-            out.dedup();
-            out
+                }));
+            }
+            sorted(out)
         };
         let around: Vec<[i64; 3]> = offsets_within(3);
         let corners: Vec<[i64; 3]> = (0..8).map(|b| [b & 1, (b >> 1) & 1, b >> 2]).collect();
-        let active = expand(&cells, &around);
-        let keys = expand(&active, &corners);
+        let active = expand(&cells, &around)?;
+        let keys = expand(&active, &corners)?;
         let positions: Vec<Point3<f64>> = keys
             .iter()
             .map(|&k| {
@@ -202,7 +209,10 @@ impl SparseGrid {
             origin,
             cell,
             keys,
-            index: Arc::new(PointIndex::new(&positions)),
+            index: Arc::new(PointIndex::with_progress(
+                &positions,
+                &mut Progress::polling(ticker),
+            )?),
         })
     }
 

@@ -238,7 +238,7 @@ pub fn align(
     );
     points.extend_from_slice(source);
     points.extend(source.iter().zip(source_normals).map(|(p, n)| p + n * h));
-    let grid = SparseGrid::new(&points, h)?;
+    let grid = SparseGrid::new(&points, h, ticker)?;
 
     let mut targets = vec![Point3::origin(); points.len()];
     let mut quadrics = vec![Matrix3::zeros(); points.len()];
@@ -293,6 +293,10 @@ pub fn align(
             .into_par_iter()
             .map(|i| {
                 let p = system.deformed(first + i, d);
+                if ticker.is_cancelled() {
+                    // Drained quickly; the caller's check discards the result.
+                    return (None, p);
+                }
                 let q = system.deformed(first + ns + i, d);
                 let t = target.nearest(&p);
                 let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
@@ -340,6 +344,7 @@ pub fn align(
     };
 
     let mut current = correspond(&system, &d);
+    ticker.check()?;
     let mut current_residual = residual(&current).0;
     let mut iterations = 0;
     let mut converged = false;
@@ -378,6 +383,7 @@ pub fn align(
     smooth.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d, ticker);
     ticker.check()?;
     let last = correspond(&smooth, &d);
+    ticker.check()?;
     drop(smooth);
     let (residual, matched) = residual(&last);
     Ok(Alignment {

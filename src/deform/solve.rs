@@ -36,6 +36,8 @@ use crate::progress::Ticker;
 const RIDGE: f64 = 1e-9;
 /// Rows per parallel task of the matrix–vector product.
 const ROW_CHUNK: usize = 1024;
+/// Pattern blocks updated between two cancellation checks.
+const BLOCK_CHUNK: usize = 1 << 16;
 /// Grid nodes, stencils or constraint points processed between two cancellation checks (a
 /// few ms at most: one Wendland point's assembly updates 64² blocks).
 const CHECK_EVERY: usize = 1 << 8;
@@ -47,15 +49,24 @@ struct PointBasis {
 }
 
 impl PointBasis {
-    fn new(grid: &SparseGrid, points: &[Point3<f64>], basis: Basis) -> Self {
+    /// The basis weights at every point; `Err(Cancelled)` soon after `ticker` is cancelled.
+    fn new(
+        grid: &SparseGrid,
+        points: &[Point3<f64>],
+        basis: Basis,
+        ticker: &Ticker,
+    ) -> Result<Self> {
         let mut offsets = Vec::with_capacity(points.len() + 1);
         let mut items = Vec::new();
         offsets.push(0);
-        for p in points {
+        for (i, p) in points.iter().enumerate() {
+            if i.is_multiple_of(CHECK_EVERY) {
+                ticker.check()?;
+            }
             items.extend_from_slice(grid.weights(p, basis).as_slice());
             offsets.push(items.len());
         }
-        PointBasis { offsets, items }
+        Ok(PointBasis { offsets, items })
     }
 
     fn get(&self, i: usize) -> &[(u32, f64)] {
@@ -76,13 +87,17 @@ struct Stencil {
     weight: f64,
 }
 
-/// The second-difference stencils of the grid (see the module docs).
-fn stencils(grid: &SparseGrid) -> Vec<Stencil> {
+/// The second-difference stencils of the grid (see the module docs); `Err(Cancelled)` soon
+/// after `ticker` is cancelled.
+fn stencils(grid: &SparseGrid, ticker: &Ticker) -> Result<Vec<Stencil>> {
     let axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
     let add =
         |c: [i64; 3], o: [i64; 3], s: i64| [c[0] + s * o[0], c[1] + s * o[1], c[2] + s * o[2]];
     let mut out = Vec::new();
     for n in 0..grid.len() as u32 {
+        if (n as usize).is_multiple_of(CHECK_EVERY) {
+            ticker.check()?;
+        }
         let c = grid.coords(n);
         for e in axes {
             if let (Some(a), Some(b)) = (grid.find(add(c, e, -1)), grid.find(add(c, e, 1))) {
@@ -111,7 +126,7 @@ fn stencils(grid: &SparseGrid) -> Vec<Stencil> {
             }
         }
     }
-    out
+    Ok(out)
 }
 
 /// The fixed part of the system of one grid, basis and constraint-point list: the block
@@ -167,7 +182,7 @@ impl<'g> System<'g> {
             offsets.push(cols.len());
         }
         ticker.check()?;
-        let point_basis = PointBasis::new(grid, &points, basis);
+        let point_basis = PointBasis::new(grid, &points, basis, ticker)?;
         ticker.check()?;
         let mut system = System {
             grid,
@@ -177,7 +192,7 @@ impl<'g> System<'g> {
             basis: point_basis,
             points,
         };
-        for (i, s) in stencils(grid).into_iter().enumerate() {
+        for (i, s) in stencils(grid, ticker)?.into_iter().enumerate() {
             if i.is_multiple_of(CHECK_EVERY) {
                 ticker.check()?;
             }
@@ -225,8 +240,21 @@ impl<'g> System<'g> {
         d: &mut [Vector3<f64>],
         ticker: &Ticker,
     ) -> CgReport {
+        let cancelled = CgReport {
+            iterations: 0,
+            relative_residual: f64::INFINITY,
+        };
         let n = self.grid.len();
-        let mut blocks = vec![Matrix3::zeros(); self.cols.len()];
+        // Filled in pieces with a cancellation check (gigabytes on a large domain in the
+        // Wendland basis).
+        let mut blocks = Vec::with_capacity(self.cols.len());
+        while blocks.len() < self.cols.len() {
+            if ticker.is_cancelled() {
+                return cancelled;
+            }
+            let k = (self.cols.len() - blocks.len()).min(BLOCK_CHUNK);
+            blocks.extend(std::iter::repeat_n(Matrix3::zeros(), k));
+        }
         let mut rhs = vec![Vector3::zeros(); n];
         let mut total_weight = 0.0;
         for (c, (m, (x, y))) in quadrics
@@ -235,10 +263,7 @@ impl<'g> System<'g> {
             .enumerate()
         {
             if c.is_multiple_of(CHECK_EVERY) && ticker.is_cancelled() {
-                return CgReport {
-                    iterations: 0,
-                    relative_residual: f64::INFINITY,
-                };
+                return cancelled;
             }
             if *m == Matrix3::zeros() {
                 continue;
@@ -254,9 +279,19 @@ impl<'g> System<'g> {
             }
         }
         let w = lambda * total_weight / n.max(1) as f64;
-        for (block, &l) in blocks.iter_mut().zip(&self.laplace) {
-            if l != 0.0 {
-                *block += Matrix3::identity() * (w * l);
+        // In pieces with a cancellation check: a large domain's Wendland pattern has tens of
+        // millions of blocks.
+        for (blocks, laplace) in blocks
+            .chunks_mut(BLOCK_CHUNK)
+            .zip(self.laplace.chunks(BLOCK_CHUNK))
+        {
+            if ticker.is_cancelled() {
+                return cancelled;
+            }
+            for (block, &l) in blocks.iter_mut().zip(laplace) {
+                if l != 0.0 {
+                    *block += Matrix3::identity() * (w * l);
+                }
             }
         }
         let diag: Vec<usize> = (0..n as u32).map(|r| self.slot(r, r)).collect();
@@ -275,7 +310,7 @@ impl<'g> System<'g> {
             })
             .collect();
         cg(
-            |x, y| self.multiply(&blocks, x, y),
+            |x, y| self.multiply(&blocks, x, y, ticker),
             &precond,
             &rhs,
             d,
@@ -284,11 +319,22 @@ impl<'g> System<'g> {
         )
     }
 
-    /// `y = A x`, rows in parallel.
-    fn multiply(&self, blocks: &[Matrix3<f64>], x: &[Vector3<f64>], y: &mut [Vector3<f64>]) {
+    /// `y = A x`, rows in parallel; once `ticker` is cancelled the remaining chunks are
+    /// skipped (the caller's cancellation check discards `y`), since one product over a
+    /// large domain in the Wendland basis takes seconds.
+    fn multiply(
+        &self,
+        blocks: &[Matrix3<f64>],
+        x: &[Vector3<f64>],
+        y: &mut [Vector3<f64>],
+        ticker: &Ticker,
+    ) {
         y.par_chunks_mut(ROW_CHUNK)
             .enumerate()
             .for_each(|(chunk, out)| {
+                if ticker.is_cancelled() {
+                    return;
+                }
                 for (i, yi) in out.iter_mut().enumerate() {
                     let r = chunk * ROW_CHUNK + i;
                     let range = self.offsets[r]..self.offsets[r + 1];
@@ -386,7 +432,7 @@ mod tests {
 
     #[test]
     fn thin_plate_energy_vanishes_for_affine_maps_only() {
-        let grid = SparseGrid::new(&sheet(400, 1), 0.1).unwrap();
+        let grid = SparseGrid::new(&sheet(400, 1), 0.1, &Ticker::default()).unwrap();
         let system = System::new(&grid, Basis::Trilinear, Vec::new(), &Ticker::default()).unwrap();
         let energy = |d: &[Vector3<f64>]| -> f64 {
             (0..grid.len())
@@ -423,7 +469,7 @@ mod tests {
     /// largest error of the solution at `probe` points.
     fn reproduce(basis: Basis, g: impl Fn(&Point3<f64>) -> Point3<f64>, lambda: f64) -> f64 {
         let points = sheet(3000, 2);
-        let grid = SparseGrid::new(&points, 0.1).unwrap();
+        let grid = SparseGrid::new(&points, 0.1, &Ticker::default()).unwrap();
         let targets: Vec<Point3<f64>> = points.iter().map(&g).collect();
         let quadrics = vec![Matrix3::identity(); points.len()];
         let system = System::new(&grid, basis, points, &Ticker::default()).unwrap();
