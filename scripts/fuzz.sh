@@ -39,12 +39,21 @@ for target in "${targets[@]}"; do
     corpora=("corpus/$target")
     if [[ -d "seeds/$target" ]]; then corpora+=("seeds/$target"); fi
     echo "fuzzing $target for ${seconds}s"
+    # The fuzzer's own exit status decides (a fuzzer that fails to start or errors without
+    # writing an artifact must not pass); grep only filters its output.
+    status=0
     "target/$host/release/$target" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
         -max_len=4096 -print_final_stats=1 -artifact_prefix="artifacts/$target/" "${corpora[@]}" \
-        2>&1 | grep -E '^(#[0-9]+ +DONE|stat::number_of_executed_units|stat::peak_rss_mb|==|SUMMARY|.*(panicked|ERROR|Test unit written))' \
-        || true
+        > "artifacts/$target.log" 2>&1 || status=$?
+    grep -E '^(#[0-9]+ +DONE|stat::number_of_executed_units|stat::peak_rss_mb|==|SUMMARY|.*(panicked|ERROR|Test unit written))' \
+        "artifacts/$target.log" || true
     if compgen -G "artifacts/$target/*" > /dev/null; then
         echo "fuzz.sh: $target found a failing input:" artifacts/"$target"/* >&2
+        exit 1
+    fi
+    if ((status != 0)); then
+        echo "fuzz.sh: $target exited with status $status (log: fuzz/artifacts/$target.log)" >&2
+        tail -20 "artifacts/$target.log" >&2
         exit 1
     fi
 done
