@@ -234,6 +234,12 @@ fn max_samples_is_checked_before_sampling() {
     assert_eq!(exact.map(|s| s.len()), Ok(kept));
     let r = surface::sample(&cloud, 0.1, 0, &limited(kept - 1), &mut Progress::none());
     assert!(matches!(r, Err(Error::OutOfMemory(_))), "{r:?}");
+    // Far above the limit, it fails before the outlier test, with the same message.
+    let r = surface::sample(&cloud, 0.1, 0, &limited(kept / 4), &mut Progress::none());
+    assert!(
+        matches!(&r, Err(Error::OutOfMemory(m)) if m.contains("max_samples")),
+        "{r:?}"
+    );
 }
 
 /// Checks the Poisson-disk guarantees on `m` at radius `r`: spacing ≥ r, count within 10 %

@@ -91,7 +91,9 @@ pub struct SamplingOptions {
     pub crease_angle_degrees: f64,
     /// Resource limit: the most samples the stage may produce, in 4..=`u32::MAX − 1`;
     /// checked before the samples are allocated (meshes: against the expected Poisson-disk
-    /// count plus 10 %; point clouds: against the points left after resampling), exceeding it fails
+    /// count plus 10 %; point clouds: against the points left after resampling, and for a
+    /// cloud of more points than the limit, before the outlier test, against half of its
+    /// raw points left after resampling), exceeding it fails
     /// with `OutOfMemory`. About 0.5 kB of memory per sample through the feature stage.
     /// Default 20 000 000.
     pub max_samples: usize,
@@ -414,7 +416,17 @@ pub fn sample(
     ensure_arg(scale.is_finite() && scale > 0.0, || {
         format!("scale must be finite and > 0, got {scale}")
     })?;
-    let (cleaned, noise) = clean(input, scale, opts, &mut progress.sub(0.0, 0.1))?;
+    let precheck = !input.is_mesh() && input.positions.len() > opts.max_samples;
+    if precheck {
+        // A cloud with more points than the limit: before the cleaning allocates some 200 B
+        // per input point, the raw input is resampled, and it fails when even half of those
+        // samples (the cleaning lowers the count by the outliers it drops) exceed the limit.
+        let spacing = opts.min_spacing * scale;
+        let kept = resample::thin(&input.positions, spacing, &mut progress.sub(0.0, 0.05))?;
+        check_sample_limit(0.5 * kept.len() as f64, opts.max_samples)?;
+    }
+    let start = if precheck { 0.05 } else { 0.0 };
+    let (cleaned, noise) = clean(input, scale, opts, &mut progress.sub(start, 0.1))?;
     let (spacing, positions, normals, origin) = if input.is_mesh() {
         let radius = opts.mesh_spacing.max(opts.min_spacing) * scale;
         let repaired = cleaned.map(|c| SurfaceInput {
