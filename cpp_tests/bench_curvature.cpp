@@ -1,7 +1,9 @@
 // Curvature benchmark: CGAL's degree-2 jet fitting (k = 24, one thread, its own k-d tree
 // and k-NN search included) against gisd's curvature stage (gisd_analysis_stage_time, ε =
 // r24/2 as in curvature_cgal_tests) on 1 thread and on all threads, on the same inputs in
-// one run. Prints one table row per input; mean errors only for the analytic shapes.
+// one run. Prints one table row per input; mean errors only for the analytic shapes. Meshes
+// are sampled with gisd_params.mesh_vertex_samples = 1 (the vertices are the first
+// Poisson-disk candidates, so a vertex that becomes a sample shares its fit).
 // Inputs under 100k vertices are timed best of 3 (both estimators), larger ones once.
 //
 //   gisd_bench_curvature CGAL_DATA_DIR      (see scripts/bench-curvature.sh)
@@ -72,7 +74,7 @@ Input from_file(const std::string &dir, const std::string &name) {
 
 GisdResult run_gisd(const Input &in, double scale, std::uint32_t threads) {
   return in.cloud ? gisd_cloud_curvature(in.arrays.xyz, in.normals, scale, threads)
-                  : gisd_mesh_curvature(in.arrays, scale, threads);
+                  : gisd_mesh_curvature(in.arrays, scale, threads, /*vertex_samples=*/true);
 }
 
 bool same_values(const GisdResult &a, const GisdResult &b) {
@@ -126,7 +128,8 @@ int main(int argc, char **argv) {
   const std::string data = argv[1];
   std::printf("CGAL: Monge_via_jet_fitting degree 2/2, k = %u, 1 thread (k-d tree + k-NN incl.)\n",
               kCgalNeighbours);
-  std::printf("gisd: curvature stage (gisd_analysis_stage_time), eps = r24/2, 1 thread / all\n");
+  std::printf("gisd: curvature stage (gisd_analysis_stage_time), eps = r24/2, 1 thread / all,\n"
+              "      meshes with mesh_vertex_samples = 1\n");
   std::printf("%-28s %8s %9s %9s %9s %7s %7s %7s %6s %6s %5s  %17s | %17s\n", "input", "vertices",
               "CGAL ms", "gisd 1t", "gisd all", "C/g1", "C/gall", "g1/gall", "C us", "g1 us",
               "same", "CGAL err max,min", "gisd err max,min");

@@ -38,10 +38,10 @@ void print_support(const char *what, const MeshArrays &arrays, const CgalResult 
 struct AnalyticCase {
   const char *name;
   AnalyticShape (*make)();
-  // Bounds on gisd's mesh-path mean |error| as a multiple of CGAL's (k_max, k_min); 1 is the
-  // issue's target, see below.
-  double mesh_ratio_max;
-  double mesh_ratio_min;
+  // Bounds on gisd's mean |error| on the mesh path with area-weighted samples only, as a
+  // multiple of CGAL's (k_max, k_min); 1 is the target, see below.
+  double area_ratio_max;
+  double area_ratio_min;
 };
 
 void PrintTo(const AnalyticCase &c, std::ostream *os) { *os << c.name; }
@@ -69,36 +69,43 @@ TEST_P(AnalyticCurvature, OnTheSamePointsGisdIsAtLeastAsAccurateAsCgal) {
   EXPECT_LE(g.k_min, c.k_min);
 }
 
-// Through gisd_surface_from_mesh gisd fits its Poisson-disk samples (placed on the
-// Phong-tessellated triangles, src/surface/poisson.rs), not the vertices. Measured (k_max,
-// k_min; gisd vs CGAL): sphere 9.6e-4, 8.5e-4 vs 1.22e-3, 1.11e-3; torus 2.336e-2, 3.5e-3 vs
-// 2.335e-2, 9.1e-3; cylinder 2.80e-3, 5.1e-5 vs 2.68e-3, 1.8e-5. The bounds are those ratios
-// rounded up (gisd is seeded and thread-count independent, so they are stable); the test
-// after this one is the like-for-like comparison on irregular points.
+// Through gisd_surface_from_mesh, with mesh_vertex_samples = 1 the vertices are gisd's first
+// Poisson-disk candidates (src/surface/poisson.rs): at this ε every vertex of these lattices
+// is a sample, and holes (the torus's, the sphere's stretched cells) get samples on the
+// Phong-tessellated triangles. Measured (k_max, k_min; gisd vs CGAL): sphere 9.06e-4,
+// 8.43e-4 vs 1.22e-3, 1.11e-3; cylinder 2.41e-3, 3e-14 vs 2.68e-3, 1.8e-5; torus 2.13e-2,
+// 1.8e-3 vs 2.33e-2, 9.1e-3. With the default area-weighted samples only, gisd fits random
+// Phong-placed samples: sphere 9.6e-4, 8.5e-4; cylinder 2.80e-3, 5.1e-5; torus 2.336e-2,
+// 3.5e-3 (CGAL 2.335e-2); those bounds are the ratios rounded up (gisd is seeded and
+// thread-count independent, so they are stable), and the test after this one explains the
+// cylinder's.
 TEST_P(AnalyticCurvature, MeshPathIsAtLeastAsAccurateAsCgal) {
   const AnalyticShape shape = GetParam().make();
   const Mesh mesh = round_trip_off(shape.mesh, shape.name);
   const MeshArrays arrays = to_arrays(mesh);
   const CgalResult cgal = cgal_jet_fitting(arrays.xyz, vertex_normals(mesh), kCgalNeighbours);
-  const GisdResult gisd = gisd_mesh_curvature(arrays, matching_scale(cgal), 0);
-  print_support(shape.name.c_str(), arrays, cgal, gisd);
   const MeanError c = mean_error(shape, cgal.values);
-  const MeanError g = mean_error(shape, gisd.values);
-  std::cout << "  mesh path mean |error| k_max: CGAL " << c.k_max << ", gisd " << g.k_max
-            << "; k_min: CGAL " << c.k_min << ", gisd " << g.k_min << "\n";
-  EXPECT_LE(g.k_max, GetParam().mesh_ratio_max * c.k_max);
-  EXPECT_LE(g.k_min, GetParam().mesh_ratio_min * c.k_min);
+  for (const bool vertex_samples : {true, false}) {
+    const GisdResult gisd = gisd_mesh_curvature(arrays, matching_scale(cgal), 0, vertex_samples);
+    print_support(shape.name.c_str(), arrays, cgal, gisd);
+    const MeanError g = mean_error(shape, gisd.values);
+    std::cout << "  mesh path (vertex samples " << vertex_samples << ") mean |error| k_max: CGAL "
+              << c.k_max << ", gisd " << g.k_max << "; k_min: CGAL " << c.k_min << ", gisd "
+              << g.k_min << "\n";
+    EXPECT_LE(g.k_max, (vertex_samples ? 1.0 : GetParam().area_ratio_max) * c.k_max);
+    EXPECT_LE(g.k_min, (vertex_samples ? 1.0 : GetParam().area_ratio_min) * c.k_min);
+  }
 }
 
-// Why the cylinder's mesh-path numbers above are not a fair comparison: CGAL fits the test
-// mesh's vertices, a perfectly regular lattice where every vertex sees the same symmetric
-// neighbourhood (on the cylinder the lattice's symmetry cancels most of the quartic term
-// u⁴/(8R³) that biases a degree-2 fit into k_min), while gisd's mesh path fits random
-// Poisson-disk samples. Given the same irregular points — gisd's own samples of the mesh,
-// with their normals — and the same matched support (ε = r24/2 of those points), gisd is the
-// more accurate everywhere, and CGAL's cylinder k_min error grows 4.7× over its lattice value.
-// Measured (k_max, k_min; gisd vs CGAL): sphere 7.96e-4, 6.9e-4 vs 1.08e-3, 9.3e-4; cylinder
-// 2.32e-3, 5.4e-5 vs 3.04e-3, 8.5e-5; torus 1.91e-2, 3.4e-3 vs 2.56e-2, 9.4e-3.
+// The test meshes' vertices are a perfectly regular lattice where every vertex sees the
+// same symmetric neighbourhood (on the cylinder the lattice's symmetry cancels most of the
+// quartic term u⁴/(8R³) that biases a degree-2 fit into k_min), which flatters both
+// estimators. On irregular points — gisd's Poisson samples of the mesh from the
+// area-weighted rounds only (mesh_vertex_samples = 0), with their normals — and the same
+// matched support (ε = r24/2 of those points), gisd is the more accurate everywhere, and
+// CGAL's cylinder k_min error grows 4.7× over its lattice value. Measured (k_max, k_min;
+// gisd vs CGAL): sphere 7.96e-4, 6.9e-4 vs 1.08e-3, 9.3e-4; cylinder 2.32e-3, 5.4e-5 vs
+// 3.04e-3, 8.5e-5; torus 1.91e-2, 3.4e-3 vs 2.56e-2, 9.4e-3.
 TEST_P(AnalyticCurvature, OnIrregularSamplesGisdIsAtLeastAsAccurateAsCgal) {
   const AnalyticShape shape = GetParam().make();
   const MeshArrays arrays = to_arrays(shape.mesh);
@@ -157,16 +164,18 @@ class CgalMeshCurvature : public ::testing::TestWithParam<const char *> {};
 //    their vertices) and its Monge jet, a height function over one plane, is fitted to
 //    both sheets at once; gisd leaves out samples whose normal is more than 120° from the
 //    centre's (src/curvature), so the two estimate different things there. Over all
-//    vertices the correlations are fandisk 0.96, 0.95; armadillo 0.85, 0.89; elephant
-//    0.61, 0.73 (printed, not asserted).
+//    vertices the correlations are fandisk 0.96, 0.95; armadillo 0.86, 0.86; elephant
+//    0.61, 0.73 (vertex samples: 0.95, 0.95; 0.85, 0.86; 0.64, 0.75; printed, not
+//    asserted).
 // 2. The target is 0.9, or CGAL's agreement with itself where that is lower: the Pearson
 //    between CGAL at k = 32 and at k = 24 on the same vertices. A reference that moves that
 //    much when its own neighbourhood grows by a third cannot be matched more closely by a
 //    different estimator. Only the elephant's k_max is affected: its 2.8k vertices are so
 //    coarse that 24 neighbours span legs and trunk end to end, and CGAL k = 32 vs k = 24
 //    gives 0.73 (k = 16: 0.78, k = 28: 0.80).
-// Measured on single-sheet vertices (k_max, k_min): fandisk 0.968, 0.972; armadillo 0.934,
-// 0.931; elephant 0.749, 0.911 (CGAL k = 32 vs 24: 0.95, 0.92; 0.93, 0.92; 0.73, 0.89).
+// Measured on single-sheet vertices (k_max, k_min): fandisk 0.968, 0.972; armadillo 0.914,
+// 0.904; elephant 0.749, 0.911 (CGAL k = 32 vs 24: 0.95, 0.92; 0.93, 0.92; 0.73, 0.89); with
+// mesh_vertex_samples = 1: 0.959, 0.968; 0.917, 0.906; 0.782, 0.924.
 // The fix that brought fandisk from 0.78 and the others from 0.87/0.55: the fit frame is the
 // weighted mean normal of the neighbours, not the centre sample's own normal, which at
 // fandisk's sharp edges is one face's normal (the other face was then fitted as a vertical
@@ -178,22 +187,26 @@ TEST_P(CgalMeshCurvature, CurvaturesAndDirectionsAgreeWithCgal) {
   const auto normals = vertex_normals(mesh);
   const CgalResult cgal = cgal_jet_fitting(arrays.xyz, normals, kCgalNeighbours);
   const CgalResult cgal_wider = cgal_jet_fitting(arrays.xyz, normals, kCgalNeighbours + 8);
-  const GisdResult gisd = gisd_mesh_curvature(arrays, matching_scale(cgal), 0);
-  print_support(name, arrays, cgal, gisd);
-  const std::vector<bool> all(cgal.values.size(), true);
-  const Correlation everywhere = correlation(cgal.values, gisd.values, all);
-  const Correlation r = correlation(cgal.values, gisd.values, cgal.single_sheet);
   const Correlation ceiling = correlation(cgal.values, cgal_wider.values, cgal.single_sheet);
+  const std::vector<bool> all(cgal.values.size(), true);
   const auto sheet_count = std::count(cgal.single_sheet.begin(), cgal.single_sheet.end(), true);
-  const double angle = median_direction_angle(cgal.values, gisd.values);
-  std::cout << "  Pearson k_max, k_min: all vertices " << everywhere.k_max << ", "
-            << everywhere.k_min << "; " << sheet_count << " single-sheet vertices " << r.k_max
-            << ", " << r.k_min << " (CGAL k = 32 vs 24: " << ceiling.k_max << ", "
-            << ceiling.k_min << "); median direction angle " << angle << " deg\n";
-  EXPECT_GE(r.k_max, std::min(kTargetPearson, ceiling.k_max));
-  EXPECT_GE(r.k_min, std::min(kTargetPearson, ceiling.k_min));
-  // The direction target, over all vertices: measured 4.8°, 4.0°, 6.7°.
-  EXPECT_LE(angle, 10.0);
+  for (const bool vertex_samples : {false, true}) {
+    const GisdResult gisd = gisd_mesh_curvature(arrays, matching_scale(cgal), 0, vertex_samples);
+    print_support(name, arrays, cgal, gisd);
+    const Correlation everywhere = correlation(cgal.values, gisd.values, all);
+    const Correlation r = correlation(cgal.values, gisd.values, cgal.single_sheet);
+    const double angle = median_direction_angle(cgal.values, gisd.values);
+    std::cout << "  vertex samples " << vertex_samples << ": Pearson k_max, k_min: all vertices "
+              << everywhere.k_max << ", " << everywhere.k_min << "; " << sheet_count
+              << " single-sheet vertices " << r.k_max << ", " << r.k_min
+              << " (CGAL k = 32 vs 24: " << ceiling.k_max << ", " << ceiling.k_min
+              << "); median direction angle " << angle << " deg\n";
+    EXPECT_GE(r.k_max, std::min(kTargetPearson, ceiling.k_max));
+    EXPECT_GE(r.k_min, std::min(kTargetPearson, ceiling.k_min));
+    // The direction target, over all vertices: measured 4.8°, 4.5°, 6.7° (with
+    // vertex samples 4.8°, 4.5°, 6.6°).
+    EXPECT_LE(angle, 10.0);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(Data, CgalMeshCurvature,

@@ -36,10 +36,12 @@ Principal from_gisd(const gisd_curvature &c) {
 }
 
 // Runs the curvature stage of an analysis of `surface` and reads the vertex records.
-GisdResult run_gisd(const gisd::Surface &surface, double scale, std::uint32_t threads) {
+GisdResult run_gisd(const gisd::Surface &surface, double scale, std::uint32_t threads,
+                    bool vertex_samples = false) {
   gisd::Params params = gisd::default_params();
   params.scale = scale;
   params.threads = threads;
+  params.mesh_vertex_samples = vertex_samples ? 1 : 0;
   gisd::Analysis analysis(surface, params);
   analysis.run(GISD_STAGE_CURVATURE);
   GisdResult out;
@@ -270,8 +272,10 @@ CgalResult cgal_jet_fitting(const std::vector<double> &xyz,
   return out;
 }
 
-GisdResult gisd_mesh_curvature(const MeshArrays &mesh, double scale, std::uint32_t threads) {
-  return run_gisd(gisd::Surface::from_mesh(mesh.xyz, mesh.triangles), scale, threads);
+GisdResult gisd_mesh_curvature(const MeshArrays &mesh, double scale, std::uint32_t threads,
+                               bool vertex_samples) {
+  return run_gisd(gisd::Surface::from_mesh(mesh.xyz, mesh.triangles), scale, threads,
+                  vertex_samples);
 }
 
 GisdResult gisd_cloud_curvature(const std::vector<double> &xyz,
@@ -284,6 +288,7 @@ GisdResult gisd_cloud_curvature(const std::vector<double> &xyz,
 SamplePoints gisd_mesh_samples(const MeshArrays &mesh, double scale) {
   gisd::Params params = gisd::default_params();
   params.scale = scale;
+  params.mesh_vertex_samples = 0;
   gisd::Analysis analysis(gisd::Surface::from_mesh(mesh.xyz, mesh.triangles), params);
   analysis.run(GISD_STAGE_SAMPLES);
   const gisd::Points positions = analysis.sample_positions();

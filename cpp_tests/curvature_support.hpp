@@ -77,15 +77,18 @@ struct GisdResult {
   double milliseconds = 0.0;
 };
 
-// gisd on a mesh: ε = `scale` (0 = automatic), `threads` workers (0 = all cores).
-GisdResult gisd_mesh_curvature(const MeshArrays &mesh, double scale, std::uint32_t threads);
+// gisd on a mesh: ε = `scale` (0 = automatic), `threads` workers (0 = all cores), the
+// vertices as the first Poisson-disk candidates when `vertex_samples`
+// (gisd_params.mesh_vertex_samples).
+GisdResult gisd_mesh_curvature(const MeshArrays &mesh, double scale, std::uint32_t threads,
+                               bool vertex_samples);
 // gisd on a point cloud with the given outward normals.
 GisdResult gisd_cloud_curvature(const std::vector<double> &xyz,
                                 const std::vector<std::array<double, 3>> &normals,
                                 double scale, std::uint32_t threads);
 
-// gisd's Poisson-disk samples of a mesh at ε = `scale` (positions and unit normals), as the
-// curvature stage fits them.
+// gisd's Poisson-disk samples of a mesh at ε = `scale` (positions and unit normals) from the
+// area-weighted rounds only (mesh_vertex_samples = 0): irregular points, none at a vertex.
 struct SamplePoints {
   std::vector<double> xyz;
   std::vector<std::array<double, 3>> normals;

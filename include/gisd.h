@@ -576,6 +576,13 @@ typedef struct gisd_params {
    * matching does worse with it).
    */
   double bridge_distance;
+  /**
+   * Sampling: 1 = a mesh's vertices are the Poisson-disk sampling's first candidates,
+   * so a vertex that becomes a sample shares its curvature fit with the caller's vertex
+   * (about one fit per vertex instead of two); 0 = area-weighted candidates only.
+   * Default 0 (the scenes' detection is tuned on those samples).
+   */
+  uint32_t mesh_vertex_samples;
 } gisd_params;
 
 /**

@@ -648,7 +648,10 @@ fn bounding_box(
 /// Sorts `items` by key, stably (equal keys keep their order): a least-significant-digit
 /// radix sort a byte at a time, skipping the bytes all keys share, in linear time and with
 /// a progress report every [`SORT_STEP`] elements moved.
-fn radix_sort(items: Vec<(u64, u32)>, progress: &mut Progress) -> Result<Vec<(u64, u32)>> {
+pub(crate) fn radix_sort(
+    items: Vec<(u64, u32)>,
+    progress: &mut Progress,
+) -> Result<Vec<(u64, u32)>> {
     let mut counts = [[0usize; 256]; 8];
     for (c, chunk) in items.chunks(SORT_STEP).enumerate() {
         for &(key, _) in chunk {

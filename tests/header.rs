@@ -326,6 +326,7 @@ fn documented_defaults_are_the_real_ones() {
             "smoothing_window" => p.smoothing_window,
             "clean_meshes" => p.clean_meshes.into(),
             "bridge_distance" => p.bridge_distance,
+            "mesh_vertex_samples" => p.mesh_vertex_samples.into(),
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -355,5 +356,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 69, "every tunable field documents its default");
+    assert_eq!(checked, 70, "every tunable field documents its default");
 }

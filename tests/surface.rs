@@ -769,3 +769,87 @@ fn poisson_samples_keep_sharp_edges_flat() {
         assert!(off < 1e-12, "sample {p:?} off the box by {off:e}");
     }
 }
+
+/// The samples of `m` at radius `r` (seed 2) with the vertex round on or off.
+fn sample_vertices_first(m: &Mesh, r: f64, vertices: bool) -> SampledSurface {
+    let opts = SamplingOptions {
+        mesh_vertex_samples: vertices,
+        ..SamplingOptions::default()
+    };
+    surface::sample(
+        &mesh_input(m),
+        scale_for_radius(r),
+        2,
+        &opts,
+        &mut Progress::none(),
+    )
+    .unwrap()
+}
+
+/// How many of `m`'s vertices are also (exactly) sample positions.
+fn vertices_sampled(m: &Mesh, s: &SampledSurface) -> usize {
+    m.positions
+        .iter()
+        .enumerate()
+        .filter(|&(v, p)| s.positions[s.vertex_to_sample[v] as usize] == *p)
+        .count()
+}
+
+#[test]
+fn poisson_vertex_round_takes_the_smooth_vertices() {
+    // Level 3 (edges ≈ 0.13 ≫ r): every vertex is a sample at its own position, with its
+    // angle-weighted vertex normal, radial to within the mesh's discretisation (measured
+    // ≤ 0.3°; the bound is the 0.5° of the Phong test above).
+    let m = icosphere(1.0, 3);
+    let s = sample_vertices_first(&m, 0.02, true);
+    assert_eq!(vertices_sampled(&m, &s), m.positions.len());
+    for (v, p) in m.positions.iter().enumerate() {
+        let n = s.normals[s.vertex_to_sample[v] as usize];
+        assert!(n.dot(&p.coords.normalize()) > 0.5f64.to_radians().cos());
+    }
+    assert!(nearest_other_distance(&s.positions) >= 0.02 * (1.0 - 1e-12));
+    // Without the vertex round no sample falls on a vertex (Phong points of the interiors).
+    let area_only = sample_vertices_first(&m, 0.02, false);
+    assert_eq!(vertices_sampled(&m, &area_only), 0);
+    // The box's corners are crease corners on every face: none is a candidate, and every
+    // sample carries its face's normal.
+    let b = cuboid(1.0, 1.0, 0.05);
+    let s = sample_vertices_first(&b, 0.03, true);
+    assert_eq!(vertices_sampled(&b, &s), 0);
+    for n in &s.normals {
+        assert!((n.amax() - 1.0).abs() < 1e-12, "normal {n:?}");
+    }
+}
+
+#[test]
+fn max_samples_holds_when_vertices_pack_densely() {
+    // A square lattice 1.05 r apart: every vertex is a sample, one per 1.1 r², 1.6 times the
+    // area rounds' estimate + 10 % that the check before sampling uses; the final count is
+    // checked too.
+    let m = grid(1.0, 40);
+    let r = 0.025 / 1.05;
+    let n = sample_vertices_first(&m, r, true).len();
+    assert!(
+        n as f64 > 1.1 * expected_sample_count(1.0, r),
+        "{n} samples"
+    );
+    let limited = |max_samples| SamplingOptions {
+        max_samples,
+        ..SamplingOptions::default()
+    };
+    let sample = |opts: &SamplingOptions| {
+        surface::sample(
+            &mesh_input(&m),
+            scale_for_radius(r),
+            2,
+            opts,
+            &mut Progress::none(),
+        )
+    };
+    assert_eq!(sample(&limited(n)).map(|s| s.len()), Ok(n));
+    let r = sample(&limited(n - 1));
+    assert!(
+        matches!(&r, Err(Error::OutOfMemory(m)) if m.contains("max_samples")),
+        "{r:?}"
+    );
+}

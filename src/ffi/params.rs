@@ -283,6 +283,11 @@ pub struct gisd_params {
     /// Default 0 (2.5 gives the windows' junctions at every sampling seed tried, but the
     /// matching does worse with it).
     pub bridge_distance: f64,
+    /// Sampling: 1 = a mesh's vertices are the Poisson-disk sampling's first candidates,
+    /// so a vertex that becomes a sample shares its curvature fit with the caller's vertex
+    /// (about one fit per vertex instead of two); 0 = area-weighted candidates only.
+    /// Default 0 (the scenes' detection is tuned on those samples).
+    pub mesh_vertex_samples: u32,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -420,6 +425,7 @@ impl gisd_params {
                 MeshCleaning::WhenNoisy => 2,
             },
             bridge_distance: f.bridge_distance,
+            mesh_vertex_samples: u32::from(s.mesh_vertex_samples),
         }
     }
 
@@ -456,6 +462,7 @@ impl gisd_params {
                     window: self.smoothing_window,
                 },
                 clean_meshes: mesh_cleaning(self.clean_meshes)?,
+                mesh_vertex_samples: flag("mesh_vertex_samples", self.mesh_vertex_samples)?,
             },
             curvature: CurvatureOptions {
                 support: self.mls_support,

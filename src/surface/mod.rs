@@ -13,12 +13,15 @@
 //!   (`clean_meshes`, [`MeshCleaning`]). Clean input (no outlier, no noise) is used exactly
 //!   as given.
 //! - **Meshes** are sampled by uniform Poisson-disk sampling (see [`poisson`]) at radius
-//!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. Samples lie on the
-//!   Phong-tessellated triangles, not the flat ones (which sag inside the surface the mesh
-//!   approximates), and take the interpolated vertex normals (counter-clockwise = outward);
-//!   corners across a crease sharper than `crease_angle_degrees` keep the face normal and
-//!   are not displaced, so sharp edges, which the crease detector must see, stay sharp.
-//!   About [`expected_sample_count`]`(area, r)` samples result.
+//!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. With
+//!   `mesh_vertex_samples` the vertices are the first candidates (not those at a crease
+//!   corner). Samples lie on the Phong-tessellated triangles, not the flat ones (which sag
+//!   inside the surface the mesh approximates), and take the interpolated vertex normals
+//!   (counter-clockwise = outward); corners across a crease sharper than
+//!   `crease_angle_degrees` keep the face normal and are not displaced, so sharp edges,
+//!   which the crease detector must see, stay sharp. About [`expected_sample_count`]`(area,
+//!   r)` samples result when the vertices are far apart or not used, up to twice that when
+//!   they are about `r` apart.
 //! - **Point clouds**: the samples are the points, resampled greedily in input order so that
 //!   no two are closer than `min_spacing`·ε (paper: 0.25 ε). Given normals are used as given
 //!   (normalised); otherwise PCA normals over `normal_k` neighbours are oriented
@@ -89,7 +92,8 @@ pub struct SamplingOptions {
     pub crease_angle_degrees: f64,
     /// Resource limit: the most samples the stage may produce, in 4..=`u32::MAX − 1`;
     /// checked before the samples are allocated (meshes: against the expected Poisson-disk
-    /// count plus 10 %; point clouds: against the points left after resampling), exceeding it fails
+    /// count plus 10 %, and the final count; point clouds: against the points left after
+    /// resampling), exceeding it fails
     /// with `OutOfMemory`. About 0.5 kB of memory per sample through the feature stage.
     /// Default 20 000 000.
     pub max_samples: usize,
@@ -102,6 +106,13 @@ pub struct SamplingOptions {
     /// When meshes are repaired and smoothed (point clouds always are). Default
     /// [`MeshCleaning::WhenNoisy`].
     pub clean_meshes: MeshCleaning,
+    /// Meshes: the vertices are the Poisson-disk sampling's first candidates (see
+    /// [`poisson`]), so a vertex that becomes a sample shares its curvature fit with the
+    /// caller's vertex (about half the curvature stage's time on meshes whose vertices are
+    /// farther apart than the Poisson radius); false: area-weighted candidates only.
+    /// Default false: it changes every mesh scene's samples, and two scene tests, tuned on
+    /// the area-weighted samples, fail with it (see [`poisson`]).
+    pub mesh_vertex_samples: bool,
 }
 
 /// When the outlier repair and the smoothing apply to a mesh (see [`SamplingOptions`]).
@@ -134,6 +145,7 @@ impl Default for SamplingOptions {
             outliers: OutlierOptions::default(),
             smoothing: SmoothingOptions::default(),
             clean_meshes: MeshCleaning::WhenNoisy,
+            mesh_vertex_samples: false,
         }
     }
 }
@@ -360,8 +372,9 @@ fn clean(
 ///
 /// Expected count: a mesh of area `A` gives about
 /// [`expected_sample_count`]`(A, r)` = `A / (1.78 r²)` samples at the Poisson radius
-/// `r = max(mesh_spacing, min_spacing)·ε` (within a few percent); a point cloud gives at
-/// most its point count.
+/// `r = max(mesh_spacing, min_spacing)·ε` (within a few percent) when its vertices are
+/// much farther apart than `r` or `mesh_vertex_samples` is off, up to twice that when they
+/// are about `r` apart (see [`poisson`]); a point cloud gives at most its point count.
 ///
 /// Errors: `InvalidArgument` for bad options or scale, a scale so large that fewer than 4
 /// samples remain, or so small that the sampling grid would exceed about 2·10⁶ cells per
@@ -390,6 +403,7 @@ pub fn sample(
             repaired.as_ref().unwrap_or(input),
             radius,
             opts.crease_angle_degrees,
+            opts.mesh_vertex_samples,
             opts.max_samples,
             seed,
             &mut progress.sub(0.1, 0.6),

@@ -1,12 +1,36 @@
 //! Uniform Poisson-disk sampling of a triangle mesh (dart throwing with blue-noise
 //! acceptance).
 //!
-//! Candidates are drawn area-weighted in 12 rounds of half a candidate per r² each
-//! (systematic sampling along the triangles' running area sum with a random offset per
-//! round and block of triangles, then a uniform point in the chosen triangle; generated in
-//! parallel from one seeded random stream per round and block). A candidate is accepted when no
-//! accepted sample is closer than `r` (Euclidean, so the spacing also holds across sharp
-//! edges and thin parts).
+//! With the vertex round on, the first candidates are the mesh's vertices, except those
+//! at a crease corner (see below) and those of no non-degenerate triangle; each is a
+//! sample at its own position with its vertex normal. Then candidates are drawn
+//! area-weighted in 12 rounds of half a candidate per r² each (systematic sampling along
+//! the triangles' running area sum with a random offset per round and block of triangles,
+//! then a uniform point in the chosen triangle; generated in parallel from one seeded
+//! random stream per round and block), which fill whatever holes the vertices leave (coarse
+//! or irregular meshes). A candidate is accepted when no accepted sample is closer than `r`
+//! (Euclidean, so the spacing also holds across sharp edges and thin parts).
+//!
+//! **Why vertices first.** The curvature stage evaluates every caller vertex with a fit
+//! centred at the vertex itself; a vertex that is also a sample shares that sample's fit
+//! (same centre, same result), so a mesh whose vertex spacing exceeds `r` costs one fit per
+//! vertex instead of one per sample plus one per vertex. Vertices lie on the surface the
+//! mesh approximates, so they need no Phong placement. Measured on 20k-vertex meshes at the
+//! CGAL comparison's scale (r = r24/4, r24 the mean distance to the 24th nearest vertex):
+//! curvature CPU time per vertex 3.61 → 1.88 µs (sphere), 3.53 → 1.69 µs (cylinder), 3.60
+//! → 2.40 µs (CGAL's fandisk, whose crease vertices are not candidates), 4.32 → 3.05 µs
+//! (elephant: coarse and irregular, 1959 of its 2775 vertices become samples among 4260);
+//! CGAL's armadillo is smoothed before sampling (noisy), so its caller vertices are not
+//! samples and still get fits of their own (3.93 → 3.86 µs). The mean curvature errors
+//! against the analytic values went down (`cpp_tests/curvature_cgal_tests.cpp`).
+//!
+//! It is off by default (`SamplingOptions::mesh_vertex_samples`): on the scenes (ε twice
+//! the median edge, so vertices about `r` apart and thinned) `eval_scenes` found as many
+//! or more instances with it (seeds 0–2: windows-general 9 of 12 windows against 8,
+//! the others equal), but two scene tests tuned on the area-weighted samples fail with
+//! it: a distractor joins the motif set of relief-rigid at seed 1
+//! (`tests/matching_scenes.rs`), and one of 32 windows loses a junction of its feature
+//! graph at windows-general seed 2 (`tests/features.rs`).
 //!
 //! Within a round the candidates are tested in the phase order of Wei's parallel
 //! Poisson-disk sampling (SIGGRAPH 2008), applied on two levels: grid cells of edge `r` are
@@ -18,11 +42,16 @@
 //! order up to the phase ranks, while a tile's working set stays in cache. Candidates that
 //! already conflict with an earlier round's samples are dropped in parallel first.
 //!
-//! Time and memory are O(samples + triangles); a fixed seed gives identical samples on
-//! every machine and for any thread count.
+//! Time and memory are O(samples + triangles + vertices); a fixed seed gives identical
+//! samples on every machine and for any thread count. A round's processing order comes from
+//! two radix sorts (see `processing_order`), which report progress and honour cancellation
+//! every 2¹⁶ elements.
 //!
-//! The result is close to a maximal Poisson-disk set; its density, measured on spheres,
-//! planes and thin boxes, is given by [`expected_sample_count`].
+//! The result is close to a maximal Poisson-disk set. Without the vertex round, or with
+//! vertices much farther apart than `r`, its density, measured on spheres, planes and thin
+//! boxes, is given by [`expected_sample_count`]; vertices about `r` apart pack more densely
+//! (up to one sample per 0.87 r² for a triangular lattice just over `r` apart, twice the
+//! estimate).
 //!
 //! **Phong placement.** A point of a flat triangle lies up to h²κ/8 inside the surface the
 //! mesh approximates (h the edge length, κ the curvature): a ripple that any curvature fit
@@ -56,6 +85,7 @@ use super::grid::SpacingGrid;
 use super::SurfaceInput;
 use crate::error::Result;
 use crate::progress::{par_map, Progress};
+use crate::spatial::radix_sort;
 
 /// Candidates per r² of surface area in one round.
 const ROUND_DENSITY: f64 = 0.5;
@@ -121,10 +151,38 @@ struct Order {
     cell_rank: [u32; 8],
 }
 
-/// The candidates of triangles `chunk·CHUNK ..` of one round. Systematic sampling along the
-/// chunk's running area sum: candidate `k` sits at area offset `(k + u) / ρ`, so triangle `t`
-/// receives ⌊a_t·ρ⌋ or ⌈a_t·ρ⌉ of them (exactly a_t·ρ in expectation) without a random
-/// draw per triangle.
+impl Candidate {
+    /// A candidate at `position` (on `triangle`, with unit `normal`) keyed for the round's
+    /// `order`, with a random tie-breaker from `rng`.
+    fn new(
+        position: Point3<f64>,
+        normal: Vector3<f64>,
+        triangle: u32,
+        grid: &SpacingGrid,
+        order: &Order,
+        rng: &mut ChaCha8Rng,
+    ) -> Candidate {
+        let cell = grid.cell(&position);
+        let tile = cell.map(|c| c / TILE);
+        let local = cell.map(|c| (c % TILE) as u32);
+        Candidate {
+            tile: (order.tile_rank[parity(tile)] << 60) | SpacingGrid::key(tile),
+            cell: (order.cell_rank[parity(cell)] << 15)
+                | (local[0] << 10)
+                | (local[1] << 5)
+                | local[2],
+            tie: rng.random(),
+            triangle,
+            position,
+            normal,
+        }
+    }
+}
+
+/// The candidates of triangles `chunk·CHUNK ..` of one area round. Systematic sampling
+/// along the chunk's running area sum: candidate `k` sits at area offset `(k + u) / ρ`, so
+/// triangle `t` receives ⌊a_t·ρ⌋ or ⌈a_t·ρ⌉ of them (exactly a_t·ρ in expectation) without
+/// a random draw per triangle.
 fn generate(
     shading: &Shading,
     areas: &[f64],
@@ -149,23 +207,33 @@ fn generate(
             next += 1.0;
             let weights = uniform_barycentrics(rng.random(), rng.random());
             let (position, normal) = phong_point(&corners, &normals, weights);
-            let cell = grid.cell(&position);
-            let tile = cell.map(|c| c / TILE);
-            let local = cell.map(|c| (c % TILE) as u32);
-            out.push(Candidate {
-                tile: (order.tile_rank[parity(tile)] << 60) | SpacingGrid::key(tile),
-                cell: (order.cell_rank[parity(cell)] << 15)
-                    | (local[0] << 10)
-                    | (local[1] << 5)
-                    | local[2],
-                tie: rng.random(),
-                triangle: t as u32,
-                position,
-                normal,
-            });
+            out.push(Candidate::new(position, normal, t as u32, grid, order, rng));
         }
     }
     out
+}
+
+/// The vertex round's candidates among vertices `chunk·CHUNK ..`: each vertex that can be
+/// a sample (see [`Shading::vertex_triangles`]) at its own position, with its vertex
+/// normal.
+fn vertex_candidates(
+    shading: &Shading,
+    chunk: usize,
+    grid: &SpacingGrid,
+    order: &Order,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Candidate> {
+    let start = chunk * CHUNK;
+    let end = (start + CHUNK).min(shading.vertex_triangles.len());
+    (start..end)
+        .filter(|&v| shading.vertex_triangles[v] != NO_TRIANGLE)
+        .map(|v| {
+            let position = shading.input.positions[v];
+            let normal = shading.vertices[v];
+            let triangle = shading.vertex_triangles[v];
+            Candidate::new(position, normal, triangle, grid, order, rng)
+        })
+        .collect()
 }
 
 /// The parity class (0..8) of integer coordinates.
@@ -184,7 +252,15 @@ struct Shading<'a> {
     /// A corner uses its vertex normal when its dot product with the face normal is at
     /// least this (the cosine of the crease angle).
     min_cos: f64,
+    /// For each vertex, a non-degenerate triangle around it when the vertex is a candidate
+    /// of the vertex round: every corner of it uses the vertex normal (no crease, whose
+    /// samples keep their side's face normal). [`NO_TRIANGLE`] for the others, and for
+    /// vertices of no non-degenerate triangle.
+    vertex_triangles: Vec<u32>,
 }
+
+/// "No triangle" in [`Shading::vertex_triangles`].
+const NO_TRIANGLE: u32 = u32::MAX;
 
 impl<'a> Shading<'a> {
     /// The normals of `input` (a mesh) for a crease angle of `crease_angle_degrees`.
@@ -212,14 +288,39 @@ impl<'a> Shading<'a> {
                 step.report(t as f64 / faces.len() as f64)?;
             }
         }
-        let vertices = par_map(sums.len(), &mut progress.sub(0.8, 1.0), |v| {
+        let vertices = par_map(sums.len(), &mut progress.sub(0.8, 0.85), |v| {
             sums[v].try_normalize(0.0).unwrap_or_default()
         })?;
+        let min_cos = crease_angle_degrees.to_radians().cos();
+        // A vertex with a zero normal is its faces' cancelling sum: a creased corner each.
+        let mut vertex_triangles = vec![NO_TRIANGLE; vertices.len()];
+        let mut creased = vec![false; vertices.len()];
+        let mut step = progress.sub(0.85, 1.0);
+        for (t, (tri, face)) in input.triangles.iter().zip(&faces).enumerate() {
+            if *face != Vector3::zeros() {
+                for &v in tri {
+                    let v = v as usize;
+                    creased[v] |= vertices[v].dot(face) < min_cos;
+                    if vertex_triangles[v] == NO_TRIANGLE {
+                        vertex_triangles[v] = t as u32;
+                    }
+                }
+            }
+            if t % TRIANGLES_PER_REPORT == TRIANGLES_PER_REPORT - 1 {
+                step.report(t as f64 / faces.len() as f64)?;
+            }
+        }
+        for (t, &c) in vertex_triangles.iter_mut().zip(&creased) {
+            if c {
+                *t = NO_TRIANGLE;
+            }
+        }
         Ok(Shading {
             input,
             faces,
             vertices,
-            min_cos: crease_angle_degrees.to_radians().cos(),
+            min_cos,
+            vertex_triangles,
         })
     }
 
@@ -239,14 +340,17 @@ impl<'a> Shading<'a> {
     }
 }
 
-/// Samples `input` (a mesh) on its Phong-tessellated triangles (see the module docs) so
-/// that no two samples are closer than `radius`; corners whose vertex normal deviates from
-/// the face normal by more than `crease_angle_degrees` are not displaced. Fails with
-/// `OutOfMemory` before allocating the samples when more than `max_samples` could result.
+/// Samples `input` (a mesh) at its vertices when `vertex_round` is set, then on its
+/// Phong-tessellated triangles (see the module docs) so that no two samples are closer than
+/// `radius`; corners whose vertex normal deviates from the face normal by more than
+/// `crease_angle_degrees` are not displaced, and their vertices are not vertex-round
+/// candidates. Fails with `OutOfMemory` before allocating the samples when the area rounds
+/// could give more than `max_samples`, and after sampling when more resulted.
 pub(crate) fn sample_mesh(
     input: &SurfaceInput,
     radius: f64,
     crease_angle_degrees: f64,
+    vertex_round: bool,
     max_samples: usize,
     seed: u64,
     progress: &mut Progress,
@@ -266,22 +370,31 @@ pub(crate) fn sample_mesh(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let density = ROUND_DENSITY / (radius * radius);
     let mut candidates = Vec::new();
-    for round in 0..ROUNDS {
+    let rounds = usize::from(vertex_round) + ROUNDS;
+    for round in 0..rounds {
         let mut step = progress.sub(
-            0.05 + 0.95 * round as f64 / ROUNDS as f64,
-            0.05 + 0.95 * (round + 1) as f64 / ROUNDS as f64,
+            0.05 + 0.95 * round as f64 / rounds as f64,
+            0.05 + 0.95 * (round + 1) as f64 / rounds as f64,
         );
         let mut tile_rank: [u64; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
         tile_rank.shuffle(&mut rng);
         let mut cell_rank: [u32; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
         cell_rank.shuffle(&mut rng);
-        candidates.clear();
-        candidates.reserve((total_area * density * 1.01) as usize + 16);
         let order = Order {
             tile_rank,
             cell_rank,
         };
-        let chunks = areas.len().div_ceil(CHUNK);
+        let vertices = vertex_round && round == 0;
+        candidates.clear();
+        let (chunks, count) = if vertices {
+            (input.vertex_count().div_ceil(CHUNK), input.vertex_count())
+        } else {
+            (
+                areas.len().div_ceil(CHUNK),
+                (total_area * density * 1.01) as usize,
+            )
+        };
+        candidates.reserve(count + 16);
         for first in (0..chunks).step_by(CHUNKS_PER_REPORT) {
             let last = (first + CHUNKS_PER_REPORT).min(chunks);
             let block: Vec<Vec<Candidate>> = step.install(|| {
@@ -290,7 +403,11 @@ pub(crate) fn sample_mesh(
                     .map(|chunk| {
                         let stream = seed ^ ((round as u64) << 48) ^ ((chunk as u64 + 1) << 8);
                         let mut rng = ChaCha8Rng::seed_from_u64(stream);
-                        generate(&shading, &areas, chunk, density, &grid, &order, &mut rng)
+                        if vertices {
+                            vertex_candidates(&shading, chunk, &grid, &order, &mut rng)
+                        } else {
+                            generate(&shading, &areas, chunk, density, &grid, &order, &mut rng)
+                        }
                     })
                     .collect()
             });
@@ -307,27 +424,47 @@ pub(crate) fn sample_mesh(
             candidates.retain(|_| flags.next() == Some(true));
         }
         step.report(0.4)?;
-        // A stable sort: equal keys (a tie collision) keep their generation order, so the
-        // result cannot depend on how the sort is split across threads.
-        step.install(|| candidates.par_sort_by_key(|c| (c.tile, c.cell, c.tie)));
-        step.report(0.45)?;
-        for (i, c) in candidates.iter().enumerate() {
+        let sorted = processing_order(&candidates, &mut step.sub(0.4, 0.55))?;
+        for (i, &k) in sorted.iter().enumerate() {
+            let c = &candidates[k as usize];
             if !grid.conflicts(&c.position) {
                 grid.insert(c.position);
                 triangles.push(c.triangle);
                 normals.push(c.normal);
             }
             if i % REPORT_EVERY == REPORT_EVERY - 1 {
-                step.report(0.45 + 0.55 * i as f64 / candidates.len() as f64)?;
+                step.report(0.55 + 0.45 * i as f64 / sorted.len() as f64)?;
             }
         }
         step.report(1.0)?;
     }
+    // The area rounds alone stay below the limit checked above; the vertex round can
+    // pack more densely (a lattice of vertices just over `radius` apart).
+    super::check_sample_limit(triangles.len() as f64, max_samples)?;
     Ok(MeshSamples {
         positions: grid.into_points(),
         normals,
         triangles,
     })
+}
+
+/// The indices of `candidates` in processing order: by tile, cell and tie, equal keys (a
+/// tie collision) in generation order, so the order does not depend on the thread count.
+/// Two stable radix sorts of (key, index) pairs, by cell and tie first, then by tile,
+/// reporting (and checking for cancellation) every 2¹⁶ elements moved.
+fn processing_order(candidates: &[Candidate], progress: &mut Progress) -> Result<Vec<u32>> {
+    let by_cell = candidates
+        .iter()
+        .enumerate()
+        .map(|(i, c)| ((u64::from(c.cell) << 32) | u64::from(c.tie), i as u32))
+        .collect();
+    let by_cell = radix_sort(by_cell, &mut progress.sub(0.0, 0.6))?;
+    let by_tile = by_cell
+        .into_iter()
+        .map(|(_, i)| (candidates[i as usize].tile, i))
+        .collect();
+    let sorted = radix_sort(by_tile, &mut progress.sub(0.6, 1.0))?;
+    Ok(sorted.into_iter().map(|(_, i)| i).collect())
 }
 
 /// Barycentric weights of a point uniform by area in a triangle, for two uniform numbers
@@ -355,4 +492,33 @@ fn phong_point(
     // Corner normals are unit vectors within the crease angle (< 90°) of the face normal,
     // so their positive combination cannot vanish.
     (flat + shift * PHONG_ALPHA, normal.normalize())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn processing_order_is_the_stable_sort_by_tile_cell_and_tie() {
+        // Few distinct values per field, so that every field decides some comparisons and
+        // many keys collide entirely (those must keep generation order).
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let candidates: Vec<Candidate> = (0..300_000)
+            .map(|k| Candidate {
+                tile: (rng.random_range(0..8u64) << 60) | rng.random_range(0..50u64) << 21,
+                cell: rng.random_range(0..1u32 << 18) & 0x3_0c63,
+                tie: rng.random_range(0..4u32) << 30,
+                triangle: k,
+                position: Point3::origin(),
+                normal: Vector3::z(),
+            })
+            .collect();
+        let got = processing_order(&candidates, &mut Progress::none()).unwrap();
+        let mut expected: Vec<u32> = (0..candidates.len() as u32).collect();
+        expected.sort_by_key(|&i| {
+            let c = &candidates[i as usize];
+            (c.tile, c.cell, c.tie)
+        });
+        assert_eq!(got, expected);
+    }
 }

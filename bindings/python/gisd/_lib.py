@@ -104,6 +104,7 @@ class Params(Structure):
         ("smoothing_window", c_double),
         ("clean_meshes", c_uint32),
         ("bridge_distance", c_double),
+        ("mesh_vertex_samples", c_uint32),
     ]
 
 
