@@ -157,12 +157,8 @@ pub fn estimate(
 ) -> Result<Vec<Curvature>> {
     let setup = Setup::new(scale, opts)?;
     let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
-    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 0.95))?;
-    in_input_order(
-        &values.curvature,
-        &samples.order,
-        &mut progress.sub(0.95, 1.0),
-    )
+    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 1.0))?;
+    Ok(values.curvature)
 }
 
 /// Curvature at arbitrary `queries` (e.g. the caller's vertices, model units), each fitted
@@ -190,11 +186,7 @@ pub fn evaluate_at(
     ensure_finite(queries, "query")?;
     let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
     let values = SampleValues {
-        curvature: samples
-            .order
-            .iter()
-            .map(|&i| sample_curvature[i as usize])
-            .collect(),
+        curvature: sample_curvature.to_vec(),
         k1_scaled: samples
             .order
             .iter()
@@ -218,14 +210,8 @@ pub fn estimate_with_queries(
     ensure_finite(queries, "query")?;
     let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
     let values = samples.estimate(&setup, &mut progress.sub(SETUP, 0.58))?;
-    let at_queries =
-        samples.evaluate_at(&values, queries, &setup, &mut progress.sub(0.58, 0.98))?;
-    let at_samples = in_input_order(
-        &values.curvature,
-        &samples.order,
-        &mut progress.sub(0.98, 1.0),
-    )?;
-    Ok((at_samples, at_queries))
+    let at_queries = samples.evaluate_at(&values, queries, &setup, &mut progress.sub(0.58, 1.0))?;
+    Ok((values.curvature, at_queries))
 }
 
 /// Share of a call's progress range taken by sorting the samples and building their grid.
@@ -233,28 +219,38 @@ const SETUP: f64 = 0.05;
 /// Share of [`Samples::evaluate_at`]'s progress range taken by sorting the queries.
 const QUERY_SORT: f64 = 0.02;
 
-/// Per-sample results in Morton order.
+/// Per-sample results.
 struct SampleValues {
+    /// Curvature of every sample, in input order.
     curvature: Vec<Curvature>,
-    /// κ1·ε of every sample (the crease fit's data).
+    /// κ1·ε of every sample, in Morton order (the crease fit's data).
     k1_scaled: Vec<f64>,
 }
 
-/// `values` given in the order `order` (`values[k]` belongs to input element `order[k]`),
-/// in input order; reports (and checks for cancellation) every [`ORDER_STEP`] elements
-/// while inverting the permutation, and in the parallel gather after.
-fn in_input_order(
-    values: &[Curvature],
-    order: &[u32],
-    progress: &mut Progress,
-) -> Result<Vec<Curvature>> {
+/// The inverse of the permutation `order` (`order[k]` = input index of the k-th element):
+/// the position of every input element in it. Reports (and checks for cancellation) every
+/// [`ORDER_STEP`] elements.
+fn inverse_order(order: &[u32], progress: &mut Progress) -> Result<Vec<u32>> {
     let mut position = vec![0u32; order.len()];
     for (c, chunk) in order.chunks(ORDER_STEP).enumerate() {
         for (k, &i) in chunk.iter().enumerate() {
             position[i as usize] = (c * ORDER_STEP + k) as u32;
         }
-        progress.report(0.2 * ((c + 1) * ORDER_STEP) as f64 / order.len() as f64)?;
+        progress.report(((c + 1) * ORDER_STEP) as f64 / order.len() as f64)?;
     }
+    progress.report(1.0)?;
+    Ok(position)
+}
+
+/// `values` given in the order `order` (`values[k]` belongs to input element `order[k]`),
+/// in input order; reports (and checks for cancellation) while inverting the permutation
+/// and in the parallel gather after.
+fn in_input_order(
+    values: &[Curvature],
+    order: &[u32],
+    progress: &mut Progress,
+) -> Result<Vec<Curvature>> {
+    let position = inverse_order(order, &mut progress.sub(0.0, 0.2))?;
     par_map(order.len(), &mut progress.sub(0.2, 1.0), |i| {
         values[position[i] as usize]
     })
@@ -285,7 +281,7 @@ struct Block {
 }
 
 impl Samples {
-    /// Both passes at every sample.
+    /// Both passes at every sample; the crease pass writes the results in input order.
     fn estimate(&self, setup: &Setup, progress: &mut Progress) -> Result<SampleValues> {
         let n = self.positions.len();
         // The first pass keeps each sample's crease stencil (about 30 neighbours at the
@@ -332,7 +328,9 @@ impl Samples {
         let k1_scaled = par_map(n, &mut progress.sub(0.9, 0.91), |k| {
             blocks[k / BLOCK].k1_scaled[k % BLOCK]
         })?;
-        let curvature = par_map(n, &mut progress.sub(0.91, 0.99), |k| {
+        let position = inverse_order(&self.order, &mut progress.sub(0.91, 0.92))?;
+        let curvature = par_map(n, &mut progress.sub(0.92, 0.99), |i| {
+            let k = position[i] as usize;
             let block = &blocks[k / BLOCK];
             let j = k % BLOCK;
             let start = if j == 0 {
@@ -388,7 +386,7 @@ impl Samples {
             // fit (same centre, neighbours and frame); a search of radius 0 finds it.
             with_neighbourhood(|nb| {
                 if let Some(i) = nb.coincident(self, q) {
-                    return values.curvature[i as usize];
+                    return values.curvature[self.order[i as usize] as usize];
                 }
                 nb.gather(self, q, setup.radius);
                 let nearest = match nb.nearest(self, q) {
