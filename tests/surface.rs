@@ -835,6 +835,7 @@ fn max_samples_holds_when_vertices_pack_densely() {
     );
     let limited = |max_samples| SamplingOptions {
         max_samples,
+        mesh_vertex_samples: true,
         ..SamplingOptions::default()
     };
     let sample = |opts: &SamplingOptions| {
