@@ -48,7 +48,8 @@
 //! thread count, and inputs in random order are as fast as sorted ones. Each sample's
 //! neighbours are searched once: the first pass keeps their indices and crease-stencil
 //! coefficients (8 bytes per neighbour, about 30 per sample with the defaults) for the crease
-//! pass.
+//! pass. Queries at a sample's position take that sample's values without a sort (see
+//! `Samples::evaluate_at`).
 
 mod crease;
 mod fit;
@@ -216,8 +217,6 @@ pub fn estimate_with_queries(
 
 /// Share of a call's progress range taken by sorting the samples and building their grid.
 const SETUP: f64 = 0.05;
-/// Share of [`Samples::evaluate_at`]'s progress range taken by sorting the queries.
-const QUERY_SORT: f64 = 0.02;
 
 /// Per-sample results.
 struct SampleValues {
@@ -240,20 +239,6 @@ fn inverse_order(order: &[u32], progress: &mut Progress) -> Result<Vec<u32>> {
     }
     progress.report(1.0)?;
     Ok(position)
-}
-
-/// `values` given in the order `order` (`values[k]` belongs to input element `order[k]`),
-/// in input order; reports (and checks for cancellation) while inverting the permutation
-/// and in the parallel gather after.
-fn in_input_order(
-    values: &[Curvature],
-    order: &[u32],
-    progress: &mut Progress,
-) -> Result<Vec<Curvature>> {
-    let position = inverse_order(order, &mut progress.sub(0.0, 0.2))?;
-    par_map(order.len(), &mut progress.sub(0.2, 1.0), |i| {
-        values[position[i] as usize]
-    })
 }
 
 /// Elements of a permutation inverted between two progress reports (about a millisecond).
@@ -362,7 +347,11 @@ impl Samples {
         })
     }
 
-    /// The fits at `queries` from the samples and their `values`.
+    /// The fits at `queries` from the samples and their `values`. A query at a sample's
+    /// position (a point cloud's own points, a mesh's vertices that are samples) repeats
+    /// that sample's fit (same centre, neighbours and frame) and takes its values: a search
+    /// of radius 0, in input order, finds it. Only the other queries are sorted (Morton
+    /// order) and fitted.
     fn evaluate_at(
         &self,
         values: &SampleValues,
@@ -377,17 +366,26 @@ impl Samples {
         ensure_geometry(!self.positions.is_empty(), || {
             "curvature queries need at least one sample".to_string()
         })?;
+        let on_sample = par_map(queries.len(), &mut progress.sub(0.0, 0.1), |v| {
+            with_neighbourhood(|nb| nb.coincident(self, &queries[v]).unwrap_or(NOT_ON_SAMPLE))
+        })?;
+        // The other queries, and each one's place among them.
+        let (mut rest, mut slot) = (Vec::new(), vec![0u32; queries.len()]);
+        for (c, chunk) in on_sample.chunks(ORDER_STEP).enumerate() {
+            for (k, &i) in chunk.iter().enumerate() {
+                if i == NOT_ON_SAMPLE {
+                    slot[c * ORDER_STEP + k] = rest.len() as u32;
+                    rest.push(queries[c * ORDER_STEP + k]);
+                }
+            }
+            progress.report(0.1 + 0.02 * ((c + 1) * ORDER_STEP) as f64 / queries.len() as f64)?;
+        }
+        let order = morton_order_with_progress(&rest, &mut progress.sub(0.12, 0.14))?;
         // Only for queries with no sample in reach, to take the nearest one's normal.
         let index = OnceLock::new();
-        let order = morton_order_with_progress(queries, &mut progress.sub(0.0, QUERY_SORT))?;
-        let fitted = par_map(queries.len(), &mut progress.sub(QUERY_SORT, 0.95), |k| {
-            let q = &queries[order[k] as usize];
-            // A query on a sample (e.g. a point cloud's own points) repeats that sample's
-            // fit (same centre, neighbours and frame); a search of radius 0 finds it.
+        let fitted = par_map(rest.len(), &mut progress.sub(0.14, 0.9), |k| {
+            let q = &rest[order[k] as usize];
             with_neighbourhood(|nb| {
-                if let Some(i) = nb.coincident(self, q) {
-                    return values.curvature[self.order[i as usize] as usize];
-                }
                 nb.gather(self, q, setup.radius);
                 let nearest = match nb.nearest(self, q) {
                     Some(i) => i,
@@ -416,9 +414,20 @@ impl Samples {
                 }
             })
         })?;
-        in_input_order(&fitted, &order, &mut progress.sub(0.95, 1.0))
+        let position = inverse_order(&order, &mut progress.sub(0.9, 0.92))?;
+        par_map(
+            queries.len(),
+            &mut progress.sub(0.92, 1.0),
+            |v| match on_sample[v] {
+                NOT_ON_SAMPLE => fitted[position[slot[v] as usize] as usize],
+                i => values.curvature[self.order[i as usize] as usize],
+            },
+        )
     }
 }
+
+/// "No sample at this query's position" in [`Samples::evaluate_at`].
+const NOT_ON_SAMPLE: u32 = u32::MAX;
 
 /// The Gaussian window `exp(−r²)` of the fits, for a squared scaled distance `r2` in
 /// [0, 100] (the largest support is 10), to a relative error below 1e-8.
