@@ -10,7 +10,7 @@ mod common;
 use std::sync::Arc;
 
 use common::analytic::{self, Cloud, Truth};
-use gisd::curvature::{estimate, evaluate_at, Curvature, CurvatureOptions};
+use gisd::curvature::{estimate, estimate_with_queries, evaluate_at, Curvature, CurvatureOptions};
 use gisd::progress::{Progress, Stage};
 use gisd::Error;
 use nalgebra::{Point3, Rotation3, Vector3};
@@ -647,4 +647,64 @@ fn cancellation_stops_the_stage() {
     );
     assert_eq!(r, Err(Error::Cancelled));
     assert!(calls > 1);
+}
+
+#[test]
+fn queries_on_samples_take_their_values_and_the_others_their_own_fit() {
+    // Queries in shuffled order: every third sample's position, and points halfway between
+    // two neighbouring samples (on no sample). The first must equal the sample's values
+    // exactly (the same fit), the others the same query evaluated on its own (each fit
+    // depends only on its centre), whatever the mix.
+    let torus = torus_cloud();
+    let opts = CurvatureOptions::default();
+    let n = torus.positions.len();
+    let mut queries: Vec<(Option<usize>, Point3<f64>)> = (0..n)
+        .step_by(3)
+        .map(|i| (Some(i), torus.positions[i]))
+        .chain((0..n - 1).step_by(5).map(|i| {
+            let mid = torus.positions[i] + (torus.positions[i + 1] - torus.positions[i]) * 0.5;
+            (None, mid)
+        }))
+        .collect();
+    queries.shuffle(&mut ChaCha8Rng::seed_from_u64(4));
+    let points: Vec<Point3<f64>> = queries.iter().map(|q| q.1).collect();
+    let (at_samples, at_queries) = estimate_with_queries(
+        &torus.positions,
+        &torus.normals,
+        &points,
+        EPS,
+        &opts,
+        &mut Progress::none(),
+    )
+    .unwrap();
+    assert_eq!(at_samples, run(&torus, EPS));
+    let alone = |q: &Point3<f64>| {
+        let p = [*q];
+        let one = evaluate_at(
+            &torus.positions,
+            &torus.normals,
+            &at_samples,
+            &p,
+            EPS,
+            &opts,
+            &mut Progress::none(),
+        );
+        one.unwrap()[0]
+    };
+    for (k, (sample, q)) in queries.iter().enumerate() {
+        match sample {
+            Some(i) => assert_eq!(at_queries[k], at_samples[*i], "query {k} at sample {i}"),
+            None if k % 10 == 0 => {
+                // evaluate_at recovers the samples' κ1·ε from κ1 (one rounding each), which
+                // only the crease measure reads.
+                let (got, one) = (at_queries[k], alone(q));
+                assert_eq!(
+                    Curvature { crease: 0.0, ..got },
+                    Curvature { crease: 0.0, ..one }
+                );
+                assert!((got.crease - one.crease).abs() <= 1e-12 * one.crease.abs().max(1e-3));
+            }
+            None => {}
+        }
+    }
 }
