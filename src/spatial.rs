@@ -646,7 +646,10 @@ fn bounding_box(
 }
 
 /// Sorts `items` by key, stably (equal keys keep their order); see [`radix_sort_by_key`].
-fn radix_sort(items: Vec<(u64, u32)>, progress: &mut Progress) -> Result<Vec<(u64, u32)>> {
+pub(crate) fn radix_sort(
+    items: Vec<(u64, u32)>,
+    progress: &mut Progress,
+) -> Result<Vec<(u64, u32)>> {
     radix_sort_by_key(items, |&(key, _)| key, progress)
 }
 

@@ -48,7 +48,8 @@
 //! thread count, and inputs in random order are as fast as sorted ones. Each sample's
 //! neighbours are searched once: the first pass keeps their indices and crease-stencil
 //! coefficients (8 bytes per neighbour, about 30 per sample with the defaults) for the crease
-//! pass.
+//! pass. Queries at a sample's position take that sample's values without a sort (see
+//! `Samples::evaluate_at`).
 
 mod crease;
 mod fit;
@@ -157,12 +158,8 @@ pub fn estimate(
 ) -> Result<Vec<Curvature>> {
     let setup = Setup::new(scale, opts)?;
     let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
-    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 0.95))?;
-    in_input_order(
-        &values.curvature,
-        &samples.order,
-        &mut progress.sub(0.95, 1.0),
-    )
+    let values = samples.estimate(&setup, &mut progress.sub(SETUP, 1.0))?;
+    Ok(values.curvature)
 }
 
 /// Curvature at arbitrary `queries` (e.g. the caller's vertices, model units), each fitted
@@ -190,11 +187,7 @@ pub fn evaluate_at(
     ensure_finite(queries, "query")?;
     let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
     let values = SampleValues {
-        curvature: samples
-            .order
-            .iter()
-            .map(|&i| sample_curvature[i as usize])
-            .collect(),
+        curvature: sample_curvature.to_vec(),
         k1_scaled: samples
             .order
             .iter()
@@ -218,46 +211,34 @@ pub fn estimate_with_queries(
     ensure_finite(queries, "query")?;
     let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
     let values = samples.estimate(&setup, &mut progress.sub(SETUP, 0.58))?;
-    let at_queries =
-        samples.evaluate_at(&values, queries, &setup, &mut progress.sub(0.58, 0.98))?;
-    let at_samples = in_input_order(
-        &values.curvature,
-        &samples.order,
-        &mut progress.sub(0.98, 1.0),
-    )?;
-    Ok((at_samples, at_queries))
+    let at_queries = samples.evaluate_at(&values, queries, &setup, &mut progress.sub(0.58, 1.0))?;
+    Ok((values.curvature, at_queries))
 }
 
 /// Share of a call's progress range taken by sorting the samples and building their grid.
 const SETUP: f64 = 0.05;
-/// Share of [`Samples::evaluate_at`]'s progress range taken by sorting the queries.
-const QUERY_SORT: f64 = 0.02;
 
-/// Per-sample results in Morton order.
+/// Per-sample results.
 struct SampleValues {
+    /// Curvature of every sample, in input order.
     curvature: Vec<Curvature>,
-    /// κ1·ε of every sample (the crease fit's data).
+    /// κ1·ε of every sample, in Morton order (the crease fit's data).
     k1_scaled: Vec<f64>,
 }
 
-/// `values` given in the order `order` (`values[k]` belongs to input element `order[k]`),
-/// in input order; reports (and checks for cancellation) every [`ORDER_STEP`] elements
-/// while inverting the permutation, and in the parallel gather after.
-fn in_input_order(
-    values: &[Curvature],
-    order: &[u32],
-    progress: &mut Progress,
-) -> Result<Vec<Curvature>> {
+/// The inverse of the permutation `order` (`order[k]` = input index of the k-th element):
+/// the position of every input element in it. Reports (and checks for cancellation) every
+/// [`ORDER_STEP`] elements.
+fn inverse_order(order: &[u32], progress: &mut Progress) -> Result<Vec<u32>> {
     let mut position = vec![0u32; order.len()];
     for (c, chunk) in order.chunks(ORDER_STEP).enumerate() {
         for (k, &i) in chunk.iter().enumerate() {
             position[i as usize] = (c * ORDER_STEP + k) as u32;
         }
-        progress.report(0.2 * ((c + 1) * ORDER_STEP) as f64 / order.len() as f64)?;
+        progress.report(((c + 1) * ORDER_STEP) as f64 / order.len() as f64)?;
     }
-    par_map(order.len(), &mut progress.sub(0.2, 1.0), |i| {
-        values[position[i] as usize]
-    })
+    progress.report(1.0)?;
+    Ok(position)
 }
 
 /// Elements of a permutation inverted between two progress reports (about a millisecond).
@@ -285,7 +266,7 @@ struct Block {
 }
 
 impl Samples {
-    /// Both passes at every sample.
+    /// Both passes at every sample; the crease pass writes the results in input order.
     fn estimate(&self, setup: &Setup, progress: &mut Progress) -> Result<SampleValues> {
         let n = self.positions.len();
         // The first pass keeps each sample's crease stencil (about 30 neighbours at the
@@ -332,7 +313,9 @@ impl Samples {
         let k1_scaled = par_map(n, &mut progress.sub(0.9, 0.91), |k| {
             blocks[k / BLOCK].k1_scaled[k % BLOCK]
         })?;
-        let curvature = par_map(n, &mut progress.sub(0.91, 0.99), |k| {
+        let position = inverse_order(&self.order, &mut progress.sub(0.91, 0.92))?;
+        let curvature = par_map(n, &mut progress.sub(0.92, 0.99), |i| {
+            let k = position[i] as usize;
             let block = &blocks[k / BLOCK];
             let j = k % BLOCK;
             let start = if j == 0 {
@@ -364,7 +347,11 @@ impl Samples {
         })
     }
 
-    /// The fits at `queries` from the samples and their `values`.
+    /// The fits at `queries` from the samples and their `values`. A query at a sample's
+    /// position (a point cloud's own points, a mesh's vertices that are samples) repeats
+    /// that sample's fit (same centre, neighbours and frame) and takes its values: a search
+    /// of radius 0, in input order, finds it. Only the other queries are sorted (Morton
+    /// order) and fitted.
     fn evaluate_at(
         &self,
         values: &SampleValues,
@@ -379,17 +366,26 @@ impl Samples {
         ensure_geometry(!self.positions.is_empty(), || {
             "curvature queries need at least one sample".to_string()
         })?;
+        let on_sample = par_map(queries.len(), &mut progress.sub(0.0, 0.1), |v| {
+            with_neighbourhood(|nb| nb.coincident(self, &queries[v]).unwrap_or(NOT_ON_SAMPLE))
+        })?;
+        // The other queries, and each one's place among them.
+        let (mut rest, mut slot) = (Vec::new(), vec![0u32; queries.len()]);
+        for (c, chunk) in on_sample.chunks(ORDER_STEP).enumerate() {
+            for (k, &i) in chunk.iter().enumerate() {
+                if i == NOT_ON_SAMPLE {
+                    slot[c * ORDER_STEP + k] = rest.len() as u32;
+                    rest.push(queries[c * ORDER_STEP + k]);
+                }
+            }
+            progress.report(0.1 + 0.02 * ((c + 1) * ORDER_STEP) as f64 / queries.len() as f64)?;
+        }
+        let order = morton_order_with_progress(&rest, &mut progress.sub(0.12, 0.14))?;
         // Only for queries with no sample in reach, to take the nearest one's normal.
         let index = OnceLock::new();
-        let order = morton_order_with_progress(queries, &mut progress.sub(0.0, QUERY_SORT))?;
-        let fitted = par_map(queries.len(), &mut progress.sub(QUERY_SORT, 0.95), |k| {
-            let q = &queries[order[k] as usize];
-            // A query on a sample (e.g. a point cloud's own points) repeats that sample's
-            // fit (same centre, neighbours and frame); a search of radius 0 finds it.
+        let fitted = par_map(rest.len(), &mut progress.sub(0.14, 0.9), |k| {
+            let q = &rest[order[k] as usize];
             with_neighbourhood(|nb| {
-                if let Some(i) = nb.coincident(self, q) {
-                    return values.curvature[i as usize];
-                }
                 nb.gather(self, q, setup.radius);
                 let nearest = match nb.nearest(self, q) {
                     Some(i) => i,
@@ -418,9 +414,20 @@ impl Samples {
                 }
             })
         })?;
-        in_input_order(&fitted, &order, &mut progress.sub(0.95, 1.0))
+        let position = inverse_order(&order, &mut progress.sub(0.9, 0.92))?;
+        par_map(
+            queries.len(),
+            &mut progress.sub(0.92, 1.0),
+            |v| match on_sample[v] {
+                NOT_ON_SAMPLE => fitted[position[slot[v] as usize] as usize],
+                i => values.curvature[self.order[i as usize] as usize],
+            },
+        )
     }
 }
+
+/// "No sample at this query's position" in [`Samples::evaluate_at`].
+const NOT_ON_SAMPLE: u32 = u32::MAX;
 
 /// The Gaussian window `exp(−r²)` of the fits, for a squared scaled distance `r2` in
 /// [0, 100] (the largest support is 10), to a relative error below 1e-8.
