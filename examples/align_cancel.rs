@@ -8,6 +8,9 @@
 //! ```
 //!
 
+#[path = "common/resources.rs"]
+mod resources;
+
 use gisd::deform::{align, DeformOptions, InitialConstraints, PointPair, Target};
 use gisd::progress::Ticker;
 use gisd::spatial::PointIndex;
@@ -76,15 +79,10 @@ fn main() {
             (returned_at.saturating_sub(cancelled_at)).as_secs_f64() * 1e3
         );
     }
+    println!("peak resident memory {:.0} MiB", resources::peak_rss_mib());
 }
 
 /// Process CPU time (the work of every thread, independent of the machine's load).
 fn work_clock() -> Duration {
-    let mut t = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec to the valid, writable `t`.
-    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) };
-    Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
+    Duration::from_secs_f64(resources::cpu_ms() * 1e-3)
 }
