@@ -3,7 +3,10 @@
 // r24/2 as in curvature_cgal_tests) on 1 thread and on all threads, on the same inputs in
 // one run. Prints one table row per input; mean errors only for the analytic shapes. Meshes
 // are sampled with gisd_params.mesh_vertex_samples = 1 (the vertices are the first
-// Poisson-disk candidates, so a vertex that becomes a sample shares its fit).
+// Poisson-disk candidates, so a vertex that becomes a sample shares its fit) and
+// clean_meshes = 0 (the raw vertices, as CGAL sees them: by default a mesh that measures
+// noisy, as the armadillo does at this ε, is smoothed before sampling, and its vertices then
+// all get fits of their own).
 // Inputs under 100k vertices are timed best of 3 (both estimators), larger ones once.
 //
 //   gisd_bench_curvature CGAL_DATA_DIR      (see scripts/bench-curvature.sh)
@@ -74,7 +77,8 @@ Input from_file(const std::string &dir, const std::string &name) {
 
 GisdResult run_gisd(const Input &in, double scale, std::uint32_t threads) {
   return in.cloud ? gisd_cloud_curvature(in.arrays.xyz, in.normals, scale, threads)
-                  : gisd_mesh_curvature(in.arrays, scale, threads, /*vertex_samples=*/true);
+                  : gisd_mesh_curvature(in.arrays, scale, threads, /*vertex_samples=*/true,
+                                        /*raw=*/true);
 }
 
 bool same_values(const GisdResult &a, const GisdResult &b) {
@@ -129,7 +133,7 @@ int main(int argc, char **argv) {
   std::printf("CGAL: Monge_via_jet_fitting degree 2/2, k = %u, 1 thread (k-d tree + k-NN incl.)\n",
               kCgalNeighbours);
   std::printf("gisd: curvature stage (gisd_analysis_stage_time), eps = r24/2, 1 thread / all,\n"
-              "      meshes with mesh_vertex_samples = 1\n");
+              "      meshes with mesh_vertex_samples = 1, clean_meshes = 0\n");
   std::printf("%-28s %8s %9s %9s %9s %7s %7s %7s %6s %6s %5s  %17s | %17s\n", "input", "vertices",
               "CGAL ms", "gisd 1t", "gisd all", "C/g1", "C/gall", "g1/gall", "C us", "g1 us",
               "same", "CGAL err max,min", "gisd err max,min");

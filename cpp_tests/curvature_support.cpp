@@ -37,11 +37,12 @@ Principal from_gisd(const gisd_curvature &c) {
 
 // Runs the curvature stage of an analysis of `surface` and reads the vertex records.
 GisdResult run_gisd(const gisd::Surface &surface, double scale, std::uint32_t threads,
-                    bool vertex_samples = false) {
+                    bool vertex_samples = false, bool raw = false) {
   gisd::Params params = gisd::default_params();
   params.scale = scale;
   params.threads = threads;
   params.mesh_vertex_samples = vertex_samples ? 1 : 0;
+  if (raw) params.clean_meshes = 0;
   gisd::Analysis analysis(surface, params);
   analysis.run(GISD_STAGE_CURVATURE);
   GisdResult out;
@@ -273,9 +274,9 @@ CgalResult cgal_jet_fitting(const std::vector<double> &xyz,
 }
 
 GisdResult gisd_mesh_curvature(const MeshArrays &mesh, double scale, std::uint32_t threads,
-                               bool vertex_samples) {
+                               bool vertex_samples, bool raw) {
   return run_gisd(gisd::Surface::from_mesh(mesh.xyz, mesh.triangles), scale, threads,
-                  vertex_samples);
+                  vertex_samples, raw);
 }
 
 GisdResult gisd_cloud_curvature(const std::vector<double> &xyz,

@@ -79,9 +79,10 @@ struct GisdResult {
 
 // gisd on a mesh: ε = `scale` (0 = automatic), `threads` workers (0 = all cores), the
 // vertices as the first Poisson-disk candidates when `vertex_samples`
-// (gisd_params.mesh_vertex_samples).
+// (gisd_params.mesh_vertex_samples), the mesh never cleaned (clean_meshes = 0: the raw
+// vertices, as CGAL sees them) when `raw`, else cleaned when it measures noisy (default).
 GisdResult gisd_mesh_curvature(const MeshArrays &mesh, double scale, std::uint32_t threads,
-                               bool vertex_samples);
+                               bool vertex_samples, bool raw = false);
 // gisd on a point cloud with the given outward normals.
 GisdResult gisd_cloud_curvature(const std::vector<double> &xyz,
                                 const std::vector<std::array<double, 3>> &normals,
