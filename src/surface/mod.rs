@@ -428,16 +428,19 @@ pub fn sample(
     ensure_arg(scale.is_finite() && scale > 0.0, || {
         format!("scale must be finite and > 0, got {scale}")
     })?;
-    let precheck = !input.is_mesh() && input.positions.len() > opts.max_samples;
-    if precheck {
-        // A cloud with more points than the limit: before the cleaning allocates some 200 B
-        // per input point, the raw input is resampled, and it fails when even half of those
-        // samples (the cleaning lowers the count by the outliers it drops) exceed the limit.
-        let spacing = opts.min_spacing * scale;
+    let spacing = opts.min_spacing * scale;
+    // A cloud with more points than the limit: before the cleaning allocates some 200 B per
+    // input point, the raw input is resampled, and it fails when even half of those samples
+    // (the cleaning lowers the count by the outliers it drops) exceed the limit. Without a
+    // cleaning, that resampling is the cloud's.
+    let raw_thinned = if !input.is_mesh() && input.positions.len() > opts.max_samples {
         let kept = resample::thin(&input.positions, spacing, &mut progress.sub(0.0, 0.05))?;
         check_sample_limit(0.5 * kept.len() as f64, opts.max_samples)?;
-    }
-    let start = if precheck { 0.05 } else { 0.0 };
+        Some(kept)
+    } else {
+        None
+    };
+    let start = if raw_thinned.is_some() { 0.05 } else { 0.0 };
     let (cleaned, noise) = clean(input, scale, opts, &mut progress.sub(start, 0.1))?;
     let (spacing, positions, normals, origin) = if input.is_mesh() {
         let radius = opts.mesh_spacing.max(opts.min_spacing) * scale;
@@ -457,7 +460,6 @@ pub fn sample(
         )?;
         (radius, s.positions, Some(s.normals), s.triangles)
     } else {
-        let spacing = opts.min_spacing * scale;
         let (points, kept) = match &cleaned {
             Some(Cleaned { kept, positions }) => {
                 let thinned = resample::thin(positions, spacing, &mut progress.sub(0.1, 0.2))?;
@@ -465,7 +467,10 @@ pub fn sample(
                 (points, thinned.iter().map(|&k| kept[k as usize]).collect())
             }
             None => {
-                let kept = resample::thin(&input.positions, spacing, &mut progress.sub(0.1, 0.2))?;
+                let kept = match raw_thinned {
+                    Some(kept) => kept,
+                    None => resample::thin(&input.positions, spacing, &mut progress.sub(0.1, 0.2))?,
+                };
                 (
                     kept.iter().map(|&i| input.positions[i as usize]).collect(),
                     kept,
