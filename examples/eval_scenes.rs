@@ -1,8 +1,9 @@
 //! Recall and precision of the whole pipeline on the test scenes: a table, not a test.
 //!
 //! `cargo run --release --example eval_scenes -- [--vertices N] [--seeds A..B]
-//! [--preset generalized|isometric] [--f32] [--deform KEY=VALUE]... [--features KEY=VALUE]...
-//! [SCENE ...]` (`--f32`:
+//! [--preset generalized|isometric] [--f32] [--verbose] [--deform KEY=VALUE]...
+//! [--features KEY=VALUE]... [SCENE ...]` (`--verbose`: also every detected instance's size,
+//! mirrored bit, residual and best-overlapping ground-truth instance; `--f32`:
 //! positions rounded to float32, as a scene read back from its PLY; `--deform`: a
 //! [`gisd::deform::DeformOptions`] field for tuning, one of `lambda_reg`,
 //! `residual_threshold`, `collision_fraction`, `tight_margin`, `domain_margin`,
@@ -29,6 +30,7 @@ fn main() {
     let mut preset = Preset::Generalized;
     let mut names = Vec::new();
     let mut f32_round_trip = false;
+    let mut verbose = false;
     let mut overrides: Vec<(String, f64)> = Vec::new();
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -39,6 +41,7 @@ fn main() {
                 seeds = a.parse().expect("A")..b.parse().expect("B");
             }
             "--f32" => f32_round_trip = true,
+            "--verbose" => verbose = true,
             "--deform" | "--features" => {
                 let group = if a == "--deform" {
                     "deform"
@@ -131,6 +134,9 @@ fn main() {
                 .flat_map(|s| s.instances.iter().map(|i| i.residual))
                 .fold(0.0, f64::max)
                 / (hi - lo).norm();
+            if verbose {
+                print_instances(&scene.ground_truth, &report);
+            }
             for (g, group) in eval.groups.iter().zip(&scene.ground_truth.groups) {
                 let iou = group_iou(
                     &group.instances,
@@ -151,6 +157,41 @@ fn main() {
                     dense
                 );
             }
+        }
+    }
+}
+
+/// Per detected set and instance: vertex count, mirrored bit, residual (model units) and
+/// the ground-truth instance or distractor it overlaps most, with that IoU.
+fn print_instances(truth: &gisd::scenes::GroundTruth, report: &gisd::output::SymmetryReport) {
+    let mut regions: Vec<(String, std::collections::HashSet<u32>)> = Vec::new();
+    for g in &truth.groups {
+        for (k, i) in g.instances.iter().enumerate() {
+            regions.push((format!("{} {k}", g.name), i.iter().copied().collect()));
+        }
+    }
+    for (k, d) in truth.distractors.iter().enumerate() {
+        regions.push((format!("distractor {k}"), d.iter().copied().collect()));
+    }
+    for (s, set) in report.symmetries.iter().enumerate() {
+        for (k, inst) in set.instances.iter().enumerate() {
+            let best = regions
+                .iter()
+                .map(|(name, r)| {
+                    let inter = inst.vertices.iter().filter(|v| r.contains(v)).count();
+                    (
+                        inter as f64 / (r.len() + inst.vertices.len() - inter) as f64,
+                        name,
+                    )
+                })
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            let (iou, name) = best.map_or((0.0, "-"), |(iou, n)| (iou, n.as_str()));
+            println!(
+                "    set {s} instance {k}: {} vertices{} residual {:.2e}, best {name} (IoU {iou:.2})",
+                inst.vertices.len(),
+                if inst.mirrored { " mirrored" } else { "" },
+                inst.residual
+            );
         }
     }
 }

@@ -8,13 +8,16 @@
 //! `PRESET` is `generalized`, `isometric` or `intrinsic` ([`Params::preset`]). Options:
 //! `length`, `geodesic`, `angle` (σ values: ε, ε, degrees), `curvature` (σ, 1/ε), `mode`
 //! (`ignore`, `value`, `sign`), `trials`, `kmin`, `skip`, `score` (`sum`, `product`),
-//! `crease`, `seed_factor` (the features' crease_threshold, crease_seed_factor), `seed` (matching seed), `sampling_seed`, `structure` (0/1), `penalty` (structure
+//! `crease`, `seed_factor`, `bridge` (the features' crease_threshold, crease_seed_factor,
+//! bridge_distance), `dispersion` (sigma_dispersion), `pairs` (1: also every graph vertex and
+//! every instance's vertex pairs in the coordinates of the motif instance they lie in), `seed` (matching seed), `sampling_seed`, `structure` (0/1), `penalty` (structure
 //! penalty), `relative` (min_relative_size), `product` (geodesic_product, 0/1), `f32`
 //! (1: positions rounded to float32, as a scene read back from its PLY), `scene_scale` (1:
 //! ε = the scene's own, as `eval_scenes`; default automatic).
 //!
 //! For each scene: the feature graph size and matching time, then per set its score and
-//! per instance the mirrored bit, the vertex count and where its feature vertices lie
+//! per instance the mirrored bit, the vertex and edge counts, the share of the set's
+//! subgraph it maps (vertices and start edges, as `min_relative_size`) and where its feature vertices lie
 //! (`leaf 0`, `distractor 1`, `-` outside every region, as counts).
 
 use std::collections::BTreeMap;
@@ -37,13 +40,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut params = Params::preset(preset);
     let (mut seed, mut sampling_seed) = (0u64, 0u64);
-    let (mut f32_round_trip, mut scene_scale) = (false, false);
+    let (mut f32_round_trip, mut scene_scale, mut pairs) = (false, false, false);
     let mut names: Vec<&str> = Vec::new();
     let (m, f) = (&mut params.matching, &mut params.features);
     for arg in args.iter().skip(2) {
         match arg.split_once('=') {
             Some(("crease", v)) => f.crease_threshold = v.parse()?,
             Some(("seed_factor", v)) => f.crease_seed_factor = v.parse()?,
+            Some(("bridge", v)) => f.bridge_distance = v.parse()?,
+            Some(("dispersion", v)) => m.sigma_dispersion = v.parse()?,
             Some(("length", v)) => m.sigma_length = v.parse()?,
             Some(("geodesic", v)) => m.sigma_geodesic = v.parse()?,
             Some(("angle", v)) => m.sigma_angle_degrees = v.parse()?,
@@ -73,6 +78,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("sampling_seed", v)) => sampling_seed = v.parse()?,
             Some(("f32", v)) => f32_round_trip = v == "1",
             Some(("scene_scale", v)) => scene_scale = v == "1",
+            Some(("pairs", v)) => pairs = v == "1",
             Some((k, _)) => return Err(format!("unknown option {k}").into()),
             None => names.push(arg),
         }
@@ -139,11 +145,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         *where_.entry(region[v as usize].as_str()).or_default() += 1;
                     }
                     let w: Vec<String> = where_.iter().map(|(r, n)| format!("{r}:{n}")).collect();
+                    let mut start_edges: Vec<u32> = i.edges.iter().map(|e| e.start_edge).collect();
+                    start_edges.sort_unstable();
+                    start_edges.dedup();
+                    let subgraph = set.instances[0].vertices.len() + set.instances[0].edges.len();
                     format!(
-                        "{}{}v/{}e [{}]",
+                        "{}{}v/{}e ({:.2}) [{}]",
                         if i.mirrored { "M " } else { "" },
                         i.vertices.len(),
                         i.edges.len(),
+                        (i.vertices.len() + start_edges.len()) as f64 / subgraph.max(1) as f64,
                         w.join(" ")
                     )
                 })
@@ -153,9 +164,64 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 set.score,
                 instances.join(" | ")
             );
+            if pairs {
+                print_pairs(&scene, graph, set);
+            }
         }
     }
     Ok(())
+}
+
+/// Every instance's vertex pairs as positions relative to the centroid of the first
+/// ground-truth group's instance each lies in (x, y; model units).
+fn print_pairs(scene: &Scene, graph: &gisd::features::FeatureGraph, set: &matching::InstanceSet) {
+    let index = PointIndex::new(&scene.positions);
+    let group = &scene.ground_truth.groups[0];
+    let centroids: Vec<nalgebra::Point3<f64>> = group
+        .instances
+        .iter()
+        .map(|inst| {
+            let sum = inst.iter().fold(nalgebra::Vector3::zeros(), |s, &v| {
+                s + scene.positions[v as usize].coords
+            });
+            (sum / inst.len().max(1) as f64).into()
+        })
+        .collect();
+    let local = |v: u32| {
+        let p = graph.vertices[v as usize].position;
+        let nb = index.nearest(&p).unwrap().index;
+        let k = group
+            .instances
+            .iter()
+            .position(|i| i.binary_search(&nb).is_ok());
+        match k {
+            Some(k) => format!(
+                "{k}({:+.3},{:+.3})",
+                p.x - centroids[k].x,
+                p.y - centroids[k].y
+            ),
+            None => format!("-({:+.3},{:+.3})", p.x, p.y),
+        }
+    };
+    for v in 0..graph.vertices.len() as u32 {
+        println!(
+            "    vertex {v} = {} degree {}",
+            local(v),
+            graph
+                .edges
+                .iter()
+                .filter(|e| e.from == v || e.to == v)
+                .count()
+        );
+    }
+    for (i, inst) in set.instances.iter().enumerate() {
+        let list: Vec<String> = inst
+            .vertices
+            .iter()
+            .map(|&(a, b)| format!("{}->{}", local(a), local(b)))
+            .collect();
+        println!("    instance {i}: {}", list.join(" "));
+    }
 }
 
 /// The ground-truth region (first group's instances, then distractors) of every feature

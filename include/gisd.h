@@ -524,8 +524,9 @@ typedef struct gisd_params {
    */
   uint32_t geodesic_product;
   /**
-   * Matching: instances mapping fewer vertices than this fraction of their set's
-   * subgraph are dropped, in [0, 1]. Default 0.6 (0.5 for isometric, 0 for intrinsic).
+   * Matching: instances mapping fewer graph elements (vertices plus edges) than this
+   * fraction of their set's subgraph are dropped, in [0, 1]. Default 0.55 (0.5 for
+   * isometric, 0 for intrinsic).
    */
   double min_relative_instance_size;
   /**
@@ -572,8 +573,7 @@ typedef struct gisd_params {
    * Feature lines: candidates closer than this to each other but far apart along the
    * candidates, facing each other, one of them a bend, are joined before shrinking
    * (an X-junction the classification split into two bends), in ε, >= 0 (0 = never).
-   * Default 0 (2.5 gives the windows' junctions at every sampling seed tried, but the
-   * matching does worse with it).
+   * Default 2.5 (the windows' junctions at every sampling seed tried).
    */
   double bridge_distance;
   /**
@@ -583,6 +583,13 @@ typedef struct gisd_params {
    * Default 0 (the scenes' detection is tuned on those samples).
    */
   uint32_t mesh_vertex_samples;
+  /**
+   * Matching: among overlapping instances a trial prefers the larger one, its size
+   * discounted by exp(−D/σ), D the variance of the log ratios of matched to start line
+   * lengths (0 for a copy at any uniform scale), dimensionless, > 0. Default 0.2 (a
+   * window turned upside down, D ≈ 0.2, loses to the right map, D ≤ 0.02).
+   */
+  double sigma_dispersion;
 } gisd_params;
 
 /**

@@ -122,13 +122,15 @@ impl Default for Params {
 /// distractors join the leaves' set; 6 lost windows whose graphs have only 5 vertices).
 ///
 /// Both extrinsic presets drop instances mapping less than a fraction of their set's
-/// subgraph's vertices (`min_relative_size`). The generalized preset, which compares no
-/// lengths, uses 0.6: 5-vertex pieces of relief-rigid's pentagram joined the 9-vertex
-/// leaves' sets (5/9 = 0.56), while the smallest true instances measured map 0.67 of theirs
-/// (`examples/matching_dump.rs relative=0` on the four scenes, sampling seeds 0–3, with and
-/// without float32 rounding). The isometric preset rejects such pieces by their lengths and
-/// uses 0.5: the synthetic motif's noisy copy in `tests/matching.rs` maps 6 of 11 vertices
-/// (0.55) next to two whole copies.
+/// subgraph's elements, vertices plus edges (`min_relative_size`). The generalized preset,
+/// which compares no lengths, uses 0.55: pieces of relief-rigid's pentagram (5 vertices,
+/// 4–6 edges) joined the leaves' sets mapping 0.41–0.48 of them, while the true instances
+/// measured map at least 0.86 of theirs (partial maps of the start leaf onto itself, which
+/// the dense stage drops as duplicates anyway, 0.55–0.68; at 0.58 and above the stretched
+/// copy of the synthetic motif in `tests/matching.rs` loses its mirrored map) (`examples/matching_dump.rs relative=0` on the five base scenes, sampling seeds
+/// 0–3, with and without float32 rounding). The isometric preset rejects such pieces by
+/// their lengths and uses 0.5: the synthetic motif's noisy copy in `tests/matching.rs` maps
+/// 6 of 11 vertices next to two whole copies.
 fn matching_preset(preset: Preset) -> MatchingOptions {
     match preset {
         Preset::Isometric => MatchingOptions {
@@ -149,7 +151,7 @@ fn matching_preset(preset: Preset) -> MatchingOptions {
             curvature: CurvatureCriterion::Sign,
             sigma_curvature: 0.01,
             k_min: 5,
-            min_relative_size: 0.6,
+            min_relative_size: 0.55,
             ..MatchingOptions::default()
         },
     }

@@ -85,10 +85,10 @@ fn point_cloud_recall_is_within_0_1_of_the_mesh() {
 fn windows_general_finds_most_windows() {
     let eval = detect("windows-general", Preset::Generalized);
     let g = &eval.groups[0];
-    // A regression guard below the 0.8: measured 3 of 4 windows (recall 0.75) at
-    // sampling seeds 0 and 1; the fourth window's discrete match (5 of its 7 graph
-    // vertices, mirrored) aligns badly and is dropped from the set.
-    assert!(g.recall >= 0.7, "{eval}");
+    // The target for general scenes: recall ≥ 0.8 (measured: all four windows at
+    // sampling seeds 0–2, IoU 0.96, since the feature graph bridges the windows' crossings
+    // and the matching prefers maps with consistent length ratios).
+    assert!(g.recall >= 0.8, "{eval}");
     assert!(g.precision >= 0.9, "{eval}");
     assert_eq!(g.false_groupings, 0, "{eval}");
 }

@@ -399,12 +399,9 @@ fn windows_give_equal_subgraphs() {
         .flat_map(|name| (0..4).map(move |seed| (name, seed)))
     {
         let (scene, s, k) = scene_at_its_scale(name, seed);
-        // With bridges (off by default, see `FeatureOptions::bridge_distance`): without
-        // them, 17 of these 32 windows lose or split junctions.
-        let opts = FeatureOptions {
-            bridge_distance: 2.5,
-            ..FeatureOptions::default()
-        };
+        // The default options bridge X-junctions (`FeatureOptions::bridge_distance`):
+        // without bridges, 17 of these 32 windows lose or split junctions.
+        let opts = FeatureOptions::default();
         let g = features::extrinsic(&s, &k, &opts, &mut Progress::none()).unwrap();
         let (windows, _) = subgraphs(&scene, &g);
         let report = |x: &Subgraph| format!("{:?} {:?}", x.histogram, x.lengths);

@@ -327,6 +327,7 @@ fn documented_defaults_are_the_real_ones() {
             "clean_meshes" => p.clean_meshes.into(),
             "bridge_distance" => p.bridge_distance,
             "mesh_vertex_samples" => p.mesh_vertex_samples.into(),
+            "sigma_dispersion" => p.sigma_dispersion,
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -356,5 +357,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 70, "every tunable field documents its default");
+    assert_eq!(checked, 71, "every tunable field documents its default");
 }

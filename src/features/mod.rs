@@ -13,7 +13,7 @@
 //!    processed separately and their graphs kept side by side: an embossed ridge is flanked
 //!    by two weaker valleys at its foot, which would otherwise merge with it into one wide
 //!    band.
-//! 2. *Bridges* (off by default, see `bridge_distance`): a candidate is joined (a new line-graph edge) to its nearest candidate
+//! 2. *Bridges* (see `bridge_distance`): a candidate is joined (a new line-graph edge) to its nearest candidate
 //!    within `bridge_distance`·ε that is more than four times that far away along the
 //!    candidates (or not connected at all), when the two face each other and at least one
 //!    is the corner of a bend (of 60°–130°; both in pieces at least `min_spur_length`·ε
@@ -125,15 +125,14 @@ pub struct FeatureOptions {
     /// Bridges: line candidates closer than this to each other but more than four times as
     /// far apart along the candidates (or not connected at all), facing each other, one a
     /// bend, are joined before shrinking (see the module docs), in ε, ≥ 0 (0 = no bridges).
-    /// Default 0 (off). Recommended 2.5 for graphs whose lines cross: on windows-folded and
-    /// windows-general at sampling seeds 0–3 (32 windows), windows whose junction degrees
-    /// differ from the motif's (4 of degree 3, 3 of degree 4) were 17 without bridges, 1 at
-    /// 2, none at 2.5 and 3.5; the relief leaves' graphs stay the same at 2.5 (one of
-    /// relief-general's gains its missing crossing), and so do the fandisk's vertex counts.
-    /// It is not the default because matching then does worse on the scenes at seed 0:
-    /// relief-general 2 of 3 leaves, windows-folded 3 of 4 windows, and on relief-rigid at
-    /// seed 1 the pentagram distractor, whose crossings the bridges resolve (6 vertices
-    /// instead of 3), joins the leaves' set.
+    /// Default 2.5: on windows-folded and windows-general at sampling seeds 0–3 (32
+    /// windows), windows whose junction degrees differ from the motif's (4 of degree 3, 3 of
+    /// degree 4) were 17 without bridges, 1 at 2, none at 2.5 and 3.5; the relief leaves'
+    /// graphs stay the same at 2.5 (one of relief-general's gains its missing crossing), and
+    /// so do the fandisk's vertex counts. With the matching's `sigma_dispersion` the whole
+    /// pipeline then finds every instance of the five base scenes at sampling seeds 0 and 1
+    /// (without bridges: windows-general 3 of 4 windows at both seeds, windows-folded 3 of
+    /// 4 at seed 1).
     pub bridge_distance: f64,
     /// Shrinking neighbourhood: candidates within this graph distance, in ε, > 0.
     /// Default 1.5.
@@ -182,7 +181,7 @@ impl Default for FeatureOptions {
         FeatureOptions {
             crease_threshold: 0.3,
             crease_seed_factor: 3.0,
-            bridge_distance: 0.0,
+            bridge_distance: 2.5,
             shrink_radius: 1.5,
             shrink_iterations: 3,
             sphere_radius: 3.0,

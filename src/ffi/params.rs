@@ -248,8 +248,9 @@ pub struct gisd_params {
     /// their Gaussians (1) rather than their root mean square (0). Default 0 (generalized,
     /// which ignores geodesics, and intrinsic; 1 for isometric).
     pub geodesic_product: u32,
-    /// Matching: instances mapping fewer vertices than this fraction of their set's
-    /// subgraph are dropped, in [0, 1]. Default 0.6 (0.5 for isometric, 0 for intrinsic).
+    /// Matching: instances mapping fewer graph elements (vertices plus edges) than this
+    /// fraction of their set's subgraph are dropped, in [0, 1]. Default 0.55 (0.5 for
+    /// isometric, 0 for intrinsic).
     pub min_relative_instance_size: f64,
     /// Dense symmetries: samples with |κ1|·ε at least this (dimensionless; at least 3 times
     /// the surface's median) are relief, grown into like feature lines, so instances cover
@@ -280,14 +281,18 @@ pub struct gisd_params {
     /// Feature lines: candidates closer than this to each other but far apart along the
     /// candidates, facing each other, one of them a bend, are joined before shrinking
     /// (an X-junction the classification split into two bends), in ε, >= 0 (0 = never).
-    /// Default 0 (2.5 gives the windows' junctions at every sampling seed tried, but the
-    /// matching does worse with it).
+    /// Default 2.5 (the windows' junctions at every sampling seed tried).
     pub bridge_distance: f64,
     /// Sampling: 1 = a mesh's vertices are the Poisson-disk sampling's first candidates,
     /// so a vertex that becomes a sample shares its curvature fit with the caller's vertex
     /// (about one fit per vertex instead of two); 0 = area-weighted candidates only.
     /// Default 0 (the scenes' detection is tuned on those samples).
     pub mesh_vertex_samples: u32,
+    /// Matching: among overlapping instances a trial prefers the larger one, its size
+    /// discounted by exp(−D/σ), D the variance of the log ratios of matched to start line
+    /// lengths (0 for a copy at any uniform scale), dimensionless, > 0. Default 0.2 (a
+    /// window turned upside down, D ≈ 0.2, loses to the right map, D ≤ 0.02).
+    pub sigma_dispersion: f64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -426,6 +431,7 @@ impl gisd_params {
             },
             bridge_distance: f.bridge_distance,
             mesh_vertex_samples: u32::from(s.mesh_vertex_samples),
+            sigma_dispersion: m.sigma_dispersion,
         }
     }
 
@@ -507,6 +513,7 @@ impl gisd_params {
                 min_instances: self.min_instances as usize,
                 min_relative_size: self.min_relative_instance_size,
                 geodesic_product: flag("geodesic_product", self.geodesic_product)?,
+                sigma_dispersion: self.sigma_dispersion,
             },
             deform: DeformOptions {
                 lambda_reg: self.lambda_reg,

@@ -75,6 +75,9 @@ pub(super) struct Hypothesis {
     version: u32,
     /// (version, number of start-instance lines) at the last catch-up.
     caught_up: (u32, usize),
+    /// Σw, Σw·r, Σw·r² over the matched lines, r = ln(matched length / start length),
+    /// w = the start line's length (see [`Hypothesis::length_dispersion`]).
+    ratio_sums: [f64; 3],
 }
 
 impl Hypothesis {
@@ -88,6 +91,25 @@ impl Hypothesis {
         self.edges.extend(m.steps().iter().map(|s| s.edge));
         self.skipped.extend_from_slice(m.skipped());
         correspondences(c, m, |p| self.pairs.push((line, p)));
+        if c.length > 0.0 && m.length > 0.0 {
+            let (w, r) = (c.length, (m.length / c.length).ln());
+            self.ratio_sums[0] += w;
+            self.ratio_sums[1] += w * r;
+            self.ratio_sums[2] += w * r * r;
+        }
+    }
+
+    /// Length-weighted variance of the log length ratios of the matched lines: 0 for a
+    /// copy at any uniform scale, large for a map that sends short lines to long ones and
+    /// long to short (a wrong automorphism of a symmetric subgraph, which the generalized
+    /// preset's criteria cannot tell from the right map).
+    fn length_dispersion(&self) -> f64 {
+        let [w, wr, wrr] = self.ratio_sums;
+        if w > 0.0 {
+            (wrr / w - (wr / w).powi(2)).max(0.0)
+        } else {
+            0.0
+        }
     }
 
     /// Number of matched slots.
@@ -162,6 +184,7 @@ fn initial(ctx: &Context, starts: &[u32], c: &Chain, e: u32, forward: bool) -> V
                     lines: Vec::new(),
                     version: 0,
                     caught_up: (0, 0),
+                    ratio_sums: [0.0; 3],
                 };
                 hyp.take(0, c, &m);
                 hyps.push(hyp);
@@ -396,11 +419,16 @@ fn finish(ctx: &Context, start: &StartInstance, hyps: Vec<Hypothesis>) -> Option
         .into_iter()
         .filter(|h| h.mapped() >= opts.k_min)
         .collect();
-    // Larger first (stable: ties keep their order). The other instances are vertex-disjoint
-    // from each other (an overlapping one is another hypothesis about an already explained
-    // subgraph); they may overlap the start instance (a subgraph symmetric to itself), but
-    // not as a map fixing more than half of their vertices (the identity, nearly).
-    kept.sort_by_key(|h| std::cmp::Reverse(h.mapped() + h.pairs.len()));
+    // Larger and less length-distorting first (`sigma_dispersion`; stable: ties keep their
+    // order). The other instances are vertex-disjoint from each other (an overlapping
+    // one is another hypothesis about an already explained subgraph); they may overlap the
+    // start instance (a subgraph symmetric to itself), but not as a map fixing more than
+    // half of their vertices (the identity, nearly).
+    let weight = |h: &Hypothesis| {
+        let size = (h.mapped() + h.pairs.len()) as f64;
+        size * (-h.length_dispersion() / opts.sigma_dispersion).exp()
+    };
+    kept.sort_by(|a, b| weight(b).total_cmp(&weight(a)));
     let mut taken = vec![false; ctx.graph.vertices.len()];
     let mut accepted: Vec<Hypothesis> = Vec::new();
     for h in kept {
@@ -416,11 +444,27 @@ fn finish(ctx: &Context, start: &StartInstance, hyps: Vec<Hypothesis>) -> Option
             accepted.push(h);
         }
     }
-    // Fragments: instances mapping much less than the set's subgraph.
+    // Fragments: instances mapping much less than the set's subgraph, counted in graph
+    // elements (vertices and the start instance's edges of the lines matched).
+    let edges = |lines: &[bool]| -> usize {
+        (start.chains.iter().zip(lines))
+            .filter(|(_, &m)| m)
+            .map(|(c, _)| c.steps().len())
+            .sum()
+    };
+    let mut any_line = vec![false; start.chains.len()];
+    for h in &accepted {
+        for (a, &m) in any_line.iter_mut().zip(&h.lines) {
+            *a |= m;
+        }
+    }
     let subgraph = (0..start.slots.len())
         .filter(|&s| accepted.iter().any(|h| h.images[s] != NONE))
-        .count();
-    accepted.retain(|h| h.mapped() as f64 >= opts.min_relative_size * subgraph as f64);
+        .count()
+        + edges(&any_line);
+    accepted.retain(|h| {
+        (h.mapped() + edges(&h.lines)) as f64 >= opts.min_relative_size * subgraph as f64
+    });
     if accepted.len() + 1 < opts.min_instances {
         return None;
     }

@@ -11,10 +11,12 @@
 //! candidates are re-evaluated, now including the out-edges of the newly added vertex; when
 //! none matches any more, the out-edges of the start edge's other end join the candidates,
 //! and growing stops when nothing matches at all. Instances with fewer than `k_min` vertex
-//! correspondences are dropped; the others are taken largest first, each vertex-disjoint
-//! from those taken before (an overlapping one is another hypothesis about a subgraph
+//! correspondences are dropped; the others are taken largest first (the size discounted by
+//! the dispersion of their length ratios, `sigma_dispersion`: a wrong automorphism of a
+//! symmetric subgraph may grow larger than the right map), each vertex-disjoint from those
+//! taken before (an overlapping one is another hypothesis about a subgraph
 //! already explained); then those mapping fewer than `min_relative_size` of the set's
-//! subgraph (the start-instance vertices any of them maps) are dropped too: a copy of the
+//! subgraph (the start-instance vertices and edges any of them maps) are dropped too: a copy of the
 //! subgraph maps most of it, a chance match of weak criteria only a fragment. An instance
 //! may overlap the start instance, as a self-symmetry, but not as a map fixing more than
 //! half of its vertices. Elements of the start instance that no remaining instance matched
@@ -163,15 +165,26 @@ pub struct MatchingOptions {
     /// A set needs at least this many instances (the start instance included), ≥ 2.
     /// Default 2.
     pub min_instances: usize,
-    /// Instances mapping fewer vertices than this fraction of the set's subgraph (the start
-    /// instance's vertices some instance maps) are dropped, in [0, 1]. Default 0 (off; the
-    /// isometric preset uses 0.5, the generalized one 0.6).
+    /// Instances mapping fewer graph elements than this fraction of the set's subgraph are
+    /// dropped (elements: the start instance's vertices and the edges of its lines that the
+    /// instance maps; the subgraph: those some instance maps), in [0, 1]. Default 0 (off; the
+    /// isometric preset uses 0.5, the generalized one 0.55).
     pub min_relative_size: f64,
     /// Combine the geodesic-distance deviations to the vertices already matched as the
     /// product of their Gaussians (Δ = √Σ Δᵢ², the paper's "multiply the resulting
     /// probabilities") rather than their geometric mean (Δ = root-mean-square). Default
     /// false (the isometric preset uses true).
     pub geodesic_product: bool,
+    /// Preference for consistent length ratios when a trial chooses among overlapping
+    /// instances: each is weighted by its size (vertex plus edge correspondences) times
+    /// exp(−D/σ), D the length-weighted variance of ln(matched length / start length) over
+    /// its lines (0 for a copy at any uniform scale), dimensionless, > 0. Default 0.2.
+    /// Not a criterion: no instance is rejected by it, but a larger wrong automorphism of a
+    /// symmetric subgraph (a window turned upside down, D 0.19–0.26, 16 elements) loses to
+    /// the right map (D ≤ 0.02, 10 elements) when the generalized preset's criteria cannot
+    /// tell them apart. At 0.1 the synthetic motif of `tests/matching.rs` loses a mirrored
+    /// copy to an unmirrored map of lower D.
+    pub sigma_dispersion: f64,
 }
 
 impl Default for MatchingOptions {
@@ -197,6 +210,7 @@ impl Default for MatchingOptions {
             min_instances: 2,
             min_relative_size: 0.0,
             geodesic_product: false,
+            sigma_dispersion: 0.2,
         }
     }
 }
@@ -218,6 +232,7 @@ impl MatchingOptions {
         positive("sigma_angle_degrees", self.sigma_angle_degrees, 1e6)?;
         positive("sigma_curvature", self.sigma_curvature, 1e6)?;
         positive("lambda", self.lambda, 100.0)?;
+        positive("sigma_dispersion", self.sigma_dispersion, 1e6)?;
         let unit = |name: &str, v: f64| {
             ensure_arg((0.0..=1.0).contains(&v), || {
                 format!("matching.{name} must be in [0, 1], got {v}")

@@ -105,6 +105,7 @@ class Params(Structure):
         ("clean_meshes", c_uint32),
         ("bridge_distance", c_double),
         ("mesh_vertex_samples", c_uint32),
+        ("sigma_dispersion", c_double),
     ]
 
 
