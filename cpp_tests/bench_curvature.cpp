@@ -9,7 +9,9 @@
 // all get fits of their own).
 // Inputs under 100k vertices are timed best of 3 (both estimators), larger ones once.
 //
-//   gisd_bench_curvature CGAL_DATA_DIR      (see scripts/bench-curvature.sh)
+//   gisd_bench_curvature CGAL_DATA_DIR [FILTER]   (see scripts/bench-curvature.sh)
+//
+// With FILTER only the inputs whose name contains it run (e.g. "cloud", "elephant").
 #include "curvature_support.hpp"
 
 #include <algorithm>
@@ -93,7 +95,11 @@ bool same_values(const GisdResult &a, const GisdResult &b) {
 constexpr std::size_t kRepeatBelow = 100000;
 constexpr int kRepeats = 3;
 
+// Only inputs whose name contains this run (all when empty).
+std::string g_filter;
+
 void run(const Input &in) {
+  if (in.name.find(g_filter) == std::string::npos) return;
   const int repeats = in.arrays.vertex_count() < kRepeatBelow ? kRepeats : 1;
   CgalResult cgal = cgal_jet_fitting(in.arrays.xyz, in.normals, kCgalNeighbours);
   const double scale = cgal.mean_radius / 2.0;
@@ -124,12 +130,15 @@ void run(const Input &in) {
 }  // namespace
 
 int main(int argc, char **argv) {
-  if (argc != 2) {
-    std::fprintf(stderr, "usage: %s CGAL_DATA_DIR (the folder of scripts/fetch-cgal-data.sh)\n",
+  if (argc != 2 && argc != 3) {
+    std::fprintf(stderr,
+                 "usage: %s CGAL_DATA_DIR [FILTER] (the folder of scripts/fetch-cgal-data.sh; "
+                 "only inputs whose name contains FILTER)\n",
                  argv[0]);
     return 2;
   }
   const std::string data = argv[1];
+  if (argc == 3) g_filter = argv[2];
   std::printf("CGAL: Monge_via_jet_fitting degree 2/2, k = %u, 1 thread (k-d tree + k-NN incl.)\n",
               kCgalNeighbours);
   std::printf("gisd: curvature stage (gisd_analysis_stage_time), eps = r24/2, 1 thread / all,\n"

@@ -418,6 +418,7 @@ impl CellGrid {
     /// from) of the points within `radius` (inclusive) of `q`, in a deterministic order:
     /// rows of cells by z then y, each row's cells by x, each cell's points in slice order.
     /// `runs` keeps the runs of points of the query's box for the next query.
+    #[inline(always)]
     pub fn indices_within(
         &self,
         q: &Point3<f64>,
@@ -533,6 +534,17 @@ pub fn morton_order_with_progress(
     progress: &mut Progress,
 ) -> Result<Vec<u32>> {
     let sorted = morton_sorted(points, 21, progress)?;
+    Ok(sorted.into_iter().map(|(_, i)| i).collect())
+}
+
+/// [`morton_order_with_progress`] by the top [`RUN_LEVELS`] octree levels (cells of 2⁻¹⁰ of
+/// the extent, points in one cell in slice order): half the radix passes, and as local for
+/// a sequence of queries.
+pub(crate) fn coarse_morton_order(
+    points: &[Point3<f64>],
+    progress: &mut Progress,
+) -> Result<Vec<u32>> {
+    let sorted = morton_sorted(points, RUN_LEVELS, progress)?;
     Ok(sorted.into_iter().map(|(_, i)| i).collect())
 }
 

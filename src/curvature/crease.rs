@@ -31,7 +31,7 @@ impl CreaseStencil {
 
     /// The coefficient cⱼ of a neighbour at `(u, v)` in the principal frame with fit
     /// weight `w`.
-    #[inline]
+    #[inline(always)]
     pub fn coefficient(&self, u: f64, v: f64, w: f64) -> f64 {
         let g = &self.g;
         w * (g[0] + u * (g[1] + g[3] * u + g[4] * v) + v * (g[2] + g[5] * v))

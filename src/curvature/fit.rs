@@ -26,7 +26,7 @@ impl Frame {
     }
 
     /// Coordinates of `d` in this frame: (along t1, along t2, along n).
-    #[inline]
+    #[inline(always)]
     pub fn coords(&self, d: &Vector3<f64>) -> (f64, f64, f64) {
         (d.dot(&self.t1), d.dot(&self.t2), d.dot(&self.n))
     }
@@ -72,7 +72,7 @@ const MOMENT_OF: [[usize; 6]; 6] = {
 
 impl QuadraticFit {
     /// Adds the sample `f` at `(u, v)` with weight `w`.
-    #[inline]
+    #[inline(always)]
     pub fn add(&mut self, u: f64, v: f64, f: f64, w: f64) {
         let wphi = self.add_point(u, v, w);
         for (r, x) in self.r.iter_mut().zip(&wphi) {
@@ -83,7 +83,7 @@ impl QuadraticFit {
     /// Adds the point `(u, v)` with weight `w` to the normal equations only (not to the
     /// right-hand side), for a fit whose data come later (see [`Ldlt::solve`]); returns
     /// w·φ(u, v).
-    #[inline]
+    #[inline(always)]
     pub fn add_point(&mut self, u: f64, v: f64, w: f64) -> [f64; 6] {
         let (wu, wv) = (w * u, w * v);
         let (wu2, wuv, wv2) = (wu * u, wu * v, wv * v);
@@ -118,6 +118,7 @@ impl QuadraticFit {
 
     /// The coefficients (c0..c5), or `None` when the system is singular or too badly
     /// conditioned to trust (see [`QuadraticFit::factor`]).
+    #[inline(always)]
     pub fn solve(&self) -> Option<[f64; 6]> {
         self.factor().map(|f| f.solve(self.r))
     }
@@ -125,6 +126,7 @@ impl QuadraticFit {
     /// The LDLᵀ factorisation of the normal equations, or `None` when they are singular or
     /// too badly conditioned to trust (a pivot below 1e-10 of its diagonal entry, e.g. all
     /// points on a line).
+    #[inline(always)]
     pub fn factor(&self) -> Option<Ldlt> {
         let mut a = [[0.0; 6]; 6];
         for (k, row) in a.iter_mut().enumerate() {
@@ -194,6 +196,7 @@ pub(crate) struct Ldlt {
 
 impl Ldlt {
     /// A⁻¹ b, by forward substitution, scaling by 1/D and backward substitution.
+    #[inline(always)]
     pub fn solve(&self, b: [f64; 6]) -> [f64; 6] {
         let mut x = b;
         // Row by row with constant indices, as in the factorisation.
@@ -266,6 +269,7 @@ pub(crate) fn gaussian_curvature(c: &[f64; 6]) -> f64 {
 
 /// Shape operator I⁻¹·II of the graph of the quadratic `c` at `(0, 0)`: eigenvalues sorted
 /// by magnitude and eigenvectors mapped to 3D via X_u = t1 + c1·n, X_v = t2 + c2·n.
+#[inline(always)]
 pub(crate) fn principal(c: &[f64; 6], frame: &Frame) -> Principal {
     let (b, cc) = (c[1], c[2]);
     // First fundamental form.

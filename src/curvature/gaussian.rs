@@ -11,7 +11,7 @@ use super::fit::{gaussian_curvature, QuadraticFit};
 /// True when the point at `(u, v, h)` in the principal frame (h along the normal) lies in
 /// the square window of half side `half_side`: |u|, |v|, |h| ≤ `half_side` (the bound on h
 /// keeps the opposite side of thin parts out).
-#[inline]
+#[inline(always)]
 pub(crate) fn in_window(u: f64, v: f64, h: f64, half_side: f64) -> bool {
     (u.abs() <= half_side) & (v.abs() <= half_side) & (h.abs() <= half_side)
 }
@@ -19,6 +19,7 @@ pub(crate) fn in_window(u: f64, v: f64, h: f64, half_side: f64) -> bool {
 /// K = det(II)/det(I) in scaled units (1/ε²) from the unweighted quadratic fit over the
 /// points `inside` the window (their (u, v, h) in the principal frame, see [`in_window`]).
 /// `None` when there are fewer than `min_points` or the fit is singular.
+#[inline(always)]
 pub(crate) fn square_window_gaussian(inside: &[[f64; 3]], min_points: usize) -> Option<f64> {
     if inside.len() < min_points {
         return None;

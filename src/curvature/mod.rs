@@ -48,8 +48,11 @@
 //! thread count, and inputs in random order are as fast as sorted ones. Each sample's
 //! neighbours are searched once: the first pass keeps their indices and crease-stencil
 //! coefficients (8 bytes per neighbour, about 30 per sample with the defaults) for the crease
-//! pass. Queries at a sample's position take that sample's values without a sort (see
-//! `Samples::evaluate_at`).
+//! pass, which runs as soon as the first pass has reached a block's neighbours, so that few
+//! lists are held at a time (see `Samples::estimate`). Queries at a sample's position take
+//! that sample's values (see `Samples::evaluate_at`). The per-neighbour steps are
+//! `#[inline(always)]`: inlined into the one loop over a point's fit they measured 8–10%
+//! faster on CGAL's elephant.
 
 mod crease;
 mod fit;
@@ -63,7 +66,9 @@ use nalgebra::{Point3, Vector3};
 
 use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
-use crate::spatial::{morton_order_with_progress, CellGrid, GridRuns, PointIndex};
+use crate::spatial::{
+    coarse_morton_order, morton_order_with_progress, CellGrid, GridRuns, PointIndex,
+};
 use crease::CreaseStencil;
 use fit::{Frame, Principal, QuadraticFit};
 pub use project::MlsSurface;
@@ -226,22 +231,7 @@ struct SampleValues {
     k1_scaled: Vec<f64>,
 }
 
-/// The inverse of the permutation `order` (`order[k]` = input index of the k-th element):
-/// the position of every input element in it. Reports (and checks for cancellation) every
-/// [`ORDER_STEP`] elements.
-fn inverse_order(order: &[u32], progress: &mut Progress) -> Result<Vec<u32>> {
-    let mut position = vec![0u32; order.len()];
-    for (c, chunk) in order.chunks(ORDER_STEP).enumerate() {
-        for (k, &i) in chunk.iter().enumerate() {
-            position[i as usize] = (c * ORDER_STEP + k) as u32;
-        }
-        progress.report(((c + 1) * ORDER_STEP) as f64 / order.len() as f64)?;
-    }
-    progress.report(1.0)?;
-    Ok(position)
-}
-
-/// Elements of a permutation inverted between two progress reports (about a millisecond).
+/// Elements scanned or scattered between two progress reports (about a millisecond).
 const ORDER_STEP: usize = 1 << 16;
 
 /// Samples per work item of the first pass, whose neighbour lists are kept for the second.
@@ -249,109 +239,143 @@ const ORDER_STEP: usize = 1 << 16;
 /// ~15 ms on one thread; 256 × 256 were ~0.1 s per report on 100k samples).
 const BLOCK: usize = 16;
 
+/// Blocks of one wave of the first pass (64k samples, ~0.1 s of one core).
+const WAVE: usize = 4096;
+
 /// First pass at a block of samples: their fits and the crease stencil of each.
 struct Block {
-    /// The samples' curvature, `crease` still 0.
+    /// Index of the block (its samples are `index·BLOCK ..` in Morton order).
+    index: usize,
+    /// Number of samples in it (`BLOCK` but for the last block).
+    len: usize,
+    /// The samples' curvature, `crease` still 0 (on the heap: blocks waiting for their
+    /// crease pass are moved).
     curvature: Vec<Curvature>,
     /// κ1·ε of each sample.
-    k1_scaled: Vec<f64>,
-    /// Indices of the neighbours of non-zero weight of all samples of the block, one after
-    /// the other (none for a fallback sample).
-    neighbours: Vec<u32>,
-    /// The crease stencil's coefficient of each neighbour (f32: its rounding is far below
-    /// the fit's own error, and the list is the stage's largest array).
-    coefficients: Vec<f32>,
-    /// End of each sample's run in `neighbours`.
-    ends: Vec<u32>,
+    k1_scaled: [f64; BLOCK],
+    /// (index, crease stencil coefficient) of the neighbours of non-zero weight of all
+    /// samples of the block, one after the other (none for a fallback sample); f32
+    /// coefficients: their rounding is far below the fit's own error, and the lists are
+    /// the stage's largest array.
+    stencils: Vec<(u32, f32)>,
+    /// End of each sample's run in `stencils`.
+    ends: [u32; BLOCK],
+    /// The largest neighbour index in `stencils` (0 when empty): the block's crease pass
+    /// can run once the first pass is done up to it.
+    last_neighbour: u32,
+}
+
+impl Block {
+    /// The crease measure of every sample of the block, from the κ1·ε of all samples
+    /// (Morton order) up to `last_neighbour` at least.
+    fn creases(&self, k1_scaled: &[f64]) -> [f64; BLOCK] {
+        let mut out = [0.0; BLOCK];
+        let mut start = 0;
+        for (j, c) in out.iter_mut().enumerate().take(self.len) {
+            let run = &self.stencils[start..self.ends[j] as usize];
+            start = self.ends[j] as usize;
+            let terms = run
+                .iter()
+                .map(|&(i, c)| (f64::from(c), k1_scaled[i as usize]));
+            let k1 = self.k1_scaled[j];
+            *c = crease::crease_measure(k1, crease::second_derivative(terms, k1));
+        }
+        out
+    }
 }
 
 impl Samples {
     /// Both passes at every sample; the crease pass writes the results in input order.
+    ///
+    /// The first pass runs in waves of [`WAVE`] blocks along the Morton order, and a
+    /// block's crease pass as soon as the first pass has reached its last neighbour, which
+    /// frees its neighbour lists: at most a wave and the blocks waiting across a cell
+    /// boundary of the Morton curve hold lists (at 1M samples, all of them were ~400 MB,
+    /// whose first touch cost the kernel 0.3 s).
     fn estimate(&self, setup: &Setup, progress: &mut Progress) -> Result<SampleValues> {
         let n = self.positions.len();
-        // The first pass keeps each sample's crease stencil (about 30 neighbours at the
-        // default spacing, 8 bytes each): the crease pass only combines the neighbours' κ1.
-        let blocks = par_map(n.div_ceil(BLOCK), &mut progress.sub(0.0, 0.9), |b| {
-            let range = b * BLOCK..((b + 1) * BLOCK).min(n);
-            let mut block = Block {
-                curvature: Vec::with_capacity(range.len()),
-                k1_scaled: Vec::with_capacity(range.len()),
-                neighbours: Vec::new(),
-                coefficients: Vec::new(),
-                ends: Vec::with_capacity(range.len()),
-            };
-            let samples = range.len();
-            with_neighbourhood(|nb| {
-                for k in range {
-                    let normal = &self.normals[k];
-                    nb.gather(self, &self.positions[k], setup.radius);
-                    nb.keep_facing(self, &self.positions[k], normal, setup);
-                    let local = setup.local(nb, normal);
-                    if local.stencil {
-                        if block.neighbours.capacity() == 0 {
-                            // Neighbour counts vary slowly along the Morton order: room for
-                            // the block at this sample's count, not a growth step per doubling.
-                            block.neighbours.reserve(samples * nb.supported);
-                            block.coefficients.reserve(samples * nb.supported);
-                        }
-                        for ((&i, &c), &w) in
-                            nb.indices.iter().zip(&nb.coefficients).zip(&nb.weights)
-                        {
-                            if w > 0.0 {
-                                block.neighbours.push(i);
-                                block.coefficients.push(c as f32);
-                            }
-                        }
-                    }
-                    block.curvature.push(local.curvature);
-                    block.k1_scaled.push(local.k1_scaled);
-                    block.ends.push(block.neighbours.len() as u32);
-                }
-            });
-            block
-        })?;
-        let k1_scaled = par_map(n, &mut progress.sub(0.9, 0.91), |k| {
-            blocks[k / BLOCK].k1_scaled[k % BLOCK]
-        })?;
-        let position = inverse_order(&self.order, &mut progress.sub(0.91, 0.92))?;
-        let curvature = par_map(n, &mut progress.sub(0.92, 0.99), |i| {
-            let k = position[i] as usize;
-            let block = &blocks[k / BLOCK];
-            let j = k % BLOCK;
-            let start = if j == 0 {
-                0
-            } else {
-                block.ends[j - 1] as usize
-            };
-            let run = start..block.ends[j] as usize;
-            let terms = block.coefficients[run.clone()]
-                .iter()
-                .zip(&block.neighbours[run])
-                .map(|(&c, &i)| (f64::from(c), k1_scaled[i as usize]));
-            let d2 = crease::second_derivative(terms, k1_scaled[k]);
-            Curvature {
-                crease: crease::crease_measure(k1_scaled[k], d2),
-                ..block.curvature[j]
+        let blocks = n.div_ceil(BLOCK);
+        let mut k1_scaled = vec![0.0; n];
+        let mut curvature = vec![Curvature::default(); n];
+        let mut waiting: Vec<Block> = Vec::new();
+        for first in (0..blocks).step_by(WAVE) {
+            let wave = first..(first + WAVE).min(blocks);
+            let (from, to) = (
+                wave.start as f64 / blocks as f64,
+                wave.end as f64 / blocks as f64,
+            );
+            let done = par_map(wave.len(), &mut progress.sub(from, to), |b| {
+                self.first_pass(wave.start + b, setup)
+            })?;
+            for block in &done {
+                let start = block.index * BLOCK;
+                k1_scaled[start..start + block.len].copy_from_slice(&block.k1_scaled[..block.len]);
             }
-        })?;
-        // Freeing the blocks (five allocations per 16 samples) takes tens of milliseconds at
-        // millions of samples: in steps, between reports.
-        let mut blocks = blocks;
-        while !blocks.is_empty() {
-            blocks.truncate(blocks.len().saturating_sub(ORDER_STEP / BLOCK));
-            progress.report(0.99 + 0.01 * (1.0 - blocks.len() as f64 * BLOCK as f64 / n as f64))?;
+            // Blocks whose neighbours are all done: most of the wave and of those waiting.
+            let reached = (wave.end * BLOCK).min(n) as u32;
+            let (ready, wait): (Vec<Block>, Vec<Block>) =
+                (waiting.into_iter().chain(done)).partition(|b| b.last_neighbour < reached);
+            waiting = wait;
+            let creases = par_map(ready.len(), &mut progress.sub(to, to), |r| {
+                ready[r].creases(&k1_scaled)
+            })?;
+            for (block, crease) in ready.iter().zip(&creases) {
+                let start = block.index * BLOCK;
+                let samples = self.order[start..start + block.len].iter();
+                for ((&i, c), &crease) in samples.zip(&block.curvature).zip(crease) {
+                    curvature[i as usize] = Curvature { crease, ..*c };
+                }
+            }
         }
+        debug_assert!(waiting.is_empty(), "the last wave reaches every sample");
         Ok(SampleValues {
             curvature,
             k1_scaled,
         })
     }
 
+    /// The first pass at the samples of block `b`.
+    fn first_pass(&self, b: usize, setup: &Setup) -> Block {
+        let range = b * BLOCK..((b + 1) * BLOCK).min(self.positions.len());
+        let mut block = Block {
+            index: b,
+            len: range.len(),
+            curvature: Vec::with_capacity(range.len()),
+            k1_scaled: [0.0; BLOCK],
+            stencils: Vec::new(),
+            ends: [0; BLOCK],
+            last_neighbour: 0,
+        };
+        with_neighbourhood(|nb| {
+            for (j, k) in range.enumerate() {
+                let local = self.fit_sample(k, nb, setup);
+                if local.stencil {
+                    if block.stencils.capacity() == 0 {
+                        // Neighbour counts vary slowly along the Morton order: room for the
+                        // block at this sample's count, not a growth step per doubling.
+                        block.stencils.reserve(block.len * nb.supported);
+                    }
+                    for ((&i, &c), &w) in nb.indices.iter().zip(&nb.coefficients).zip(&nb.weights) {
+                        if w > 0.0 {
+                            block.stencils.push((i, c as f32));
+                            block.last_neighbour = block.last_neighbour.max(i);
+                        }
+                    }
+                }
+                block.curvature.push(local.curvature);
+                block.k1_scaled[j] = local.k1_scaled;
+                block.ends[j] = block.stencils.len() as u32;
+            }
+        });
+        block
+    }
+
     /// The fits at `queries` from the samples and their `values`. A query at a sample's
     /// position (a point cloud's own points, a mesh's vertices that are samples) repeats
     /// that sample's fit (same centre, neighbours and frame) and takes its values: a search
-    /// of radius 0, in input order, finds it. Only the other queries are sorted (Morton
-    /// order) and fitted.
+    /// of radius 0 finds it. Queries are searched and fitted in Morton order: in input order
+    /// the searches of a 1M-point cloud in random order missed the cache (0.30 µs per query
+    /// against 0.12 µs at 20k points).
     fn evaluate_at(
         &self,
         values: &SampleValues,
@@ -366,25 +390,30 @@ impl Samples {
         ensure_geometry(!self.positions.is_empty(), || {
             "curvature queries need at least one sample".to_string()
         })?;
-        let on_sample = par_map(queries.len(), &mut progress.sub(0.0, 0.1), |v| {
-            with_neighbourhood(|nb| nb.coincident(self, &queries[v]).unwrap_or(NOT_ON_SAMPLE))
+        let order = coarse_morton_order(queries, &mut progress.sub(0.0, 0.03))?;
+        // Gathered first, in a loop of independent loads: searching in the same loop, each
+        // query's load missed the cache with little overlap.
+        let sorted = par_map(queries.len(), &mut progress.sub(0.03, 0.04), |k| {
+            queries[order[k] as usize]
         })?;
-        // The other queries, and each one's place among them.
+        let on_sample = par_map(queries.len(), &mut progress.sub(0.04, 0.1), |k| {
+            with_neighbourhood(|nb| nb.coincident(self, &sorted[k]).unwrap_or(NOT_ON_SAMPLE))
+        })?;
+        // The other queries (their places in Morton order), and each one's place among them.
         let (mut rest, mut slot) = (Vec::new(), vec![0u32; queries.len()]);
         for (c, chunk) in on_sample.chunks(ORDER_STEP).enumerate() {
             for (k, &i) in chunk.iter().enumerate() {
                 if i == NOT_ON_SAMPLE {
                     slot[c * ORDER_STEP + k] = rest.len() as u32;
-                    rest.push(queries[c * ORDER_STEP + k]);
+                    rest.push((c * ORDER_STEP + k) as u32);
                 }
             }
-            progress.report(0.1 + 0.02 * ((c + 1) * ORDER_STEP) as f64 / queries.len() as f64)?;
+            progress.report(0.1 + 0.04 * ((c + 1) * ORDER_STEP) as f64 / queries.len() as f64)?;
         }
-        let order = morton_order_with_progress(&rest, &mut progress.sub(0.12, 0.14))?;
         // Only for queries with no sample in reach, to take the nearest one's normal.
         let index = OnceLock::new();
         let fitted = par_map(rest.len(), &mut progress.sub(0.14, 0.9), |k| {
-            let q = &rest[order[k] as usize];
+            let q = &sorted[rest[k] as usize];
             with_neighbourhood(|nb| {
                 nb.gather(self, q, setup.radius);
                 let nearest = match nb.nearest(self, q) {
@@ -414,15 +443,31 @@ impl Samples {
                 }
             })
         })?;
-        let position = inverse_order(&order, &mut progress.sub(0.9, 0.92))?;
-        par_map(
-            queries.len(),
-            &mut progress.sub(0.92, 1.0),
-            |v| match on_sample[v] {
-                NOT_ON_SAMPLE => fitted[position[slot[v] as usize] as usize],
-                i => values.curvature[self.order[i as usize] as usize],
-            },
-        )
+        // Scattered to input order: a store that misses the cache does not stall the loop
+        // the way a load does.
+        let mut out = vec![Curvature::default(); queries.len()];
+        for (c, chunk) in order.chunks(ORDER_STEP).enumerate() {
+            for (k, &v) in chunk.iter().enumerate() {
+                let k = c * ORDER_STEP + k;
+                out[v as usize] = match on_sample[k] {
+                    NOT_ON_SAMPLE => fitted[slot[k] as usize],
+                    i => values.curvature[self.order[i as usize] as usize],
+                };
+            }
+            progress.report(0.9 + 0.1 * ((c + 1) * ORDER_STEP) as f64 / queries.len() as f64)?;
+        }
+        Ok(out)
+    }
+}
+
+impl Samples {
+    /// The first pass's fit at sample `k` (Morton order), with `nb` for buffers.
+    #[inline(always)]
+    fn fit_sample(&self, k: usize, nb: &mut Neighbourhood, setup: &Setup) -> Local {
+        let normal = &self.normals[k];
+        nb.gather(self, &self.positions[k], setup.radius);
+        nb.keep_facing(self, &self.positions[k], normal, setup);
+        setup.local(nb, normal)
     }
 }
 
@@ -436,7 +481,7 @@ const NOT_ON_SAMPLE: u32 = u32::MAX;
 /// and |t| ≤ ln2/2, e^−t by its degree-7 Taylor polynomial (remainder ≤ 0.35⁸/8! < 6e-9,
 /// relative to e^−t ≥ 0.7 below 1e-8), 2^−n by building the exponent bits. Every step is
 /// a plain float or 64-bit integer operation, so a loop over weights is vectorised.
-#[inline]
+#[inline(always)]
 fn weight(r2: f64) -> f64 {
     debug_assert!((0.0..=100.0).contains(&r2));
     // Adding 1.5·2⁵² rounds x = r2·log₂e ∈ [0, 145] to the nearest integer n and leaves n
@@ -492,6 +537,7 @@ struct Neighbourhood {
 
 impl Neighbourhood {
     /// Replaces `found` by the samples within `radius` (model units) of `centre`.
+    #[inline(always)]
     fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64) {
         samples
             .grid
@@ -520,6 +566,7 @@ impl Neighbourhood {
 
     /// Replaces the neighbours by the found samples whose normal is within 120° of the unit
     /// `facing` (see [`MIN_NORMAL_COSINE`]), with their offsets from `centre` and weights.
+    #[inline(always)]
     fn keep_facing(
         &mut self,
         samples: &Samples,
@@ -685,6 +732,7 @@ impl Setup {
     }
 
     /// Weighted surface fit in `frame`, `None` when under-determined.
+    #[inline(always)]
     fn surface_fit(&self, nb: &Neighbourhood, frame: &Frame) -> Option<Principal> {
         if nb.supported < self.min_neighbours {
             return None;
@@ -702,6 +750,7 @@ impl Setup {
     /// `normal`): surface fit in the frame of the neighbours' weighted mean normal, then, in
     /// one pass over the neighbours in the principal frame, the square-window Gaussian
     /// curvature and the crease stencil (left in `nb.coefficients`).
+    #[inline(always)]
     fn local(&self, nb: &mut Neighbourhood, normal: &Vector3<f64>) -> Local {
         let mean = nb.normal_sum.try_normalize(1e-12).unwrap_or(*normal);
         let frame = Frame::around(mean);
