@@ -24,7 +24,7 @@ const MAX_COORD: i64 = (1 << BITS) - 1;
 /// Cells of padding between the points' bounding box and the grid origin (the extra layer
 /// plus one, so every dilated cell and its corners have non-negative coordinates).
 const PAD: f64 = 2.0;
-/// Cells expanded between two cancellation checks.
+/// Points or cells processed between two cancellation checks.
 const CHECK_CELLS: usize = 1 << 16;
 /// Support radius of the Wendland basis, in cells: the nodes within it of any point of an
 /// active cell exist (the extra layer reaches one cell beyond every point's cell).
@@ -32,6 +32,11 @@ pub(crate) const WENDLAND_SUPPORT: f64 = 1.5;
 /// Smallest accepted ratio of the extreme squared Cholesky pivots of the moving-least-squares
 /// moment matrix (below it the linear correction falls back to normalised weights).
 const MIN_CONDITION: f64 = 1e-6;
+/// Largest radial distance, in support radii, at which a Wendland weight is kept: weights
+/// below (10⁻⁹)⁴ = 10⁻³⁶ of the largest are dropped (they change no sum), so that two
+/// nodes of one point's support lie less than 3 cells apart even after rounding, the reach
+/// of the system's block pattern.
+const WENDLAND_CUTOFF: f64 = 1.0 - 1e-9;
 /// Most basis functions non-zero at one point (the 4×4×4 candidate nodes of the Wendland
 /// basis).
 pub(crate) const MAX_SUPPORT: usize = 64;
@@ -48,7 +53,8 @@ pub enum Basis {
     Wendland,
 }
 
-/// The basis functions non-zero at one point: `(node, weight)`, weights summing to 1.
+/// The basis functions non-zero at one point: `(node, weight)` by ascending node, weights
+/// summing to 1.
 #[derive(Clone)]
 pub(crate) struct Weights {
     len: usize,
@@ -150,16 +156,20 @@ fn unpack(k: u64) -> [i64; 3] {
 impl SparseGrid {
     /// The grid of cell size `cell` (model units, > 0) around `points` (finite, at least
     /// one). Fails with `InvalidGeometry` when the points span more than 2²¹ − 8 cells along
-    /// an axis, with `Cancelled` once `ticker` is cancelled (checked every 2¹⁶ cells).
+    /// an axis, with `Cancelled` once `ticker` is cancelled (checked every 2¹⁶ points or
+    /// cells).
     pub(crate) fn new(points: &[Point3<f64>], cell: f64, ticker: &Ticker) -> Result<Self> {
-        let lo = points
-            .iter()
-            .fold(Vector3::repeat(f64::INFINITY), |lo, p| lo.inf(&p.coords));
-        let hi = points
-            .iter()
-            .fold(Vector3::repeat(f64::NEG_INFINITY), |hi, p| {
-                hi.sup(&p.coords)
-            });
+        let (mut lo, mut hi) = (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        );
+        for chunk in points.chunks(CHECK_CELLS) {
+            ticker.check()?;
+            for p in chunk {
+                lo = lo.inf(&p.coords);
+                hi = hi.sup(&p.coords);
+            }
+        }
         let span = (hi - lo).max() / cell;
         ensure_geometry(span.is_finite() && span < (MAX_COORD - 8) as f64, || {
             format!(
@@ -180,7 +190,12 @@ impl SparseGrid {
             keys.dedup();
             Ok(keys)
         };
-        let cells = sorted(points.iter().filter_map(|p| pack(cell_of(p))).collect())?;
+        let mut cells = Vec::with_capacity(points.len());
+        for chunk in points.chunks(CHECK_CELLS) {
+            ticker.check()?;
+            cells.extend(chunk.iter().filter_map(|p| pack(cell_of(p))));
+        }
+        let cells = sorted(cells)?;
         let expand = |keys: &[u64], offsets: &[[i64; 3]]| -> Result<Vec<u64>> {
             let mut out = Vec::with_capacity(keys.len() * offsets.len());
             for chunk in keys.chunks(CHECK_CELLS) {
@@ -276,7 +291,7 @@ impl SparseGrid {
                     let v =
                         Vector3::new(o[0] as f64 - f[0], o[1] as f64 - f[1], o[2] as f64 - f[2]);
                     let r = v.norm() / WENDLAND_SUPPORT;
-                    if r >= 1.0 {
+                    if r >= WENDLAND_CUTOFF {
                         continue;
                     }
                     if let Some(n) = self.find([base[0] + o[0], base[1] + o[1], base[2] + o[2]]) {

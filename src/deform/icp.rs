@@ -31,7 +31,7 @@ use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
 use super::grid::{Basis, Deformation, SparseGrid};
-use super::solve::System;
+use super::solve::{filled, System};
 use super::DeformOptions;
 use crate::error::{ensure_arg, Result};
 use crate::progress::{Progress, Ticker};
@@ -238,10 +238,11 @@ pub fn align(
     );
     points.extend_from_slice(source);
     points.extend(source.iter().zip(source_normals).map(|(p, n)| p + n * h));
+    ticker.check()?;
     let grid = SparseGrid::new(&points, h, ticker)?;
 
-    let mut targets = vec![Point3::origin(); points.len()];
-    let mut quadrics = vec![Matrix3::zeros(); points.len()];
+    let mut targets = filled(points.len(), Point3::origin(), ticker)?;
+    let mut quadrics = filled(points.len(), Matrix3::zeros(), ticker)?;
     for (k, p) in pairs.iter().enumerate() {
         let n = target.normals[target.nearest(&p.target) as usize];
         targets[k] = p.target;
@@ -292,11 +293,11 @@ pub fn align(
         let (target, deformed): (Vec<Option<u32>>, Vec<Point3<f64>>) = (0..ns)
             .into_par_iter()
             .map(|i| {
-                let p = system.deformed(first + i, d);
                 if ticker.is_cancelled() {
                     // Drained quickly; the caller's check discards the result.
-                    return (None, p);
+                    return (None, Point3::origin());
                 }
+                let p = system.deformed(first + i, d);
                 let q = system.deformed(first + ns + i, d);
                 let t = target.nearest(&p);
                 let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
@@ -371,8 +372,9 @@ pub fn align(
     }
 
     apply(&current, &mut targets, &mut quadrics);
-    let points = system.points().to_vec();
-    drop(system);
+    ticker.check()?;
+    let points = system.into_points();
+    ticker.check()?;
     let smooth = System::new(&grid, Basis::Wendland, points, ticker)?;
     // The final solve starts from the last trilinear solution, already close, and stops at
     // the iterations' tolerance. Measured on relief-rigid at 100k vertices (`cargo run

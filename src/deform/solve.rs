@@ -29,7 +29,7 @@ use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
 use super::grid::{offsets_within, Basis, SparseGrid};
-use crate::error::Result;
+use crate::error::{ensure_geometry, Result};
 use crate::progress::Ticker;
 
 /// Relative ridge added to the diagonal (see the module docs).
@@ -42,10 +42,12 @@ const BLOCK_CHUNK: usize = 1 << 16;
 /// few ms at most: one Wendland point's assembly updates 64² blocks).
 const CHECK_EVERY: usize = 1 << 8;
 
-/// The basis weights of a fixed list of points, in compressed rows.
+/// The basis weights of a fixed list of points, in compressed rows (nodes and weights in
+/// separate arrays: 12 bytes per entry instead of a padded 16).
 struct PointBasis {
     offsets: Vec<usize>,
-    items: Vec<(u32, f64)>,
+    nodes: Vec<u32>,
+    weights: Vec<f64>,
 }
 
 impl PointBasis {
@@ -57,26 +59,99 @@ impl PointBasis {
         ticker: &Ticker,
     ) -> Result<Self> {
         let mut offsets = Vec::with_capacity(points.len() + 1);
-        let mut items = Vec::new();
+        let (mut nodes, mut weights) = (Vec::new(), Vec::new());
         offsets.push(0);
         for (i, p) in points.iter().enumerate() {
             if i.is_multiple_of(CHECK_EVERY) {
                 ticker.check()?;
             }
-            items.extend_from_slice(grid.weights(p, basis).as_slice());
-            offsets.push(items.len());
+            let w = grid.weights(p, basis);
+            debug_assert!(w.as_slice().windows(2).all(|p| p[0].0 < p[1].0));
+            nodes.extend(w.as_slice().iter().map(|&(n, _)| n));
+            weights.extend(w.as_slice().iter().map(|&(_, w)| w));
+            offsets.push(nodes.len());
         }
-        Ok(PointBasis { offsets, items })
+        Ok(PointBasis {
+            offsets,
+            nodes,
+            weights,
+        })
     }
 
-    fn get(&self, i: usize) -> &[(u32, f64)] {
-        &self.items[self.offsets[i]..self.offsets[i + 1]]
+    /// Point `i`'s nodes (ascending) and their weights.
+    fn get(&self, i: usize) -> (&[u32], &[f64]) {
+        let range = self.offsets[i]..self.offsets[i + 1];
+        (&self.nodes[range.clone()], &self.weights[range])
     }
 
     /// `Σₙ φₙ(x_i) dₙ`.
     fn interpolate(&self, i: usize, d: &[Vector3<f64>]) -> Vector3<f64> {
-        self.get(i).iter().map(|&(n, w)| d[n as usize] * w).sum()
+        let (nodes, weights) = self.get(i);
+        nodes
+            .iter()
+            .zip(weights)
+            .map(|(&n, &w)| d[n as usize] * w)
+            .sum()
     }
+}
+
+/// A symmetric 3×3 block, its upper triangle `[xx, xy, xz, yy, yz, zz]`: every block of
+/// the normal equations is symmetric (sums of symmetric quadrics and multiples of `I₃`
+/// times scalars), so 6 numbers hold it exactly.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct SymBlock([f64; 6]);
+
+impl SymBlock {
+    /// `self += m·s` for a symmetric `m` (its upper triangle is read).
+    fn add_scaled(&mut self, m: &Matrix3<f64>, s: f64) {
+        let e = &mut self.0;
+        e[0] += m[(0, 0)] * s;
+        e[1] += m[(0, 1)] * s;
+        e[2] += m[(0, 2)] * s;
+        e[3] += m[(1, 1)] * s;
+        e[4] += m[(1, 2)] * s;
+        e[5] += m[(2, 2)] * s;
+    }
+
+    /// `self += v·I₃`.
+    fn add_diagonal(&mut self, v: f64) {
+        self.0[0] += v;
+        self.0[3] += v;
+        self.0[5] += v;
+    }
+
+    fn to_matrix(self) -> Matrix3<f64> {
+        let [xx, xy, xz, yy, yz, zz] = self.0;
+        Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
+    }
+
+    fn trace(&self) -> f64 {
+        self.0[0] + self.0[3] + self.0[5]
+    }
+
+    /// `self · x`, each row summed left to right (the order of nalgebra's `Matrix3 ·
+    /// Vector3`, so the result is that of the full block bit for bit).
+    fn mul(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        let [xx, xy, xz, yy, yz, zz] = self.0;
+        Vector3::new(
+            xx * x.x + xy * x.y + xz * x.z,
+            xy * x.x + yy * x.y + yz * x.z,
+            xz * x.x + yz * x.y + zz * x.z,
+        )
+    }
+}
+
+/// A vector of `len` copies of `value`, filled in pieces with a cancellation check
+/// (`Err(Cancelled)` once `ticker` is cancelled): on a large domain the system's arrays
+/// take gigabytes, and first touching that memory takes seconds.
+pub(crate) fn filled<T: Clone>(len: usize, value: T, ticker: &Ticker) -> Result<Vec<T>> {
+    let mut out = Vec::with_capacity(len);
+    while out.len() < len {
+        ticker.check()?;
+        let k = (len - out.len()).min(BLOCK_CHUNK);
+        out.extend(std::iter::repeat_n(value.clone(), k));
+    }
+    Ok(out)
 }
 
 /// A finite-difference stencil: up to four nodes with coefficients, and a multiplicity.
@@ -130,12 +205,17 @@ fn stencils(grid: &SparseGrid, ticker: &Ticker) -> Result<Vec<Stencil>> {
 }
 
 /// The fixed part of the system of one grid, basis and constraint-point list: the block
-/// sparsity pattern, the regulariser values on it, and the points' basis weights.
+/// sparsity pattern (the matrix is symmetric: only its upper triangle is stored), the
+/// regulariser values on it, and the points' basis weights.
 pub(crate) struct System<'g> {
     grid: &'g SparseGrid,
+    /// Upper triangle of the pattern (columns ≥ row), compressed rows; every row starts
+    /// with its diagonal block.
     offsets: Vec<usize>,
     cols: Vec<u32>,
-    /// Scalar regulariser matrix `L` on the pattern (times `I₃` in the blocks).
+    /// The strict lower triangle, as references into the upper one.
+    lower: Lower,
+    /// Scalar regulariser matrix `L` on the upper pattern (times `I₃` in the blocks).
     laplace: Vec<f64>,
     points: Vec<Point3<f64>>,
     basis: PointBasis,
@@ -152,18 +232,26 @@ pub(crate) struct CgReport {
 
 impl<'g> System<'g> {
     /// The system for constraint points `points` (fixed source positions) on `grid`;
-    /// `Err(Cancelled)` soon after `ticker` is cancelled.
+    /// `Err(Cancelled)` soon after `ticker` is cancelled, `InvalidGeometry` when the
+    /// pattern would exceed 2³² blocks.
     pub(crate) fn new(
         grid: &'g SparseGrid,
         basis: Basis,
         points: Vec<Point3<f64>>,
         ticker: &Ticker,
     ) -> Result<Self> {
+        // Squared node offsets that interact: a stencil spans 2 cells along an axis; two
+        // nodes of one point's support are less than 3 cells apart (see
+        // `grid::WENDLAND_CUTOFF`), so at most 8 in squared integer offsets.
         let reach = match basis {
             Basis::Trilinear => 4,
-            Basis::Wendland => 9,
+            Basis::Wendland => 8,
         };
-        let candidates = offsets_within(reach);
+        // Offsets to nodes of larger packed keys (z, then y, then x): the upper triangle.
+        let candidates: Vec<[i64; 3]> = offsets_within(reach)
+            .into_iter()
+            .filter(|&[x, y, z]| (z, y, x) >= (0, 0, 0))
+            .collect();
         let mut offsets = Vec::with_capacity(grid.len() + 1);
         let mut cols = Vec::new();
         offsets.push(0);
@@ -181,14 +269,22 @@ impl<'g> System<'g> {
             cols[start..].sort_unstable();
             offsets.push(cols.len());
         }
-        ticker.check()?;
+        ensure_geometry(u32::try_from(cols.len()).is_ok(), || {
+            format!(
+                "the deformation system would have {} blocks (at most 2^32 are supported); \
+                 increase the grid spacing",
+                cols.len()
+            )
+        })?;
+        let lower = Lower::new(&offsets, &cols, ticker)?;
         let point_basis = PointBasis::new(grid, &points, basis, ticker)?;
         ticker.check()?;
         let mut system = System {
             grid,
-            laplace: vec![0.0; cols.len()],
+            laplace: filled(cols.len(), 0.0, ticker)?,
             offsets,
             cols,
+            lower,
             basis: point_basis,
             points,
         };
@@ -198,16 +294,18 @@ impl<'g> System<'g> {
             }
             for a in 0..s.len {
                 for b in 0..s.len {
-                    let k = system.slot(s.nodes[a], s.nodes[b]);
-                    system.laplace[k] += s.weight * s.coeffs[a] * s.coeffs[b];
+                    if s.nodes[a] <= s.nodes[b] {
+                        let k = system.slot(s.nodes[a], s.nodes[b]);
+                        system.laplace[k] += s.weight * s.coeffs[a] * s.coeffs[b];
+                    }
                 }
             }
         }
         Ok(system)
     }
 
-    /// Index of block `(row, col)` in the pattern. Every pair of nodes sharing a stencil
-    /// or a point's support is in it by construction.
+    /// Index of block `(row, col)`, `row ≤ col`, in the upper pattern. Every pair of nodes
+    /// sharing a stencil or a point's support is in it by construction.
     fn slot(&self, row: u32, col: u32) -> usize {
         let lo = self.offsets[row as usize];
         let row_cols = &self.cols[lo..self.offsets[row as usize + 1]];
@@ -221,16 +319,21 @@ impl<'g> System<'g> {
         &self.points
     }
 
+    /// The constraint points, taking them out of the system (which is then dropped).
+    pub(crate) fn into_points(self) -> Vec<Point3<f64>> {
+        self.points
+    }
+
     /// The deformed position of constraint point `c` under displacements `d`.
     pub(crate) fn deformed(&self, c: usize, d: &[Vector3<f64>]) -> Point3<f64> {
         self.points[c] + self.basis.interpolate(c, d)
     }
 
     /// Minimises the energy for constraint targets `targets[c]` with quadrics `quadrics[c]`
-    /// (one per constraint point; a zero quadric disables the point) and regulariser weight
-    /// `lambda`; `d` holds the starting guess and receives the solution. CG stops at
-    /// `|r| ≤ tolerance·|b|`, after `max_iterations`, or as soon as `ticker` is cancelled
-    /// (also during assembly: then `d` is left as it was).
+    /// (one per constraint point, symmetric; a zero quadric disables the point) and
+    /// regulariser weight `lambda`; `d` holds the starting guess and receives the solution.
+    /// CG stops at `|r| ≤ tolerance·|b|`, after `max_iterations`, or as soon as `ticker` is
+    /// cancelled (also during assembly: then `d` is left as it was).
     pub(crate) fn solve(
         &self,
         targets: &[Point3<f64>],
@@ -244,18 +347,30 @@ impl<'g> System<'g> {
             iterations: 0,
             relative_residual: f64::INFINITY,
         };
+        let Some(normal) = self.assemble(targets, quadrics, lambda, ticker) else {
+            return cancelled;
+        };
+        cg(
+            |x, y| self.multiply(&normal.blocks, x, y, ticker),
+            &normal.precond,
+            &normal.rhs,
+            d,
+            (tolerance, max_iterations),
+            ticker,
+        )
+    }
+
+    /// The normal equations (see [`System::solve`]); `None` once `ticker` is cancelled.
+    fn assemble(
+        &self,
+        targets: &[Point3<f64>],
+        quadrics: &[Matrix3<f64>],
+        lambda: f64,
+        ticker: &Ticker,
+    ) -> Option<Normal> {
         let n = self.grid.len();
-        // Filled in pieces with a cancellation check (gigabytes on a large domain in the
-        // Wendland basis).
-        let mut blocks = Vec::with_capacity(self.cols.len());
-        while blocks.len() < self.cols.len() {
-            if ticker.is_cancelled() {
-                return cancelled;
-            }
-            let k = (self.cols.len() - blocks.len()).min(BLOCK_CHUNK);
-            blocks.extend(std::iter::repeat_n(Matrix3::zeros(), k));
-        }
-        let mut rhs = vec![Vector3::zeros(); n];
+        let mut blocks = filled(self.cols.len(), SymBlock::default(), ticker).ok()?;
+        let mut rhs = filled(n, Vector3::zeros(), ticker).ok()?;
         let mut total_weight = 0.0;
         for (c, (m, (x, y))) in quadrics
             .iter()
@@ -263,18 +378,25 @@ impl<'g> System<'g> {
             .enumerate()
         {
             if c.is_multiple_of(CHECK_EVERY) && ticker.is_cancelled() {
-                return cancelled;
+                return None;
             }
             if *m == Matrix3::zeros() {
                 continue;
             }
             total_weight += m.trace();
             let mr = m * (y - x);
-            let support = self.basis.get(c);
-            for &(a, wa) in support {
+            let (nodes, weights) = self.basis.get(c);
+            for (i, (&a, &wa)) in nodes.iter().zip(weights).enumerate() {
                 rhs[a as usize] += mr * wa;
-                for &(b, wb) in support {
-                    blocks[self.slot(a, b)] += m * (wa * wb);
+                // The support's nodes ascend, and so does row `a`: one forward scan finds
+                // the slots of its blocks `(a, b)`, `b ≥ a`.
+                let (mut k, end) = (self.offsets[a as usize], self.offsets[a as usize + 1]);
+                for (&b, &wb) in nodes[i..].iter().zip(&weights[i..]) {
+                    k += self.cols[k..end]
+                        .iter()
+                        .position(|&col| col == b)
+                        .expect("interacting nodes lie within the pattern's reach");
+                    blocks[k].add_scaled(m, wa * wb);
                 }
             }
         }
@@ -286,45 +408,52 @@ impl<'g> System<'g> {
             .zip(self.laplace.chunks(BLOCK_CHUNK))
         {
             if ticker.is_cancelled() {
-                return cancelled;
+                return None;
             }
             for (block, &l) in blocks.iter_mut().zip(laplace) {
                 if l != 0.0 {
-                    *block += Matrix3::identity() * (w * l);
+                    block.add_diagonal(w * l);
                 }
             }
         }
-        let diag: Vec<usize> = (0..n as u32).map(|r| self.slot(r, r)).collect();
-        let mean_diag =
-            diag.iter().map(|&k| blocks[k].trace()).sum::<f64>() / (3 * n.max(1)) as f64;
-        let ridge = RIDGE * mean_diag.max(f64::MIN_POSITIVE);
-        for &k in &diag {
-            blocks[k] += Matrix3::identity() * ridge;
+        // Row `r`'s diagonal block is its first (scattered over the whole block array,
+        // hence again in pieces).
+        let mut trace_sum = 0.0;
+        for (r, &k) in self.offsets[..n].iter().enumerate() {
+            if r.is_multiple_of(BLOCK_CHUNK) && ticker.is_cancelled() {
+                return None;
+            }
+            trace_sum += blocks[k].trace();
         }
-        let precond: Vec<Matrix3<f64>> = diag
-            .iter()
-            .map(|&k| {
-                blocks[k]
-                    .try_inverse()
-                    .unwrap_or_else(|| Matrix3::identity() / blocks[k].trace().max(ridge))
-            })
-            .collect();
-        cg(
-            |x, y| self.multiply(&blocks, x, y, ticker),
-            &precond,
-            &rhs,
-            d,
-            (tolerance, max_iterations),
-            ticker,
-        )
+        let mean_diag = trace_sum / (3 * n.max(1)) as f64;
+        let ridge = RIDGE * mean_diag.max(f64::MIN_POSITIVE);
+        let mut precond = Vec::with_capacity(n);
+        for (r, &k) in self.offsets[..n].iter().enumerate() {
+            if r.is_multiple_of(BLOCK_CHUNK) && ticker.is_cancelled() {
+                return None;
+            }
+            blocks[k].add_diagonal(ridge);
+            let m = blocks[k].to_matrix();
+            precond.push(
+                m.try_inverse()
+                    .unwrap_or_else(|| Matrix3::identity() / m.trace().max(ridge)),
+            );
+        }
+        Some(Normal {
+            blocks,
+            rhs,
+            precond,
+        })
     }
 
-    /// `y = A x`, rows in parallel; once `ticker` is cancelled the remaining chunks are
-    /// skipped (the caller's cancellation check discards `y`), since one product over a
-    /// large domain in the Wendland basis takes seconds.
+    /// `y = A x`, rows in parallel (row `r` sums its lower blocks, as the transposes of the
+    /// stored `(c, r)`, then its upper ones: by ascending column, as a full row would);
+    /// once `ticker` is cancelled the remaining chunks are skipped (the caller's
+    /// cancellation check discards `y`), since one product over a large domain in the
+    /// Wendland basis takes seconds.
     fn multiply(
         &self,
-        blocks: &[Matrix3<f64>],
+        blocks: &[SymBlock],
         x: &[Vector3<f64>],
         y: &mut [Vector3<f64>],
         ticker: &Ticker,
@@ -337,15 +466,77 @@ impl<'g> System<'g> {
                 }
                 for (i, yi) in out.iter_mut().enumerate() {
                     let r = chunk * ROW_CHUNK + i;
-                    let range = self.offsets[r]..self.offsets[r + 1];
-                    *yi = self.cols[range.clone()]
+                    let upper = self.offsets[r]..self.offsets[r + 1];
+                    *yi = self
+                        .lower
+                        .row(r)
                         .iter()
-                        .zip(&blocks[range])
-                        .map(|(&c, m)| m * x[c as usize])
+                        .map(|&(c, k)| blocks[k as usize].mul(&x[c as usize]))
+                        .chain(
+                            self.cols[upper.clone()]
+                                .iter()
+                                .zip(&blocks[upper])
+                                .map(|(&c, m)| m.mul(&x[c as usize])),
+                        )
                         .sum();
                 }
             });
     }
+}
+
+/// The strict lower triangle of a symmetric block pattern stored by its upper one, as
+/// references into it: row `r`'s columns `c < r`, ascending, each with the slot of block
+/// `(c, r)`.
+struct Lower {
+    offsets: Vec<usize>,
+    entries: Vec<(u32, u32)>,
+}
+
+impl Lower {
+    /// The lower triangle of the upper pattern `(offsets, cols)` (every row starting with
+    /// its diagonal, every slot fitting in 32 bits); `Err(Cancelled)` soon after `ticker`
+    /// is cancelled.
+    fn new(offsets: &[usize], cols: &[u32], ticker: &Ticker) -> Result<Self> {
+        let n = offsets.len() - 1;
+        let mut lower_offsets = vec![0; n + 1];
+        for r in 0..n {
+            for &c in &cols[offsets[r] + 1..offsets[r + 1]] {
+                lower_offsets[c as usize + 1] += 1;
+            }
+        }
+        for r in 0..n {
+            lower_offsets[r + 1] += lower_offsets[r];
+        }
+        let mut next = lower_offsets.clone();
+        let mut entries = filled(lower_offsets[n], (0, 0), ticker)?;
+        for r in 0..n {
+            if r.is_multiple_of(CHECK_EVERY) {
+                ticker.check()?;
+            }
+            let row = offsets[r] + 1..offsets[r + 1];
+            for (k, &c) in row.clone().zip(&cols[row]) {
+                entries[next[c as usize]] = (r as u32, k as u32);
+                next[c as usize] += 1;
+            }
+        }
+        Ok(Lower {
+            offsets: lower_offsets,
+            entries,
+        })
+    }
+
+    /// Row `r`: `(column, slot)` pairs.
+    fn row(&self, r: usize) -> &[(u32, u32)] {
+        &self.entries[self.offsets[r]..self.offsets[r + 1]]
+    }
+}
+
+/// The normal equations of one solve: blocks on the upper pattern, right-hand side and
+/// block-Jacobi preconditioner (inverse diagonal blocks).
+struct Normal {
+    blocks: Vec<SymBlock>,
+    rhs: Vec<Vector3<f64>>,
+    precond: Vec<Matrix3<f64>>,
 }
 
 /// Sequential dot product (fixed summation order).
@@ -434,16 +625,19 @@ mod tests {
     fn thin_plate_energy_vanishes_for_affine_maps_only() {
         let grid = SparseGrid::new(&sheet(400, 1), 0.1, &Ticker::default()).unwrap();
         let system = System::new(&grid, Basis::Trilinear, Vec::new(), &Ticker::default()).unwrap();
+        // dᵀ L d over the upper pattern: off-diagonal blocks count twice.
         let energy = |d: &[Vector3<f64>]| -> f64 {
             (0..grid.len())
                 .map(|r| {
                     let range = system.offsets[r]..system.offsets[r + 1];
-                    let ld: Vector3<f64> = system.cols[range.clone()]
+                    system.cols[range.clone()]
                         .iter()
                         .zip(&system.laplace[range])
-                        .map(|(&c, &l)| d[c as usize] * l)
-                        .sum();
-                    d[r].dot(&ld)
+                        .map(|(&c, &l)| {
+                            let twice = if c as usize == r { 1.0 } else { 2.0 };
+                            twice * l * d[r].dot(&d[c as usize])
+                        })
+                        .sum::<f64>()
                 })
                 .sum()
         };
@@ -517,6 +711,51 @@ mod tests {
             let err = reproduce(basis, bend, 0.01);
             assert!(err <= 1e-3, "{basis:?}: {err}");
         }
+    }
+
+    #[test]
+    fn symmetric_blocks_multiply_as_full_ones_bit_for_bit() {
+        // The symmetric storage must not change a single result: its product sums each row
+        // in the order of nalgebra's `Matrix3 · Vector3`.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..1000 {
+            let a = Matrix3::<f64>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let m = a * a.transpose();
+            let mut block = SymBlock::default();
+            block.add_scaled(&m, 1.0);
+            let x = Vector3::new(rng.random(), rng.random(), rng.random()) * 1e3;
+            assert_eq!(block.to_matrix(), m);
+            assert_eq!(block.mul(&x), m * x);
+            assert_eq!(block.trace(), m.trace());
+        }
+    }
+
+    #[test]
+    fn the_lower_triangle_mirrors_the_upper_one() {
+        let grid = SparseGrid::new(&sheet(300, 6), 0.1, &Ticker::default()).unwrap();
+        let system = System::new(&grid, Basis::Wendland, Vec::new(), &Ticker::default()).unwrap();
+        let mut upper = Vec::new();
+        let mut lower = Vec::new();
+        for r in 0..grid.len() {
+            let range = system.offsets[r]..system.offsets[r + 1];
+            assert_eq!(
+                system.cols[range.start] as usize, r,
+                "row {r} starts at its diagonal"
+            );
+            upper.extend(
+                range
+                    .clone()
+                    .skip(1)
+                    .map(|k| (system.cols[k], r as u32, k as u32)),
+            );
+            let row = system.lower.row(r);
+            assert!(row.windows(2).all(|w| w[0].0 < w[1].0));
+            lower.extend(row.iter().map(|&(c, k)| (r as u32, c, k)));
+        }
+        lower.sort_unstable();
+        upper.sort_unstable();
+        assert!(!lower.is_empty());
+        assert_eq!(lower, upper);
     }
 
     #[test]
