@@ -593,7 +593,7 @@ typedef struct gisd_params {
  *
  * It is called on the thread that called `gisd_analysis_run`, never concurrently; it must
  * not unwind (C++ exceptions, longjmp) through gisd and must not call gisd functions on the
- * analysis being run.
+ * analysis being run. `gisd_analysis_transfer_with_progress` takes it too (see there).
  */
 typedef int (*gisd_progress_fn)(enum gisd_stage stage, double fraction, void *user_data);
 
@@ -1383,6 +1383,35 @@ enum gisd_status gisd_analysis_transfer(const struct gisd_analysis *analysis,
                                         const double *values,
                                         size_t dim,
                                         double *out);
+
+/**
+ * `gisd_analysis_transfer` reporting its progress to `progress_or_null`, which may cancel
+ * it. The callback is called on the calling thread with `GISD_STAGE_SYMMETRIES` and the
+ * fraction of this transfer done (from 0, non-decreasing, 1.0 at the end; about every
+ * 20 ms of work); a non-zero return stops the transfer within about that much work and the
+ * call returns `GISD_STATUS_CANCELLED`, leaving `out` unchanged and the analysis as it was
+ * (usable for further calls, or freed). NULL `progress_or_null` makes it
+ * `gisd_analysis_transfer`. `user_data` is passed unchanged to the callback; gisd keeps
+ * neither once the call returns.
+ *
+ * Errors: those of `gisd_analysis_transfer`, and `GISD_STATUS_CANCELLED`.
+ *
+ * Thread safety: as `gisd_analysis_transfer` (concurrent calls on one analysis may each
+ * have their own callback).
+ *
+ * # Safety
+ * As `gisd_analysis_transfer`; `progress_or_null` NULL or a function callable with
+ * `user_data` as described in `gisd_progress_fn`.
+ */
+enum gisd_status gisd_analysis_transfer_with_progress(const struct gisd_analysis *analysis,
+                                                      size_t symmetry,
+                                                      size_t source,
+                                                      size_t target,
+                                                      const double *values,
+                                                      size_t dim,
+                                                      double *out,
+                                                      gisd_progress_fn progress_or_null,
+                                                      void *user_data);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -402,6 +402,20 @@ impl Analysis {
         target: usize,
         opts: &deform::TransferOptions,
     ) -> Result<Vec<Option<u32>>> {
+        self.transfer_map_with_progress(symmetry, source, target, opts, None)
+    }
+
+    /// [`Analysis::transfer_map`] reporting its progress to `callback` (on the calling
+    /// thread, as `Stage::Symmetries`, from 0 to 1 over this transfer, monotone): a `false`
+    /// return cancels it (`Error::Cancelled`; the analysis is unchanged and usable).
+    pub fn transfer_map_with_progress(
+        &self,
+        symmetry: usize,
+        source: usize,
+        target: usize,
+        opts: &deform::TransferOptions,
+        callback: Option<&mut ProgressFn>,
+    ) -> Result<Vec<Option<u32>>> {
         let source = self.transfer_side(symmetry, source)?;
         let target = self.transfer_side(symmetry, target)?;
         let samples = self.samples()?;
@@ -415,16 +429,16 @@ impl Analysis {
             .num_threads(self.params.threads)
             .build()
             .map_err(|e| Error::Internal(format!("cannot start worker threads: {e}")))?;
-        pool.install(|| {
-            deform::transfer_map(
-                &self.input.positions,
-                &urshape,
-                source,
-                target,
-                self.scale,
-                opts,
-            )
-        })
+        let mut progress = Progress::new(callback, Stage::Symmetries, Some(Arc::new(pool)));
+        deform::transfer_map(
+            &self.input.positions,
+            &urshape,
+            source,
+            target,
+            self.scale,
+            opts,
+            &mut progress,
+        )
     }
 
     /// Carries per-vertex `values` of instance `source` of symmetry `symmetry` (`dim`
@@ -442,10 +456,24 @@ impl Analysis {
         values: &[f64],
         dim: usize,
     ) -> Result<Vec<f64>> {
+        self.transfer_with_progress(symmetry, source, target, values, dim, None)
+    }
+
+    /// [`Analysis::transfer`] reporting its progress to `callback`, which may cancel it (see
+    /// [`Analysis::transfer_map_with_progress`]).
+    pub fn transfer_with_progress(
+        &self,
+        symmetry: usize,
+        source: usize,
+        target: usize,
+        values: &[f64],
+        dim: usize,
+        callback: Option<&mut ProgressFn>,
+    ) -> Result<Vec<f64>> {
         let count = self.transfer_side(symmetry, source)?.vertices.len();
         deform::check_values(values, dim, count)?;
         let opts = deform::TransferOptions::default();
-        let map = self.transfer_map(symmetry, source, target, &opts)?;
+        let map = self.transfer_map_with_progress(symmetry, source, target, &opts, callback)?;
         deform::transfer_values(&map, values, dim, count)
     }
 

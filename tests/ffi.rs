@@ -1216,3 +1216,152 @@ fn max_samples_limits_the_sampling() {
         gisd_surface_free(s);
     }
 }
+
+/// Progress of a transfer: every report, cancelling at the first at or past `cancel_from`.
+struct TransferRecorder {
+    reports: Vec<(gisd_stage, f64)>,
+    cancel_from: f64,
+}
+
+unsafe extern "C" fn record_transfer(
+    stage: gisd_stage,
+    fraction: f64,
+    user_data: *mut c_void,
+) -> c_int {
+    // SAFETY: `user_data` is the `TransferRecorder` passed by the test, alive during the call.
+    let r = unsafe { &mut *user_data.cast::<TransferRecorder>() };
+    r.reports.push((stage, fraction));
+    c_int::from(fraction >= r.cancel_from)
+}
+
+#[test]
+fn transfer_with_progress_reports_and_cancels_cleanly() {
+    // The relief scene at 40 000 vertices: its three leaves are found as one symmetry.
+    let scene = gisd::scenes::generate("relief-rigid", &Default::default()).unwrap();
+    let xyz: Vec<f64> = scene
+        .positions
+        .iter()
+        .flat_map(|p| [p.x, p.y, p.z])
+        .collect();
+    let tri: Vec<u32> = scene.triangles.iter().flatten().copied().collect();
+    let (status, s) = mesh(&xyz, &tri);
+    check(status, gisd_status::Ok, "");
+    let (status, a) = new_analysis(s, null());
+    check(status, gisd_status::Ok, "");
+    check(run(a, gisd_stage::Symmetries), gisd_status::Ok, "");
+    // SAFETY: live handles, writable outputs of the stated sizes; every array is read
+    // before the analysis is freed.
+    unsafe {
+        let (set, count) = (0..gisd_analysis_symmetry_count(a))
+            .map(|set| (set, gisd_analysis_instance_count(a, set)))
+            .find(|&(_, n)| n >= 2)
+            .expect("a symmetry with two instances on the relief");
+        let instance = |k: usize| {
+            let (mut ptr, mut n) = (null(), 0usize);
+            check(
+                gisd_analysis_instance_vertices(a, set, k, &mut ptr, &mut n),
+                gisd_status::Ok,
+                "",
+            );
+            std::slice::from_raw_parts(ptr, n).to_vec()
+        };
+        let (source, target) = (instance(0), instance(count - 1));
+        // Each source vertex carries its own index (distinct values, so the output names
+        // the source vertex every target vertex took).
+        let values: Vec<f64> = (0..source.len()).map(|i| i as f64).collect();
+        let transfer = |cancel_from: f64, out: &mut Vec<f64>| {
+            let mut r = TransferRecorder {
+                reports: Vec::new(),
+                cancel_from,
+            };
+            let status = gisd_analysis_transfer_with_progress(
+                a,
+                set,
+                0,
+                count - 1,
+                values.as_ptr(),
+                1,
+                out.as_mut_ptr(),
+                Some(record_transfer),
+                (&raw mut r).cast(),
+            );
+            (status, r.reports)
+        };
+
+        // Cancelled half way (after the urshape's inverse and the source's index, before
+        // the target vertices): CANCELLED, `out` untouched.
+        let sentinel = -7.0;
+        let mut out = vec![sentinel; target.len()];
+        let (status, reports) = transfer(0.45, &mut out);
+        check(status, gisd_status::Cancelled, "cancelled");
+        assert!(
+            reports.last().is_some_and(|r| r.1 >= 0.45 && r.1 < 1.0),
+            "{reports:?}"
+        );
+        assert!(out.iter().all(|&v| v == sentinel), "out was written");
+
+        // The analysis is still usable: an uncancelled transfer reports
+        // GISD_STAGE_SYMMETRIES, monotone from 0 to 1.0, and gives exactly the output of
+        // `gisd_analysis_transfer`.
+        let (status, reports) = transfer(f64::INFINITY, &mut out);
+        check(status, gisd_status::Ok, "");
+        assert!(reports.iter().all(|r| r.0 == gisd_stage::Symmetries));
+        let fractions: Vec<f64> = reports.iter().map(|r| r.1).collect();
+        assert_eq!(fractions.first(), Some(&0.0), "{fractions:?}");
+        assert!(fractions.windows(2).all(|w| w[0] <= w[1]), "{fractions:?}");
+        assert_eq!(fractions.last(), Some(&1.0), "{fractions:?}");
+        let mut plain = vec![sentinel; target.len()];
+        check(
+            gisd_analysis_transfer(a, set, 0, count - 1, values.as_ptr(), 1, plain.as_mut_ptr()),
+            gisd_status::Ok,
+            "",
+        );
+        assert_eq!(
+            out.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            plain.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+        assert!(
+            plain.iter().any(|v| !v.is_nan()),
+            "some target vertex is assigned"
+        );
+        // NULL callback: the same transfer.
+        let mut silent = vec![sentinel; target.len()];
+        check(
+            gisd_analysis_transfer_with_progress(
+                a,
+                set,
+                0,
+                count - 1,
+                values.as_ptr(),
+                1,
+                silent.as_mut_ptr(),
+                None,
+                null_mut(),
+            ),
+            gisd_status::Ok,
+            "",
+        );
+        assert_eq!(
+            silent.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            plain.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+        // Bad arguments are those of `gisd_analysis_transfer`, named by the new function.
+        check(
+            gisd_analysis_transfer_with_progress(
+                null(),
+                set,
+                0,
+                1,
+                values.as_ptr(),
+                1,
+                out.as_mut_ptr(),
+                None,
+                null_mut(),
+            ),
+            gisd_status::InvalidArgument,
+            "analysis",
+        );
+        gisd_analysis_free(a);
+        gisd_surface_free(s);
+    }
+}

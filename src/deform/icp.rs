@@ -350,6 +350,8 @@ pub fn align(
     let mut iterations = 0;
     let mut converged = false;
     while iterations < opts.icp_iterations {
+        // The residual above and the update below each take tens of ms at 2M samples.
+        ticker.check()?;
         apply(&current, &mut targets, &mut quadrics);
         system.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d, ticker);
         ticker.check()?;

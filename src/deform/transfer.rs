@@ -27,10 +27,10 @@
 //! [`transfer_values`]'s.
 
 use nalgebra::{Matrix3, Point3, Vector3};
-use rayon::prelude::*;
 
 use super::Deformation;
 use crate::error::{ensure_arg, Error, Result};
+use crate::progress::{par_map, Progress};
 use crate::spatial::PointIndex;
 
 /// Options of [`transfer_map`].
@@ -73,6 +73,8 @@ pub struct TransferInstance<'a> {
 const NEWTON_STEPS: usize = 4;
 /// Newton steps stop at a residual below this, in ε (far below the vertex spacing).
 const NEWTON_TOLERANCE: f64 = 1e-3;
+/// Vertices or samples checked between two progress reports.
+const CHECK_EVERY: usize = 1 << 16;
 /// Forward-difference step of the Jacobian, in ε (a fraction of the grid spacing, 2 ε by
 /// default, so it resolves the deformation's variation).
 const JACOBIAN_STEP: f64 = 0.25;
@@ -84,11 +86,12 @@ const JACOBIAN_STEP: f64 = 0.25;
 /// and target have the same vertices (one instance onto itself) every vertex maps to
 /// itself.
 ///
-/// Runs in parallel on the current rayon pool; the result does not depend on the number of
-/// threads. Cost: O((|urshape| + |source| + |target|) log n).
+/// Runs in parallel in `progress`'s pool, reporting to it (every ~20 ms of work, from the
+/// calling thread); the result does not depend on the number of threads. Cost:
+/// O((|urshape| + |source| + |target|) log n).
 ///
 /// Errors: `InvalidArgument` for bad options, a non-positive or non-finite scale, a vertex
-/// index out of range, or non-finite positions.
+/// index out of range, or non-finite positions; `Cancelled` when `progress` cancels.
 pub fn transfer_map(
     positions: &[Point3<f64>],
     urshape: &[Point3<f64>],
@@ -96,15 +99,19 @@ pub fn transfer_map(
     target: TransferInstance,
     scale: f64,
     opts: &TransferOptions,
+    progress: &mut Progress,
 ) -> Result<Vec<Option<u32>>> {
     opts.validate()?;
     ensure_arg(scale.is_finite() && scale > 0.0, || {
         format!("the scale must be finite and > 0, got {scale}")
     })?;
     let finite = |p: &Point3<f64>| p.coords.iter().all(|c| c.is_finite());
-    ensure_arg(urshape.iter().all(finite), || {
-        "urshape samples must be finite".into()
-    })?;
+    for chunk in urshape.chunks(CHECK_EVERY) {
+        progress.report(0.0)?;
+        ensure_arg(chunk.iter().all(finite), || {
+            "urshape samples must be finite".into()
+        })?;
+    }
     let vertex = |v: u32| match positions.get(v as usize) {
         Some(p) if finite(p) => Ok(*p),
         Some(_) => Err(Error::InvalidArgument(format!("vertex {v} is not finite"))),
@@ -113,32 +120,43 @@ pub fn transfer_map(
             positions.len()
         ))),
     };
-    let source_points: Vec<Point3<f64>> = source
-        .vertices
-        .iter()
-        .map(|&v| vertex(v))
-        .collect::<Result<_>>()?;
-    let target_points: Vec<Point3<f64>> = target
-        .vertices
-        .iter()
-        .map(|&v| vertex(v))
-        .collect::<Result<_>>()?;
+    // In pieces between reports (tens of ms for millions of vertices).
+    let mut points = |vertices: &[u32]| -> Result<Vec<Point3<f64>>> {
+        let mut out = Vec::with_capacity(vertices.len());
+        for chunk in vertices.chunks(CHECK_EVERY) {
+            progress.report(0.0)?;
+            for &v in chunk {
+                out.push(vertex(v)?);
+            }
+        }
+        Ok(out)
+    };
+    let source_points = points(source.vertices)?;
+    let target_points = points(target.vertices)?;
     if source.vertices == target.vertices {
+        progress.report(1.0)?;
         return Ok((0..target_points.len() as u32).map(Some).collect());
     }
     let radius = opts.max_distance * scale;
-    let inverse = Inverse::new(target.deformation, urshape, scale);
-    let source_index = PointIndex::new(&source_points);
-    Ok(target_points
-        .par_iter()
-        .map(|y| {
-            let p = source.deformation.evaluate(&inverse.preimage(y, radius)?);
-            let nb = source_index
-                .nearest(&p)
-                .filter(|nb| nb.distance <= radius)?;
-            Some(nb.index)
-        })
-        .collect())
+    // Shares of the work: the urshape's Jacobians (four deformation evaluations per
+    // sample) and its images' index, the source's index, then the target vertices (a
+    // nearest-neighbour query and up to five evaluations each).
+    let inverse = Inverse::new(
+        target.deformation,
+        urshape,
+        scale,
+        &mut progress.sub(0.0, 0.4),
+    )?;
+    let source_index = PointIndex::with_progress(&source_points, &mut progress.sub(0.4, 0.5))?;
+    par_map(target_points.len(), &mut progress.sub(0.5, 1.0), |i| {
+        let p = source
+            .deformation
+            .evaluate(&inverse.preimage(&target_points[i], radius)?);
+        let nb = source_index
+            .nearest(&p)
+            .filter(|nb| nb.distance <= radius)?;
+        Some(nb.index)
+    })
 }
 
 /// `f⁻¹` near the deformed urshape: per urshape sample `u` its image `f(u)` and the inverse
@@ -146,41 +164,47 @@ pub fn transfer_map(
 struct Inverse<'a> {
     f: &'a Deformation,
     urshape: &'a [Point3<f64>],
-    images: Vec<Point3<f64>>,
-    /// `None` where the Jacobian is singular.
-    inverse_jacobians: Vec<Option<Matrix3<f64>>>,
+    /// Per urshape sample `f(u)` and `Df(u)⁻¹` (`None` where the Jacobian is singular).
+    samples: Vec<(Point3<f64>, Option<Matrix3<f64>>)>,
+    /// Index over the images `f(u)`.
     index: PointIndex,
     /// Newton iterations stop below this residual, model units.
     tolerance: f64,
 }
 
 impl<'a> Inverse<'a> {
-    fn new(f: &'a Deformation, urshape: &'a [Point3<f64>], scale: f64) -> Self {
+    /// The inverse of `f` near `urshape`, reporting to `progress`; `Err(Cancelled)` when it
+    /// cancels.
+    fn new(
+        f: &'a Deformation,
+        urshape: &'a [Point3<f64>],
+        scale: f64,
+        progress: &mut Progress,
+    ) -> Result<Self> {
         let h = JACOBIAN_STEP * scale;
-        let (images, inverse_jacobians): (Vec<_>, Vec<_>) = urshape
-            .par_iter()
-            .map(|u| {
-                let fu = f.evaluate(u);
-                if f.is_identity() {
-                    return (fu, Some(Matrix3::identity()));
-                }
-                let column = |e: Vector3<f64>| (f.evaluate(&(u + e * h)) - fu) / h;
-                let jacobian = Matrix3::from_columns(&[
-                    column(Vector3::x()),
-                    column(Vector3::y()),
-                    column(Vector3::z()),
-                ]);
-                (fu, jacobian.try_inverse())
-            })
-            .unzip();
-        Inverse {
+        let samples = par_map(urshape.len(), &mut progress.sub(0.0, 0.8), |i| {
+            let u = &urshape[i];
+            let fu = f.evaluate(u);
+            if f.is_identity() {
+                return (fu, Some(Matrix3::identity()));
+            }
+            let column = |e: Vector3<f64>| (f.evaluate(&(u + e * h)) - fu) / h;
+            let jacobian = Matrix3::from_columns(&[
+                column(Vector3::x()),
+                column(Vector3::y()),
+                column(Vector3::z()),
+            ]);
+            (fu, jacobian.try_inverse())
+        })?;
+        let images: Vec<Point3<f64>> = samples.iter().map(|s| s.0).collect();
+        progress.report(0.8)?;
+        Ok(Inverse {
             f,
             urshape,
-            index: PointIndex::new(&images),
-            images,
-            inverse_jacobians,
+            index: PointIndex::with_progress(&images, &mut progress.sub(0.8, 1.0))?,
+            samples,
             tolerance: NEWTON_TOLERANCE * scale,
-        }
+        })
     }
 
     /// `x` with `f(x) ≈ y`, or `None` when `y` is farther than `radius` from every deformed
@@ -193,8 +217,9 @@ impl<'a> Inverse<'a> {
             return Some(*y);
         }
         let k = nb.index as usize;
-        let (u, mut x, mut fx) = (self.urshape[k], self.urshape[k], self.images[k]);
-        let Some(inverse_jacobian) = self.inverse_jacobians[k] else {
+        let (image, inverse_jacobian) = self.samples[k];
+        let (u, mut x, mut fx) = (self.urshape[k], self.urshape[k], image);
+        let Some(inverse_jacobian) = inverse_jacobian else {
             return Some(u);
         };
         let mut residual = nb.distance;
@@ -285,7 +310,15 @@ mod tests {
             deformation: &id,
             vertices,
         };
-        transfer_map(positions, urshape, side(source), side(target), scale, opts)
+        transfer_map(
+            positions,
+            urshape,
+            side(source),
+            side(target),
+            scale,
+            opts,
+            &mut Progress::none(),
+        )
     }
 
     fn grid(n: usize, step: f64) -> Vec<Point3<f64>> {
@@ -374,6 +407,7 @@ mod tests {
                 },
                 0.1,
                 &TransferOptions::default(),
+                &mut Progress::none(),
             )
             .unwrap();
             let wrong = (0..n).filter(|&i| map[i as usize] != Some(i)).count();

@@ -75,7 +75,7 @@ fn stage_from_raw(raw: RawStage) -> Result<Stage> {
 ///
 /// It is called on the thread that called `gisd_analysis_run`, never concurrently; it must
 /// not unwind (C++ exceptions, longjmp) through gisd and must not call gisd functions on the
-/// analysis being run.
+/// analysis being run. `gisd_analysis_transfer_with_progress` takes it too (see there).
 #[allow(non_camel_case_types)]
 pub type gisd_progress_fn =
     Option<unsafe extern "C" fn(stage: gisd_stage, fraction: f64, user_data: *mut c_void) -> c_int>;
@@ -1010,33 +1010,105 @@ pub unsafe extern "C" fn gisd_analysis_transfer(
     out: *mut f64,
 ) -> gisd_status {
     ffi_boundary!("gisd_analysis_transfer", {
-        // SAFETY: NULL or a live analysis, only read here (contract above).
-        let a = &unsafe { handle_ref(analysis, "analysis")? }.analysis;
-        let sources = symmetry_instance(a, symmetry, source)?.1.len();
-        let targets = symmetry_instance(a, symmetry, target)?.1.len();
-        ensure_arg(dim > 0, || "`dim` must be > 0".to_string())?;
-        let values = if sources == 0 {
-            &[]
-        } else {
-            // SAFETY: NULL or `dim` × `sources` readable doubles (contract above).
-            unsafe { input_array(values, sources, dim, "values")? }
-        };
-        if targets == 0 {
-            return Ok(());
-        }
-        ensure_arg(!out.is_null(), || "`out` is NULL".to_string())?;
-        ensure_arg(out.is_aligned(), || "`out` is misaligned".to_string())?;
-        ensure_arg(
-            targets
-                .checked_mul(dim)
-                .and_then(|n| n.checked_mul(size_of::<f64>()))
-                .is_some_and(|bytes| bytes <= isize::MAX as usize),
-            || format!("`out`: {targets} × {dim} values overflow the address space"),
-        )?;
-        let carried = a.transfer(symmetry, source, target, values, dim)?;
-        // SAFETY: `out` is non-NULL, aligned and holds `dim` × `targets` = `carried.len()`
-        // writable doubles not overlapping `values` (contract above).
-        unsafe { std::ptr::copy_nonoverlapping(carried.as_ptr(), out, carried.len()) };
-        Ok(())
+        // SAFETY: forwarded under this function's contract, which is `transfer_into`'s.
+        unsafe { transfer_into(analysis, [symmetry, source, target], values, dim, out, None) }
     })
+}
+
+/// `gisd_analysis_transfer` reporting its progress to `progress_or_null`, which may cancel
+/// it. The callback is called on the calling thread with `GISD_STAGE_SYMMETRIES` and the
+/// fraction of this transfer done (from 0, non-decreasing, 1.0 at the end; about every
+/// 20 ms of work); a non-zero return stops the transfer within about that much work and the
+/// call returns `GISD_STATUS_CANCELLED`, leaving `out` unchanged and the analysis as it was
+/// (usable for further calls, or freed). NULL `progress_or_null` makes it
+/// `gisd_analysis_transfer`. `user_data` is passed unchanged to the callback; gisd keeps
+/// neither once the call returns.
+///
+/// Errors: those of `gisd_analysis_transfer`, and `GISD_STATUS_CANCELLED`.
+///
+/// Thread safety: as `gisd_analysis_transfer` (concurrent calls on one analysis may each
+/// have their own callback).
+///
+/// # Safety
+/// As `gisd_analysis_transfer`; `progress_or_null` NULL or a function callable with
+/// `user_data` as described in `gisd_progress_fn`.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn gisd_analysis_transfer_with_progress(
+    analysis: *const gisd_analysis,
+    symmetry: usize,
+    source: usize,
+    target: usize,
+    values: *const f64,
+    dim: usize,
+    out: *mut f64,
+    progress_or_null: gisd_progress_fn,
+    user_data: *mut c_void,
+) -> gisd_status {
+    ffi_boundary!("gisd_analysis_transfer_with_progress", {
+        let mut bridge = progress_or_null.map(|callback| {
+            move |stage: Stage, fraction: f64| {
+                // SAFETY: the caller guarantees `callback` may be called with `user_data`
+                // on this thread and does not unwind.
+                unsafe { callback(stage.into(), fraction, user_data) == 0 }
+            }
+        });
+        let callback = bridge.as_mut().map(|b| b as &mut ProgressFn);
+        // SAFETY: forwarded under this function's contract, which is `transfer_into`'s.
+        unsafe {
+            transfer_into(
+                analysis,
+                [symmetry, source, target],
+                values,
+                dim,
+                out,
+                callback,
+            )
+        }
+    })
+}
+
+/// The body of `gisd_analysis_transfer` and `gisd_analysis_transfer_with_progress`:
+/// `[symmetry, source, target]` select the instances.
+///
+/// # Safety
+/// `analysis` must be NULL or a live analysis; `values` NULL or `dim` × (source vertices)
+/// readable doubles; `out` NULL or `dim` × (target vertices) writable doubles not
+/// overlapping `values`.
+unsafe fn transfer_into(
+    analysis: *const gisd_analysis,
+    [symmetry, source, target]: [usize; 3],
+    values: *const f64,
+    dim: usize,
+    out: *mut f64,
+    callback: Option<&mut ProgressFn>,
+) -> Result<()> {
+    // SAFETY: NULL or a live analysis, only read here (contract above).
+    let a = &unsafe { handle_ref(analysis, "analysis")? }.analysis;
+    let sources = symmetry_instance(a, symmetry, source)?.1.len();
+    let targets = symmetry_instance(a, symmetry, target)?.1.len();
+    ensure_arg(dim > 0, || "`dim` must be > 0".to_string())?;
+    let values = if sources == 0 {
+        &[]
+    } else {
+        // SAFETY: NULL or `dim` × `sources` readable doubles (contract above).
+        unsafe { input_array(values, sources, dim, "values")? }
+    };
+    if targets == 0 {
+        return Ok(());
+    }
+    ensure_arg(!out.is_null(), || "`out` is NULL".to_string())?;
+    ensure_arg(out.is_aligned(), || "`out` is misaligned".to_string())?;
+    ensure_arg(
+        targets
+            .checked_mul(dim)
+            .and_then(|n| n.checked_mul(size_of::<f64>()))
+            .is_some_and(|bytes| bytes <= isize::MAX as usize),
+        || format!("`out`: {targets} × {dim} values overflow the address space"),
+    )?;
+    let carried = a.transfer_with_progress(symmetry, source, target, values, dim, callback)?;
+    // SAFETY: `out` is non-NULL, aligned and holds `dim` × `targets` = `carried.len()`
+    // writable doubles not overlapping `values` (contract above).
+    unsafe { std::ptr::copy_nonoverlapping(carried.as_ptr(), out, carried.len()) };
+    Ok(())
 }

@@ -337,6 +337,23 @@ class Symmetry:
     instances: List[Instance]
 
 
+def _progress_fn(progress, error):
+    """A ``gisd_progress_fn`` calling ``progress(stage, fraction)``: a true return cancels;
+    an exception cancels too and is appended to ``error``, for re-raising after the C call
+    returns. NULL when ``progress`` is None."""
+    if progress is None:
+        return _lib.PROGRESS_FN()
+
+    def bridge(stage, fraction, _user_data):
+        try:
+            return 1 if progress(Stage(stage), fraction) else 0
+        except BaseException as e:  # re-raised after the C call returns
+            error.append(e)
+            return 1
+
+    return _lib.PROGRESS_FN(bridge)
+
+
 class Analysis:
     """One analysis of one surface with one parameter set (``gisd_analysis``).
 
@@ -409,15 +426,7 @@ class Analysis:
         """
         until = _stage(until)
         error = []
-
-        def bridge(stage, fraction, _user_data):
-            try:
-                return 1 if progress(Stage(stage), fraction) else 0
-            except BaseException as e:  # re-raised after the C call returns
-                error.append(e)
-                return 1
-
-        callback = _lib.PROGRESS_FN(bridge) if progress is not None else _lib.PROGRESS_FN()
+        callback = _progress_fn(progress, error)
         with self._lock:
             if self._running:
                 raise RuntimeError("gisd.Analysis.run: called from its own progress callback")
@@ -577,7 +586,14 @@ class Analysis:
             )
         return out
 
-    def transfer(self, symmetry: int, values, target: int, source: int = 0) -> np.ndarray:
+    def transfer(
+        self,
+        symmetry: int,
+        values,
+        target: int,
+        source: int = 0,
+        progress: Optional[Callable[[Stage, float], object]] = None,
+    ) -> np.ndarray:
         """Carries per-vertex ``values`` of instance ``source`` of ``symmetry`` (an array
         whose first axis follows ``symmetries[symmetry].instances[source].vertices``; any
         further axes, e.g. RGB, travel together) over to instance ``target``: returns the
@@ -592,6 +608,12 @@ class Analysis:
         than ε from every source vertex, get NaN. Raises :class:`NotReady` before the
         symmetries stage and :class:`InvalidArgument` for an index out of range, a row
         count other than the source's vertex count, or non-finite values.
+
+        ``progress(stage, fraction)``, when given, is called on this thread with
+        ``Stage.SYMMETRIES`` and the fraction of this transfer done (0 to 1.0)
+        (``gisd_analysis_transfer_with_progress``); returning a true value, or raising,
+        cancels the transfer as in :meth:`run` (:class:`Cancelled`; the analysis is
+        unchanged).
         """
         if symmetry < 0 or source < 0 or target < 0:
             raise InvalidArgument("transfer: symmetry and instances must be >= 0")
@@ -622,17 +644,28 @@ class Analysis:
                     f"{counts[0]} vertices"
                 )
             out = np.empty((counts[1],) + values.shape[1:], dtype=np.float64)
-            _check(
-                _c.gisd_analysis_transfer(
-                    self._handle,
-                    symmetry,
-                    source,
-                    target,
-                    _as_ptr(values, ctypes.c_double),
-                    dim,
-                    _as_ptr(out, ctypes.c_double),
-                )
+            arguments = (
+                self._handle,
+                symmetry,
+                source,
+                target,
+                _as_ptr(values, ctypes.c_double),
+                dim,
+                _as_ptr(out, ctypes.c_double),
             )
+            if progress is None:
+                status = _c.gisd_analysis_transfer(*arguments)
+            else:
+                error = []
+                callback = _progress_fn(progress, error)
+                self._running = True
+                try:
+                    status = _c.gisd_analysis_transfer_with_progress(*arguments, callback, None)
+                finally:
+                    self._running = False
+                if error:
+                    raise error[0]
+            _check(status)
         return out
 
     def stage_time(self, stage) -> float:

@@ -205,6 +205,20 @@ _PROTOTYPES = {
         c_int,
         [c_void_p, c_size_t, c_size_t, c_size_t, _P(c_double), c_size_t, _P(c_double)],
     ),
+    "gisd_analysis_transfer_with_progress": (
+        c_int,
+        [
+            c_void_p,
+            c_size_t,
+            c_size_t,
+            c_size_t,
+            _P(c_double),
+            c_size_t,
+            _P(c_double),
+            PROGRESS_FN,
+            c_void_p,
+        ],
+    ),
 }
 
 

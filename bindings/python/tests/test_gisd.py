@@ -633,6 +633,29 @@ def test_deform_and_transfer_land_on_the_instances(rigid_scene):
     np.testing.assert_array_equal(colours[painted, 0, 0], back[painted] % 256)
 
 
+def test_transfer_reports_progress_and_cancels(rigid_scene):
+    analysis, vertices, _ = rigid_scene
+    positions = vertices[analysis.symmetries[0].instances[0].vertices]
+    plain = analysis.transfer(0, positions, target=1)
+    seen = []
+    carried = analysis.transfer(0, positions, target=1, progress=lambda *r: seen.append(r))
+    np.testing.assert_array_equal(carried, plain)
+    assert all(stage == gisd.Stage.SYMMETRIES for stage, _ in seen), seen
+    fractions = [f for _, f in seen]
+    assert fractions == sorted(fractions) and fractions[0] == 0.0 and fractions[-1] == 1.0
+    # Cancelled half way (a true return), or by an exception, which propagates; the
+    # analysis stays usable and gives the same transfer again.
+    with raises(gisd.Cancelled, "gisd_analysis_transfer_with_progress"):
+        analysis.transfer(0, positions, target=1, progress=lambda _, f: f >= 0.45)
+
+    def fail(stage, fraction):
+        raise KeyError("from the callback")
+
+    with pytest.raises(KeyError, match="from the callback"):
+        analysis.transfer(0, positions, target=1, progress=fail)
+    np.testing.assert_array_equal(analysis.transfer(0, positions, target=1), plain)
+
+
 def test_symmetry_calls_report_their_errors(rigid_scene):
     analysis, vertices, _ = rigid_scene
     fresh = gisd.Analysis(fibonacci_sphere(500), normals=fibonacci_sphere(500))
