@@ -168,8 +168,8 @@ fn rigid_and_bent_scenes_are_covered() {
             check(name, Preset::Isometric, seed, 0.95, 0.5);
         }
     }
-    // Seed 0 only (coverage 0.86–1.0): at seed 2 one folded window's feature graph has 4
-    // vertices (the motif has 7), fewer than the preset's k_min.
+    // Seed 0 only (coverage 0.71–1.0): at seed 1 the isometric preset misses one window
+    // (the generalized preset finds all four at seeds 0–2, below).
     check("windows-folded", Preset::Isometric, 0, 0.95, 0.5);
 }
 
@@ -187,15 +187,17 @@ fn rigid_and_bent_scenes_are_covered_by_the_generalized_preset() {
             check(name, Preset::Generalized, seed, 0.95, 0.5);
         }
     }
-    // Seed 0 only: at seed 2 one folded window's feature graph has 4 vertices (the motif
-    // has 7), fewer than the preset's k_min.
-    check("windows-folded", Preset::Generalized, 0, 0.95, 0.5);
+    for seed in SEEDS {
+        check("windows-folded", Preset::Generalized, seed, 0.95, 0.5);
+    }
 }
 
 #[test]
 fn general_scenes_are_covered_by_the_generalized_preset() {
     for name in ["relief-general", "windows-general"] {
-        check(name, Preset::Generalized, 0, 0.85, 0.0);
+        for seed in SEEDS {
+            check(name, Preset::Generalized, seed, 0.85, 0.0);
+        }
     }
 }
 
