@@ -128,7 +128,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             t.elapsed().as_secs_f64() * 1e3,
             found.sets.len()
         );
-        let region = regions(&scene, graph);
+        let index = PointIndex::new(&scene.positions);
+        let region = regions(&scene, &index, graph);
         let mut per_region: BTreeMap<&str, usize> = BTreeMap::new();
         for r in &region {
             *per_region.entry(r.as_str()).or_default() += 1;
@@ -165,7 +166,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 instances.join(" | ")
             );
             if pairs {
-                print_pairs(&scene, graph, set);
+                print_pairs(&scene, &index, graph, set);
             }
         }
     }
@@ -174,8 +175,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
 /// Every instance's vertex pairs as positions relative to the centroid of the first
 /// ground-truth group's instance each lies in (x, y; model units).
-fn print_pairs(scene: &Scene, graph: &gisd::features::FeatureGraph, set: &matching::InstanceSet) {
-    let index = PointIndex::new(&scene.positions);
+/// `index` is over the scene's vertices.
+fn print_pairs(
+    scene: &Scene,
+    index: &PointIndex,
+    graph: &gisd::features::FeatureGraph,
+    set: &matching::InstanceSet,
+) {
     let group = &scene.ground_truth.groups[0];
     let centroids: Vec<nalgebra::Point3<f64>> = group
         .instances
@@ -226,8 +232,8 @@ fn print_pairs(scene: &Scene, graph: &gisd::features::FeatureGraph, set: &matchi
 
 /// The ground-truth region (first group's instances, then distractors) of every feature
 /// vertex, by its nearest scene vertex.
-fn regions(scene: &Scene, graph: &gisd::features::FeatureGraph) -> Vec<String> {
-    let index = PointIndex::new(&scene.positions);
+/// `index` is over the scene's vertices.
+fn regions(scene: &Scene, index: &PointIndex, graph: &gisd::features::FeatureGraph) -> Vec<String> {
     let gt = &scene.ground_truth;
     let mut label: Vec<Option<String>> = vec![None; scene.positions.len()];
     for g in gt.groups.iter().take(1) {

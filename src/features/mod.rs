@@ -130,7 +130,7 @@ pub struct FeatureOptions {
     /// degree 4) were 17 without bridges, 1 at 2, none at 2.5 and 3.5; the relief leaves'
     /// graphs stay the same at 2.5 (one of relief-general's gains its missing crossing), and
     /// so do the fandisk's vertex counts. With the matching's `sigma_dispersion` the whole
-    /// pipeline then finds every instance of the five base scenes at sampling seeds 0 and 1
+    /// pipeline then finds every instance of the five base scenes at sampling seeds 0–2
     /// (without bridges: windows-general 3 of 4 windows at both seeds, windows-folded 3 of
     /// 4 at seed 1).
     pub bridge_distance: f64,
