@@ -860,3 +860,43 @@ fn max_samples_holds_when_vertices_pack_densely() {
         "{r:?}"
     );
 }
+
+/// The cleaning of a noisy mesh (outlier vertices moved onto the surface, then every
+/// vertex projected onto the MLS surface) keeps its samples near the clean surface. Before
+/// (measured at 100k vertices): the smoothing's fit of a vertex left alone in its window
+/// (a spike the outlier test's projection left 5–10 ε up) was the plane z = 0, which threw
+/// it up to 142 ε away; and isolated spikes projected onto their own wide-cap fits stayed
+/// more than 5 ε off (68 vertices of windows-general-noisy, 29 of relief-rigid-noisy), so
+/// 1.8% and 0.51% of the samples lay more than 2 ε off the clean surface. Now 0.2% and
+/// 0.003% (the worst, windows-general-noisy, 28 ε: two spikes whose nearest inlier is on a
+/// window's frame). Bound: 0.3% beyond 2 ε, the outlier test's radius, far above the
+/// noise's 4σ of 0.4% of the diagonal (~0.5 ε here).
+#[test]
+fn cleaning_noisy_meshes_keeps_samples_on_the_surface() {
+    use gisd::scenes::{self, SceneOptions};
+    for name in ["windows-general", "relief-rigid"] {
+        let opts = SceneOptions {
+            vertices: 100_000,
+            seed: 0,
+        };
+        let clean = scenes::generate(name, &opts).unwrap();
+        let noisy = scenes::generate(&format!("{name}-noisy"), &opts).unwrap();
+        let input = SurfaceInput::from_mesh(noisy.positions, noisy.triangles).unwrap();
+        let eps = noisy.scale;
+        let s = sample_at(&input, eps, 0);
+        // The clean scene's vertices are about 0.4 ε apart: a sample on the surface is
+        // within that of one.
+        let index = PointIndex::new(&clean.positions);
+        let off = s
+            .positions
+            .iter()
+            .filter(|p| index.nearest(p).unwrap().distance > 2.0 * eps)
+            .count();
+        let fraction = off as f64 / s.positions.len() as f64;
+        assert!(
+            fraction <= 0.003,
+            "{name}-noisy: {off} of {} samples more than 2 ε off the clean surface",
+            s.positions.len()
+        );
+    }
+}

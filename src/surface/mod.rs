@@ -6,8 +6,8 @@
 //!
 //! - **Cleaning** (before anything else): the outlier test ([`outliers`]) measures every
 //!   input vertex's distance from a robust quadric fit of its neighbours and the input's
-//!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved onto their
-//!   fit. When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the
+//!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved onto the
+//!   surface. When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the
 //!   mesh resolves coarsely (`NOISE_CORRELATION`), the remaining vertices are projected
 //!   onto their MLS surface ([`smoothing`]); meshes are repaired and smoothed only then
 //!   (`clean_meshes`, [`MeshCleaning`]). Clean input (no outlier, no noise) is used exactly
@@ -375,7 +375,7 @@ fn clean(
             radius: 0.5 * opts.outliers.radius,
             ..opts.outliers.clone()
         };
-        let fine = outliers::detect(&input.positions, scale, &half, &mut progress.sub(0.3, 0.5))?;
+        let fine = outliers::detect(&input.positions, scale, &half, &mut progress.sub(0.3, 0.4))?;
         sigma = sigma.min(fine.sigma);
     }
     let smooth = smoothing > 0.0 && noisy;
@@ -384,14 +384,16 @@ fn clean(
         progress.report(1.0)?;
         return Ok((None, sigma));
     }
-    let drop = !mesh;
-    let (kept, mut points): (Vec<u32>, Vec<Point3<f64>>) = (input.positions.iter().enumerate())
-        .filter_map(|(i, p)| match noise.is_outlier(i) {
-            true if drop => None,
-            true => Some((i as u32, noise.projected(i, p))),
-            false => Some((i as u32, *p)),
-        })
-        .unzip();
+    let (kept, mut points): (Vec<u32>, Vec<Point3<f64>>) = if mesh {
+        let moved =
+            noise.moved_onto_surface(&input.positions, scale, &mut progress.sub(0.4, 0.5))?;
+        ((0..moved.len() as u32).collect(), moved)
+    } else {
+        (input.positions.iter().enumerate())
+            .filter(|&(i, _)| !noise.is_outlier(i))
+            .map(|(i, p)| (i as u32, *p))
+            .unzip()
+    };
     if smooth {
         points = smoothing::smooth(&points, smoothing, &mut progress.sub(0.5, 1.0))?;
     }

@@ -26,8 +26,10 @@
 //! scale to tell them from the surface, and the test abstains (nothing is an outlier).
 //!
 //! What the caller does with the result ([`super::sample`]): point-cloud outliers are
-//! dropped; mesh outlier vertices are moved onto their fit (`position − residual·normal`),
-//! so the mesh keeps its connectivity and no hole opens.
+//! dropped; mesh outlier vertices are moved onto the surface
+//! ([`Outliers::moved_onto_surface`]: onto their fit, `position − residual·normal`, or for
+//! an isolated one onto its nearest inlier's fitted tangent plane), so the mesh keeps its
+//! connectivity and no hole opens.
 //!
 //! Per-point work runs in parallel ([`par_map`]); the result does not depend on the thread
 //! count. Cost: one radius query, a 3×3 eigen-decomposition per fit and two 6×6
@@ -149,6 +151,54 @@ impl Outliers {
     /// Point `i` moved onto its neighbours' fit.
     pub fn projected(&self, i: usize, p: &Point3<f64>) -> Point3<f64> {
         p - self.normals[i] * self.residuals[i]
+    }
+
+    /// Every point of `positions` (the points this test ran on), its outliers moved onto
+    /// the surface: onto their own fit ([`Outliers::projected`]) where that lands within
+    /// `scale` (ε, model units) of the fitted tangent plane of the nearest inlier (that
+    /// inlier moved onto its own fit, with that fit's normal), else onto that plane. An
+    /// isolated point's own fit is a wide cap of the surface beyond its 4th nearest
+    /// neighbour, which a relief or a thin part bends, and a few neighbours along a sharp
+    /// edge give an ill-conditioned quadric: at 100k vertices, 68 vertices of
+    /// windows-general-noisy (spikes 5–12 ε high) and 29 of relief-rigid-noisy stayed more
+    /// than 5 ε off the surface after their own fits, one 50 ε; with the check 2 and none.
+    /// Inliers are left as they are. Reports `progress`; fails with `Cancelled` when it
+    /// asks to stop.
+    pub fn moved_onto_surface(
+        &self,
+        positions: &[Point3<f64>],
+        scale: f64,
+        progress: &mut Progress,
+    ) -> Result<Vec<Point3<f64>>> {
+        let inliers: Vec<u32> = (0..positions.len() as u32)
+            .filter(|&i| !self.is_outlier(i as usize))
+            .collect();
+        let inlier_positions: Vec<Point3<f64>> =
+            inliers.iter().map(|&i| positions[i as usize]).collect();
+        let index = PointIndex::with_progress(&inlier_positions, &mut progress.sub(0.0, 0.5))?;
+        par_map(positions.len(), &mut progress.sub(0.5, 1.0), |i| {
+            let p = positions[i];
+            if !self.is_outlier(i) {
+                return p;
+            }
+            let own = self.projected(i, &p);
+            match index.nearest(&p) {
+                Some(nb) => {
+                    let q = inliers[nb.index as usize] as usize;
+                    let n = self.normals[q];
+                    let foot = self.projected(q, &positions[q]);
+                    let tangent = p - n * (p - foot).dot(&n);
+                    // The own fit where it agrees with the inlier's plane: it is exact on
+                    // curved surfaces, the plane only to first order.
+                    if (own - tangent).norm() <= scale {
+                        own
+                    } else {
+                        tangent
+                    }
+                }
+                _ => own,
+            }
+        })
     }
 
     /// Correlation of the residual displacements (residual × fit normal) of neighbouring

@@ -9,7 +9,9 @@
 //! projected once onto the quadratic MLS surface of its neighbours with the Gaussian window
 //! `exp(−|x|²/(window·ε)²)` (support `2·window·ε`, itself included, fitted in the weighted
 //! principal frame), when the input's robust noise level σ̂ (from [`super::outliers`])
-//! exceeds `noise_level`·ε. Clean input (σ̂ ≈ 0) is left exactly as it is.
+//! exceeds `noise_level`·ε. Clean input (σ̂ ≈ 0) is left exactly as it is; so is a point
+//! with fewer than 2 others in its window; where the quadric disagrees with the
+//! neighbours' plane by more than the window, the point goes onto the plane.
 
 use std::cell::RefCell;
 
@@ -71,12 +73,31 @@ pub(crate) fn smooth(
         let p = positions[i];
         NEAR.with_borrow_mut(|near| {
             index.within_into(&p, 2.0 * window, near);
+            if near.len() < 3 {
+                // No surface to project onto (an outlier the outlier test left): a fit of
+                // fewer than 3 points is the plane z = 0, which would throw `p` there.
+                return p;
+            }
             let weighted = near.iter().map(|nb| {
                 let q = positions[nb.index as usize];
                 (q, (-(nb.distance * nb.distance) * inv).exp())
             });
-            let fit = HeightFit::new(weighted, window);
-            p - fit.normal() * fit.height(&p)
+            let fit = HeightFit::new(weighted.clone(), window);
+            let plane = HeightFit::plane(weighted, window);
+            let (curved, flat) = (
+                fit.normal() * fit.height(&p),
+                plane.normal() * plane.height(&p),
+            );
+            // The plane through the neighbours' centroid moves `p` by at most 2·window; a
+            // quadric that disagrees with it by more than the window is ill-conditioned (a
+            // few neighbours along a sharp edge of a coarse mesh) and would throw `p` off
+            // the surface (measured: CGAL's fandisk with 0.1% noise at ε 0.8 × its median
+            // edge length, vertices 112 ε away).
+            if (curved - flat).norm() <= window {
+                p - curved
+            } else {
+                p - flat
+            }
         })
     })
 }
