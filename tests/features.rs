@@ -590,16 +590,22 @@ fn scales_are_combined_side_by_side() {
 
 /// CGAL's `fandisk.off` (issue 5): the number of feature-graph vertices changes by at most
 /// 10% under a different sampling seed and under 0.1% normal noise (vertices moved along
-/// their normals by Gaussian noise of 0.1% of the bounding-box diagonal). The crease
-/// threshold is 0.1: the default 0.3 is tuned for embossed ridges (the relief scenes' crests
-/// reach a crease measure of ~2), while a CAD model's 90° dihedral edges, blurred by a
-/// window of size ε, reach only 0.1–1 (measured: 99th percentile 0.97) and give 4 vertices
-/// at 0.3. Measured: 15 vertices at sampling seed 7, 14 at seed 8 and 14 with the noise
-/// (−7% each); over sampling seeds 0–9, 12–15 clean and 12–14 noisy. At the automatic ε
-/// (0.038, 1/38 of the diagonal) several of the fandisk's corners are 1–3 ε apart, so their
-/// junctions merge into one vertex or two depending on the sampling. `scripts/test.sh`
-/// fetches the data before `cargo test`; without it (a bare `cargo test`) the test says so
-/// and checks nothing, unless `GISD_REQUIRE_CGAL_DATA` is set (as the test command does).
+/// their normals by Gaussian noise of 0.1% of the bounding-box diagonal): checked over
+/// sampling seeds 0–9, clean and noisy, every pair of the 20 graphs.
+///
+/// ε is 0.4 × the automatic one (0.8 × the median edge length, 1/95 of the diagonal):
+/// at the automatic ε the fandisk's parallel creases (fillet pairs 1–2 ε apart) fall into
+/// one sphere test, its central junctions fuse into one crossing of degree 8 with triple
+/// parallel edges, and the count flickers between 12 and 15 over the seeds. At 0.4 × it is
+/// 22 at every seed, 23–24 with the noise (measured with `cargo run --release --example
+/// mesh_features -- data/cgal/meshes/fandisk.off scale=0.4 threshold=0.3`). The noise is
+/// then 0.17 ε, so the mesh measures as noisy and is smoothed before sampling: every
+/// sample must stay within the input's bounding box (before the smoothing and the outlier
+/// projection were guarded against ill-conditioned quadric fits, a few vertices were
+/// thrown up to 1.4 model units away and the noisy graphs had 40–44 vertices).
+/// `scripts/test.sh` fetches the data before `cargo test`; without it (a bare `cargo
+/// test`) the test says so and checks nothing, unless `GISD_REQUIRE_CGAL_DATA` is set (as
+/// the test command does).
 #[test]
 fn fandisk_graph_is_stable_under_resampling_and_noise() {
     use rand::{RngExt, SeedableRng};
@@ -609,24 +615,7 @@ fn fandisk_graph_is_stable_under_resampling_and_noise() {
     let path = data.join("meshes/fandisk.off");
     let mesh = gisd::io::read_mesh(&path).unwrap();
     let input = SurfaceInput::from_mesh(mesh.positions, mesh.triangles).unwrap();
-    let scale = surface::auto_scale(&input, &SamplingOptions::default());
-    let opts = FeatureOptions {
-        crease_threshold: 0.1,
-        ..Default::default()
-    };
-    let count = |input: &SurfaceInput, seed: u64| {
-        let (s, k) = prepare_seeded(input, scale, seed);
-        let g = features::extrinsic(&s, &k, &opts, &mut Progress::none()).unwrap();
-        eprintln!("fandisk, sampling seed {seed}: {}", summary(&g));
-        g.vertices.len() as f64
-    };
-    let reference = count(&input, 7);
-    // The fandisk's crease network has about 20 corners and ends.
-    assert!(
-        reference >= 10.0,
-        "fandisk: only {reference} feature vertices"
-    );
-    let resampled = count(&input, 8);
+    let scale = 0.4 * surface::auto_scale(&input, &SamplingOptions::default());
     // Vertex normals: area-weighted face normals.
     let positions = &input.positions;
     let mut normals = vec![nalgebra::Vector3::zeros(); positions.len()];
@@ -650,16 +639,51 @@ fn fandisk_graph_is_stable_under_resampling_and_noise() {
         })
         .collect();
     let noisy_input = SurfaceInput::from_mesh(noisy, input.triangles.clone()).unwrap();
-    let noisy_count = count(&noisy_input, 7);
-    for (what, n) in [
-        ("another sampling seed", resampled),
-        ("0.1% normal noise", noisy_count),
-    ] {
-        assert!(
-            (n / reference - 1.0).abs() <= 0.10,
-            "fandisk: {reference} feature vertices, {n} with {what}"
-        );
+    // The input's bounding box, grown by 2 ε: the guarded smoothing and outlier
+    // projection move a vertex by at most 1.5 ε and 2 ε (measured: up to 1.4 ε beyond
+    // the box, vertices at sharp edges pushed out by fits across the edge).
+    let margin = 2.0 * scale;
+    let (lo, hi) = positions.iter().fold(
+        (Point3::from([f64::MAX; 3]), Point3::from([f64::MIN; 3])),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    );
+    let mut counts = Vec::new();
+    for (label, input) in [("clean", &input), ("noisy", &noisy_input)] {
+        for seed in 0..10 {
+            let (s, k) = prepare_seeded(input, scale, seed);
+            let outside = s
+                .positions
+                .iter()
+                .filter(|p| (0..3).any(|a| p[a] < lo[a] - margin || p[a] > hi[a] + margin))
+                .count();
+            assert_eq!(
+                outside,
+                0,
+                "fandisk, {label}, seed {seed}: samples thrown off, worst {} eps",
+                s.positions
+                    .iter()
+                    .map(|p| (0..3)
+                        .map(|a| (lo[a] - p[a]).max(p[a] - hi[a]))
+                        .fold(0.0, f64::max))
+                    .fold(0.0, f64::max)
+                    / scale
+            );
+            let g = features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none())
+                .unwrap();
+            eprintln!("fandisk, {label}, sampling seed {seed}: {}", summary(&g));
+            counts.push(g.vertices.len());
+        }
     }
+    let (min, max) = (counts.iter().min().unwrap(), counts.iter().max().unwrap());
+    // The fandisk's crease network has about 20 corners and ends.
+    assert!(
+        *min >= 15,
+        "fandisk: only {min} feature vertices ({counts:?})"
+    );
+    assert!(
+        *max as f64 <= 1.10 * *min as f64,
+        "fandisk: feature vertex counts (clean seeds 0-9, then noisy) {counts:?} differ by more than 10%"
+    );
 }
 
 #[test]
