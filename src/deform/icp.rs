@@ -31,7 +31,7 @@ use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
 use super::grid::{Basis, Deformation, SparseGrid};
-use super::solve::{filled, System};
+use super::solve::{filled, Regulariser, Sym3, System};
 use super::DeformOptions;
 use crate::error::{ensure_arg, Result};
 use crate::progress::{Progress, Ticker};
@@ -224,38 +224,42 @@ pub fn align(
     })?;
 
     let h = opts.grid_spacing * scale;
-    let source_index = PointIndex::with_progress(source, &mut Progress::polling(ticker))?;
-    let source_normal =
-        |p: &Point3<f64>| source_normals[source_index.nearest(p).map_or(0, |nb| nb.index) as usize];
-    // Constraint points: pairs, pair copies, samples, sample copies.
+    // Constraint points: pairs, pair copies, then every sample followed by its copy (so the
+    // points near one grid node lie close in memory).
     let (np, ns) = (pairs.len(), source.len());
     let mut points: Vec<Point3<f64>> = Vec::with_capacity(2 * (np + ns));
     points.extend(pairs.iter().map(|p| p.source));
+    {
+        // Dropped at once: it is not needed again.
+        let index = PointIndex::with_progress(source, &mut Progress::polling(ticker))?;
+        points.extend(pairs.iter().map(|p| {
+            p.source
+                + source_normals[index.nearest(&p.source).map_or(0, |nb| nb.index) as usize] * h
+        }));
+    }
     points.extend(
-        pairs
+        source
             .iter()
-            .map(|p| p.source + source_normal(&p.source) * h),
+            .zip(source_normals)
+            .flat_map(|(p, n)| [*p, p + n * h]),
     );
-    points.extend_from_slice(source);
-    points.extend(source.iter().zip(source_normals).map(|(p, n)| p + n * h));
     ticker.check()?;
     let grid = SparseGrid::new(&points, h, ticker)?;
+    let regulariser = Regulariser::new(&grid, ticker)?;
 
     let mut targets = filled(points.len(), Point3::origin(), ticker)?;
-    let mut quadrics = filled(points.len(), Matrix3::zeros(), ticker)?;
+    let mut quadrics = filled(points.len(), Sym3::ZERO, ticker)?;
     for (k, p) in pairs.iter().enumerate() {
         let n = target.normals[target.nearest(&p.target) as usize];
         targets[k] = p.target;
         targets[np + k] = p.target + n * h;
     }
-    let set_features = |quadrics: &mut [Matrix3<f64>], weight: f64| {
-        quadrics[..2 * np]
-            .iter_mut()
-            .for_each(|m| *m = Matrix3::identity() * weight);
+    let set_features = |quadrics: &mut [Sym3], weight: f64| {
+        quadrics[..2 * np].fill(Sym3::scaled_identity(weight));
     };
 
     let cg = (opts.cg_tolerance, opts.cg_max_iterations);
-    let system = System::new(&grid, Basis::Trilinear, points, ticker)?;
+    let system = System::new(&grid, &regulariser, Basis::Trilinear, points, ticker)?;
     let mut d: Vec<Vector3<f64>> = match warm_start {
         Some(f) => (0..grid.len() as u32)
             .map(|n| {
@@ -297,8 +301,8 @@ pub fn align(
                     // Drained quickly; the caller's check discards the result.
                     return (None, Point3::origin());
                 }
-                let p = system.deformed(first + i, d);
-                let q = system.deformed(first + ns + i, d);
+                let p = system.deformed(first + 2 * i, d);
+                let q = system.deformed(first + 2 * i + 1, d);
                 let t = target.nearest(&p);
                 let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
                 let normal = (q - p).try_normalize(1e-12);
@@ -309,26 +313,25 @@ pub fn align(
             .unzip();
         Correspondences { target, deformed }
     };
-    let apply =
-        |c: &Correspondences, targets: &mut [Point3<f64>], quadrics: &mut [Matrix3<f64>]| {
-            for (i, t) in c.target.iter().enumerate() {
-                let (a, b) = (first + i, first + ns + i);
-                match *t {
-                    Some(t) => {
-                        let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
-                        let m = nt * nt.transpose();
-                        targets[a] = pt;
-                        targets[b] = pt + nt * h;
-                        quadrics[a] = m;
-                        quadrics[b] = m;
-                    }
-                    None => {
-                        quadrics[a] = Matrix3::zeros();
-                        quadrics[b] = Matrix3::zeros();
-                    }
+    let apply = |c: &Correspondences, targets: &mut [Point3<f64>], quadrics: &mut [Sym3]| {
+        for (i, t) in c.target.iter().enumerate() {
+            let (a, b) = (first + 2 * i, first + 2 * i + 1);
+            match *t {
+                Some(t) => {
+                    let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
+                    let m = Sym3::outer(&nt);
+                    targets[a] = pt;
+                    targets[b] = pt + nt * h;
+                    quadrics[a] = m;
+                    quadrics[b] = m;
+                }
+                None => {
+                    quadrics[a] = Sym3::ZERO;
+                    quadrics[b] = Sym3::ZERO;
                 }
             }
-        };
+        }
+    };
 
     // RMS point-to-plane residual over the accepted pairs, and their number.
     let residual = |c: &Correspondences| -> (f64, usize) {
@@ -374,10 +377,11 @@ pub fn align(
     }
 
     apply(&current, &mut targets, &mut quadrics);
+    drop(current);
     ticker.check()?;
     let points = system.into_points();
     ticker.check()?;
-    let smooth = System::new(&grid, Basis::Wendland, points, ticker)?;
+    let smooth = System::new(&grid, &regulariser, Basis::Wendland, points, ticker)?;
     // The final solve starts from the last trilinear solution, already close, and stops at
     // the iterations' tolerance. Measured on relief-rigid at 100k vertices (`cargo run
     // --release --example eval_scenes -- relief-rigid`): a tenth of it spent 90% of the
@@ -385,6 +389,8 @@ pub fn align(
     // largest instance residual of 0.079% of the diagonal; the same tolerance cut the work
     // 8.6× and the stage from 34 s to 11 s for 0.086%.
     smooth.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d, ticker);
+    // Released early: less to free if the rest is cancelled.
+    drop((targets, quadrics));
     ticker.check()?;
     let last = correspond(&smooth, &d);
     ticker.check()?;

@@ -17,107 +17,78 @@
 //! every sampling density (a constraint's weight is the trace of its quadric: 3 for identity
 //! quadrics, 1 for unit point-to-plane ones).
 //!
-//! The normal equations `A d = b` (`A = Σ_c Φ_cᵀ M_c Φ_c + w L ⊗ I₃ + δ I`, `δ` a 10⁻⁹
-//! relative ridge that makes `A` positive definite on grid parts no constraint reaches) are
-//! stored as compressed sparse rows of 3×3 blocks, over the node pairs that can interact
-//! (offsets within 2 cells for the trilinear basis, 3 for the Wendland one), and solved by
-//! conjugate gradients with a block-Jacobi preconditioner, warm-started from the previous
-//! solution. Everything is sequential or row-parallel, so the result does not depend on the
-//! thread count.
+//! The normal equations `A d = b`, `A = Σ_c Φ_cᵀ M_c Φ_c + w L ⊗ I₃ + δ I` (`δ` a 10⁻⁹
+//! relative ridge that makes `A` positive definite on grid parts no constraint reaches), are
+//! solved by conjugate gradients with a block-Jacobi preconditioner, warm-started from the
+//! previous solution, without storing `A`: a product `A x` interpolates `x` at every
+//! constraint point (`Φ_c x`, by the points' basis weights), applies the point's quadric, and
+//! gathers the results at every node (by the same weights, transposed), plus `w L x` on the
+//! regulariser's own small pattern (node pairs sharing a stencil). The constraint term's
+//! node–node blocks would be far more: a Wendland support holds ~14 nodes, so 4M constraint
+//! points on 867k nodes couple 35M node pairs (1.7 GB of symmetric blocks, assembled anew
+//! for every solve), against 57M point weights stored once. Every parallel loop writes
+//! its own outputs in a fixed order and every reduction is sequential, so the result does
+//! not depend on the thread count.
 
 use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
-use super::grid::{offsets_within, Basis, SparseGrid};
+use super::grid::{offsets_within, Basis, SparseGrid, MAX_SUPPORT};
 use crate::error::{ensure_geometry, Result};
 use crate::progress::Ticker;
 
 /// Relative ridge added to the diagonal (see the module docs).
 const RIDGE: f64 = 1e-9;
-/// Rows per parallel task of the matrix–vector product.
-const ROW_CHUNK: usize = 1024;
-/// Pattern blocks updated between two cancellation checks.
-const BLOCK_CHUNK: usize = 1 << 16;
-/// Grid nodes, stencils or constraint points processed between two cancellation checks (a
-/// few ms at most: one Wendland point's assembly updates 64² blocks).
+/// Points or nodes per parallel task of the matrix–vector product (each task checks for a
+/// cancel first).
+const CHUNK: usize = 1024;
+/// Elements written between two cancellation checks when a large array is filled.
+const FILL_CHUNK: usize = 1 << 16;
+/// Grid nodes or constraint points processed between two cancellation checks (well under a
+/// millisecond: a Wendland point's weights take about a microsecond).
 const CHECK_EVERY: usize = 1 << 8;
+/// Bits of a basis entry's slot within its point's support in a packed transposed entry
+/// (`point << SLOT_BITS | slot`): a support has at most `MAX_SUPPORT` = 2⁶ nodes.
+const SLOT_BITS: u32 = 6;
+/// Constraint points at most: a packed transposed entry must fit in 32 bits.
+const MAX_POINTS: usize = 1 << (32 - SLOT_BITS);
 
-/// The basis weights of a fixed list of points, in compressed rows (nodes and weights in
-/// separate arrays: 12 bytes per entry instead of a padded 16).
-struct PointBasis {
-    offsets: Vec<usize>,
-    nodes: Vec<u32>,
-    weights: Vec<f64>,
-}
-
-impl PointBasis {
-    /// The basis weights at every point; `Err(Cancelled)` soon after `ticker` is cancelled.
-    fn new(
-        grid: &SparseGrid,
-        points: &[Point3<f64>],
-        basis: Basis,
-        ticker: &Ticker,
-    ) -> Result<Self> {
-        let mut offsets = Vec::with_capacity(points.len() + 1);
-        let (mut nodes, mut weights) = (Vec::new(), Vec::new());
-        offsets.push(0);
-        for (i, p) in points.iter().enumerate() {
-            if i.is_multiple_of(CHECK_EVERY) {
-                ticker.check()?;
-            }
-            let w = grid.weights(p, basis);
-            debug_assert!(w.as_slice().windows(2).all(|p| p[0].0 < p[1].0));
-            nodes.extend(w.as_slice().iter().map(|&(n, _)| n));
-            weights.extend(w.as_slice().iter().map(|&(_, w)| w));
-            offsets.push(nodes.len());
-        }
-        Ok(PointBasis {
-            offsets,
-            nodes,
-            weights,
-        })
-    }
-
-    /// Point `i`'s nodes (ascending) and their weights.
-    fn get(&self, i: usize) -> (&[u32], &[f64]) {
-        let range = self.offsets[i]..self.offsets[i + 1];
-        (&self.nodes[range.clone()], &self.weights[range])
-    }
-
-    /// `Σₙ φₙ(x_i) dₙ`.
-    fn interpolate(&self, i: usize, d: &[Vector3<f64>]) -> Vector3<f64> {
-        let (nodes, weights) = self.get(i);
-        nodes
-            .iter()
-            .zip(weights)
-            .map(|(&n, &w)| d[n as usize] * w)
-            .sum()
-    }
-}
-
-/// A symmetric 3×3 block, its upper triangle `[xx, xy, xz, yy, yz, zz]`: every block of
-/// the normal equations is symmetric (sums of symmetric quadrics and multiples of `I₃`
-/// times scalars), so 6 numbers hold it exactly.
+/// A symmetric 3×3 matrix, its upper triangle `[xx, xy, xz, yy, yz, zz]`: a constraint's
+/// quadric, a diagonal block of the normal equations or its inverse.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct SymBlock([f64; 6]);
+pub(crate) struct Sym3([f64; 6]);
 
-impl SymBlock {
-    /// `self += m·s` for a symmetric `m` (its upper triangle is read).
-    fn add_scaled(&mut self, m: &Matrix3<f64>, s: f64) {
-        let e = &mut self.0;
-        e[0] += m[(0, 0)] * s;
-        e[1] += m[(0, 1)] * s;
-        e[2] += m[(0, 2)] * s;
-        e[3] += m[(1, 1)] * s;
-        e[4] += m[(1, 2)] * s;
-        e[5] += m[(2, 2)] * s;
+impl Sym3 {
+    /// The zero matrix (a disabled constraint).
+    pub(crate) const ZERO: Sym3 = Sym3([0.0; 6]);
+
+    /// `s·I₃`.
+    pub(crate) fn scaled_identity(s: f64) -> Self {
+        Sym3([s, 0.0, 0.0, s, 0.0, s])
     }
 
-    /// `self += v·I₃`.
-    fn add_diagonal(&mut self, v: f64) {
-        self.0[0] += v;
-        self.0[3] += v;
-        self.0[5] += v;
+    /// `n nᵀ` (a point-to-plane quadric for a unit normal `n`).
+    pub(crate) fn outer(n: &Vector3<f64>) -> Self {
+        Sym3([
+            n.x * n.x,
+            n.x * n.y,
+            n.x * n.z,
+            n.y * n.y,
+            n.y * n.z,
+            n.z * n.z,
+        ])
+    }
+
+    /// The upper triangle of `m` (which should be symmetric).
+    fn from_upper(m: &Matrix3<f64>) -> Self {
+        Sym3([
+            m[(0, 0)],
+            m[(0, 1)],
+            m[(0, 2)],
+            m[(1, 1)],
+            m[(1, 2)],
+            m[(2, 2)],
+        ])
     }
 
     fn to_matrix(self) -> Matrix3<f64> {
@@ -125,12 +96,20 @@ impl SymBlock {
         Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
     }
 
-    fn trace(&self) -> f64 {
+    fn is_zero(&self) -> bool {
+        *self == Sym3::ZERO
+    }
+
+    pub(crate) fn trace(&self) -> f64 {
         self.0[0] + self.0[3] + self.0[5]
     }
 
-    /// `self · x`, each row summed left to right (the order of nalgebra's `Matrix3 ·
-    /// Vector3`, so the result is that of the full block bit for bit).
+    /// `self += m·s`.
+    fn add_scaled(&mut self, m: &Sym3, s: f64) {
+        self.0.iter_mut().zip(&m.0).for_each(|(a, b)| *a += b * s);
+    }
+
+    /// `self · x`.
     fn mul(&self, x: &Vector3<f64>) -> Vector3<f64> {
         let [xx, xy, xz, yy, yz, zz] = self.0;
         Vector3::new(
@@ -143,32 +122,144 @@ impl SymBlock {
 
 /// A vector of `len` copies of `value`, filled in pieces with a cancellation check
 /// (`Err(Cancelled)` once `ticker` is cancelled): on a large domain the system's arrays
-/// take gigabytes, and first touching that memory takes seconds.
+/// take hundreds of megabytes, and first touching that memory takes a while.
 pub(crate) fn filled<T: Clone>(len: usize, value: T, ticker: &Ticker) -> Result<Vec<T>> {
     let mut out = Vec::with_capacity(len);
     while out.len() < len {
         ticker.check()?;
-        let k = (len - out.len()).min(BLOCK_CHUNK);
+        let k = (len - out.len()).min(FILL_CHUNK);
         out.extend(std::iter::repeat_n(value.clone(), k));
     }
     Ok(out)
 }
 
-/// A finite-difference stencil: up to four nodes with coefficients, and a multiplicity.
-struct Stencil {
-    nodes: [u32; 4],
-    coeffs: [f64; 4],
-    len: usize,
-    weight: f64,
+/// The basis weights of a fixed list of points, in compressed rows, and the same weights
+/// transposed (by node). Weights are stored in single precision (the system's products
+/// accumulate in double): rounding them moves the solution by about 10⁻⁷ of its
+/// displacements, far below the conjugate-gradient tolerance, and the final deformation
+/// evaluates its basis in double anyway.
+struct PointBasis {
+    /// Point `c`'s entries are `offsets[c]..offsets[c + 1]`.
+    offsets: Vec<u32>,
+    nodes: Vec<u32>,
+    weights: Vec<f32>,
+    /// Node `n`'s entries are `node_entries[node_offsets[n]..node_offsets[n + 1]]`, by
+    /// ascending point, each `c << SLOT_BITS | j` for the `j`-th entry of point `c`.
+    node_offsets: Vec<u32>,
+    node_entries: Vec<u32>,
 }
 
-/// The second-difference stencils of the grid (see the module docs); `Err(Cancelled)` soon
-/// after `ticker` is cancelled.
-fn stencils(grid: &SparseGrid, ticker: &Ticker) -> Result<Vec<Stencil>> {
+impl PointBasis {
+    /// The basis weights at every point (fewer than [`MAX_POINTS`]); `Err(Cancelled)` soon
+    /// after `ticker` is cancelled.
+    fn new(
+        grid: &SparseGrid,
+        points: &[Point3<f64>],
+        basis: Basis,
+        ticker: &Ticker,
+    ) -> Result<Self> {
+        debug_assert!(points.len() < MAX_POINTS && MAX_SUPPORT <= 1 << SLOT_BITS);
+        let mut offsets = Vec::with_capacity(points.len() + 1);
+        let (mut nodes, mut weights) = (Vec::new(), Vec::new());
+        offsets.push(0);
+        let mut counts = filled(grid.len() + 1, 0u32, ticker)?;
+        for (i, p) in points.iter().enumerate() {
+            if i.is_multiple_of(CHECK_EVERY) {
+                ticker.check()?;
+            }
+            let w = grid.weights(p, basis);
+            debug_assert!(w.as_slice().windows(2).all(|p| p[0].0 < p[1].0));
+            for &(n, wt) in w.as_slice() {
+                nodes.push(n);
+                weights.push(wt as f32);
+                counts[n as usize + 1] += 1;
+            }
+            // Fewer than 2²⁶ points of at most 2⁶ entries: below 2³².
+            offsets.push(nodes.len() as u32);
+        }
+        for n in 0..grid.len() {
+            counts[n + 1] += counts[n];
+        }
+        let node_offsets = counts;
+        let mut next = node_offsets.clone();
+        let mut node_entries = filled(nodes.len(), 0u32, ticker)?;
+        for c in 0..points.len() {
+            if c.is_multiple_of(CHECK_EVERY) {
+                ticker.check()?;
+            }
+            let range = offsets[c] as usize..offsets[c + 1] as usize;
+            for (j, &n) in nodes[range].iter().enumerate() {
+                let slot = &mut next[n as usize];
+                node_entries[*slot as usize] = ((c as u32) << SLOT_BITS) | j as u32;
+                *slot += 1;
+            }
+        }
+        Ok(PointBasis {
+            offsets,
+            nodes,
+            weights,
+            node_offsets,
+            node_entries,
+        })
+    }
+
+    /// Point `c`'s nodes (ascending) and their weights.
+    fn get(&self, c: usize) -> (&[u32], &[f32]) {
+        let range = self.offsets[c] as usize..self.offsets[c + 1] as usize;
+        (&self.nodes[range.clone()], &self.weights[range])
+    }
+
+    /// `Σₙ φₙ(x_c) dₙ`.
+    fn interpolate(&self, c: usize, d: &[Vector3<f64>]) -> Vector3<f64> {
+        let (nodes, weights) = self.get(c);
+        nodes
+            .iter()
+            .zip(weights)
+            .map(|(&n, &w)| d[n as usize] * f64::from(w))
+            .sum()
+    }
+
+    /// Node `n`'s `(point, weight)` pairs, by ascending point.
+    fn at_node(&self, n: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let range = self.node_offsets[n] as usize..self.node_offsets[n + 1] as usize;
+        self.node_entries[range].iter().map(|&e| {
+            let c = (e >> SLOT_BITS) as usize;
+            let j = (e & ((1 << SLOT_BITS) - 1)) as usize;
+            (c, f64::from(self.weights[self.offsets[c] as usize + j]))
+        })
+    }
+
+    /// `out_n = Σ_c φₙ(x_c) u_c` for per-point values `u`, nodes in parallel; once `ticker`
+    /// is cancelled the remaining chunks are skipped (the caller's check discards `out`).
+    fn gather(&self, u: &[Vector3<f64>], out: &mut [Vector3<f64>], ticker: &Ticker) {
+        out.par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(chunk, out)| {
+                if ticker.is_cancelled() {
+                    return;
+                }
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o = self.at_node(chunk * CHUNK + i).map(|(c, w)| u[c] * w).sum();
+                }
+            });
+    }
+}
+
+/// A finite-difference stencil: up to four nodes with integer coefficients, and a
+/// multiplicity.
+struct Stencil {
+    nodes: [u32; 4],
+    coeffs: [i8; 4],
+    len: usize,
+    weight: i8,
+}
+
+/// Calls `f` on every second-difference stencil of the grid (see the module docs), node by
+/// node; `Err(Cancelled)` soon after `ticker` is cancelled.
+fn for_each_stencil(grid: &SparseGrid, ticker: &Ticker, mut f: impl FnMut(&Stencil)) -> Result<()> {
     let axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
     let add =
         |c: [i64; 3], o: [i64; 3], s: i64| [c[0] + s * o[0], c[1] + s * o[1], c[2] + s * o[2]];
-    let mut out = Vec::new();
     for n in 0..grid.len() as u32 {
         if (n as usize).is_multiple_of(CHECK_EVERY) {
             ticker.check()?;
@@ -176,11 +267,11 @@ fn stencils(grid: &SparseGrid, ticker: &Ticker) -> Result<Vec<Stencil>> {
         let c = grid.coords(n);
         for e in axes {
             if let (Some(a), Some(b)) = (grid.find(add(c, e, -1)), grid.find(add(c, e, 1))) {
-                out.push(Stencil {
+                f(&Stencil {
                     nodes: [a, n, b, 0],
-                    coeffs: [1.0, -2.0, 1.0, 0.0],
+                    coeffs: [1, -2, 1, 0],
                     len: 3,
-                    weight: 1.0,
+                    weight: 1,
                 });
             }
         }
@@ -192,65 +283,37 @@ fn stencils(grid: &SparseGrid, ticker: &Ticker) -> Result<Vec<Stencil>> {
                 grid.find(add(c, ej, 1)),
                 grid.find(add(ci, ej, 1)),
             ) {
-                out.push(Stencil {
+                f(&Stencil {
                     nodes: [n, a, b, d],
-                    coeffs: [1.0, -1.0, -1.0, 1.0],
+                    coeffs: [1, -1, -1, 1],
                     len: 4,
-                    weight: 2.0,
+                    weight: 2,
                 });
             }
         }
     }
-    Ok(out)
+    Ok(())
 }
 
-/// The fixed part of the system of one grid, basis and constraint-point list: the block
-/// sparsity pattern (the matrix is symmetric: only its upper triangle is stored), the
-/// regulariser values on it, and the points' basis weights.
-pub(crate) struct System<'g> {
-    grid: &'g SparseGrid,
-    /// Upper triangle of the pattern (columns ≥ row), compressed rows; every row starts
-    /// with its diagonal block.
-    offsets: Vec<usize>,
+/// The thin-plate regulariser `L = Σ_s weight_s a_s a_sᵀ` of a grid (scalar: `L ⊗ I₃` in the
+/// system), in compressed full rows over the node pairs that can share a stencil (offsets
+/// `±eᵢ`, `±2eᵢ`, `±eᵢ ± eⱼ` and the node itself). Its entries are small integers: a node
+/// lies in at most 3 axis stencils as centre (4 each), 6 as an end (1 each) and 12 mixed
+/// ones (2 each), so `|L_ab| ≤ √(L_aa L_bb) ≤ 42`, and every partial sum is bounded alike:
+/// they fit in an `i8` (8 times fewer bytes than doubles).
+pub(crate) struct Regulariser {
+    offsets: Vec<u32>,
     cols: Vec<u32>,
-    /// The strict lower triangle, as references into the upper one.
-    lower: Lower,
-    /// Scalar regulariser matrix `L` on the upper pattern (times `I₃` in the blocks).
-    laplace: Vec<f64>,
-    points: Vec<Point3<f64>>,
-    basis: PointBasis,
+    values: Vec<i8>,
 }
 
-/// Outcome of one conjugate-gradient solve.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct CgReport {
-    /// Iterations run.
-    pub iterations: usize,
-    /// Final `|r| / |b|`.
-    pub relative_residual: f64,
-}
-
-impl<'g> System<'g> {
-    /// The system for constraint points `points` (fixed source positions) on `grid`;
-    /// `Err(Cancelled)` soon after `ticker` is cancelled, `InvalidGeometry` when the
-    /// pattern would exceed 2³² blocks.
-    pub(crate) fn new(
-        grid: &'g SparseGrid,
-        basis: Basis,
-        points: Vec<Point3<f64>>,
-        ticker: &Ticker,
-    ) -> Result<Self> {
-        // Squared node offsets that interact: a stencil spans 2 cells along an axis; two
-        // nodes of one point's support are less than 3 cells apart (see
-        // `grid::WENDLAND_CUTOFF`), so at most 8 in squared integer offsets.
-        let reach = match basis {
-            Basis::Trilinear => 4,
-            Basis::Wendland => 8,
-        };
-        // Offsets to nodes of larger packed keys (z, then y, then x): the upper triangle.
-        let candidates: Vec<[i64; 3]> = offsets_within(reach)
+impl Regulariser {
+    /// The regulariser of `grid`; `Err(Cancelled)` soon after `ticker` is cancelled,
+    /// `InvalidGeometry` when its pattern would exceed 2³² entries.
+    pub(crate) fn new(grid: &SparseGrid, ticker: &Ticker) -> Result<Self> {
+        let candidates: Vec<[i64; 3]> = offsets_within(4)
             .into_iter()
-            .filter(|&[x, y, z]| (z, y, x) >= (0, 0, 0))
+            .filter(|o| o.iter().filter(|&&x| x != 0).count() <= 2)
             .collect();
         let mut offsets = Vec::with_capacity(grid.len() + 1);
         let mut cols = Vec::new();
@@ -267,51 +330,101 @@ impl<'g> System<'g> {
                     .filter_map(|o| grid.find([c[0] + o[0], c[1] + o[1], c[2] + o[2]])),
             );
             cols[start..].sort_unstable();
-            offsets.push(cols.len());
+            ensure_geometry(u32::try_from(cols.len()).is_ok(), || {
+                "the deformation grid has too many nodes; increase the grid spacing".into()
+            })?;
+            offsets.push(cols.len() as u32);
         }
-        ensure_geometry(u32::try_from(cols.len()).is_ok(), || {
-            format!(
-                "the deformation system would have {} blocks (at most 2^32 are supported); \
-                 increase the grid spacing",
-                cols.len()
-            )
-        })?;
-        let lower = Lower::new(&offsets, &cols, ticker)?;
-        let point_basis = PointBasis::new(grid, &points, basis, ticker)?;
-        ticker.check()?;
-        let mut system = System {
-            grid,
-            laplace: filled(cols.len(), 0.0, ticker)?,
-            offsets,
-            cols,
-            lower,
-            basis: point_basis,
-            points,
-        };
-        for (i, s) in stencils(grid, ticker)?.into_iter().enumerate() {
-            if i.is_multiple_of(CHECK_EVERY) {
-                ticker.check()?;
-            }
+        let mut values = filled(cols.len(), 0i8, ticker)?;
+        for_each_stencil(grid, ticker, |s| {
             for a in 0..s.len {
+                let row = offsets[s.nodes[a] as usize] as usize
+                    ..offsets[s.nodes[a] as usize + 1] as usize;
                 for b in 0..s.len {
-                    if s.nodes[a] <= s.nodes[b] {
-                        let k = system.slot(s.nodes[a], s.nodes[b]);
-                        system.laplace[k] += s.weight * s.coeffs[a] * s.coeffs[b];
-                    }
+                    let k = row.start
+                        + cols[row.clone()]
+                            .binary_search(&s.nodes[b])
+                            .expect("nodes of one stencil lie within the pattern's reach");
+                    values[k] += s.weight * s.coeffs[a] * s.coeffs[b];
                 }
             }
-        }
-        Ok(system)
+        })?;
+        Ok(Regulariser {
+            offsets,
+            cols,
+            values,
+        })
     }
 
-    /// Index of block `(row, col)`, `row ≤ col`, in the upper pattern. Every pair of nodes
-    /// sharing a stencil or a point's support is in it by construction.
-    fn slot(&self, row: u32, col: u32) -> usize {
-        let lo = self.offsets[row as usize];
-        let row_cols = &self.cols[lo..self.offsets[row as usize + 1]];
-        lo + row_cols
-            .binary_search(&col)
-            .expect("interacting nodes lie within the pattern's reach")
+    /// Row `r`: `(column, value)` pairs by ascending column.
+    fn row(&self, r: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let range = self.offsets[r] as usize..self.offsets[r + 1] as usize;
+        self.cols[range.clone()]
+            .iter()
+            .zip(&self.values[range])
+            .map(|(&c, &v)| (c as usize, f64::from(v)))
+    }
+
+    /// `L_rr`.
+    fn diagonal(&self, r: usize) -> f64 {
+        self.row(r).find(|&(c, _)| c == r).map_or(0.0, |(_, v)| v)
+    }
+}
+
+/// The fixed part of the system of one grid, basis and constraint-point list: the
+/// regulariser and the points' basis weights.
+pub(crate) struct System<'g> {
+    grid: &'g SparseGrid,
+    regulariser: &'g Regulariser,
+    points: Vec<Point3<f64>>,
+    basis: PointBasis,
+}
+
+/// Outcome of one conjugate-gradient solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct CgReport {
+    /// Iterations run.
+    pub iterations: usize,
+    /// Final `|r| / |b|`.
+    pub relative_residual: f64,
+}
+
+/// The per-solve parts of the normal equations (see [`System::solve`]).
+struct Normal {
+    /// Regulariser weight `w`.
+    weight: f64,
+    /// Ridge `δ`.
+    ridge: f64,
+    rhs: Vec<Vector3<f64>>,
+    /// Block-Jacobi preconditioner: the inverse diagonal blocks.
+    precond: Vec<Sym3>,
+}
+
+impl<'g> System<'g> {
+    /// The system for constraint points `points` (fixed source positions) on `grid`, with
+    /// `grid`'s `regulariser`; `Err(Cancelled)` soon after `ticker` is cancelled,
+    /// `InvalidGeometry` for 2²⁶ points or more.
+    pub(crate) fn new(
+        grid: &'g SparseGrid,
+        regulariser: &'g Regulariser,
+        basis: Basis,
+        points: Vec<Point3<f64>>,
+        ticker: &Ticker,
+    ) -> Result<Self> {
+        ensure_geometry(points.len() < MAX_POINTS, || {
+            format!(
+                "the deformation has {} constraint points (fewer than 2^{} are supported)",
+                points.len(),
+                32 - SLOT_BITS
+            )
+        })?;
+        let basis = PointBasis::new(grid, &points, basis, ticker)?;
+        Ok(System {
+            grid,
+            regulariser,
+            points,
+            basis,
+        })
     }
 
     /// The constraint points.
@@ -330,14 +443,14 @@ impl<'g> System<'g> {
     }
 
     /// Minimises the energy for constraint targets `targets[c]` with quadrics `quadrics[c]`
-    /// (one per constraint point, symmetric; a zero quadric disables the point) and
-    /// regulariser weight `lambda`; `d` holds the starting guess and receives the solution.
-    /// CG stops at `|r| ≤ tolerance·|b|`, after `max_iterations`, or as soon as `ticker` is
-    /// cancelled (also during assembly: then `d` is left as it was).
+    /// (one per constraint point; a zero quadric disables the point) and regulariser weight
+    /// `lambda`; `d` holds the starting guess and receives the solution. CG stops at
+    /// `|r| ≤ tolerance·|b|`, after `max_iterations`, or as soon as `ticker` is cancelled
+    /// (also while setting up: then `d` is left as it was).
     pub(crate) fn solve(
         &self,
         targets: &[Point3<f64>],
-        quadrics: &[Matrix3<f64>],
+        quadrics: &[Sym3],
         lambda: f64,
         (tolerance, max_iterations): (f64, usize),
         d: &mut [Vector3<f64>],
@@ -347,11 +460,14 @@ impl<'g> System<'g> {
             iterations: 0,
             relative_residual: f64::INFINITY,
         };
-        let Some(normal) = self.assemble(targets, quadrics, lambda, ticker) else {
+        let Ok(mut per_point) = filled(self.points.len(), Vector3::zeros(), ticker) else {
+            return cancelled;
+        };
+        let Some(normal) = self.normal(targets, quadrics, lambda, &mut per_point, ticker) else {
             return cancelled;
         };
         cg(
-            |x, y| self.multiply(&normal.blocks, x, y, ticker),
+            |x, y| self.multiply(quadrics, &normal, x, y, &mut per_point, ticker),
             &normal.precond,
             &normal.rhs,
             d,
@@ -360,183 +476,125 @@ impl<'g> System<'g> {
         )
     }
 
-    /// The normal equations (see [`System::solve`]); `None` once `ticker` is cancelled.
-    fn assemble(
+    /// The right-hand side `Σ_c Φ_cᵀ M_c (y_c − x_c)`, the regulariser weight, the ridge and
+    /// the preconditioner; `per_point` is scratch space (one value per point). `None` once
+    /// `ticker` is cancelled.
+    fn normal(
         &self,
         targets: &[Point3<f64>],
-        quadrics: &[Matrix3<f64>],
+        quadrics: &[Sym3],
         lambda: f64,
+        per_point: &mut [Vector3<f64>],
         ticker: &Ticker,
     ) -> Option<Normal> {
         let n = self.grid.len();
-        let mut blocks = filled(self.cols.len(), SymBlock::default(), ticker).ok()?;
-        let mut rhs = filled(n, Vector3::zeros(), ticker).ok()?;
         let mut total_weight = 0.0;
-        for (c, (m, (x, y))) in quadrics
-            .iter()
-            .zip(self.points.iter().zip(targets))
-            .enumerate()
-        {
-            if c.is_multiple_of(CHECK_EVERY) && ticker.is_cancelled() {
+        for (c, m) in quadrics.iter().enumerate() {
+            if c.is_multiple_of(FILL_CHUNK) && ticker.is_cancelled() {
                 return None;
-            }
-            if *m == Matrix3::zeros() {
-                continue;
             }
             total_weight += m.trace();
-            let mr = m * (y - x);
-            let (nodes, weights) = self.basis.get(c);
-            for (i, (&a, &wa)) in nodes.iter().zip(weights).enumerate() {
-                rhs[a as usize] += mr * wa;
-                // The support's nodes ascend, and so does row `a`: one forward scan finds
-                // the slots of its blocks `(a, b)`, `b ≥ a`.
-                let (mut k, end) = (self.offsets[a as usize], self.offsets[a as usize + 1]);
-                for (&b, &wb) in nodes[i..].iter().zip(&weights[i..]) {
-                    k += self.cols[k..end]
-                        .iter()
-                        .position(|&col| col == b)
-                        .expect("interacting nodes lie within the pattern's reach");
-                    blocks[k].add_scaled(m, wa * wb);
+        }
+        let weight = lambda * total_weight / n.max(1) as f64;
+        per_point
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(chunk, out)| {
+                if ticker.is_cancelled() {
+                    return;
                 }
-            }
-        }
-        let w = lambda * total_weight / n.max(1) as f64;
-        // In pieces with a cancellation check: a large domain's Wendland pattern has tens of
-        // millions of blocks.
-        for (blocks, laplace) in blocks
-            .chunks_mut(BLOCK_CHUNK)
-            .zip(self.laplace.chunks(BLOCK_CHUNK))
-        {
-            if ticker.is_cancelled() {
-                return None;
-            }
-            for (block, &l) in blocks.iter_mut().zip(laplace) {
-                if l != 0.0 {
-                    block.add_diagonal(w * l);
+                for (i, u) in out.iter_mut().enumerate() {
+                    let c = chunk * CHUNK + i;
+                    *u = quadrics[c].mul(&(targets[c] - self.points[c]));
                 }
-            }
+            });
+        let mut rhs = filled(n, Vector3::zeros(), ticker).ok()?;
+        self.basis.gather(per_point, &mut rhs, ticker);
+        // The diagonal blocks `Σ_c φₙ(x_c)² M_c + w L_nn I₃`, nodes in parallel.
+        let mut diagonal = filled(n, Sym3::ZERO, ticker).ok()?;
+        diagonal
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(chunk, out)| {
+                if ticker.is_cancelled() {
+                    return;
+                }
+                for (i, block) in out.iter_mut().enumerate() {
+                    let r = chunk * CHUNK + i;
+                    *block = Sym3::scaled_identity(weight * self.regulariser.diagonal(r));
+                    for (c, w) in self.basis.at_node(r) {
+                        block.add_scaled(&quadrics[c], w * w);
+                    }
+                }
+            });
+        if ticker.is_cancelled() {
+            return None;
         }
-        // Row `r`'s diagonal block is its first (scattered over the whole block array,
-        // hence again in pieces).
-        let mut trace_sum = 0.0;
-        for (r, &k) in self.offsets[..n].iter().enumerate() {
-            if r.is_multiple_of(BLOCK_CHUNK) && ticker.is_cancelled() {
-                return None;
-            }
-            trace_sum += blocks[k].trace();
-        }
-        let mean_diag = trace_sum / (3 * n.max(1)) as f64;
+        let mean_diag = diagonal.iter().map(Sym3::trace).sum::<f64>() / (3 * n.max(1)) as f64;
         let ridge = RIDGE * mean_diag.max(f64::MIN_POSITIVE);
-        let mut precond = Vec::with_capacity(n);
-        for (r, &k) in self.offsets[..n].iter().enumerate() {
-            if r.is_multiple_of(BLOCK_CHUNK) && ticker.is_cancelled() {
+        let mut precond = diagonal;
+        for (r, block) in precond.iter_mut().enumerate() {
+            if r.is_multiple_of(FILL_CHUNK) && ticker.is_cancelled() {
                 return None;
             }
-            blocks[k].add_diagonal(ridge);
-            let m = blocks[k].to_matrix();
-            precond.push(
-                m.try_inverse()
+            let m = block.to_matrix() + Matrix3::identity() * ridge;
+            *block = Sym3::from_upper(
+                &m.try_inverse()
                     .unwrap_or_else(|| Matrix3::identity() / m.trace().max(ridge)),
             );
         }
         Some(Normal {
-            blocks,
+            weight,
+            ridge,
             rhs,
             precond,
         })
     }
 
-    /// `y = A x`, rows in parallel (row `r` sums its lower blocks, as the transposes of the
-    /// stored `(c, r)`, then its upper ones: by ascending column, as a full row would);
-    /// once `ticker` is cancelled the remaining chunks are skipped (the caller's
-    /// cancellation check discards `y`), since one product over a large domain in the
-    /// Wendland basis takes seconds.
+    /// `y = A x` (see the module docs): first `M_c Φ_c x` at every point (into
+    /// `per_point`), then every node gathers its points' values and adds its regulariser
+    /// row and ridge, each pass in parallel chunks; once `ticker` is cancelled the remaining
+    /// chunks are skipped (the caller's cancellation check discards `y`).
     fn multiply(
         &self,
-        blocks: &[SymBlock],
+        quadrics: &[Sym3],
+        normal: &Normal,
         x: &[Vector3<f64>],
         y: &mut [Vector3<f64>],
+        per_point: &mut [Vector3<f64>],
         ticker: &Ticker,
     ) {
-        y.par_chunks_mut(ROW_CHUNK)
+        per_point
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(chunk, out)| {
+                if ticker.is_cancelled() {
+                    return;
+                }
+                for (i, u) in out.iter_mut().enumerate() {
+                    let c = chunk * CHUNK + i;
+                    let m = &quadrics[c];
+                    *u = if m.is_zero() {
+                        Vector3::zeros()
+                    } else {
+                        m.mul(&self.basis.interpolate(c, x))
+                    };
+                }
+            });
+        self.basis.gather(per_point, y, ticker);
+        y.par_chunks_mut(CHUNK)
             .enumerate()
             .for_each(|(chunk, out)| {
                 if ticker.is_cancelled() {
                     return;
                 }
                 for (i, yi) in out.iter_mut().enumerate() {
-                    let r = chunk * ROW_CHUNK + i;
-                    let upper = self.offsets[r]..self.offsets[r + 1];
-                    *yi = self
-                        .lower
-                        .row(r)
-                        .iter()
-                        .map(|&(c, k)| blocks[k as usize].mul(&x[c as usize]))
-                        .chain(
-                            self.cols[upper.clone()]
-                                .iter()
-                                .zip(&blocks[upper])
-                                .map(|(&c, m)| m.mul(&x[c as usize])),
-                        )
-                        .sum();
+                    let r = chunk * CHUNK + i;
+                    let lx: Vector3<f64> = self.regulariser.row(r).map(|(c, l)| x[c] * l).sum();
+                    *yi += lx * normal.weight + x[r] * normal.ridge;
                 }
             });
     }
-}
-
-/// The strict lower triangle of a symmetric block pattern stored by its upper one, as
-/// references into it: row `r`'s columns `c < r`, ascending, each with the slot of block
-/// `(c, r)`.
-struct Lower {
-    offsets: Vec<usize>,
-    entries: Vec<(u32, u32)>,
-}
-
-impl Lower {
-    /// The lower triangle of the upper pattern `(offsets, cols)` (every row starting with
-    /// its diagonal, every slot fitting in 32 bits); `Err(Cancelled)` soon after `ticker`
-    /// is cancelled.
-    fn new(offsets: &[usize], cols: &[u32], ticker: &Ticker) -> Result<Self> {
-        let n = offsets.len() - 1;
-        let mut lower_offsets = vec![0; n + 1];
-        for r in 0..n {
-            for &c in &cols[offsets[r] + 1..offsets[r + 1]] {
-                lower_offsets[c as usize + 1] += 1;
-            }
-        }
-        for r in 0..n {
-            lower_offsets[r + 1] += lower_offsets[r];
-        }
-        let mut next = lower_offsets.clone();
-        let mut entries = filled(lower_offsets[n], (0, 0), ticker)?;
-        for r in 0..n {
-            if r.is_multiple_of(CHECK_EVERY) {
-                ticker.check()?;
-            }
-            let row = offsets[r] + 1..offsets[r + 1];
-            for (k, &c) in row.clone().zip(&cols[row]) {
-                entries[next[c as usize]] = (r as u32, k as u32);
-                next[c as usize] += 1;
-            }
-        }
-        Ok(Lower {
-            offsets: lower_offsets,
-            entries,
-        })
-    }
-
-    /// Row `r`: `(column, slot)` pairs.
-    fn row(&self, r: usize) -> &[(u32, u32)] {
-        &self.entries[self.offsets[r]..self.offsets[r + 1]]
-    }
-}
-
-/// The normal equations of one solve: blocks on the upper pattern, right-hand side and
-/// block-Jacobi preconditioner (inverse diagonal blocks).
-struct Normal {
-    blocks: Vec<SymBlock>,
-    rhs: Vec<Vector3<f64>>,
-    precond: Vec<Matrix3<f64>>,
 }
 
 /// Sequential dot product (fixed summation order).
@@ -548,8 +606,8 @@ fn dot(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
 /// preconditioner `precond` (inverse diagonal blocks), right-hand side `b`, start and
 /// result `x`.
 fn cg(
-    apply: impl Fn(&[Vector3<f64>], &mut [Vector3<f64>]),
-    precond: &[Matrix3<f64>],
+    mut apply: impl FnMut(&[Vector3<f64>], &mut [Vector3<f64>]),
+    precond: &[Sym3],
     b: &[Vector3<f64>],
     x: &mut [Vector3<f64>],
     (tolerance, max_iterations): (f64, usize),
@@ -567,7 +625,7 @@ fn cg(
     let mut ap = vec![Vector3::zeros(); n];
     apply(x, &mut ap);
     let mut r: Vec<Vector3<f64>> = b.iter().zip(&ap).map(|(b, a)| b - a).collect();
-    let mut z: Vec<Vector3<f64>> = precond.iter().zip(&r).map(|(m, r)| m * r).collect();
+    let mut z: Vec<Vector3<f64>> = precond.iter().zip(&r).map(|(m, r)| m.mul(r)).collect();
     let mut p = z.clone();
     let mut rz = dot(&r, &z);
     let mut iterations = 0;
@@ -582,7 +640,7 @@ fn cg(
         for i in 0..n {
             x[i] += p[i] * alpha;
             r[i] -= ap[i] * alpha;
-            z[i] = precond[i] * r[i];
+            z[i] = precond[i].mul(&r[i]);
         }
         let rz_next = dot(&r, &z);
         let beta = rz_next / rz;
@@ -602,6 +660,7 @@ fn cg(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{DMatrix, DVector};
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -621,24 +680,18 @@ mod tests {
         Point3::from(a * p.coords + Vector3::new(0.3, -0.2, 0.1))
     }
 
+    fn flat(v: &[Vector3<f64>]) -> DVector<f64> {
+        DVector::from_iterator(3 * v.len(), v.iter().flat_map(|v| v.iter().copied()))
+    }
+
     #[test]
     fn thin_plate_energy_vanishes_for_affine_maps_only() {
         let grid = SparseGrid::new(&sheet(400, 1), 0.1, &Ticker::default()).unwrap();
-        let system = System::new(&grid, Basis::Trilinear, Vec::new(), &Ticker::default()).unwrap();
-        // dᵀ L d over the upper pattern: off-diagonal blocks count twice.
+        let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
+        // dᵀ L d over the full rows.
         let energy = |d: &[Vector3<f64>]| -> f64 {
             (0..grid.len())
-                .map(|r| {
-                    let range = system.offsets[r]..system.offsets[r + 1];
-                    system.cols[range.clone()]
-                        .iter()
-                        .zip(&system.laplace[range])
-                        .map(|(&c, &l)| {
-                            let twice = if c as usize == r { 1.0 } else { 2.0 };
-                            twice * l * d[r].dot(&d[c as usize])
-                        })
-                        .sum::<f64>()
-                })
+                .map(|r| l.row(r).map(|(c, v)| v * d[r].dot(&d[c])).sum::<f64>())
                 .sum()
         };
         let nodes: Vec<Point3<f64>> = (0..grid.len() as u32).map(|n| grid.position(n)).collect();
@@ -659,14 +712,203 @@ mod tests {
         assert!(energy(&d_bend) > 1e-3 * 4.0 * 0.1f64.powi(4));
     }
 
+    #[test]
+    fn the_regulariser_sums_its_stencils() {
+        // Oracle: L = Σ_s weight_s a_s a_sᵀ, dense, from the stencils themselves.
+        let grid = SparseGrid::new(&sheet(300, 7), 0.1, &Ticker::default()).unwrap();
+        let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
+        let n = grid.len();
+        let mut dense = DMatrix::<f64>::zeros(n, n);
+        for_each_stencil(&grid, &Ticker::default(), |s| {
+            for a in 0..s.len {
+                for b in 0..s.len {
+                    dense[(s.nodes[a] as usize, s.nodes[b] as usize)] +=
+                        f64::from(s.weight * s.coeffs[a] * s.coeffs[b]);
+                }
+            }
+        })
+        .unwrap();
+        let mut stored = DMatrix::<f64>::zeros(n, n);
+        for r in 0..n {
+            assert!(l.row(r).map(|(c, _)| c).is_sorted());
+            for (c, v) in l.row(r) {
+                stored[(r, c)] = v;
+            }
+            assert_eq!(l.diagonal(r), dense[(r, r)]);
+        }
+        // Integer sums: exact.
+        assert_eq!(stored, dense);
+        assert!(dense.amax() > 0.0);
+    }
+
+    /// A system on a small sheet with random quadrics (some zero, some point-to-plane, some
+    /// full) and targets.
+    fn random_system<'a>(
+        grid: &'a SparseGrid,
+        l: &'a Regulariser,
+        basis: Basis,
+    ) -> (System<'a>, Vec<Point3<f64>>, Vec<Sym3>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let points = sheet(500, 9);
+        let targets: Vec<Point3<f64>> = points
+            .iter()
+            .map(|p| p + Vector3::new(rng.random(), rng.random(), rng.random()) * 0.05)
+            .collect();
+        let quadrics: Vec<Sym3> = (0..points.len())
+            .map(|k| match k % 3 {
+                0 => Sym3::ZERO,
+                1 => Sym3::outer(
+                    &Vector3::new(rng.random_range(-1.0..1.0), 1.0, rng.random()).normalize(),
+                ),
+                _ => {
+                    let a = Matrix3::<f64>::from_fn(|_, _| rng.random_range(-1.0..1.0));
+                    Sym3::from_upper(&(a * a.transpose()))
+                }
+            })
+            .collect();
+        let system = System::new(grid, l, basis, points, &Ticker::default()).unwrap();
+        (system, targets, quadrics)
+    }
+
+    /// The normal equations assembled densely from the definition (the system's own
+    /// weights, the regulariser's rows).
+    fn dense_normal(
+        system: &System,
+        targets: &[Point3<f64>],
+        quadrics: &[Sym3],
+        normal: &Normal,
+    ) -> (DMatrix<f64>, DVector<f64>) {
+        let n = system.grid.len();
+        let mut a = DMatrix::<f64>::identity(3 * n, 3 * n) * normal.ridge;
+        let mut b = DVector::<f64>::zeros(3 * n);
+        for (c, m) in quadrics.iter().enumerate() {
+            let m = m.to_matrix();
+            let (nodes, weights) = system.basis.get(c);
+            let mr = m * (targets[c] - system.points[c]);
+            for (&i, &wi) in nodes.iter().zip(weights) {
+                let i = i as usize;
+                let mut bi = b.fixed_rows_mut::<3>(3 * i);
+                bi += mr * f64::from(wi);
+                for (&j, &wj) in nodes.iter().zip(weights) {
+                    let mut block = a.fixed_view_mut::<3, 3>(3 * i, 3 * j as usize);
+                    block += m * f64::from(wi) * f64::from(wj);
+                }
+            }
+        }
+        for r in 0..n {
+            for (c, v) in system.regulariser.row(r) {
+                let mut block = a.fixed_view_mut::<3, 3>(3 * r, 3 * c);
+                block += Matrix3::identity() * v * normal.weight;
+            }
+        }
+        (a, b)
+    }
+
+    #[test]
+    fn the_matrix_free_product_matches_the_assembled_matrix() {
+        for basis in [Basis::Trilinear, Basis::Wendland] {
+            let grid = SparseGrid::new(&sheet(500, 9), 0.1, &Ticker::default()).unwrap();
+            let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
+            let (system, targets, quadrics) = random_system(&grid, &l, basis);
+            let ticker = Ticker::default();
+            let mut per_point = vec![Vector3::zeros(); system.points.len()];
+            let normal = system
+                .normal(&targets, &quadrics, 0.7, &mut per_point, &ticker)
+                .unwrap();
+            let (a, b) = dense_normal(&system, &targets, &quadrics, &normal);
+            let n = grid.len();
+            let mut rng = ChaCha8Rng::seed_from_u64(10);
+            let x: Vec<Vector3<f64>> = (0..n)
+                .map(|_| Vector3::new(rng.random(), rng.random(), rng.random()))
+                .collect();
+            let mut y = vec![Vector3::zeros(); n];
+            system.multiply(&quadrics, &normal, &x, &mut y, &mut per_point, &ticker);
+            // Only the summation order differs: relative 1e-12 of the largest entries.
+            let expected = &a * flat(&x);
+            let tolerance = 1e-12 * expected.amax();
+            assert!(
+                (flat(&y) - expected).amax() <= tolerance,
+                "{basis:?} product"
+            );
+            assert!(
+                (flat(&normal.rhs) - &b).amax() <= 1e-12 * b.amax(),
+                "{basis:?} rhs"
+            );
+            // The preconditioner inverts A's diagonal blocks.
+            for r in 0..n {
+                let block = a.fixed_view::<3, 3>(3 * r, 3 * r).into_owned();
+                let e = (normal.precond[r].to_matrix() * block - Matrix3::identity()).amax();
+                assert!(e <= 1e-9, "{basis:?} node {r}: {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn stored_weights_are_the_bases_rounded_to_single_precision() {
+        let grid = SparseGrid::new(&sheet(500, 9), 0.1, &Ticker::default()).unwrap();
+        let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
+        for basis in [Basis::Trilinear, Basis::Wendland] {
+            let (system, _, _) = random_system(&grid, &l, basis);
+            let mut transposed = Vec::new();
+            for (c, p) in system.points.iter().enumerate() {
+                let exact = grid.weights(p, basis);
+                let (nodes, weights) = system.basis.get(c);
+                assert_eq!(nodes.len(), exact.as_slice().len());
+                for ((&n, &w), &(m, v)) in nodes.iter().zip(weights).zip(exact.as_slice()) {
+                    assert_eq!((n, w), (m, v as f32));
+                    transposed.push((n, c));
+                }
+            }
+            // The transposed entries list exactly the same (node, point) pairs, by point
+            // within each node.
+            let mut listed = Vec::new();
+            for n in 0..grid.len() {
+                let points: Vec<usize> = system.basis.at_node(n).map(|(c, _)| c).collect();
+                assert!(points.is_sorted());
+                listed.extend(points.into_iter().map(|c| (n as u32, c)));
+            }
+            transposed.sort_unstable();
+            assert_eq!(listed, transposed);
+        }
+    }
+
+    #[test]
+    fn solutions_do_not_depend_on_the_thread_count() {
+        let grid = SparseGrid::new(&sheet(500, 9), 0.1, &Ticker::default()).unwrap();
+        let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
+        let (system, targets, quadrics) = random_system(&grid, &l, Basis::Wendland);
+        let solve = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut d = vec![Vector3::zeros(); grid.len()];
+            pool.install(|| {
+                system.solve(
+                    &targets,
+                    &quadrics,
+                    0.5,
+                    (1e-8, 500),
+                    &mut d,
+                    &Ticker::default(),
+                )
+            });
+            d
+        };
+        let one = solve(1);
+        assert!(one.iter().any(|v| v.norm() > 0.0));
+        assert_eq!(one, solve(3));
+    }
+
     /// Solves for constraints `x → g(x)` at `points` (identity quadrics) and returns the
     /// largest error of the solution at `probe` points.
     fn reproduce(basis: Basis, g: impl Fn(&Point3<f64>) -> Point3<f64>, lambda: f64) -> f64 {
         let points = sheet(3000, 2);
         let grid = SparseGrid::new(&points, 0.1, &Ticker::default()).unwrap();
+        let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
         let targets: Vec<Point3<f64>> = points.iter().map(&g).collect();
-        let quadrics = vec![Matrix3::identity(); points.len()];
-        let system = System::new(&grid, basis, points, &Ticker::default()).unwrap();
+        let quadrics = vec![Sym3::scaled_identity(1.0); points.len()];
+        let system = System::new(&grid, &l, basis, points, &Ticker::default()).unwrap();
         let mut d = vec![Vector3::zeros(); grid.len()];
         let report = system.solve(
             &targets,
@@ -688,7 +930,8 @@ mod tests {
     fn affine_maps_are_reproduced_exactly_by_both_bases() {
         // Both bases reproduce affine fields (trilinear interpolation, linear-precision
         // MLS) and the regulariser does not penalise them, so only CG's tolerance (1e-10
-        // relative) remains.
+        // relative) and the system's single-precision weights (which sum to 1 within
+        // ~1e-7, times displacements below 1) remain.
         for basis in [Basis::Trilinear, Basis::Wendland] {
             let err = reproduce(basis, affine, 1.0);
             assert!(err <= 1e-6, "{basis:?}: {err}");
@@ -714,77 +957,30 @@ mod tests {
     }
 
     #[test]
-    fn symmetric_blocks_multiply_as_full_ones_bit_for_bit() {
-        // The symmetric storage must not change a single result: its product sums each row
-        // in the order of nalgebra's `Matrix3 · Vector3`.
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        for _ in 0..1000 {
-            let a = Matrix3::<f64>::from_fn(|_, _| rng.random_range(-1.0..1.0));
-            let m = a * a.transpose();
-            let mut block = SymBlock::default();
-            block.add_scaled(&m, 1.0);
-            let x = Vector3::new(rng.random(), rng.random(), rng.random()) * 1e3;
-            assert_eq!(block.to_matrix(), m);
-            assert_eq!(block.mul(&x), m * x);
-            assert_eq!(block.trace(), m.trace());
-        }
-    }
-
-    #[test]
-    fn the_lower_triangle_mirrors_the_upper_one() {
-        let grid = SparseGrid::new(&sheet(300, 6), 0.1, &Ticker::default()).unwrap();
-        let system = System::new(&grid, Basis::Wendland, Vec::new(), &Ticker::default()).unwrap();
-        let mut upper = Vec::new();
-        let mut lower = Vec::new();
-        for r in 0..grid.len() {
-            let range = system.offsets[r]..system.offsets[r + 1];
-            assert_eq!(
-                system.cols[range.start] as usize, r,
-                "row {r} starts at its diagonal"
-            );
-            upper.extend(
-                range
-                    .clone()
-                    .skip(1)
-                    .map(|k| (system.cols[k], r as u32, k as u32)),
-            );
-            let row = system.lower.row(r);
-            assert!(row.windows(2).all(|w| w[0].0 < w[1].0));
-            lower.extend(row.iter().map(|&(c, k)| (r as u32, c, k)));
-        }
-        lower.sort_unstable();
-        upper.sort_unstable();
-        assert!(!lower.is_empty());
-        assert_eq!(lower, upper);
-    }
-
-    #[test]
     fn conjugate_gradients_match_a_dense_solve() {
         // A random SPD block system of 20 nodes, solved densely by Cholesky as the oracle.
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let n = 20;
-        let m = nalgebra::DMatrix::<f64>::from_fn(3 * n, 3 * n, |_, _| rng.random_range(-1.0..1.0));
-        let a = &m * m.transpose() + nalgebra::DMatrix::identity(3 * n, 3 * n);
+        let m = DMatrix::<f64>::from_fn(3 * n, 3 * n, |_, _| rng.random_range(-1.0..1.0));
+        let a = &m * m.transpose() + DMatrix::identity(3 * n, 3 * n);
         let b: Vec<Vector3<f64>> = (0..n)
             .map(|_| Vector3::new(rng.random(), rng.random(), rng.random()))
             .collect();
-        let flat =
-            nalgebra::DVector::from_iterator(3 * n, b.iter().flat_map(|v| v.iter().copied()));
-        let exact = a.clone().cholesky().unwrap().solve(&flat);
+        let exact = a.clone().cholesky().unwrap().solve(&flat(&b));
         let apply = |x: &[Vector3<f64>], y: &mut [Vector3<f64>]| {
-            let xv =
-                nalgebra::DVector::from_iterator(3 * n, x.iter().flat_map(|v| v.iter().copied()));
-            let yv = &a * xv;
+            let yv = &a * flat(x);
             for (i, yi) in y.iter_mut().enumerate() {
                 *yi = Vector3::new(yv[3 * i], yv[3 * i + 1], yv[3 * i + 2]);
             }
         };
-        let precond: Vec<Matrix3<f64>> = (0..n)
+        let precond: Vec<Sym3> = (0..n)
             .map(|i| {
-                a.fixed_view::<3, 3>(3 * i, 3 * i)
-                    .into_owned()
-                    .try_inverse()
-                    .unwrap()
+                Sym3::from_upper(
+                    &a.fixed_view::<3, 3>(3 * i, 3 * i)
+                        .into_owned()
+                        .try_inverse()
+                        .unwrap(),
+                )
             })
             .collect();
         let mut x = vec![Vector3::zeros(); n];
