@@ -155,20 +155,24 @@ fn unpack(k: u64) -> [i64; 3] {
 
 impl SparseGrid {
     /// The grid of cell size `cell` (model units, > 0) around `points` (finite, at least
-    /// one). Fails with `InvalidGeometry` when the points span more than 2²¹ − 8 cells along
-    /// an axis, with `Cancelled` once `ticker` is cancelled (checked every 2¹⁶ points or
-    /// cells).
-    pub(crate) fn new(points: &[Point3<f64>], cell: f64, ticker: &Ticker) -> Result<Self> {
+    /// one; iterated twice). Fails with `InvalidGeometry` when the points span more than
+    /// 2²¹ − 8 cells along an axis, with `Cancelled` once `ticker` is cancelled (checked
+    /// every 2¹⁶ points or cells).
+    pub(crate) fn new(
+        points: impl ExactSizeIterator<Item = Point3<f64>> + Clone,
+        cell: f64,
+        ticker: &Ticker,
+    ) -> Result<Self> {
         let (mut lo, mut hi) = (
             Vector3::repeat(f64::INFINITY),
             Vector3::repeat(f64::NEG_INFINITY),
         );
-        for chunk in points.chunks(CHECK_CELLS) {
-            ticker.check()?;
-            for p in chunk {
-                lo = lo.inf(&p.coords);
-                hi = hi.sup(&p.coords);
+        for (i, p) in points.clone().enumerate() {
+            if i.is_multiple_of(CHECK_CELLS) {
+                ticker.check()?;
             }
+            lo = lo.inf(&p.coords);
+            hi = hi.sup(&p.coords);
         }
         let span = (hi - lo).max() / cell;
         ensure_geometry(span.is_finite() && span < (MAX_COORD - 8) as f64, || {
@@ -191,9 +195,11 @@ impl SparseGrid {
             Ok(keys)
         };
         let mut cells = Vec::with_capacity(points.len());
-        for chunk in points.chunks(CHECK_CELLS) {
-            ticker.check()?;
-            cells.extend(chunk.iter().filter_map(|p| pack(cell_of(p))));
+        for (i, p) in points.enumerate() {
+            if i.is_multiple_of(CHECK_CELLS) {
+                ticker.check()?;
+            }
+            cells.extend(pack(cell_of(&p)));
         }
         let cells = sorted(cells)?;
         let expand = |keys: &[u64], offsets: &[[i64; 3]]| -> Result<Vec<u64>> {

@@ -31,7 +31,7 @@ use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
 use super::grid::{Basis, Deformation, SparseGrid};
-use super::solve::{filled, Regulariser, Sym3, System};
+use super::solve::{Constraints, Regulariser, Sym3, System};
 use super::DeformOptions;
 use crate::error::{ensure_arg, Result};
 use crate::progress::{Progress, Ticker};
@@ -224,42 +224,47 @@ pub fn align(
     })?;
 
     let h = opts.grid_spacing * scale;
-    // Constraint points: pairs, pair copies, then every sample followed by its copy (so the
-    // points near one grid node lie close in memory).
-    let (np, ns) = (pairs.len(), source.len());
-    let mut points: Vec<Point3<f64>> = Vec::with_capacity(2 * (np + ns));
-    points.extend(pairs.iter().map(|p| p.source));
-    {
+    let np = pairs.len();
+    let sources = {
         // Dropped at once: it is not needed again.
         let index = PointIndex::with_progress(source, &mut Progress::polling(ticker))?;
-        points.extend(pairs.iter().map(|p| {
-            p.source
-                + source_normals[index.nearest(&p.source).map_or(0, |nb| nb.index) as usize] * h
-        }));
-    }
-    points.extend(
-        source
-            .iter()
-            .zip(source_normals)
-            .flat_map(|(p, n)| [*p, p + n * h]),
-    );
-    ticker.check()?;
-    let grid = SparseGrid::new(&points, h, ticker)?;
-    let regulariser = Regulariser::new(&grid, ticker)?;
-
-    let mut targets = filled(points.len(), Point3::origin(), ticker)?;
-    let mut quadrics = filled(points.len(), Sym3::ZERO, ticker)?;
-    for (k, p) in pairs.iter().enumerate() {
-        let n = target.normals[target.nearest(&p.target) as usize];
-        targets[k] = p.target;
-        targets[np + k] = p.target + n * h;
-    }
-    let set_features = |quadrics: &mut [Sym3], weight: f64| {
-        quadrics[..2 * np].fill(Sym3::scaled_identity(weight));
+        let normal =
+            |p: &Point3<f64>| source_normals[index.nearest(p).map_or(0, |nb| nb.index) as usize];
+        let mut pairs_and_copies: Vec<Point3<f64>> = pairs.iter().map(|p| p.source).collect();
+        pairs_and_copies.extend(pairs.iter().map(|p| p.source + normal(&p.source) * h));
+        Sources {
+            pairs: pairs_and_copies,
+            samples: source,
+            normals: source_normals,
+            h,
+        }
     };
+    ticker.check()?;
+    let grid = SparseGrid::new(sources.iter(), h, ticker)?;
+    let regulariser = Regulariser::new(&grid, ticker)?;
+    let mut pair_targets: Vec<Point3<f64>> = pairs.iter().map(|p| p.target).collect();
+    pair_targets.extend(
+        pairs
+            .iter()
+            .map(|p| p.target + target.normals[target.nearest(&p.target) as usize] * h),
+    );
 
     let cg = (opts.cg_tolerance, opts.cg_max_iterations);
-    let system = System::new(&grid, &regulariser, Basis::Trilinear, points, ticker)?;
+    let system = System::new(
+        &grid,
+        &regulariser,
+        Basis::Trilinear,
+        sources.iter(),
+        ticker,
+    )?;
+    // The initial alignment's constraints: the pairs alone.
+    let pairs_only = IcpConstraints {
+        sources: &sources,
+        pair_targets: &pair_targets,
+        feature: Sym3::scaled_identity(1.0),
+        matches: &[],
+        target,
+    };
     let mut d: Vec<Vector3<f64>> = match warm_start {
         Some(f) => (0..grid.len() as u32)
             .map(|n| {
@@ -270,7 +275,7 @@ pub fn align(
         None => {
             // Start CG from the least-squares affine map of the pairs: the thin-plate
             // energy ignores affine parts, so CG then only resolves the (smaller) rest.
-            let fit = fit_affine(system.points()[..2 * np].iter().zip(&targets[..2 * np]));
+            let fit = fit_affine(sources.pairs.iter().zip(&pair_targets));
             (0..grid.len() as u32)
                 .map(|n| {
                     let x = grid.position(n);
@@ -280,15 +285,12 @@ pub fn align(
         }
     };
     if warm_start.is_none() {
-        set_features(&mut quadrics, 1.0);
-        system.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d, ticker);
+        system.solve(&pairs_only, opts.lambda_reg, cg, &mut d, ticker);
         ticker.check()?;
     }
     // Features weigh `feature_weight` times all closest points together.
-    set_features(
-        &mut quadrics,
-        opts.feature_weight * ns as f64 / np.max(1) as f64,
-    );
+    let ns = source.len();
+    let feature = Sym3::scaled_identity(opts.feature_weight * ns as f64 / np.max(1) as f64);
 
     let first = 2 * np;
     let cos_max = opts.max_normal_angle_degrees.to_radians().cos();
@@ -301,8 +303,9 @@ pub fn align(
                     // Drained quickly; the caller's check discards the result.
                     return (None, Point3::origin());
                 }
-                let p = system.deformed(first + 2 * i, d);
-                let q = system.deformed(first + 2 * i + 1, d);
+                let (a, b) = (first + 2 * i, first + 2 * i + 1);
+                let p = sources.get(a) + system.displacement(a, d);
+                let q = sources.get(b) + system.displacement(b, d);
                 let t = target.nearest(&p);
                 let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
                 let normal = (q - p).try_normalize(1e-12);
@@ -312,25 +315,6 @@ pub fn align(
             })
             .unzip();
         Correspondences { target, deformed }
-    };
-    let apply = |c: &Correspondences, targets: &mut [Point3<f64>], quadrics: &mut [Sym3]| {
-        for (i, t) in c.target.iter().enumerate() {
-            let (a, b) = (first + 2 * i, first + 2 * i + 1);
-            match *t {
-                Some(t) => {
-                    let (pt, nt) = (target.positions[t as usize], target.normals[t as usize]);
-                    let m = Sym3::outer(&nt);
-                    targets[a] = pt;
-                    targets[b] = pt + nt * h;
-                    quadrics[a] = m;
-                    quadrics[b] = m;
-                }
-                None => {
-                    quadrics[a] = Sym3::ZERO;
-                    quadrics[b] = Sym3::ZERO;
-                }
-            }
-        }
     };
 
     // RMS point-to-plane residual over the accepted pairs, and their number.
@@ -353,10 +337,18 @@ pub fn align(
     let mut iterations = 0;
     let mut converged = false;
     while iterations < opts.icp_iterations {
-        // The residual above and the update below each take tens of ms at 2M samples.
         ticker.check()?;
-        apply(&current, &mut targets, &mut quadrics);
-        system.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d, ticker);
+        system.solve(
+            &IcpConstraints {
+                feature,
+                matches: &current.target,
+                ..pairs_only
+            },
+            opts.lambda_reg,
+            cg,
+            &mut d,
+            ticker,
+        );
         ticker.check()?;
         iterations += 1;
         let next = correspond(&system, &d);
@@ -366,6 +358,8 @@ pub fn align(
             .iter()
             .zip(&current.deformed)
             .map(|(a, b)| (a - b).norm()));
+        // The motion and the residual each take tens of ms at 2M samples.
+        ticker.check()?;
         let next_residual = residual(&next).0;
         current = next;
         let stalled = next_residual > (1.0 - MIN_IMPROVEMENT) * current_residual;
@@ -376,21 +370,28 @@ pub fn align(
         }
     }
 
-    apply(&current, &mut targets, &mut quadrics);
-    drop(current);
+    let matches = current.target;
+    drop((current.deformed, system));
     ticker.check()?;
-    let points = system.into_points();
-    ticker.check()?;
-    let smooth = System::new(&grid, &regulariser, Basis::Wendland, points, ticker)?;
+    let smooth = System::new(&grid, &regulariser, Basis::Wendland, sources.iter(), ticker)?;
     // The final solve starts from the last trilinear solution, already close, and stops at
     // the iterations' tolerance. Measured on relief-rigid at 100k vertices (`cargo run
     // --release --example eval_scenes -- relief-rigid`): a tenth of it spent 90% of the
     // stage's conjugate-gradient work here (123-block rows, ~400 iterations per solve) for a
     // largest instance residual of 0.079% of the diagonal; the same tolerance cut the work
     // 8.6× and the stage from 34 s to 11 s for 0.086%.
-    smooth.solve(&targets, &quadrics, opts.lambda_reg, cg, &mut d, ticker);
-    // Released early: less to free if the rest is cancelled.
-    drop((targets, quadrics));
+    smooth.solve(
+        &IcpConstraints {
+            feature,
+            matches: &matches,
+            ..pairs_only
+        },
+        opts.lambda_reg,
+        cg,
+        &mut d,
+        ticker,
+    );
+    drop(matches);
     ticker.check()?;
     let last = correspond(&smooth, &d);
     ticker.check()?;
@@ -403,6 +404,77 @@ pub fn align(
         iterations,
         converged,
     })
+}
+
+/// The constraint points (see the module docs): the pairs' sources and their copies, then
+/// every source sample followed by its copy (so the points near one grid node lie close in
+/// memory), computed on demand.
+struct Sources<'a> {
+    /// The pairs' sources, then their copies.
+    pairs: Vec<Point3<f64>>,
+    samples: &'a [Point3<f64>],
+    normals: &'a [Vector3<f64>],
+    /// Distance of a copy from its point, model units.
+    h: f64,
+}
+
+impl Sources<'_> {
+    /// Every constraint point, in order.
+    fn iter(&self) -> impl ExactSizeIterator<Item = Point3<f64>> + Clone + '_ {
+        (0..self.pairs.len() + 2 * self.samples.len()).map(|c| self.get(c))
+    }
+
+    /// Constraint point `c`.
+    fn get(&self, c: usize) -> Point3<f64> {
+        match c.checked_sub(self.pairs.len()) {
+            None => self.pairs[c],
+            Some(k) if k % 2 == 0 => self.samples[k / 2],
+            Some(k) => self.samples[k / 2] + self.normals[k / 2] * self.h,
+        }
+    }
+}
+
+/// The constraints of one solve: identity quadrics of weight `feature` at the pairs and
+/// their copies; point-to-plane ones at every sample with a closest-point match and its
+/// copy (none when `matches` is empty).
+struct IcpConstraints<'a> {
+    sources: &'a Sources<'a>,
+    /// The pairs' targets, then their copies'.
+    pair_targets: &'a [Point3<f64>],
+    feature: Sym3,
+    /// Per source sample: its target sample, or `None` when rejected.
+    matches: &'a [Option<u32>],
+    target: &'a Target<'a>,
+}
+
+impl IcpConstraints<'_> {
+    /// Sample `k / 2`'s match (its position and normal) when `c` is its point (`k` even) or
+    /// its copy (`k` odd), `k = c − 2·#pairs`.
+    fn matched(&self, k: usize) -> Option<(Point3<f64>, Vector3<f64>)> {
+        let t = self.matches.get(k / 2).copied().flatten()? as usize;
+        Some((self.target.positions[t], self.target.normals[t]))
+    }
+}
+
+impl Constraints for IcpConstraints<'_> {
+    fn quadric(&self, c: usize) -> Sym3 {
+        match c.checked_sub(self.pair_targets.len()) {
+            None => self.feature,
+            Some(k) => self.matched(k).map_or(Sym3::ZERO, |(_, n)| Sym3::outer(&n)),
+        }
+    }
+
+    fn pull(&self, c: usize) -> Vector3<f64> {
+        let y = match c.checked_sub(self.pair_targets.len()) {
+            None => self.pair_targets[c],
+            Some(k) => match self.matched(k) {
+                Some((p, _)) if k % 2 == 0 => p,
+                Some((p, n)) => p + n * self.sources.h,
+                None => return Vector3::zeros(),
+            },
+        };
+        y - self.sources.get(c)
+    }
 }
 
 /// The affine map `x ↦ A x + b` closest (least squares) to the pairs `(x, y)`, or the mean

@@ -123,7 +123,7 @@ impl Sym3 {
 /// A vector of `len` copies of `value`, filled in pieces with a cancellation check
 /// (`Err(Cancelled)` once `ticker` is cancelled): on a large domain the system's arrays
 /// take hundreds of megabytes, and first touching that memory takes a while.
-pub(crate) fn filled<T: Clone>(len: usize, value: T, ticker: &Ticker) -> Result<Vec<T>> {
+fn filled<T: Clone>(len: usize, value: T, ticker: &Ticker) -> Result<Vec<T>> {
     let mut out = Vec::with_capacity(len);
     while out.len() < len {
         ticker.check()?;
@@ -150,24 +150,25 @@ struct PointBasis {
 }
 
 impl PointBasis {
-    /// The basis weights at every point (fewer than [`MAX_POINTS`]); `Err(Cancelled)` soon
+    /// The basis weights at `points` (fewer than [`MAX_POINTS`]); `Err(Cancelled)` soon
     /// after `ticker` is cancelled.
     fn new(
         grid: &SparseGrid,
-        points: &[Point3<f64>],
+        points: impl ExactSizeIterator<Item = Point3<f64>>,
         basis: Basis,
         ticker: &Ticker,
     ) -> Result<Self> {
-        debug_assert!(points.len() < MAX_POINTS && MAX_SUPPORT <= 1 << SLOT_BITS);
-        let mut offsets = Vec::with_capacity(points.len() + 1);
+        let len = points.len();
+        debug_assert!(len < MAX_POINTS && MAX_SUPPORT <= 1 << SLOT_BITS);
+        let mut offsets = Vec::with_capacity(len + 1);
         let (mut nodes, mut weights) = (Vec::new(), Vec::new());
         offsets.push(0);
         let mut counts = filled(grid.len() + 1, 0u32, ticker)?;
-        for (i, p) in points.iter().enumerate() {
+        for (i, p) in points.enumerate() {
             if i.is_multiple_of(CHECK_EVERY) {
                 ticker.check()?;
             }
-            let w = grid.weights(p, basis);
+            let w = grid.weights(&p, basis);
             debug_assert!(w.as_slice().windows(2).all(|p| p[0].0 < p[1].0));
             for &(n, wt) in w.as_slice() {
                 nodes.push(n);
@@ -183,7 +184,7 @@ impl PointBasis {
         let node_offsets = counts;
         let mut next = node_offsets.clone();
         let mut node_entries = filled(nodes.len(), 0u32, ticker)?;
-        for c in 0..points.len() {
+        for c in 0..len {
             if c.is_multiple_of(CHECK_EVERY) {
                 ticker.check()?;
             }
@@ -207,6 +208,11 @@ impl PointBasis {
     fn get(&self, c: usize) -> (&[u32], &[f32]) {
         let range = self.offsets[c] as usize..self.offsets[c + 1] as usize;
         (&self.nodes[range.clone()], &self.weights[range])
+    }
+
+    /// Number of points.
+    fn len(&self) -> usize {
+        self.offsets.len() - 1
     }
 
     /// `Σₙ φₙ(x_c) dₙ`.
@@ -376,8 +382,18 @@ impl Regulariser {
 pub(crate) struct System<'g> {
     grid: &'g SparseGrid,
     regulariser: &'g Regulariser,
-    points: Vec<Point3<f64>>,
     basis: PointBasis,
+}
+
+/// The constraints of one solve, one per constraint point `c` of its [`System`], computed
+/// on demand (a large alignment has millions of points: storing a target and a quadric for
+/// each would take 72 bytes per point).
+pub(crate) trait Constraints: Sync {
+    /// The quadric `M_c` (symmetric positive semi-definite; zero disables the point).
+    fn quadric(&self, c: usize) -> Sym3;
+    /// The pull `y_c − x_c` from the point's source position to its target (only used
+    /// where the quadric is non-zero).
+    fn pull(&self, c: usize) -> Vector3<f64>;
 }
 
 /// Outcome of one conjugate-gradient solve.
@@ -401,14 +417,14 @@ struct Normal {
 }
 
 impl<'g> System<'g> {
-    /// The system for constraint points `points` (fixed source positions) on `grid`, with
-    /// `grid`'s `regulariser`; `Err(Cancelled)` soon after `ticker` is cancelled,
+    /// The system for the constraint points `points` (fixed source positions) on `grid`,
+    /// with `grid`'s `regulariser`; `Err(Cancelled)` soon after `ticker` is cancelled,
     /// `InvalidGeometry` for 2²⁶ points or more.
     pub(crate) fn new(
         grid: &'g SparseGrid,
         regulariser: &'g Regulariser,
         basis: Basis,
-        points: Vec<Point3<f64>>,
+        points: impl ExactSizeIterator<Item = Point3<f64>>,
         ticker: &Ticker,
     ) -> Result<Self> {
         ensure_geometry(points.len() < MAX_POINTS, || {
@@ -418,39 +434,27 @@ impl<'g> System<'g> {
                 32 - SLOT_BITS
             )
         })?;
-        let basis = PointBasis::new(grid, &points, basis, ticker)?;
+        let basis = PointBasis::new(grid, points, basis, ticker)?;
         Ok(System {
             grid,
             regulariser,
-            points,
             basis,
         })
     }
 
-    /// The constraint points.
-    pub(crate) fn points(&self) -> &[Point3<f64>] {
-        &self.points
+    /// The displacement `Σₙ φₙ(x_c) dₙ` of constraint point `c` under nodal displacements
+    /// `d`.
+    pub(crate) fn displacement(&self, c: usize, d: &[Vector3<f64>]) -> Vector3<f64> {
+        self.basis.interpolate(c, d)
     }
 
-    /// The constraint points, taking them out of the system (which is then dropped).
-    pub(crate) fn into_points(self) -> Vec<Point3<f64>> {
-        self.points
-    }
-
-    /// The deformed position of constraint point `c` under displacements `d`.
-    pub(crate) fn deformed(&self, c: usize, d: &[Vector3<f64>]) -> Point3<f64> {
-        self.points[c] + self.basis.interpolate(c, d)
-    }
-
-    /// Minimises the energy for constraint targets `targets[c]` with quadrics `quadrics[c]`
-    /// (one per constraint point; a zero quadric disables the point) and regulariser weight
-    /// `lambda`; `d` holds the starting guess and receives the solution. CG stops at
+    /// Minimises the energy for `constraints` (one per constraint point) and regulariser
+    /// weight `lambda`; `d` holds the starting guess and receives the solution. CG stops at
     /// `|r| ≤ tolerance·|b|`, after `max_iterations`, or as soon as `ticker` is cancelled
     /// (also while setting up: then `d` is left as it was).
     pub(crate) fn solve(
         &self,
-        targets: &[Point3<f64>],
-        quadrics: &[Sym3],
+        constraints: &impl Constraints,
         lambda: f64,
         (tolerance, max_iterations): (f64, usize),
         d: &mut [Vector3<f64>],
@@ -460,14 +464,14 @@ impl<'g> System<'g> {
             iterations: 0,
             relative_residual: f64::INFINITY,
         };
-        let Ok(mut per_point) = filled(self.points.len(), Vector3::zeros(), ticker) else {
+        let Ok(mut per_point) = filled(self.basis.len(), Vector3::zeros(), ticker) else {
             return cancelled;
         };
-        let Some(normal) = self.normal(targets, quadrics, lambda, &mut per_point, ticker) else {
+        let Some(normal) = self.normal(constraints, lambda, &mut per_point, ticker) else {
             return cancelled;
         };
         cg(
-            |x, y| self.multiply(quadrics, &normal, x, y, &mut per_point, ticker),
+            |x, y| self.multiply(constraints, &normal, x, y, &mut per_point, ticker),
             &normal.precond,
             &normal.rhs,
             d,
@@ -481,19 +485,18 @@ impl<'g> System<'g> {
     /// `ticker` is cancelled.
     fn normal(
         &self,
-        targets: &[Point3<f64>],
-        quadrics: &[Sym3],
+        constraints: &impl Constraints,
         lambda: f64,
         per_point: &mut [Vector3<f64>],
         ticker: &Ticker,
     ) -> Option<Normal> {
         let n = self.grid.len();
         let mut total_weight = 0.0;
-        for (c, m) in quadrics.iter().enumerate() {
+        for c in 0..self.basis.len() {
             if c.is_multiple_of(FILL_CHUNK) && ticker.is_cancelled() {
                 return None;
             }
-            total_weight += m.trace();
+            total_weight += constraints.quadric(c).trace();
         }
         let weight = lambda * total_weight / n.max(1) as f64;
         per_point
@@ -505,7 +508,12 @@ impl<'g> System<'g> {
                 }
                 for (i, u) in out.iter_mut().enumerate() {
                     let c = chunk * CHUNK + i;
-                    *u = quadrics[c].mul(&(targets[c] - self.points[c]));
+                    let m = constraints.quadric(c);
+                    *u = if m.is_zero() {
+                        Vector3::zeros()
+                    } else {
+                        m.mul(&constraints.pull(c))
+                    };
                 }
             });
         let mut rhs = filled(n, Vector3::zeros(), ticker).ok()?;
@@ -523,7 +531,7 @@ impl<'g> System<'g> {
                     let r = chunk * CHUNK + i;
                     *block = Sym3::scaled_identity(weight * self.regulariser.diagonal(r));
                     for (c, w) in self.basis.at_node(r) {
-                        block.add_scaled(&quadrics[c], w * w);
+                        block.add_scaled(&constraints.quadric(c), w * w);
                     }
                 }
             });
@@ -557,7 +565,7 @@ impl<'g> System<'g> {
     /// chunks are skipped (the caller's cancellation check discards `y`).
     fn multiply(
         &self,
-        quadrics: &[Sym3],
+        constraints: &impl Constraints,
         normal: &Normal,
         x: &[Vector3<f64>],
         y: &mut [Vector3<f64>],
@@ -573,7 +581,7 @@ impl<'g> System<'g> {
                 }
                 for (i, u) in out.iter_mut().enumerate() {
                     let c = chunk * CHUNK + i;
-                    let m = &quadrics[c];
+                    let m = constraints.quadric(c);
                     *u = if m.is_zero() {
                         Vector3::zeros()
                     } else {
@@ -686,7 +694,7 @@ mod tests {
 
     #[test]
     fn thin_plate_energy_vanishes_for_affine_maps_only() {
-        let grid = SparseGrid::new(&sheet(400, 1), 0.1, &Ticker::default()).unwrap();
+        let grid = SparseGrid::new(sheet(400, 1).into_iter(), 0.1, &Ticker::default()).unwrap();
         let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
         // dᵀ L d over the full rows.
         let energy = |d: &[Vector3<f64>]| -> f64 {
@@ -715,7 +723,7 @@ mod tests {
     #[test]
     fn the_regulariser_sums_its_stencils() {
         // Oracle: L = Σ_s weight_s a_s a_sᵀ, dense, from the stencils themselves.
-        let grid = SparseGrid::new(&sheet(300, 7), 0.1, &Ticker::default()).unwrap();
+        let grid = SparseGrid::new(sheet(300, 7).into_iter(), 0.1, &Ticker::default()).unwrap();
         let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
         let n = grid.len();
         let mut dense = DMatrix::<f64>::zeros(n, n);
@@ -741,13 +749,39 @@ mod tests {
         assert!(dense.amax() > 0.0);
     }
 
+    /// Constraints stored per point.
+    struct Stored {
+        points: Vec<Point3<f64>>,
+        targets: Vec<Point3<f64>>,
+        quadrics: Vec<Sym3>,
+    }
+
+    impl Constraints for Stored {
+        fn quadric(&self, c: usize) -> Sym3 {
+            self.quadrics[c]
+        }
+
+        fn pull(&self, c: usize) -> Vector3<f64> {
+            self.targets[c] - self.points[c]
+        }
+    }
+
+    fn system<'a>(
+        grid: &'a SparseGrid,
+        l: &'a Regulariser,
+        basis: Basis,
+        points: &[Point3<f64>],
+    ) -> System<'a> {
+        System::new(grid, l, basis, points.iter().copied(), &Ticker::default()).unwrap()
+    }
+
     /// A system on a small sheet with random quadrics (some zero, some point-to-plane, some
     /// full) and targets.
     fn random_system<'a>(
         grid: &'a SparseGrid,
         l: &'a Regulariser,
         basis: Basis,
-    ) -> (System<'a>, Vec<Point3<f64>>, Vec<Sym3>) {
+    ) -> (System<'a>, Stored) {
         let mut rng = ChaCha8Rng::seed_from_u64(8);
         let points = sheet(500, 9);
         let targets: Vec<Point3<f64>> = points
@@ -766,25 +800,31 @@ mod tests {
                 }
             })
             .collect();
-        let system = System::new(grid, l, basis, points, &Ticker::default()).unwrap();
-        (system, targets, quadrics)
+        let system = system(grid, l, basis, &points);
+        (
+            system,
+            Stored {
+                points,
+                targets,
+                quadrics,
+            },
+        )
     }
 
     /// The normal equations assembled densely from the definition (the system's own
     /// weights, the regulariser's rows).
     fn dense_normal(
         system: &System,
-        targets: &[Point3<f64>],
-        quadrics: &[Sym3],
+        constraints: &Stored,
         normal: &Normal,
     ) -> (DMatrix<f64>, DVector<f64>) {
         let n = system.grid.len();
         let mut a = DMatrix::<f64>::identity(3 * n, 3 * n) * normal.ridge;
         let mut b = DVector::<f64>::zeros(3 * n);
-        for (c, m) in quadrics.iter().enumerate() {
+        for (c, m) in constraints.quadrics.iter().enumerate() {
             let m = m.to_matrix();
             let (nodes, weights) = system.basis.get(c);
-            let mr = m * (targets[c] - system.points[c]);
+            let mr = m * constraints.pull(c);
             for (&i, &wi) in nodes.iter().zip(weights) {
                 let i = i as usize;
                 let mut bi = b.fixed_rows_mut::<3>(3 * i);
@@ -807,22 +847,22 @@ mod tests {
     #[test]
     fn the_matrix_free_product_matches_the_assembled_matrix() {
         for basis in [Basis::Trilinear, Basis::Wendland] {
-            let grid = SparseGrid::new(&sheet(500, 9), 0.1, &Ticker::default()).unwrap();
+            let grid = SparseGrid::new(sheet(500, 9).into_iter(), 0.1, &Ticker::default()).unwrap();
             let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
-            let (system, targets, quadrics) = random_system(&grid, &l, basis);
+            let (system, constraints) = random_system(&grid, &l, basis);
             let ticker = Ticker::default();
-            let mut per_point = vec![Vector3::zeros(); system.points.len()];
+            let mut per_point = vec![Vector3::zeros(); system.basis.len()];
             let normal = system
-                .normal(&targets, &quadrics, 0.7, &mut per_point, &ticker)
+                .normal(&constraints, 0.7, &mut per_point, &ticker)
                 .unwrap();
-            let (a, b) = dense_normal(&system, &targets, &quadrics, &normal);
+            let (a, b) = dense_normal(&system, &constraints, &normal);
             let n = grid.len();
             let mut rng = ChaCha8Rng::seed_from_u64(10);
             let x: Vec<Vector3<f64>> = (0..n)
                 .map(|_| Vector3::new(rng.random(), rng.random(), rng.random()))
                 .collect();
             let mut y = vec![Vector3::zeros(); n];
-            system.multiply(&quadrics, &normal, &x, &mut y, &mut per_point, &ticker);
+            system.multiply(&constraints, &normal, &x, &mut y, &mut per_point, &ticker);
             // Only the summation order differs: relative 1e-12 of the largest entries.
             let expected = &a * flat(&x);
             let tolerance = 1e-12 * expected.amax();
@@ -845,12 +885,12 @@ mod tests {
 
     #[test]
     fn stored_weights_are_the_bases_rounded_to_single_precision() {
-        let grid = SparseGrid::new(&sheet(500, 9), 0.1, &Ticker::default()).unwrap();
+        let grid = SparseGrid::new(sheet(500, 9).into_iter(), 0.1, &Ticker::default()).unwrap();
         let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
         for basis in [Basis::Trilinear, Basis::Wendland] {
-            let (system, _, _) = random_system(&grid, &l, basis);
+            let (system, constraints) = random_system(&grid, &l, basis);
             let mut transposed = Vec::new();
-            for (c, p) in system.points.iter().enumerate() {
+            for (c, p) in constraints.points.iter().enumerate() {
                 let exact = grid.weights(p, basis);
                 let (nodes, weights) = system.basis.get(c);
                 assert_eq!(nodes.len(), exact.as_slice().len());
@@ -874,9 +914,9 @@ mod tests {
 
     #[test]
     fn solutions_do_not_depend_on_the_thread_count() {
-        let grid = SparseGrid::new(&sheet(500, 9), 0.1, &Ticker::default()).unwrap();
+        let grid = SparseGrid::new(sheet(500, 9).into_iter(), 0.1, &Ticker::default()).unwrap();
         let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
-        let (system, targets, quadrics) = random_system(&grid, &l, Basis::Wendland);
+        let (system, constraints) = random_system(&grid, &l, Basis::Wendland);
         let solve = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -884,14 +924,7 @@ mod tests {
                 .unwrap();
             let mut d = vec![Vector3::zeros(); grid.len()];
             pool.install(|| {
-                system.solve(
-                    &targets,
-                    &quadrics,
-                    0.5,
-                    (1e-8, 500),
-                    &mut d,
-                    &Ticker::default(),
-                )
+                system.solve(&constraints, 0.5, (1e-8, 500), &mut d, &Ticker::default())
             });
             d
         };
@@ -904,15 +937,17 @@ mod tests {
     /// largest error of the solution at `probe` points.
     fn reproduce(basis: Basis, g: impl Fn(&Point3<f64>) -> Point3<f64>, lambda: f64) -> f64 {
         let points = sheet(3000, 2);
-        let grid = SparseGrid::new(&points, 0.1, &Ticker::default()).unwrap();
+        let grid = SparseGrid::new(points.iter().copied(), 0.1, &Ticker::default()).unwrap();
         let l = Regulariser::new(&grid, &Ticker::default()).unwrap();
-        let targets: Vec<Point3<f64>> = points.iter().map(&g).collect();
-        let quadrics = vec![Sym3::scaled_identity(1.0); points.len()];
-        let system = System::new(&grid, &l, basis, points, &Ticker::default()).unwrap();
+        let constraints = Stored {
+            targets: points.iter().map(&g).collect(),
+            quadrics: vec![Sym3::scaled_identity(1.0); points.len()],
+            points,
+        };
+        let system = system(&grid, &l, basis, &constraints.points);
         let mut d = vec![Vector3::zeros(); grid.len()];
         let report = system.solve(
-            &targets,
-            &quadrics,
+            &constraints,
             lambda,
             (1e-10, 5000),
             &mut d,

@@ -382,8 +382,12 @@ mod tests {
             .map(|(_, p)| *p)
             .collect();
         for basis in [Basis::Trilinear, Basis::Wendland] {
-            let nodes =
-                SparseGrid::new(&source_points, 0.2, &crate::progress::Ticker::default()).unwrap();
+            let nodes = SparseGrid::new(
+                source_points.iter().copied(),
+                0.2,
+                &crate::progress::Ticker::default(),
+            )
+            .unwrap();
             let displacements = (0..nodes.len() as u32)
                 .map(|k| {
                     let q = nodes.position(k);
