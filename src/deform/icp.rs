@@ -370,6 +370,9 @@ pub fn align(
         }
     }
 
+    // The residual above and freeing the trilinear system below each take tens of ms at
+    // 2M samples.
+    ticker.check()?;
     let matches = current.target;
     drop((current.deformed, system));
     ticker.check()?;

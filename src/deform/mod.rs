@@ -5,10 +5,11 @@
 //!   grid of spacing `grid_spacing`·ε around the urshape (its cells plus one layer), with a
 //!   trilinear basis during the ICP iterations and a smooth normalised Wendland basis in
 //!   the final pass; the discrete thin-plate (Hessian) energy weighted by `lambda_reg`;
-//!   position constraints with 3×3 error quadrics; sparse normal equations solved by our own
-//!   block-Jacobi-preconditioned conjugate gradients over block-CSR (the system is small,
+//!   position constraints with 3×3 error quadrics; the normal equations solved by our own
+//!   block-Jacobi-preconditioned conjugate gradients, matrix-free (products through the
+//!   constraint points' basis weights and the regulariser's stencil pattern; the system is
 //!   SPD and 3×3-blocked, warm-started between ICP iterations — a general sparse crate would
-//!   add a dependency without making this faster).
+//!   add a dependency and store the far larger assembled matrix).
 //! - [`align`] (`icp.rs`): deformable ICP from initial point and polyline correspondences.
 //! - [`dense`] (`grow.rs`): the whole §6 for one symmetry set: cut the urshape out of the
 //!   start instance, align every instance, grow the instances breadth-first over all of
