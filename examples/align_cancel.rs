@@ -6,11 +6,12 @@
 //! ```
 //!
 //! 1. Aligns a sphere of N samples (default 2M, Fibonacci points, ε = two spacings) onto
-//!    itself from eight landmark pairs, uncancelled: its work and the process's peak
-//!    resident memory after it (the alignment's peak: nothing else is large yet).
-//! 2. Aligns it again, cancelling the ticker after 2 %, 12 %, …, 92 % and 98 % of that
-//!    work (the last third or so is the final Wendland pass), and prints the work done
-//!    between the cancel and `align`'s return.
+//!    itself from eight landmark pairs, uncancelled, twice: the work of each run and the
+//!    process's peak resident memory after the first (the alignment's peak: nothing else is
+//!    large yet).
+//! 2. Aligns it again, cancelling the ticker after 2 %, 12 %, …, 92 % and 98 % of the
+//!    smaller of those works (the last half or so is the final Wendland pass), and prints
+//!    the work done between the cancel and `align`'s return.
 //! 3. Transfers a map from the N urshape samples to N other points on the sphere (a
 //!    Fibonacci sphere offset by a quarter index, about half a spacing away, so every
 //!    preimage takes Newton steps) through the alignment's deformation: the work, the
@@ -73,14 +74,23 @@ fn main() {
         )
     };
 
-    let base = work_clock();
-    let alignment = run(&Ticker::default()).expect("the uncancelled alignment succeeds");
-    let total = work_clock() - base;
+    // The reference work is the faster of two uncancelled runs (the first also pays for
+    // growing the process's heap, so the late cancels would come after a faster run's end).
+    let timed = || {
+        let base = work_clock();
+        let alignment = run(&Ticker::default()).expect("the uncancelled alignment succeeds");
+        (alignment, work_clock() - base)
+    };
+    let (alignment, first) = timed();
+    let peak = resources::peak_rss_mib();
+    let (_, second) = timed();
+    let total = first.min(second);
     println!(
-        "alignment of {n} samples ({} grid nodes): {:.1} s of work, peak resident memory {:.0} MiB",
+        "alignment of {n} samples ({} grid nodes): {:.1} and {:.1} s of work, peak resident \
+         memory {peak:.0} MiB",
         alignment.deformation.node_count(),
-        total.as_secs_f64(),
-        resources::peak_rss_mib()
+        first.as_secs_f64(),
+        second.as_secs_f64(),
     );
     for percent in [2u32, 12, 22, 32, 42, 52, 62, 72, 82, 92, 98] {
         let ticker = Ticker::default();
