@@ -100,7 +100,7 @@ impl Sym3 {
         *self == Sym3::ZERO
     }
 
-    pub(crate) fn trace(&self) -> f64 {
+    fn trace(&self) -> f64 {
         self.0[0] + self.0[3] + self.0[5]
     }
 
@@ -305,8 +305,10 @@ fn for_each_stencil(grid: &SparseGrid, ticker: &Ticker, mut f: impl FnMut(&Stenc
 /// system), in compressed full rows over the node pairs that can share a stencil (offsets
 /// `±eᵢ`, `±2eᵢ`, `±eᵢ ± eⱼ` and the node itself). Its entries are small integers: a node
 /// lies in at most 3 axis stencils as centre (4 each), 6 as an end (1 each) and 12 mixed
-/// ones (2 each), so `|L_ab| ≤ √(L_aa L_bb) ≤ 42`, and every partial sum is bounded alike:
-/// they fit in an `i8` (8 times fewer bytes than doubles).
+/// ones (2 each), so `|L_ab| ≤ √(L_aa L_bb) ≤ 42`; all the terms of one pair share a sign (−2
+/// per axis stencil and per face of an edge, +1 across an axis stencil, +2 across a face
+/// diagonal), so no partial sum exceeds the final value: they fit in an `i8` (8 times fewer
+/// bytes than doubles).
 pub(crate) struct Regulariser {
     offsets: Vec<u32>,
     cols: Vec<u32>,
@@ -405,6 +407,12 @@ pub(crate) struct CgReport {
     pub relative_residual: f64,
 }
 
+/// The report of a solve cancelled before its first iteration.
+const CANCELLED: CgReport = CgReport {
+    iterations: 0,
+    relative_residual: f64::INFINITY,
+};
+
 /// The per-solve parts of the normal equations (see [`System::solve`]).
 struct Normal {
     /// Regulariser weight `w`.
@@ -460,15 +468,11 @@ impl<'g> System<'g> {
         d: &mut [Vector3<f64>],
         ticker: &Ticker,
     ) -> CgReport {
-        let cancelled = CgReport {
-            iterations: 0,
-            relative_residual: f64::INFINITY,
-        };
         let Ok(mut per_point) = filled(self.basis.len(), Vector3::zeros(), ticker) else {
-            return cancelled;
+            return CANCELLED;
         };
         let Some(normal) = self.normal(constraints, lambda, &mut per_point, ticker) else {
-            return cancelled;
+            return CANCELLED;
         };
         cg(
             |x, y| self.multiply(constraints, &normal, x, y, &mut per_point, ticker),
@@ -630,10 +634,20 @@ fn cg(
             relative_residual: 0.0,
         };
     }
+    // Checks between the vectors: at 867k nodes each takes about 10 ms of work.
     let mut ap = vec![Vector3::zeros(); n];
     apply(x, &mut ap);
+    if ticker.is_cancelled() {
+        return CANCELLED;
+    }
     let mut r: Vec<Vector3<f64>> = b.iter().zip(&ap).map(|(b, a)| b - a).collect();
+    if ticker.is_cancelled() {
+        return CANCELLED;
+    }
     let mut z: Vec<Vector3<f64>> = precond.iter().zip(&r).map(|(m, r)| m.mul(r)).collect();
+    if ticker.is_cancelled() {
+        return CANCELLED;
+    }
     let mut p = z.clone();
     let mut rz = dot(&r, &z);
     let mut iterations = 0;
