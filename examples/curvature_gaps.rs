@@ -56,7 +56,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut progress = Progress::new(Some(&mut cb), Stage::Curvature, Some(pool.clone()));
         let start = cpu();
         let opts = CurvatureOptions::default();
-        estimate_with_queries(&positions, &normals, queries, scale, &opts, &mut progress)?;
+        estimate_with_queries(
+            &positions,
+            &normals,
+            queries,
+            None,
+            scale,
+            &opts,
+            &mut progress,
+        )?;
         let end = cpu();
         let mut previous = (start, 0.0);
         let mut longest = (Duration::ZERO, 0.0, 0.0);

@@ -97,6 +97,7 @@ fn main() {
                         &s.positions,
                         &s.normals,
                         &input.positions,
+                        Some(&s.vertex_to_sample),
                         scale,
                         &params.curvature,
                         &mut progress,

@@ -163,6 +163,7 @@ impl Analysis {
                     &s.positions,
                     &s.normals,
                     &self.input.positions,
+                    Some(&s.vertex_to_sample),
                     self.scale,
                     &self.params.curvature,
                     progress,

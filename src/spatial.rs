@@ -344,7 +344,7 @@ impl CellGrid {
         cell: f64,
         progress: &mut Progress,
     ) -> Result<Self> {
-        let (lo, _) = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
+        let (lo, hi) = bounding_box(points, &mut progress.sub(0.0, 0.05))?;
         let n = points.len();
         let mut grid = CellGrid {
             id: NEXT_GRID_ID.fetch_add(1, Ordering::Relaxed),
@@ -353,48 +353,52 @@ impl CellGrid {
             rows: HashMap::default(),
             cell_x: Vec::new(),
             cell_start: Vec::new(),
-            xs: Vec::with_capacity(n),
-            ys: Vec::with_capacity(n),
-            zs: Vec::with_capacity(n),
-            ids: Vec::with_capacity(n),
+            xs: Vec::new(),
+            ys: Vec::new(),
+            zs: Vec::new(),
+            ids: Vec::new(),
         };
-        // Keyed by (row, x); the sort is stable, so a cell's points keep slice order.
-        let mut keyed = Vec::with_capacity(n);
-        for (c, chunk) in points.chunks(SORT_STEP).enumerate() {
-            keyed.extend(chunk.iter().enumerate().map(|(k, p)| {
-                let [x, y, z] = grid.coords(p);
-                let key = (row_key(y, z) << 21) | u64::from(cell_part(x));
-                (key, (c * SORT_STEP + k) as u32)
-            }));
-            progress.report(0.1 + 0.1 * (keyed.len() as f64 / n as f64))?;
-        }
-        let keyed = radix_sort(keyed, &mut progress.sub(0.2, 0.9))?;
+        // Keyed by (z, y, x) cell parts packed in as many bits as the bounding box needs,
+        // so the radix sort makes as few passes as the box allows (3 up to 2¹⁶ cells in
+        // all); the sort is stable, so a cell's points keep slice order.
+        let bits = |v: i64| 64 - u64::from(cell_part(v)).leading_zeros();
+        let [bx, by, _] = grid.coords(&hi).map(bits);
+        let keyed = par_map_cheap(n, &mut progress.sub(0.05, 0.15), |i| {
+            let [x, y, z] = grid.coords(&points[i]);
+            let row = u64::from(cell_part(y)) | (u64::from(cell_part(z)) << by);
+            ((row << bx) | u64::from(cell_part(x)), i as u32)
+        })?;
+        let keyed = radix_sort(keyed, &mut progress.sub(0.15, 0.75))?;
+        let row_of = |key: u64| {
+            let row = key >> bx;
+            (row & ((1 << by) - 1)) | ((row >> by) << 21)
+        };
         let mut row_start = 0;
-        for (k, &(key, i)) in keyed.iter().enumerate() {
+        for (k, &(key, _)) in keyed.iter().enumerate() {
             if k == 0 || keyed[k - 1].0 != key {
                 let cell = grid.cell_x.len() as u32;
-                if k > 0 && keyed[k - 1].0 >> 21 != key >> 21 {
-                    grid.rows.insert(keyed[k - 1].0 >> 21, (row_start, cell));
+                if k > 0 && keyed[k - 1].0 >> bx != key >> bx {
+                    grid.rows.insert(row_of(keyed[k - 1].0), (row_start, cell));
                     row_start = cell;
                 }
-                grid.cell_x.push((key & 0x1f_ffff) as u32);
+                grid.cell_x.push((key & ((1 << bx) - 1)) as u32);
                 grid.cell_start.push(k as u32);
             }
-            let p = &points[i as usize];
-            grid.xs.push(p.x);
-            grid.ys.push(p.y);
-            grid.zs.push(p.z);
-            grid.ids.push(i);
             if k % SORT_STEP == SORT_STEP - 1 {
-                progress.report(0.9 + 0.1 * (k as f64 / n as f64))?;
+                progress.report(0.75 + 0.05 * (k as f64 / n as f64))?;
             }
         }
         if let Some(&(key, _)) = keyed.last() {
             grid.rows
-                .insert(key >> 21, (row_start, grid.cell_x.len() as u32));
+                .insert(row_of(key), (row_start, grid.cell_x.len() as u32));
         }
         grid.cell_start.push(n as u32);
-        progress.report(1.0)?;
+        // The points' coordinates in cell order, gathered in parallel.
+        let point = |k: usize| &points[keyed[k].1 as usize];
+        grid.xs = par_map_cheap(n, &mut progress.sub(0.8, 0.85), |k| point(k).x)?;
+        grid.ys = par_map_cheap(n, &mut progress.sub(0.85, 0.9), |k| point(k).y)?;
+        grid.zs = par_map_cheap(n, &mut progress.sub(0.9, 0.95), |k| point(k).z)?;
+        grid.ids = par_map_cheap(n, &mut progress.sub(0.95, 1.0), |k| keyed[k].1)?;
         Ok(grid)
     }
 
@@ -569,16 +573,9 @@ fn morton_sorted(
             | (spread_bits(q(p.z, lo.z)) << 2))
             >> shift
     };
-    let mut keyed = Vec::with_capacity(points.len());
-    for (c, chunk) in points.chunks(SORT_STEP).enumerate() {
-        keyed.extend(
-            chunk
-                .iter()
-                .enumerate()
-                .map(|(k, p)| (code(p), (c * SORT_STEP + k) as u32)),
-        );
-        progress.report(0.1 + 0.2 * (keyed.len() as f64 / points.len() as f64))?;
-    }
+    let keyed = par_map_cheap(points.len(), &mut progress.sub(0.1, 0.3), |i| {
+        (code(&points[i]), i as u32)
+    })?;
     if keyed.windows(2).all(|w| w[0].0 <= w[1].0) {
         progress.report(1.0)?;
         return Ok(keyed);
@@ -636,6 +633,35 @@ fn octree_runs(
 /// Elements the sorts and scans of this module process between two progress reports
 /// (about a millisecond of work).
 const SORT_STEP: usize = 1 << 16;
+
+/// Below this many elements [`par_map_cheap`] runs on the calling thread (the work, some
+/// 50 µs, is not worth a hand-over to the pool).
+const PARALLEL_FROM: usize = 1 << 14;
+
+/// [`crate::progress::par_map`] for elements of a few nanoseconds each (copies, keys,
+/// gathers): on the calling thread below [`PARALLEL_FROM`] elements, else in parallel in
+/// pieces of [`SORT_STEP`], reporting (and checking for cancellation) after each. `par_map`
+/// starts with small chunks, each a hand-over to the pool and back that costs more than
+/// such work (25 of them for the five gathers of a 4k-point grid, 0.2 ms).
+pub(crate) fn par_map_cheap<T, F>(n: usize, progress: &mut Progress, f: F) -> Result<Vec<T>>
+where
+    T: Send,
+    F: Fn(usize) -> T + Sync,
+{
+    if n < PARALLEL_FROM {
+        let out = (0..n).map(f).collect();
+        progress.report(1.0)?;
+        return Ok(out);
+    }
+    let mut out = Vec::with_capacity(n);
+    for start in (0..n).step_by(SORT_STEP) {
+        let end = (start + SORT_STEP).min(n);
+        progress.install(|| out.par_extend((start..end).into_par_iter().map(&f)));
+        progress.report(end as f64 / n as f64)?;
+    }
+    progress.report(1.0)?;
+    Ok(out)
+}
 
 /// The component-wise minimum and maximum of `points` (the origin twice when empty).
 fn bounding_box(

@@ -672,6 +672,7 @@ fn queries_on_samples_take_their_values_and_the_others_their_own_fit() {
         &torus.positions,
         &torus.normals,
         &points,
+        None,
         EPS,
         &opts,
         &mut Progress::none(),
@@ -707,4 +708,32 @@ fn queries_on_samples_take_their_values_and_the_others_their_own_fit() {
             None => {}
         }
     }
+    // Naming the sample of each query at a sample's position (and some other sample, out
+    // of range or not at the query, for the others) changes nothing: the hint is checked.
+    let hints: Vec<u32> = queries
+        .iter()
+        .enumerate()
+        .map(|(k, q)| q.0.map_or(if k % 2 == 0 { k } else { usize::MAX }, |i| i) as u32)
+        .collect();
+    let (_, hinted) = estimate_with_queries(
+        &torus.positions,
+        &torus.normals,
+        &points,
+        Some(&hints),
+        EPS,
+        &opts,
+        &mut Progress::none(),
+    )
+    .unwrap();
+    assert_eq!(hinted, at_queries);
+    let short = estimate_with_queries(
+        &torus.positions,
+        &torus.normals,
+        &points,
+        Some(&hints[1..]),
+        EPS,
+        &opts,
+        &mut Progress::none(),
+    );
+    assert!(matches!(short, Err(Error::InvalidArgument(_))));
 }

@@ -63,11 +63,12 @@ use std::cell::RefCell;
 use std::sync::OnceLock;
 
 use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
 
 use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
 use crate::spatial::{
-    coarse_morton_order, morton_order_with_progress, CellGrid, GridRuns, PointIndex,
+    coarse_morton_order, morton_order_with_progress, par_map_cheap, CellGrid, GridRuns, PointIndex,
 };
 use crease::CreaseStencil;
 use fit::{Frame, Principal, QuadraticFit};
@@ -199,24 +200,53 @@ pub fn evaluate_at(
             .map(|&i| sample_curvature[i as usize].k1 * scale)
             .collect(),
     };
-    samples.evaluate_at(&values, queries, &setup, &mut progress.sub(SETUP, 1.0))
+    samples.evaluate_at(
+        positions,
+        &values,
+        queries,
+        None,
+        &setup,
+        &mut progress.sub(SETUP, 1.0),
+    )
 }
 
 /// [`estimate`] at the samples and [`evaluate_at`] the `queries` in one call, sharing the
 /// samples' spatial index: returns (per sample, per query), each in input order.
+/// `query_samples` may name, per query, the sample that could be at its position (e.g.
+/// [`crate::surface::SampledSurface::vertex_to_sample`], each vertex's nearest sample): a
+/// query at its hint's position takes that sample's values without the search for a
+/// coincident sample; the results are the same with `None` unless several samples share a
+/// position.
 pub fn estimate_with_queries(
     positions: &[Point3<f64>],
     normals: &[Vector3<f64>],
     queries: &[Point3<f64>],
+    query_samples: Option<&[u32]>,
     scale: f64,
     opts: &CurvatureOptions,
     progress: &mut Progress,
 ) -> Result<(Vec<Curvature>, Vec<Curvature>)> {
     let setup = Setup::new(scale, opts)?;
     ensure_finite(queries, "query")?;
+    if let Some(hints) = query_samples {
+        ensure_arg(hints.len() == queries.len(), || {
+            format!(
+                "{} query samples given for {} queries",
+                hints.len(),
+                queries.len()
+            )
+        })?;
+    }
     let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
     let values = samples.estimate(&setup, &mut progress.sub(SETUP, 0.58))?;
-    let at_queries = samples.evaluate_at(&values, queries, &setup, &mut progress.sub(0.58, 1.0))?;
+    let at_queries = samples.evaluate_at(
+        positions,
+        &values,
+        queries,
+        query_samples,
+        &setup,
+        &mut progress.sub(0.58, 1.0),
+    )?;
     Ok((values.curvature, at_queries))
 }
 
@@ -266,21 +296,21 @@ struct Block {
 }
 
 impl Block {
-    /// The crease measure of every sample of the block, from the κ1·ε of all samples
-    /// (Morton order) up to `last_neighbour` at least.
-    fn creases(&self, k1_scaled: &[f64]) -> [f64; BLOCK] {
-        let mut out = [0.0; BLOCK];
+    /// Sets the crease measure of every sample of the block, from the κ1·ε of all samples
+    /// (Morton order) up to `last_neighbour` at least, and frees the neighbour lists.
+    fn finish(mut self, k1_scaled: &[f64]) -> Block {
         let mut start = 0;
-        for (j, c) in out.iter_mut().enumerate().take(self.len) {
+        for (j, c) in self.curvature.iter_mut().enumerate() {
             let run = &self.stencils[start..self.ends[j] as usize];
             start = self.ends[j] as usize;
             let terms = run
                 .iter()
                 .map(|&(i, c)| (f64::from(c), k1_scaled[i as usize]));
             let k1 = self.k1_scaled[j];
-            *c = crease::crease_measure(k1, crease::second_derivative(terms, k1));
+            c.crease = crease::crease_measure(k1, crease::second_derivative(terms, k1));
         }
-        out
+        self.stencils = Vec::new();
+        self
     }
 }
 
@@ -295,8 +325,11 @@ impl Samples {
     fn estimate(&self, setup: &Setup, progress: &mut Progress) -> Result<SampleValues> {
         let n = self.positions.len();
         let blocks = n.div_ceil(BLOCK);
-        let mut k1_scaled = vec![0.0; n];
-        let mut curvature = vec![Curvature::default(); n];
+        // Initialised in parallel when large: at 1M samples the first touch of their pages
+        // (0.1 GB) was 40 ms of one thread.
+        let mut k1_scaled = par_map_cheap(n, &mut progress.sub(0.0, 0.0), |_| 0.0)?;
+        let mut curvature =
+            par_map_cheap(n, &mut progress.sub(0.0, 0.0), |_| Curvature::default())?;
         let mut waiting: Vec<Block> = Vec::new();
         for first in (0..blocks).step_by(WAVE) {
             let wave = first..(first + WAVE).min(blocks);
@@ -316,14 +349,19 @@ impl Samples {
             let (ready, wait): (Vec<Block>, Vec<Block>) =
                 (waiting.into_iter().chain(done)).partition(|b| b.last_neighbour < reached);
             waiting = wait;
-            let creases = par_map(ready.len(), &mut progress.sub(to, to), |r| {
-                ready[r].creases(&k1_scaled)
-            })?;
-            for (block, crease) in ready.iter().zip(&creases) {
+            // A few milliseconds a wave, without progress reports; the blocks' neighbour
+            // lists are freed in parallel.
+            let finished: Vec<Block> = progress.install(|| {
+                ready
+                    .into_par_iter()
+                    .map(|block| block.finish(&k1_scaled))
+                    .collect()
+            });
+            for block in &finished {
                 let start = block.index * BLOCK;
                 let samples = self.order[start..start + block.len].iter();
-                for ((&i, c), &crease) in samples.zip(&block.curvature).zip(crease) {
-                    curvature[i as usize] = Curvature { crease, ..*c };
+                for (&i, c) in samples.zip(&block.curvature) {
+                    curvature[i as usize] = *c;
                 }
             }
         }
@@ -347,39 +385,45 @@ impl Samples {
             last_neighbour: 0,
         };
         with_neighbourhood(|nb| {
+            // Gathered in the thread's buffer and copied once: allocations of the exact size
+            // touch the fewest fresh pages (the lists are the stage's largest memory).
+            let mut stencils = std::mem::take(&mut nb.stencils);
+            stencils.clear();
             for (j, k) in range.enumerate() {
                 let local = self.fit_sample(k, nb, setup);
                 if local.stencil {
-                    if block.stencils.capacity() == 0 {
-                        // Neighbour counts vary slowly along the Morton order: room for the
-                        // block at this sample's count, not a growth step per doubling.
-                        block.stencils.reserve(block.len * nb.supported);
-                    }
                     for ((&i, &c), &w) in nb.indices.iter().zip(&nb.coefficients).zip(&nb.weights) {
                         if w > 0.0 {
-                            block.stencils.push((i, c as f32));
+                            stencils.push((i, c as f32));
                             block.last_neighbour = block.last_neighbour.max(i);
                         }
                     }
                 }
                 block.curvature.push(local.curvature);
                 block.k1_scaled[j] = local.k1_scaled;
-                block.ends[j] = block.stencils.len() as u32;
+                block.ends[j] = stencils.len() as u32;
             }
+            block.stencils = stencils.clone();
+            nb.stencils = stencils;
         });
         block
     }
 
     /// The fits at `queries` from the samples and their `values`. A query at a sample's
     /// position (a point cloud's own points, a mesh's vertices that are samples) repeats
-    /// that sample's fit (same centre, neighbours and frame) and takes its values: a search
-    /// of radius 0 finds it. Queries are searched and fitted in Morton order: in input order
-    /// the searches of a 1M-point cloud in random order missed the cache (0.30 µs per query
-    /// against 0.12 µs at 20k points).
+    /// that sample's fit (same centre, neighbours and frame) and takes its values: with
+    /// `hints` (a sample per query that may be at its position, e.g. its nearest; input
+    /// indices, compared with `sample_positions`, the samples in input order) a comparison
+    /// finds it, without them a search of radius 0. The other queries are
+    /// fitted in Morton order (in input order the searches of a 1M-point cloud in random
+    /// order missed the cache: 0.30 µs per query against 0.12 µs at 20k points), and the
+    /// results are gathered in input order in parallel.
     fn evaluate_at(
         &self,
+        sample_positions: &[Point3<f64>],
         values: &SampleValues,
         queries: &[Point3<f64>],
+        hints: Option<&[u32]>,
         setup: &Setup,
         progress: &mut Progress,
     ) -> Result<Vec<Curvature>> {
@@ -390,30 +434,40 @@ impl Samples {
         ensure_geometry(!self.positions.is_empty(), || {
             "curvature queries need at least one sample".to_string()
         })?;
-        let order = coarse_morton_order(queries, &mut progress.sub(0.0, 0.03))?;
-        // Gathered first, in a loop of independent loads: searching in the same loop, each
-        // query's load missed the cache with little overlap.
-        let sorted = par_map(queries.len(), &mut progress.sub(0.03, 0.04), |k| {
-            queries[order[k] as usize]
-        })?;
-        let on_sample = par_map(queries.len(), &mut progress.sub(0.04, 0.1), |k| {
-            with_neighbourhood(|nb| nb.coincident(self, &sorted[k]).unwrap_or(NOT_ON_SAMPLE))
-        })?;
-        // The other queries (their places in Morton order), and each one's place among them.
-        let (mut rest, mut slot) = (Vec::new(), vec![0u32; queries.len()]);
-        for (c, chunk) in on_sample.chunks(ORDER_STEP).enumerate() {
-            for (k, &i) in chunk.iter().enumerate() {
-                if i == NOT_ON_SAMPLE {
-                    slot[c * ORDER_STEP + k] = rest.len() as u32;
-                    rest.push((c * ORDER_STEP + k) as u32);
+        let at_sample =
+            match hints {
+                Some(hints) => {
+                    debug_assert_eq!(hints.len(), queries.len());
+                    par_map_cheap(queries.len(), &mut progress.sub(0.0, 0.1), |k| {
+                        match sample_positions.get(hints[k] as usize) {
+                            Some(p) if *p == queries[k] => hints[k],
+                            _ => NOT_ON_SAMPLE,
+                        }
+                    })?
                 }
-            }
-            progress.report(0.1 + 0.04 * ((c + 1) * ORDER_STEP) as f64 / queries.len() as f64)?;
+                None => self.coincident_samples(queries, &mut progress.sub(0.0, 0.1))?,
+            };
+        // The other queries, in Morton order, and each one's place among them.
+        let mut rest = Vec::new();
+        for (c, chunk) in at_sample.chunks(ORDER_STEP).enumerate() {
+            let first = c * ORDER_STEP;
+            let off = chunk
+                .iter()
+                .enumerate()
+                .filter(|&(_, &i)| i == NOT_ON_SAMPLE);
+            rest.extend(off.map(|(k, _)| (first + k) as u32));
+            progress.report(0.1 + 0.02 * ((c + 1) * ORDER_STEP) as f64 / queries.len() as f64)?;
+        }
+        let points: Vec<Point3<f64>> = rest.iter().map(|&k| queries[k as usize]).collect();
+        let order = coarse_morton_order(&points, &mut progress.sub(0.12, 0.14))?;
+        let mut slot = vec![0u32; queries.len()];
+        for (j, &r) in order.iter().enumerate() {
+            slot[rest[r as usize] as usize] = j as u32;
         }
         // Only for queries with no sample in reach, to take the nearest one's normal.
         let index = OnceLock::new();
-        let fitted = par_map(rest.len(), &mut progress.sub(0.14, 0.9), |k| {
-            let q = &sorted[rest[k] as usize];
+        let fitted = par_map(order.len(), &mut progress.sub(0.14, 0.9), |j| {
+            let q = &points[order[j] as usize];
             with_neighbourhood(|nb| {
                 nb.gather(self, q, setup.radius);
                 let nearest = match nb.nearest(self, q) {
@@ -443,16 +497,42 @@ impl Samples {
                 }
             })
         })?;
+        par_map_cheap(
+            queries.len(),
+            &mut progress.sub(0.9, 1.0),
+            |k| match at_sample[k] {
+                NOT_ON_SAMPLE => fitted[slot[k] as usize],
+                i => values.curvature[i as usize],
+            },
+        )
+    }
+
+    /// The sample (input index) at each query's position, `NOT_ON_SAMPLE` where there is
+    /// none (the first in the grid's order where several are), by a search of radius 0.
+    /// The queries are searched in Morton order, their positions gathered first in a loop
+    /// of independent loads (searching in the same loop, each query's load missed the
+    /// cache with little overlap).
+    fn coincident_samples(
+        &self,
+        queries: &[Point3<f64>],
+        progress: &mut Progress,
+    ) -> Result<Vec<u32>> {
+        let order = coarse_morton_order(queries, &mut progress.sub(0.0, 0.3))?;
+        let sorted = par_map_cheap(queries.len(), &mut progress.sub(0.3, 0.4), |k| {
+            queries[order[k] as usize]
+        })?;
+        let found = par_map(queries.len(), &mut progress.sub(0.4, 0.9), |k| {
+            with_neighbourhood(|nb| {
+                nb.coincident(self, &sorted[k])
+                    .map_or(NOT_ON_SAMPLE, |i| self.order[i as usize])
+            })
+        })?;
         // Scattered to input order: a store that misses the cache does not stall the loop
         // the way a load does.
-        let mut out = vec![Curvature::default(); queries.len()];
+        let mut out = vec![NOT_ON_SAMPLE; queries.len()];
         for (c, chunk) in order.chunks(ORDER_STEP).enumerate() {
             for (k, &v) in chunk.iter().enumerate() {
-                let k = c * ORDER_STEP + k;
-                out[v as usize] = match on_sample[k] {
-                    NOT_ON_SAMPLE => fitted[slot[k] as usize],
-                    i => values.curvature[self.order[i as usize] as usize],
-                };
+                out[v as usize] = found[c * ORDER_STEP + k];
             }
             progress.report(0.9 + 0.1 * ((c + 1) * ORDER_STEP) as f64 / queries.len() as f64)?;
         }
@@ -533,6 +613,8 @@ struct Neighbourhood {
     tangent: Vec<[f64; 2]>,
     /// (u, v, h) of the neighbours in the square window.
     window: Vec<[f64; 3]>,
+    /// The crease stencils of the block of samples being fitted (see [`Block::stencils`]).
+    stencils: Vec<(u32, f32)>,
 }
 
 impl Neighbourhood {
@@ -676,10 +758,10 @@ impl Samples {
         }
         progress.report(0.1)?;
         let order = morton_order_with_progress(positions, &mut progress.sub(0.1, 0.4))?;
-        let positions = par_map(order.len(), &mut progress.sub(0.4, 0.45), |k| {
+        let positions = par_map_cheap(order.len(), &mut progress.sub(0.4, 0.45), |k| {
             positions[order[k] as usize]
         })?;
-        let normals = par_map(order.len(), &mut progress.sub(0.45, 0.5), |k| {
+        let normals = par_map_cheap(order.len(), &mut progress.sub(0.45, 0.5), |k| {
             normals[order[k] as usize].normalize()
         })?;
         let grid = CellGrid::with_progress(&positions, setup.radius, &mut progress.sub(0.5, 1.0))?;
