@@ -59,6 +59,7 @@ mod fit;
 mod gaussian;
 mod project;
 
+use std::borrow::Cow;
 use std::cell::RefCell;
 use std::sync::OnceLock;
 
@@ -314,7 +315,7 @@ impl Block {
     }
 }
 
-impl Samples {
+impl Samples<'_> {
     /// Both passes at every sample; the crease pass writes the results in input order.
     ///
     /// The first pass runs in waves of [`WAVE`] blocks along the Morton order, and a
@@ -542,7 +543,7 @@ impl Samples {
     }
 }
 
-impl Samples {
+impl Samples<'_> {
     /// The first pass's fit at sample `k` (Morton order), with `nb` for buffers.
     #[inline(always)]
     fn fit_sample(&self, k: usize, nb: &mut Neighbourhood, setup: &Setup) -> Local {
@@ -622,14 +623,14 @@ struct Neighbourhood {
 impl Neighbourhood {
     /// Replaces `found` by the samples within `radius` (model units) of `centre`.
     #[inline(always)]
-    fn gather(&mut self, samples: &Samples, centre: &Point3<f64>, radius: f64) {
+    fn gather(&mut self, samples: &Samples<'_>, centre: &Point3<f64>, radius: f64) {
         samples
             .grid
             .indices_within(centre, radius, &mut self.runs, &mut self.found);
     }
 
     /// The first sample (in the grid's order) at `centre` exactly, if any.
-    fn coincident(&mut self, samples: &Samples, centre: &Point3<f64>) -> Option<u32> {
+    fn coincident(&mut self, samples: &Samples<'_>, centre: &Point3<f64>) -> Option<u32> {
         samples
             .grid
             .indices_within(centre, 0.0, &mut self.probe_runs, &mut self.found);
@@ -637,7 +638,7 @@ impl Neighbourhood {
     }
 
     /// The found sample nearest to `centre` (the first of equals), `None` when none is.
-    fn nearest(&self, samples: &Samples, centre: &Point3<f64>) -> Option<u32> {
+    fn nearest(&self, samples: &Samples<'_>, centre: &Point3<f64>) -> Option<u32> {
         let mut best: Option<(u32, f64)> = None;
         for &i in &self.found {
             let r2 = (samples.positions[i as usize] - centre).norm_squared();
@@ -653,7 +654,7 @@ impl Neighbourhood {
     #[inline(always)]
     fn keep_facing(
         &mut self,
-        samples: &Samples,
+        samples: &Samples<'_>,
         centre: &Point3<f64>,
         facing: &Vector3<f64>,
         setup: &Setup,
@@ -720,24 +721,26 @@ fn ensure_finite(points: &[Point3<f64>], what: &str) -> Result<()> {
 }
 
 /// The samples in Morton order (unit normals) and a cell grid over them.
-struct Samples {
+struct Samples<'a> {
     /// `order[k]` = input index of the k-th sample in Morton order.
     order: Vec<u32>,
-    positions: Vec<Point3<f64>>,
+    /// The caller's positions when they are in Morton order already (a surface's samples
+    /// are), else a sorted copy.
+    positions: Cow<'a, [Point3<f64>]>,
     normals: Vec<Vector3<f64>>,
     /// Cells of the first pass's query radius.
     grid: CellGrid,
 }
 
-impl Samples {
+impl<'a> Samples<'a> {
     /// Validates, sorts and buckets the samples, reporting (and checking for cancellation)
     /// after each of those steps.
     fn new(
-        positions: &[Point3<f64>],
+        positions: &'a [Point3<f64>],
         normals: &[Vector3<f64>],
         setup: &Setup,
         progress: &mut Progress,
-    ) -> Result<Samples> {
+    ) -> Result<Samples<'a>> {
         ensure_arg(normals.len() == positions.len(), || {
             format!(
                 "{} normals given for {} sample positions",
@@ -760,9 +763,15 @@ impl Samples {
         }
         progress.report(0.1)?;
         let order = morton_order_with_progress(positions, &mut progress.sub(0.1, 0.4))?;
-        let positions = par_map_cheap(order.len(), &mut progress.sub(0.4, 0.45), |k| {
-            positions[order[k] as usize]
-        })?;
+        let positions = if order.iter().enumerate().all(|(k, &i)| i as usize == k) {
+            Cow::Borrowed(positions)
+        } else {
+            Cow::Owned(par_map_cheap(
+                order.len(),
+                &mut progress.sub(0.4, 0.45),
+                |k| positions[order[k] as usize],
+            )?)
+        };
         let normals = par_map_cheap(order.len(), &mut progress.sub(0.45, 0.5), |k| {
             normals[order[k] as usize].normalize()
         })?;
