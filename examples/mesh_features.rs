@@ -14,12 +14,13 @@
 //! (smoothing's window), `verbose` (1 = every vertex with its kind and degree), `dump`
 //! (a file that receives `LABEL SEED v|p KIND X Y Z` lines: every vertex and polyline point).
 
+#[path = "../tests/common/mesh_noise.rs"]
+mod mesh_noise;
+
 use gisd::curvature::{self, CurvatureOptions};
 use gisd::features::{self, FeatureOptions};
 use gisd::progress::Progress;
 use gisd::surface::{self, MeshCleaning, SamplingOptions, SurfaceInput};
-use nalgebra::{Point3, Vector3};
-use rand::{RngExt, SeedableRng};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -66,7 +67,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scale = surface::auto_scale(&input, &sampling) * scale_factor;
     let mut inputs = vec![("clean", input.clone())];
     if noise > 0.0 {
-        inputs.push(("noisy", with_normal_noise(&input, noise)?));
+        inputs.push(("noisy", mesh_noise::with_normal_noise(&input, noise, 11)));
     }
     println!("{path}: eps {scale:.5}");
     for (label, input) in &inputs {
@@ -111,30 +112,4 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("  {label}: vertex counts over seeds {seeds:?}: {counts:?}");
     }
     Ok(())
-}
-
-/// The input with every vertex moved along its area-weighted normal by Gaussian noise of
-/// `fraction` × the bounding-box diagonal (seeded).
-fn with_normal_noise(input: &SurfaceInput, fraction: f64) -> gisd::Result<SurfaceInput> {
-    let positions = &input.positions;
-    let mut normals = vec![Vector3::zeros(); positions.len()];
-    for t in &input.triangles {
-        let [a, b, c] = t.map(|v| positions[v as usize]);
-        let n = (b - a).cross(&(c - a));
-        for &v in t {
-            normals[v as usize] += n;
-        }
-    }
-    let sigma = fraction * input.diagonal();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let noisy: Vec<Point3<f64>> = positions
-        .iter()
-        .zip(&normals)
-        .map(|(p, n)| {
-            let (u, v): (f64, f64) = (rng.random(), rng.random());
-            let g = (-2.0 * (1.0 - u).ln()).sqrt() * (std::f64::consts::TAU * v).cos();
-            p + n.normalize() * (g * sigma)
-        })
-        .collect();
-    SurfaceInput::from_mesh(noisy, input.triangles.clone())
 }

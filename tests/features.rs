@@ -3,6 +3,8 @@
 
 #[path = "common/cgal_data.rs"]
 mod cgal_data;
+#[path = "common/mesh_noise.rs"]
+mod mesh_noise;
 #[path = "common/surface_shapes.rs"]
 mod surface_shapes;
 
@@ -608,7 +610,6 @@ fn scales_are_combined_side_by_side() {
 /// the test command does).
 #[test]
 fn fandisk_graph_is_stable_under_resampling_and_noise() {
-    use rand::{RngExt, SeedableRng};
     let Some(data) = cgal_data::cgal_data("meshes/fandisk.off") else {
         return;
     };
@@ -616,29 +617,8 @@ fn fandisk_graph_is_stable_under_resampling_and_noise() {
     let mesh = gisd::io::read_mesh(&path).unwrap();
     let input = SurfaceInput::from_mesh(mesh.positions, mesh.triangles).unwrap();
     let scale = 0.4 * surface::auto_scale(&input, &SamplingOptions::default());
-    // Vertex normals: area-weighted face normals.
+    let noisy_input = mesh_noise::with_normal_noise(&input, 1e-3, 11);
     let positions = &input.positions;
-    let mut normals = vec![nalgebra::Vector3::zeros(); positions.len()];
-    for t in &input.triangles {
-        let [a, b, c] = t.map(|v| positions[v as usize]);
-        let n = (b - a).cross(&(c - a));
-        for &v in t {
-            normals[v as usize] += n;
-        }
-    }
-    let sigma = 1e-3 * input.diagonal();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let noisy: Vec<Point3<f64>> = positions
-        .iter()
-        .zip(&normals)
-        .map(|(p, n)| {
-            // Box–Muller.
-            let (u, v): (f64, f64) = (rng.random(), rng.random());
-            let g = (-2.0 * (1.0 - u).ln()).sqrt() * (std::f64::consts::TAU * v).cos();
-            p + n.normalize() * (g * sigma)
-        })
-        .collect();
-    let noisy_input = SurfaceInput::from_mesh(noisy, input.triangles.clone()).unwrap();
     // The input's bounding box, grown by 2 ε: the guarded smoothing and outlier
     // projection move a vertex by at most 1.5 ε and 2 ε (measured: up to 1.4 ε beyond
     // the box, vertices at sharp edges pushed out by fits across the edge).

@@ -503,42 +503,17 @@ impl<'g> System<'g> {
             total_weight += constraints.quadric(c).trace();
         }
         let weight = lambda * total_weight / n.max(1) as f64;
-        per_point
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .for_each(|(chunk, out)| {
-                if ticker.is_cancelled() {
-                    return;
-                }
-                for (i, u) in out.iter_mut().enumerate() {
-                    let c = chunk * CHUNK + i;
-                    let m = constraints.quadric(c);
-                    *u = if m.is_zero() {
-                        Vector3::zeros()
-                    } else {
-                        m.mul(&constraints.pull(c))
-                    };
-                }
-            });
+        quadric_times(constraints, per_point, ticker, |c| constraints.pull(c));
         let mut rhs = filled(n, Vector3::zeros(), ticker).ok()?;
         self.basis.gather(per_point, &mut rhs, ticker);
         // The diagonal blocks `Σ_c φₙ(x_c)² M_c + w L_nn I₃`, nodes in parallel.
         let mut diagonal = filled(n, Sym3::ZERO, ticker).ok()?;
-        diagonal
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .for_each(|(chunk, out)| {
-                if ticker.is_cancelled() {
-                    return;
-                }
-                for (i, block) in out.iter_mut().enumerate() {
-                    let r = chunk * CHUNK + i;
-                    *block = Sym3::scaled_identity(weight * self.regulariser.diagonal(r));
-                    for (c, w) in self.basis.at_node(r) {
-                        block.add_scaled(&constraints.quadric(c), w * w);
-                    }
-                }
-            });
+        par_update(&mut diagonal, ticker, |r, block| {
+            *block = Sym3::scaled_identity(weight * self.regulariser.diagonal(r));
+            for (c, w) in self.basis.at_node(r) {
+                block.add_scaled(&constraints.quadric(c), w * w);
+            }
+        });
         if ticker.is_cancelled() {
             return None;
         }
@@ -576,37 +551,48 @@ impl<'g> System<'g> {
         per_point: &mut [Vector3<f64>],
         ticker: &Ticker,
     ) {
-        per_point
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .for_each(|(chunk, out)| {
-                if ticker.is_cancelled() {
-                    return;
-                }
-                for (i, u) in out.iter_mut().enumerate() {
-                    let c = chunk * CHUNK + i;
-                    let m = constraints.quadric(c);
-                    *u = if m.is_zero() {
-                        Vector3::zeros()
-                    } else {
-                        m.mul(&self.basis.interpolate(c, x))
-                    };
-                }
-            });
+        quadric_times(constraints, per_point, ticker, |c| {
+            self.basis.interpolate(c, x)
+        });
         self.basis.gather(per_point, y, ticker);
-        y.par_chunks_mut(CHUNK)
-            .enumerate()
-            .for_each(|(chunk, out)| {
-                if ticker.is_cancelled() {
-                    return;
-                }
-                for (i, yi) in out.iter_mut().enumerate() {
-                    let r = chunk * CHUNK + i;
-                    let lx: Vector3<f64> = self.regulariser.row(r).map(|(c, l)| x[c] * l).sum();
-                    *yi += lx * normal.weight + x[r] * normal.ridge;
-                }
-            });
+        par_update(y, ticker, |r, yi| {
+            let lx: Vector3<f64> = self.regulariser.row(r).map(|(c, l)| x[c] * l).sum();
+            *yi += lx * normal.weight + x[r] * normal.ridge;
+        });
     }
+}
+
+/// `update(i, &mut out[i])` for every `i`, in parallel chunks of [`CHUNK`]; once `ticker`
+/// is cancelled the remaining chunks are skipped.
+fn par_update<T: Send>(out: &mut [T], ticker: &Ticker, update: impl Fn(usize, &mut T) + Sync) {
+    out.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(chunk, out)| {
+            if ticker.is_cancelled() {
+                return;
+            }
+            for (i, value) in out.iter_mut().enumerate() {
+                update(chunk * CHUNK + i, value);
+            }
+        });
+}
+
+/// `per_point[c] = M_c v(c)` for every constraint point `c` (zero where `M_c` is), in
+/// parallel (see [`par_update`]).
+fn quadric_times(
+    constraints: &impl Constraints,
+    per_point: &mut [Vector3<f64>],
+    ticker: &Ticker,
+    v: impl Fn(usize) -> Vector3<f64> + Sync,
+) {
+    par_update(per_point, ticker, |c, u| {
+        let m = constraints.quadric(c);
+        *u = if m.is_zero() {
+            Vector3::zeros()
+        } else {
+            m.mul(&v(c))
+        };
+    });
 }
 
 /// Sequential dot product (fixed summation order).
