@@ -330,15 +330,15 @@ fn subgraphs(scene: &Scene, g: &FeatureGraph) -> (Vec<Subgraph>, Vec<Subgraph>) 
 }
 
 #[test]
-fn relief_leaves_give_similar_subgraphs_and_distractors_differ() {
-    // Three sampling seeds: the junctions must not come and go with the sampling.
-    for (name, seed) in ["relief-rigid", "relief-bent"]
+fn relief_leaves_give_equal_subgraphs_and_distractors_differ() {
+    // Four sampling seeds: the junctions must not come and go with the sampling.
+    for (name, seed) in ["relief-rigid", "relief-bent", "relief-general"]
         .into_iter()
-        .flat_map(|name| [7, 0, 1].map(|seed| (name, seed)))
+        .flat_map(|name| [7, 0, 1, 2].map(|seed| (name, seed)))
     {
         let (scene, s, k) = scene_at_its_scale(name, seed);
-        let g =
-            features::extrinsic(&s, &k, &FeatureOptions::default(), &mut Progress::none()).unwrap();
+        let opts = FeatureOptions::default();
+        let g = features::extrinsic(&s, &k, &opts, &mut Progress::none()).unwrap();
         // Kinds follow degrees (gap closing joins lines to dead ends; a vertex left alone on
         // a closed line, degree 2, keeps its kind).
         let adjacency = g.adjacency();
@@ -354,38 +354,54 @@ fn relief_leaves_give_similar_subgraphs_and_distractors_differ() {
             );
         }
         let (leaves, distractors) = subgraphs(&scene, &g);
-        let report = |x: &Subgraph| format!("{:?} {:.3}", x.histogram, x.total_length);
+        let report = |x: &Subgraph| format!("{:?} {:?}", x.histogram, x.lengths);
         let all: Vec<String> = leaves.iter().chain(&distractors).map(report).collect();
+        let general = name == "relief-general";
         let name = format!("{name} seed {seed}");
-        // A leaf is 9 junctions/ends and 13 crease segments (stem, midrib with three vein
-        // roots, three veins, outline); the wheel 4 junctions of degree 3.
-        for (i, a) in leaves.iter().enumerate() {
-            let vertices: usize = a.histogram.iter().sum();
-            assert!((7..=11).contains(&vertices), "{name} leaf {i}: {all:?}");
-            for b in &leaves[i + 1..] {
-                // At most two junctions merged, split or lost between two instances.
-                assert!(a.degree_distance(b) <= 4, "{name}: {all:?}");
-                // The crease length inside each instance agrees within 15% (a lost edge
-                // costs ~5%).
-                assert!(
-                    (a.total_length / b.total_length - 1.0).abs() < 0.15,
-                    "{name}: {all:?}"
+        // A leaf is 9 junctions and ends: the stem's end, 7 junctions of degree 3 (the
+        // stem, the three vein roots on the midrib, the three vein tips on the outline) and
+        // the midrib's tip, where it meets the outline, of degree 4.
+        let mut expected = [0; 8];
+        (expected[1], expected[3], expected[4]) = (1, 7, 1);
+        for (i, leaf) in leaves.iter().enumerate() {
+            if general {
+                // The distorted leaves have the same junctions; their stretched outline
+                // and veins shed spurs, so dead ends differ (measured: 1–9 per leaf).
+                assert_eq!(
+                    leaf.histogram[3..],
+                    expected[3..],
+                    "{name} leaf {i}: {all:?}"
                 );
+            } else {
+                // The same degrees in every leaf (the test), exactly.
+                assert_eq!(leaf.histogram, expected, "{name} leaf {i}: {all:?}");
             }
         }
-        // Distractors differ from every leaf by more than the leaves differ among
-        // themselves.
-        let spread = leaves
-            .iter()
-            .flat_map(|a| leaves.iter().map(|b| a.degree_distance(b)))
-            .max()
-            .unwrap();
-        for d in &distractors {
-            for a in &leaves {
-                let differs = a.degree_distance(d) > spread
-                    || (a.total_length / d.total_length - 1.0).abs() > 0.3;
-                assert!(differs, "{name}: {all:?}");
+        if !general {
+            // Rigid and bent leaves are isometric copies: edge lengths agree rank by rank,
+            // relative to each leaf's total, within two sphere radii (each end vertex sits
+            // somewhere in its junction's blob, which reaches a sphere radius along each
+            // branch), and the totals within 5%.
+            let tolerance = 2.0 * opts.sphere_radius * s.scale;
+            let first = &leaves[0];
+            for (i, leaf) in leaves.iter().enumerate().skip(1) {
+                let ratio = first.total_length / leaf.total_length;
+                assert!((ratio - 1.0).abs() < 0.05, "{name} leaf {i}: {all:?}");
+                assert_eq!(leaf.lengths.len(), first.lengths.len(), "{name}: {all:?}");
+                for (a, b) in first.lengths.iter().zip(&leaf.lengths) {
+                    assert!(
+                        (a - b * ratio).abs() <= tolerance,
+                        "{name} leaf {i}: {all:?}"
+                    );
+                }
             }
+        }
+        // Distractors (the pentagram, the wheel) have other degrees than the leaves.
+        for (d, distractor) in distractors.iter().enumerate() {
+            assert!(
+                distractor.histogram[3..] != expected[3..],
+                "{name} distractor {d}: {all:?}"
+            );
         }
     }
 }
