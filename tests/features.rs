@@ -278,17 +278,6 @@ struct Subgraph {
     lengths: Vec<f64>,
 }
 
-impl Subgraph {
-    /// L1 distance between degree histograms.
-    fn degree_distance(&self, other: &Subgraph) -> usize {
-        self.histogram
-            .iter()
-            .zip(&other.histogram)
-            .map(|(a, b)| a.abs_diff(*b))
-            .sum()
-    }
-}
-
 /// The subgraphs of `g` in the instances of the first group (the leaves, the windows) and
 /// in the distractors of `scene`.
 fn subgraphs(scene: &Scene, g: &FeatureGraph) -> (Vec<Subgraph>, Vec<Subgraph>) {
