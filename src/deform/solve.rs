@@ -238,16 +238,9 @@ impl PointBasis {
     /// `out_n = Σ_c φₙ(x_c) u_c` for per-point values `u`, nodes in parallel; once `ticker`
     /// is cancelled the remaining chunks are skipped (the caller's check discards `out`).
     fn gather(&self, u: &[Vector3<f64>], out: &mut [Vector3<f64>], ticker: &Ticker) {
-        out.par_chunks_mut(CHUNK)
-            .enumerate()
-            .for_each(|(chunk, out)| {
-                if ticker.is_cancelled() {
-                    return;
-                }
-                for (i, o) in out.iter_mut().enumerate() {
-                    *o = self.at_node(chunk * CHUNK + i).map(|(c, w)| u[c] * w).sum();
-                }
-            });
+        par_update(out, ticker, |n, o| {
+            *o = self.at_node(n).map(|(c, w)| u[c] * w).sum();
+        });
     }
 }
 
