@@ -27,9 +27,9 @@
 //!
 //! What the caller does with the result ([`super::sample`]): point-cloud outliers are
 //! dropped; mesh outlier vertices are moved onto the surface
-//! ([`Outliers::moved_onto_surface`]: onto their fit, `position − residual·normal`, or for
-//! an isolated one onto its nearest inlier's fitted tangent plane), so the mesh keeps its
-//! connectivity and no hole opens.
+//! ([`Outliers::moved_onto_surface`]: onto their fit, `position − residual·normal`, or,
+//! where that lands more than ε from their nearest inlier's fitted tangent plane, onto that
+//! plane), so the mesh keeps its connectivity and no hole opens.
 //!
 //! Per-point work runs in parallel ([`par_map`]); the result does not depend on the thread
 //! count. Cost: one radius query, a 3×3 eigen-decomposition per fit and two 6×6
@@ -170,6 +170,10 @@ impl Outliers {
         scale: f64,
         progress: &mut Progress,
     ) -> Result<Vec<Point3<f64>>> {
+        if self.count() == 0 {
+            progress.report(1.0)?;
+            return Ok(positions.to_vec());
+        }
         let inliers: Vec<u32> = (0..positions.len() as u32)
             .filter(|&i| !self.is_outlier(i as usize))
             .collect();
@@ -458,6 +462,13 @@ impl HeightFit {
             }
         }
         fit
+    }
+
+    /// Signed distance of `q` above the frame's plane (through the weighted centroid,
+    /// normal [`HeightFit::normal`]), model units: the height the principal-plane fit
+    /// ([`HeightFit::plane`]) of the same points gives, whatever the quadric.
+    pub fn plane_height(&self, q: &Point3<f64>) -> f64 {
+        self.local(q).dot(&self.n) * self.scale
     }
 
     /// Signed distance of `q` above the fit along [`HeightFit::normal`], model units:

@@ -82,22 +82,19 @@ pub(crate) fn smooth(
                 let q = positions[nb.index as usize];
                 (q, (-(nb.distance * nb.distance) * inv).exp())
             });
-            let fit = HeightFit::new(weighted.clone(), window);
-            let plane = HeightFit::plane(weighted, window);
-            let (curved, flat) = (
-                fit.normal() * fit.height(&p),
-                plane.normal() * plane.height(&p),
-            );
+            let fit = HeightFit::new(weighted, window);
+            let (curved, flat) = (fit.height(&p), fit.plane_height(&p));
             // The plane through the neighbours' centroid moves `p` by at most 2·window; a
             // quadric that disagrees with it by more than the window is ill-conditioned (a
             // few neighbours along a sharp edge of a coarse mesh) and would throw `p` off
             // the surface (measured: CGAL's fandisk with 0.1% noise at ε 0.8 × its median
             // edge length, vertices 112 ε away).
-            if (curved - flat).norm() <= window {
-                p - curved
+            let height = if (curved - flat).abs() <= window {
+                curved
             } else {
-                p - flat
-            }
+                flat
+            };
+            p - fit.normal() * height
         })
     })
 }
