@@ -6,7 +6,7 @@
 //!
 //! Options: `seed_factor` (crease_seed_factor), `bridge` (bridge_distance), `sphere`
 //! (sphere_radius), `shrink` (shrink_radius), `iterations`, `gap` (gap_extension), `spur`
-//! (min_spur_length), `gauss` (gaussian_threshold), `scale` (multiplier of the automatic ε), `seed` (sampling seed), `crease_angle` (sampling's
+//! (min_spur_length), `gauss` (gaussian_threshold), `scale` (multiplier of the automatic ε), `scales` (the features' own multipliers, comma-separated), `seed` (sampling seed), `crease_angle` (sampling's
 //! `crease_angle_degrees`; 0 = flat-triangle sampling), `scene_eps` (1 = the scene's own ε,
 //! as `eval_scenes` and the scene tests use, instead of the automatic one), `smoothing`
 //! (sampling's smoothing window; 0 = off), `outliers` (sampling's outlier threshold; 0 = off).
@@ -47,6 +47,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("spur", v)) => opts.min_spur_length = v.parse()?,
             Some(("gauss", v)) => opts.gaussian_threshold = v.parse()?,
             Some(("scale", v)) => scale_factor = v.parse()?,
+            Some(("scales", v)) => {
+                opts.scales = v.split(',').map(str::parse).collect::<Result<_, _>>()?
+            }
             Some(("seed", v)) => seed = v.parse()?,
             Some(("crease_angle", v)) => sampling.crease_angle_degrees = v.parse()?,
             Some(("scene_eps", v)) => scene_eps = v == "1",

@@ -352,19 +352,12 @@ fn relief_leaves_give_equal_subgraphs_and_distractors_differ() {
         // the midrib's tip, where it meets the outline, of degree 4.
         let mut expected = [0; 8];
         (expected[1], expected[3], expected[4]) = (1, 7, 1);
+        // The same degrees in every leaf (the test), exactly, also in the distorted
+        // leaves of relief-general: its leaf scaled by ~1.35 has a wide crest whose foot
+        // valleys pass the threshold, which the band-foot pruning removes (without it: 1–9
+        // dead ends per leaf).
         for (i, leaf) in leaves.iter().enumerate() {
-            if general {
-                // The distorted leaves have the same junctions; their stretched outline
-                // and veins shed spurs, so dead ends differ (measured: 1–9 per leaf).
-                assert_eq!(
-                    leaf.histogram[3..],
-                    expected[3..],
-                    "{name} leaf {i}: {all:?}"
-                );
-            } else {
-                // The same degrees in every leaf (the test), exactly.
-                assert_eq!(leaf.histogram, expected, "{name} leaf {i}: {all:?}");
-            }
+            assert_eq!(leaf.histogram, expected, "{name} leaf {i}: {all:?}");
         }
         if !general {
             // Rigid and bent leaves are isometric copies: edge lengths agree rank by rank,

@@ -85,7 +85,7 @@ fn find_hits(ctx: &Context, opts: &FeatureOptions, graph: &FeatureGraph) -> Vec<
 
 /// The polyline points of the edges `e` with `keep(e)`, each with its (edge, polyline
 /// index).
-fn polyline_points(
+pub(super) fn polyline_points(
     graph: &FeatureGraph,
     keep: impl Fn(usize) -> bool,
 ) -> (Vec<(u32, usize)>, Vec<Point3<f64>>) {

@@ -14,21 +14,102 @@ use super::{
 use super::{FeatureEdge, VertexKind};
 use crate::error::Result;
 use crate::progress::Progress;
+use crate::spatial::PointIndex;
 use crate::surface::Dijkstra;
 
 /// Marks "none" in per-point arrays.
 const NONE: u32 = u32::MAX;
 
 /// The extrinsic graph at the scale of `ctx`: the ridge graph and the valley graph side by
-/// side (ridges and valleys never join).
+/// side (ridges and valleys never join), without the pieces that are the foot of the other
+/// kind's band ([`band_feet`], step 9 of the module docs).
 pub(super) fn extrinsic(
     ctx: &Context,
     opts: &FeatureOptions,
     progress: &mut Progress,
 ) -> Result<FeatureGraph> {
-    let mut graph = lines_graph(ctx, opts, true, &mut progress.sub(0.0, 0.5))?;
-    graph.append(lines_graph(ctx, opts, false, &mut progress.sub(0.5, 1.0))?);
-    Ok(graph)
+    let mut ridges = lines_graph(ctx, opts, true, &mut progress.sub(0.0, 0.5))?;
+    let mut valleys = lines_graph(ctx, opts, false, &mut progress.sub(0.5, 1.0))?;
+    let ridge_feet = band_feet(ctx, opts, &ridges, &valleys);
+    let valley_feet = band_feet(ctx, opts, &valleys, &ridges);
+    for (graph, feet) in [(&mut ridges, ridge_feet), (&mut valleys, valley_feet)] {
+        if feet.iter().any(|&f| f) {
+            remove_edges(graph, &feet);
+            dissolve_pass_through(ctx, opts, graph);
+            kinds_from_degrees(graph);
+        }
+    }
+    ridges.append(valleys);
+    Ok(ridges)
+}
+
+/// Fraction of a line piece's polyline points that must lie beside the other kind's lines
+/// for the piece to count as the foot of their band (see [`band_feet`]).
+const FOOT_COVERAGE: f64 = 0.5;
+
+/// The edges of `graph` that are the foot of a stronger band of the other kind (`other`):
+/// edges ending in a dead end with at least [`FOOT_COVERAGE`] of their polyline points
+/// within `sphere_radius`·ε of `other`'s polylines, whose mean crease measure is below that
+/// of the `other` polyline points beside them. An embossed ridge is flanked by two valleys
+/// at its foot; where the ridge is wide (relief-general's leaf scaled by 1.35) their crease
+/// measure passes the threshold and they shrink into short pieces beside the crest, 1.5–2 ε
+/// away, which would add dead ends that the motif does not have.
+fn band_feet(
+    ctx: &Context,
+    opts: &FeatureOptions,
+    graph: &FeatureGraph,
+    other: &FeatureGraph,
+) -> Vec<bool> {
+    let mut feet = vec![false; graph.edges.len()];
+    if graph.edges.is_empty() || other.edges.is_empty() {
+        return feet;
+    }
+    let (owner, points) = gaps::polyline_points(other, |_| true);
+    let index = PointIndex::new(&points);
+    let crease = |i: u32| ctx.curvature[i as usize].crease;
+    let radius = opts.sphere_radius * ctx.scale;
+    let adjacency = graph.adjacency();
+    let mut near = Vec::new();
+    for (edge, foot) in graph.edges.iter().zip(&mut feet) {
+        let n = edge.polyline.len();
+        if n == 0 || (adjacency.degree(edge.from) != 1 && adjacency.degree(edge.to) != 1) {
+            continue;
+        }
+        // The other kind's closest polyline point beside each of this edge's points, and
+        // the crease measure at the line points there (the paths' samples).
+        let (mut covered, mut beside, mut beside_count) = (0usize, 0.0, 0usize);
+        for p in &edge.polyline {
+            index.within_into(p, radius, &mut near);
+            let Some(nb) = near.iter().min_by(|a, b| a.distance.total_cmp(&b.distance)) else {
+                continue;
+            };
+            covered += 1;
+            let (e, point) = owner[nb.index as usize];
+            if let Some(&i) = other.edges[e as usize].path.get(point) {
+                beside += crease(i);
+                beside_count += 1;
+            }
+        }
+        let own = edge.path.iter().map(|&i| crease(i)).sum::<f64>() / edge.path.len() as f64;
+        *foot = covered as f64 >= FOOT_COVERAGE * n as f64
+            && beside_count > 0
+            && own < beside / beside_count as f64;
+    }
+    feet
+}
+
+/// Removes the `drop` edges and the vertices left without edges.
+fn remove_edges(graph: &mut FeatureGraph, drop: &[bool]) {
+    let mut k = 0;
+    graph.edges.retain(|_| {
+        k += 1;
+        !drop[k - 1]
+    });
+    let adjacency = graph.adjacency();
+    let removed: Vec<bool> = (0..graph.vertices.len() as u32)
+        .map(|v| adjacency.degree(v) == 0)
+        .collect();
+    gaps::remove_vertices(graph, &removed);
 }
 
 /// The graph of the ridge (`ridges`) or valley lines.
@@ -303,16 +384,7 @@ fn prune_spurs(ctx: &Context, graph: &mut FeatureGraph, min_length: f64, strong:
         .iter()
         .map(|e| (dead_end(e.from) || dead_end(e.to)) && (e.length < min_length || weak(e)))
         .collect();
-    let mut k = 0;
-    graph.edges.retain(|_| {
-        k += 1;
-        !drop[k - 1]
-    });
-    let adjacency = graph.adjacency();
-    let removed: Vec<bool> = (0..graph.vertices.len() as u32)
-        .map(|v| adjacency.degree(v) == 0)
-        .collect();
-    gaps::remove_vertices(graph, &removed);
+    remove_edges(graph, &drop);
 }
 
 /// Makes every vertex's kind agree with its final degree: gap closing joins lines to dead

@@ -56,6 +56,18 @@
 //!    `crease_seed_factor`·`crease_threshold` (a strong band's weak fringe shrinks into such
 //!    a spur; weak ones go already before gap closing), are dropped; vertices left with exactly two edge ends are dissolved (their edges joined);
 //!    a vertex with one edge end is a dead end, one with three or more a crossing.
+//! 9. *Band feet:* an edge of one kind (ridge or valley) that ends in a dead end, has at
+//!    least half of its polyline points within `sphere_radius`·ε of the other kind's lines
+//!    and a lower mean crease measure than the other kind's line points beside it is the
+//!    weak foot of a stronger band and is dropped (then step 8's dissolving and kinds
+//!    again). An embossed ridge is flanked by two valleys at its foot; on a wide crest
+//!    (relief-general's leaf that the deformation scales by about 1.35) they pass the
+//!    threshold and shrink into short pieces 1.5–2 ε beside the crest, each adding dead
+//!    ends the motif does not have (1–9 per leaf without this step). Measured: every leaf
+//!    and window of the five base scenes at sampling seeds 0, 1, 2 and 7 then has the
+//!    motif's degrees; coverage 0.8 left one leaf piece of 10 points with 6 beside the
+//!    outline, and 2 or 2.5 ε instead of the sphere radius left most pieces. The paper has
+//!    no such step (its ridge and valley lines are one set).
 //!
 //! A closed line without any junction or end (a lone circle) has no vertex and gives no
 //! edge.
