@@ -524,9 +524,9 @@ typedef struct gisd_params {
    */
   uint32_t geodesic_product;
   /**
-   * Matching: instances mapping fewer graph elements (vertices plus edges) than this
-   * fraction of their set's subgraph are dropped, in [0, 1]. Default 0.55 (0.5 for
-   * isometric, 0 for intrinsic).
+   * Matching: instances mapping fewer graph elements (vertices plus edges, discounted by
+   * exp(−D/`sigma_dispersion`)) than this fraction of their set's subgraph are dropped,
+   * in [0, 1]. Default 0.55 (0.5 for isometric, 0 for intrinsic).
    */
   double min_relative_instance_size;
   /**
@@ -585,7 +585,7 @@ typedef struct gisd_params {
   uint32_t mesh_vertex_samples;
   /**
    * Matching: among overlapping instances a trial prefers the larger one, its size
-   * discounted by exp(−D/σ), D the variance of the log ratios of matched to start line
+   * discounted by exp(−D/σ) (the same discount applies to `min_relative_instance_size`), D the variance of the log ratios of matched to start line
    * lengths (0 for a copy at any uniform scale), dimensionless, > 0. Default 0.2 (a
    * window turned upside down, D ≈ 0.2, loses to the right map, D ≤ 0.02).
    */

@@ -248,9 +248,9 @@ pub struct gisd_params {
     /// their Gaussians (1) rather than their root mean square (0). Default 0 (generalized,
     /// which ignores geodesics, and intrinsic; 1 for isometric).
     pub geodesic_product: u32,
-    /// Matching: instances mapping fewer graph elements (vertices plus edges) than this
-    /// fraction of their set's subgraph are dropped, in [0, 1]. Default 0.55 (0.5 for
-    /// isometric, 0 for intrinsic).
+    /// Matching: instances mapping fewer graph elements (vertices plus edges, discounted by
+    /// exp(−D/`sigma_dispersion`)) than this fraction of their set's subgraph are dropped,
+    /// in [0, 1]. Default 0.55 (0.5 for isometric, 0 for intrinsic).
     pub min_relative_instance_size: f64,
     /// Dense symmetries: samples with |κ1|·ε at least this (dimensionless; at least 3 times
     /// the surface's median) are relief, grown into like feature lines, so instances cover
@@ -289,7 +289,7 @@ pub struct gisd_params {
     /// Default 0 (the scenes' detection is tuned on those samples).
     pub mesh_vertex_samples: u32,
     /// Matching: among overlapping instances a trial prefers the larger one, its size
-    /// discounted by exp(−D/σ), D the variance of the log ratios of matched to start line
+    /// discounted by exp(−D/σ) (the same discount applies to `min_relative_instance_size`), D the variance of the log ratios of matched to start line
     /// lengths (0 for a copy at any uniform scale), dimensionless, > 0. Default 0.2 (a
     /// window turned upside down, D ≈ 0.2, loses to the right map, D ≤ 0.02).
     pub sigma_dispersion: f64,

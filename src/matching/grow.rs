@@ -462,8 +462,12 @@ fn finish(ctx: &Context, start: &StartInstance, hyps: Vec<Hypothesis>) -> Option
         .filter(|&s| accepted.iter().any(|h| h.images[s] != NONE))
         .count()
         + edges(&any_line);
+    // Each instance counts with the same length-dispersion discount as in the ranking: a
+    // map whose lines stretch inconsistently (a wrong automorphism, a distractor piece
+    // that happens to share degrees and angles) is worth less than its size.
     accepted.retain(|h| {
-        (h.mapped() + edges(&h.lines)) as f64 >= opts.min_relative_size * subgraph as f64
+        let discount = (-h.length_dispersion() / opts.sigma_dispersion).exp();
+        discount * (h.mapped() + edges(&h.lines)) as f64 >= opts.min_relative_size * subgraph as f64
     });
     if accepted.len() + 1 < opts.min_instances {
         return None;

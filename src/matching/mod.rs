@@ -16,7 +16,8 @@
 //! symmetric subgraph may grow larger than the right map), each vertex-disjoint from those
 //! taken before (an overlapping one is another hypothesis about a subgraph
 //! already explained); then those mapping fewer than `min_relative_size` of the set's
-//! subgraph (the start-instance vertices and edges any of them maps) are dropped too: a copy of the
+//! subgraph (the start-instance vertices and edges any of them maps; each instance's count
+//! discounted by the same exp(−D/`sigma_dispersion`)) are dropped too: a copy of the
 //! subgraph maps most of it, a chance match of weak criteria only a fragment. An instance
 //! may overlap the start instance, as a self-symmetry, but not as a map fixing more than
 //! half of its vertices. Elements of the start instance that no remaining instance matched
@@ -167,7 +168,8 @@ pub struct MatchingOptions {
     pub min_instances: usize,
     /// Instances mapping fewer graph elements than this fraction of the set's subgraph are
     /// dropped (elements: the start instance's vertices and the edges of its lines that the
-    /// instance maps; the subgraph: those some instance maps), in [0, 1]. Default 0 (off; the
+    /// instance maps, discounted by exp(−D/`sigma_dispersion`); the subgraph: those some
+    /// instance maps), in [0, 1]. Default 0 (off; the
     /// isometric preset uses 0.5, the generalized one 0.55).
     pub min_relative_size: f64,
     /// Combine the geodesic-distance deviations to the vertices already matched as the
@@ -179,11 +181,13 @@ pub struct MatchingOptions {
     /// instances: each is weighted by its size (vertex plus edge correspondences) times
     /// exp(−D/σ), D the length-weighted variance of ln(matched length / start length) over
     /// its lines (0 for a copy at any uniform scale), dimensionless, > 0. Default 0.2.
-    /// Not a criterion: no instance is rejected by it, but a larger wrong automorphism of a
-    /// symmetric subgraph (a window turned upside down, D 0.19–0.26, 16 elements) loses to
-    /// the right map (D ≤ 0.02, 10 elements) when the generalized preset's criteria cannot
-    /// tell them apart. At 0.1 the synthetic motif of `tests/matching.rs` loses a mirrored
-    /// copy to an unmirrored map of lower D.
+    /// A larger wrong automorphism of a symmetric subgraph (a window turned upside down,
+    /// D 0.19–0.26, 16 elements) loses to the right map (D ≤ 0.02, 10 elements) when the
+    /// generalized preset's criteria cannot tell them apart. At 0.1 the synthetic motif of
+    /// `tests/matching.rs` loses a mirrored copy to an unmirrored map of lower D. The same
+    /// discount applies to `min_relative_size`: on relief-general at sampling seed 2 a
+    /// 5-vertex piece of a distractor (D 0.14) otherwise joined the leaves' set with 0.58 of
+    /// the subgraph (the leaves' right maps there: D 0.01–0.04).
     pub sigma_dispersion: f64,
 }
 
