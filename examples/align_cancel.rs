@@ -22,6 +22,7 @@
 //! Work is process CPU time (the work of every thread, independent of the machine's load);
 //! with one worker thread it is the time one core needs.
 
+#[allow(dead_code)]
 #[path = "common/resources.rs"]
 mod resources;
 

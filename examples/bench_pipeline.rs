@@ -18,15 +18,17 @@
 //! for a core on a shared machine, and the last column is the CPU cost per vertex relative
 //! to the smallest size: 1.0 everywhere is linear growth.
 
+#[path = "common/child.rs"]
+mod child;
+#[allow(dead_code)]
 #[path = "common/resources.rs"]
 mod resources;
 
 use std::path::Path;
-use std::process::Command;
 use std::sync::Arc;
 use std::time::Instant;
 
-use gisd::io::{read_mesh, write_ply, PlyOutput};
+use gisd::io::read_mesh;
 use gisd::pipeline::LAST_IMPLEMENTED_STAGE;
 use gisd::scenes::{self, SceneOptions};
 use gisd::surface::SurfaceInput;
@@ -37,11 +39,9 @@ const SIZES: [usize; 5] = [20_000, 100_000, 500_000, 1_000_000, 2_000_000];
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    if let [flag, file, scale] = args.as_slice() {
-        if flag == "--child" {
-            child(Path::new(file), scale.parse().expect("scale"));
-            return;
-        }
+    if let Some((file, rest)) = child::child_args(&args) {
+        child(file, rest[0].parse().expect("scale"));
+        return;
     }
     let mut scene_name = "relief-rigid".to_string();
     let mut scene_scale = false;
@@ -65,9 +65,7 @@ fn main() {
             "automatic"
         }
     );
-    let dir = std::env::temp_dir().join(format!("gisd-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let exe = std::env::current_exe().expect("own path");
+    let children = child::Children::new();
     let stages: Vec<Stage> = Stage::ALL
         .iter()
         .copied()
@@ -91,33 +89,11 @@ fn main() {
             },
         )
         .expect("scene");
-        let file = dir.join(format!("relief-{n}.ply"));
-        let out = PlyOutput {
-            positions: &scene.positions,
-            triangles: &scene.triangles,
-            ..Default::default()
-        };
-        write_ply(&file, &out).expect("write scene");
         let vertices = scene.positions.len();
         let scale = if scene_scale { scene.scale } else { 0.0 };
-        drop(scene);
-        let output = Command::new(&exe)
-            .args(["--child", file.to_str().unwrap(), &scale.to_string()])
-            .output()
-            .expect("child");
-        std::fs::remove_file(&file).ok();
-        assert!(
-            output.status.success(),
-            "child failed: {}",
-            String::from_utf8_lossy(&output.stderr)
-        );
         // Child output: samples, one time per stage (ms), total and CPU time (ms), peak RSS
         // (MiB), symmetry sets and instances.
-        let text = String::from_utf8_lossy(&output.stdout);
-        let values: Vec<f64> = text
-            .split_whitespace()
-            .map(|v| v.parse().unwrap())
-            .collect();
+        let values = children.run(&scene.positions, &scene.triangles, &[scale.to_string()]);
         let (samples, times) = (values[0], &values[1..=stages.len()]);
         let [total, cpu, rss, sets, instances] = [1, 2, 3, 4, 5].map(|k| values[stages.len() + k]);
         let per_vertex = cpu / vertices as f64;
@@ -128,7 +104,6 @@ fn main() {
         }
         println!(" {total:>9.0} {cpu:>9.0} {rss:>9.0} {rel:>6.2} {sets:>4} {instances:>5}");
     }
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// Reads `file`, runs every implemented stage at ε = `scale` (0 = automatic) and prints the sample count,
