@@ -23,13 +23,16 @@ pub fn rss_mib() -> f64 {
     status_mib("VmRSS")
 }
 
-/// Returns the heap's free pages to the system (glibc `malloc_trim`) and resets the peak
-/// resident set to the current one (Linux: writing 5 to /proc/self/clear_refs), so that
-/// [`peak_rss_mib`] − [`rss_mib`] read afterwards is the peak of what runs in between.
+/// Returns the heap's free pages to the system (with glibc: `malloc_trim`) and resets the
+/// peak resident set to the current one (Linux: writing 5 to /proc/self/clear_refs), so
+/// that [`peak_rss_mib`] − [`rss_mib`] read afterwards is the peak of what runs in between.
 /// Fails where /proc does not allow it.
 pub fn reset_peak_rss() -> std::io::Result<()> {
     // SAFETY: malloc_trim only releases free heap memory; no pointer is involved.
-    unsafe { libc::malloc_trim(0) };
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    unsafe {
+        libc::malloc_trim(0)
+    };
     std::fs::write("/proc/self/clear_refs", "5")
 }
 
