@@ -58,8 +58,13 @@ const SAMPLE_CHUNK: usize = 4096;
 /// scene's lengths then agree with the flat one's within 0.5% on average; 16 rounds
 /// change neither by more than 0.2%, for 1.5 times the edge time.
 const STRAIGHTEN_ITERATIONS: usize = 4;
-/// Peaks per parallel task (each task sets up one Dijkstra over the whole surface).
+/// Peaks per parallel task, at least (each task sets up one Dijkstra over the whole
+/// surface, three arrays of the sample count).
 const PEAK_CHUNK: usize = 16;
+/// At most this many parallel tasks: with more peaks the chunks grow, so the Dijkstra
+/// set-ups cost at most this many passes over the samples, not #peaks/16 of them (at 1.79M
+/// samples and 2082 peaks the set-ups were 3% of the stage and grew as samples × peaks).
+const MAX_PEAK_TASKS: usize = 64;
 /// The geodesic search around a peak reaches this multiple of the Euclidean distance to its
 /// k-th nearest peak (geodesics are longer than chords; on a plate bent by 90° the ratio
 /// is about 1.1).
@@ -224,7 +229,8 @@ fn nearest_peak_edges(
         .collect();
     let index = PointIndex::new(&positions);
     let k = opts.peak_neighbours;
-    let parts = par_chunks(peaks.len(), PEAK_CHUNK, progress, |range| {
+    let chunk = PEAK_CHUNK.max(peaks.len().div_ceil(MAX_PEAK_TASKS));
+    let parts = par_chunks(peaks.len(), chunk, progress, |range| {
         let mut dijkstra = Dijkstra::new(&surface.topology);
         let (mut points, mut normals) = (Vec::new(), Vec::new());
         let mut out = Vec::new();
