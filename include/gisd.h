@@ -34,7 +34,12 @@
 /**
  * Capacity of `gisd_params.feature_scales`.
  */
-#define MAX_FEATURE_SCALES 4
+#define GISD_MAX_FEATURE_SCALES 4
+
+/**
+ * The former name of [`GISD_MAX_FEATURE_SCALES`], kept for code written against it.
+ */
+#define MAX_FEATURE_SCALES GISD_MAX_FEATURE_SCALES
 
 /**
  * Result of every fallible gisd call. The values are part of the ABI: they are explicit
@@ -341,7 +346,7 @@ typedef struct gisd_params {
    * (0, 100]; the first `feature_scale_count` entries are used. Defaults to the single
    * multiplier 1 (the unused entries are 0).
    */
-  double feature_scales[MAX_FEATURE_SCALES];
+  double feature_scales[GISD_MAX_FEATURE_SCALES];
   /**
    * Number of entries of `feature_scales` used, 1 to 4. Default 1.
    */

@@ -140,7 +140,7 @@ pub struct gisd_params {
     /// Multi-resolution features: multipliers of ε at which features are extracted, each in
     /// (0, 100]; the first `feature_scale_count` entries are used. Defaults to the single
     /// multiplier 1 (the unused entries are 0).
-    pub feature_scales: [f64; MAX_FEATURE_SCALES],
+    pub feature_scales: [f64; GISD_MAX_FEATURE_SCALES],
     /// Number of entries of `feature_scales` used, 1 to 4. Default 1.
     pub feature_scale_count: u32,
     /// Feature lines, hysteresis: a connected piece of candidates is kept only where some
@@ -329,7 +329,10 @@ pub enum gisd_set_score {
 pub type RawSetScore = c_int;
 
 /// Capacity of `gisd_params.feature_scales`.
-pub const MAX_FEATURE_SCALES: usize = 4;
+pub const GISD_MAX_FEATURE_SCALES: usize = 4;
+
+/// The former name of [`GISD_MAX_FEATURE_SCALES`], kept for code written against it.
+pub const MAX_FEATURE_SCALES: usize = GISD_MAX_FEATURE_SCALES;
 
 /// Smallest `struct_size` accepted: `struct_size` and `preset`, padded to the alignment.
 const MIN_STRUCT_SIZE: usize = offset_of!(gisd_params, scale);
@@ -347,7 +350,7 @@ impl gisd_params {
         let f = &p.features;
         let m = &p.matching;
         let d = &p.deform;
-        let mut feature_scales = [0.0; MAX_FEATURE_SCALES];
+        let mut feature_scales = [0.0; GISD_MAX_FEATURE_SCALES];
         for (c, &scale) in feature_scales.iter_mut().zip(&f.scales) {
             *c = scale;
         }
@@ -438,9 +441,9 @@ impl gisd_params {
     /// The library's parameters (not yet validated: `Analysis::new` does that).
     fn to_params(self) -> Result<Params> {
         let count = self.feature_scale_count as usize;
-        ensure_arg((1..=MAX_FEATURE_SCALES).contains(&count), || {
+        ensure_arg((1..=GISD_MAX_FEATURE_SCALES).contains(&count), || {
             format!(
-                "feature_scale_count must be in 1..={MAX_FEATURE_SCALES}, got {}",
+                "feature_scale_count must be in 1..={GISD_MAX_FEATURE_SCALES}, got {}",
                 self.feature_scale_count
             )
         })?;

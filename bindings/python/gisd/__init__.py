@@ -193,12 +193,12 @@ def _make_params(preset, overrides):
             raise TypeError(f"unknown gisd parameter {name!r}")
         if name == "feature_scales":
             scales = np.asarray(value, dtype=np.float64).reshape(-1)
-            if not 1 <= scales.size <= _lib.MAX_FEATURE_SCALES:
+            if not 1 <= scales.size <= _lib.GISD_MAX_FEATURE_SCALES:
                 raise InvalidArgument(
-                    f"feature_scales: 1 to {_lib.MAX_FEATURE_SCALES} values, got {scales.size}"
+                    f"feature_scales: 1 to {_lib.GISD_MAX_FEATURE_SCALES} values, got {scales.size}"
                 )
             params.feature_scales[:] = list(scales) + [0.0] * (
-                _lib.MAX_FEATURE_SCALES - scales.size
+                _lib.GISD_MAX_FEATURE_SCALES - scales.size
             )
             params.feature_scale_count = scales.size
             continue

@@ -22,8 +22,10 @@ from ctypes import (
 )
 from pathlib import Path
 
-#: Capacity of ``gisd_params.feature_scales`` (``MAX_FEATURE_SCALES``).
-MAX_FEATURE_SCALES = 4
+#: Capacity of ``gisd_params.feature_scales`` (``GISD_MAX_FEATURE_SCALES``).
+GISD_MAX_FEATURE_SCALES = 4
+#: The former name of ``GISD_MAX_FEATURE_SCALES``.
+MAX_FEATURE_SCALES = GISD_MAX_FEATURE_SCALES
 
 
 class Params(Structure):
@@ -57,7 +59,7 @@ class Params(Structure):
         ("gaussian_threshold", c_double),
         ("peak_separation", c_double),
         ("peak_neighbours", c_uint32),
-        ("feature_scales", c_double * MAX_FEATURE_SCALES),
+        ("feature_scales", c_double * GISD_MAX_FEATURE_SCALES),
         ("feature_scale_count", c_uint32),
         ("crease_seed_factor", c_double),
         ("match_lengths", c_uint32),
