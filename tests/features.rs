@@ -596,7 +596,8 @@ fn scales_are_combined_side_by_side() {
 /// ε is 0.4 × the automatic one (0.8 × the median edge length, 1/95 of the diagonal):
 /// at the automatic ε the fandisk's parallel creases (fillet pairs 1–2 ε apart) fall into
 /// one sphere test, its central junctions fuse into one crossing of degree 8 with triple
-/// parallel edges, and the count flickers between 12 and 15 over the seeds. At 0.4 × it is
+/// parallel edges, and the count flickers between 12 and 15 over the seeds (8–13 since the
+/// band-foot pruning drops one of each ridge/valley pair there). At 0.4 × it is
 /// 22 at every seed, 23–24 with the noise (measured with `cargo run --release --example
 /// mesh_features -- data/cgal/meshes/fandisk.off scale=0.4 threshold=0.3`). The noise is
 /// then 0.17 ε, so the mesh measures as noisy and is smoothed before sampling: every
