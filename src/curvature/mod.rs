@@ -262,6 +262,10 @@ struct SampleValues {
     k1_scaled: Vec<f64>,
 }
 
+/// Share of [`Samples::estimate`]'s progress range taken by the two passes (the rest: the
+/// permutation to input order).
+const FIRST_PASS: f64 = 0.97;
+
 /// Elements scanned or scattered between two progress reports (about a millisecond).
 const ORDER_STEP: usize = 1 << 16;
 
@@ -270,105 +274,122 @@ const ORDER_STEP: usize = 1 << 16;
 /// ~15 ms on one thread; 256 × 256 were ~0.1 s per report on 100k samples).
 const BLOCK: usize = 16;
 
-/// Blocks of one wave of the first pass (64k samples, ~0.1 s of one core).
-const WAVE: usize = 4096;
+/// Blocks of one wave of the first pass (8k samples, ~10 ms of one core). The neighbour
+/// lists of a wave (~2 MB) stay in a core's cache until the crease pass reads them: with
+/// waves of 64k samples (16 MB of lists) that pass took 50% longer per sample at 1M
+/// samples than at 20k.
+const WAVE: usize = 512;
 
 /// First pass at a block of samples: their fits and the crease stencil of each.
 struct Block {
+    /// The samples' curvature, `crease` still 0 (`stencils.len` of them).
+    curvature: [Curvature; BLOCK],
+    /// κ1·ε of each sample.
+    k1_scaled: [f64; BLOCK],
+    /// The crease stencils, kept until the first pass has reached the samples they read.
+    stencils: Stencils,
+}
+
+/// The crease stencils of a block of samples.
+struct Stencils {
     /// Index of the block (its samples are `index·BLOCK ..` in Morton order).
     index: usize,
     /// Number of samples in it (`BLOCK` but for the last block).
     len: usize,
-    /// The samples' curvature, `crease` still 0 (on the heap: blocks waiting for their
-    /// crease pass are moved).
-    curvature: Vec<Curvature>,
-    /// κ1·ε of each sample.
-    k1_scaled: [f64; BLOCK],
     /// (index, crease stencil coefficient) of the neighbours of non-zero weight of all
     /// samples of the block, one after the other (none for a fallback sample); f32
     /// coefficients: their rounding is far below the fit's own error, and the lists are
     /// the stage's largest array.
-    stencils: Vec<(u32, f32)>,
-    /// End of each sample's run in `stencils`.
+    terms: Vec<(u32, f32)>,
+    /// End of each sample's run in `terms`.
     ends: [u32; BLOCK],
-    /// The largest neighbour index in `stencils` (0 when empty): the block's crease pass
+    /// The largest neighbour index in `terms` (0 when empty): the block's crease pass
     /// can run once the first pass is done up to it.
     last_neighbour: u32,
 }
 
-impl Block {
-    /// Sets the crease measure of every sample of the block, from the κ1·ε of all samples
-    /// (Morton order) up to `last_neighbour` at least, and frees the neighbour lists.
-    fn finish(mut self, k1_scaled: &[f64]) -> Block {
+impl Stencils {
+    /// The crease measure of every sample of the block, from the κ1·ε of all samples
+    /// (Morton order) up to `last_neighbour` at least.
+    fn creases(&self, k1_scaled: &[f64]) -> [f64; BLOCK] {
+        let mut creases = [0.0; BLOCK];
         let mut start = 0;
-        for (j, c) in self.curvature.iter_mut().enumerate() {
-            let run = &self.stencils[start..self.ends[j] as usize];
+        for (j, crease) in creases[..self.len].iter_mut().enumerate() {
+            let run = &self.terms[start..self.ends[j] as usize];
             start = self.ends[j] as usize;
             let terms = run
                 .iter()
                 .map(|&(i, c)| (f64::from(c), k1_scaled[i as usize]));
-            let k1 = self.k1_scaled[j];
-            c.crease = crease::crease_measure(k1, crease::second_derivative(terms, k1));
+            let k1 = k1_scaled[self.index * BLOCK + j];
+            *crease = crease::crease_measure(k1, crease::second_derivative(terms, k1));
         }
-        self.stencils = Vec::new();
-        self
+        creases
     }
 }
 
 impl Samples<'_> {
-    /// Both passes at every sample; the crease pass writes the results in input order.
+    /// Both passes at every sample.
     ///
-    /// The first pass runs in waves of [`WAVE`] blocks along the Morton order, and a
-    /// block's crease pass as soon as the first pass has reached its last neighbour, which
-    /// frees its neighbour lists: at most a wave and the blocks waiting across a cell
-    /// boundary of the Morton curve hold lists (at 1M samples, all of them were ~400 MB,
-    /// whose first touch cost the kernel 0.3 s).
+    /// The first pass runs in waves of [`WAVE`] blocks along the Morton order, its results
+    /// appended to the Morton-ordered arrays, and a block's crease pass as soon as the first
+    /// pass has reached its last neighbour, which frees its neighbour lists: at most a wave
+    /// and the blocks waiting across a cell boundary of the Morton curve hold lists (at 1M
+    /// samples, all of them were ~400 MB, whose first touch cost the kernel 0.3 s). The
+    /// results are permuted to input order at the end unless the samples are in Morton
+    /// order already.
     fn estimate(&self, setup: &Setup, progress: &mut Progress) -> Result<SampleValues> {
         let n = self.positions.len();
         let blocks = n.div_ceil(BLOCK);
-        // Initialised in parallel when large: at 1M samples the first touch of their pages
-        // (0.1 GB) was 40 ms of one thread.
-        let mut k1_scaled = par_map_cheap(n, &mut progress.sub(0.0, 0.0), |_| 0.0)?;
-        let mut curvature =
-            par_map_cheap(n, &mut progress.sub(0.0, 0.0), |_| Curvature::default())?;
-        let mut waiting: Vec<Block> = Vec::new();
+        let mut curvature: Vec<Curvature> = Vec::with_capacity(n);
+        let mut k1_scaled: Vec<f64> = Vec::with_capacity(n);
+        let mut waiting: Vec<Stencils> = Vec::new();
         for first in (0..blocks).step_by(WAVE) {
             let wave = first..(first + WAVE).min(blocks);
             let (from, to) = (
-                wave.start as f64 / blocks as f64,
-                wave.end as f64 / blocks as f64,
+                FIRST_PASS * wave.start as f64 / blocks as f64,
+                FIRST_PASS * wave.end as f64 / blocks as f64,
             );
             let done = par_map(wave.len(), &mut progress.sub(from, to), |b| {
                 self.first_pass(wave.start + b, setup)
             })?;
-            for block in &done {
-                let start = block.index * BLOCK;
-                k1_scaled[start..start + block.len].copy_from_slice(&block.k1_scaled[..block.len]);
+            for block in done {
+                let len = block.stencils.len;
+                curvature.extend_from_slice(&block.curvature[..len]);
+                k1_scaled.extend_from_slice(&block.k1_scaled[..len]);
+                waiting.push(block.stencils);
             }
             // Blocks whose neighbours are all done: most of the wave and of those waiting.
-            let reached = (wave.end * BLOCK).min(n) as u32;
-            let (ready, wait): (Vec<Block>, Vec<Block>) =
-                (waiting.into_iter().chain(done)).partition(|b| b.last_neighbour < reached);
+            let reached = k1_scaled.len() as u32;
+            let (ready, wait): (Vec<Stencils>, Vec<Stencils>) = waiting
+                .into_iter()
+                .partition(|s| s.last_neighbour < reached);
             waiting = wait;
-            // A few milliseconds a wave, without progress reports; the blocks' neighbour
-            // lists are freed in parallel (in `Block::finish`).
-            let finished: Vec<Block> = progress.install(|| {
+            // Under a millisecond a wave, without progress reports; the neighbour lists are
+            // freed in parallel (one thread took 0.4 µs a block, 0.5 ms at 20k samples).
+            let creases: Vec<(usize, [f64; BLOCK])> = progress.install(|| {
                 ready
                     .into_par_iter()
-                    .map(|block| block.finish(&k1_scaled))
+                    .map(|s| (s.index, s.creases(&k1_scaled)))
                     .collect()
             });
-            for block in &finished {
-                let start = block.index * BLOCK;
-                let samples = self.order[start..start + block.len].iter();
-                for (&i, c) in samples.zip(&block.curvature) {
-                    curvature[i as usize] = *c;
+            for (index, values) in creases {
+                let start = index * BLOCK;
+                let end = (start + BLOCK).min(n);
+                for (c, &value) in curvature[start..end].iter_mut().zip(&values) {
+                    c.crease = value;
                 }
             }
-            // Freed in parallel too: one thread took 0.4 µs a block (0.5 ms at 20k samples).
-            progress.install(|| finished.into_par_iter().for_each(drop));
         }
         debug_assert!(waiting.is_empty(), "the last wave reaches every sample");
+        let curvature = match &self.positions {
+            Cow::Borrowed(_) => curvature,
+            Cow::Owned(_) => scatter(
+                &self.order,
+                &curvature,
+                Curvature::default(),
+                &mut progress.sub(FIRST_PASS, 1.0),
+            )?,
+        };
         Ok(SampleValues {
             curvature,
             k1_scaled,
@@ -379,35 +400,38 @@ impl Samples<'_> {
     fn first_pass(&self, b: usize, setup: &Setup) -> Block {
         let range = b * BLOCK..((b + 1) * BLOCK).min(self.positions.len());
         let mut block = Block {
-            index: b,
-            len: range.len(),
-            curvature: Vec::with_capacity(range.len()),
+            curvature: [Curvature::default(); BLOCK],
             k1_scaled: [0.0; BLOCK],
-            stencils: Vec::new(),
-            ends: [0; BLOCK],
-            last_neighbour: 0,
+            stencils: Stencils {
+                index: b,
+                len: range.len(),
+                terms: Vec::new(),
+                ends: [0; BLOCK],
+                last_neighbour: 0,
+            },
         };
+        let stencils = &mut block.stencils;
         with_neighbourhood(|nb| {
             // Gathered in the thread's buffer and copied once: allocations of the exact size
             // touch the fewest fresh pages (the lists are the stage's largest memory).
-            let mut stencils = std::mem::take(&mut nb.stencils);
-            stencils.clear();
+            let mut terms = std::mem::take(&mut nb.stencils);
+            terms.clear();
             for (j, k) in range.enumerate() {
                 let local = self.fit_sample(k, nb, setup);
                 if local.stencil {
                     for ((&i, &c), &w) in nb.indices.iter().zip(&nb.coefficients).zip(&nb.weights) {
                         if w > 0.0 {
-                            stencils.push((i, c as f32));
-                            block.last_neighbour = block.last_neighbour.max(i);
+                            terms.push((i, c as f32));
+                            stencils.last_neighbour = stencils.last_neighbour.max(i);
                         }
                     }
                 }
-                block.curvature.push(local.curvature);
+                block.curvature[j] = local.curvature;
                 block.k1_scaled[j] = local.k1_scaled;
-                block.ends[j] = stencils.len() as u32;
+                stencils.ends[j] = terms.len() as u32;
             }
-            block.stencils = stencils.clone();
-            nb.stencils = stencils;
+            stencils.terms = terms.clone();
+            nb.stencils = terms;
         });
         block
     }
@@ -437,19 +461,21 @@ impl Samples<'_> {
         ensure_geometry(!self.positions.is_empty(), || {
             "curvature queries need at least one sample".to_string()
         })?;
-        let at_sample =
-            match hints {
-                Some(hints) => {
-                    debug_assert_eq!(hints.len(), queries.len());
-                    par_map_cheap(queries.len(), &mut progress.sub(0.0, 0.1), |k| {
-                        match sample_positions.get(hints[k] as usize) {
-                            Some(p) if *p == queries[k] => hints[k],
-                            _ => NOT_ON_SAMPLE,
-                        }
-                    })?
-                }
-                None => self.coincident_samples(queries, &mut progress.sub(0.0, 0.1))?,
-            };
+        let at_sample = match hints {
+            Some(hints) => {
+                debug_assert_eq!(hints.len(), queries.len());
+                par_map_cheap(queries.len(), &mut progress.sub(0.0, 0.1), |k| {
+                    if let Some(&ahead) = hints.get(k + PREFETCH_AHEAD) {
+                        sample_positions.get(ahead as usize).map(prefetch);
+                    }
+                    match sample_positions.get(hints[k] as usize) {
+                        Some(p) if *p == queries[k] => hints[k],
+                        _ => NOT_ON_SAMPLE,
+                    }
+                })?
+            }
+            None => self.coincident_samples(queries, &mut progress.sub(0.0, 0.1))?,
+        };
         // The other queries, in Morton order, and each one's place among them.
         let mut rest = Vec::new();
         for (c, chunk) in at_sample.chunks(ORDER_STEP).enumerate() {
@@ -500,14 +526,15 @@ impl Samples<'_> {
                 }
             })
         })?;
-        par_map_cheap(
-            queries.len(),
-            &mut progress.sub(0.9, 1.0),
-            |k| match at_sample[k] {
+        par_map_cheap(queries.len(), &mut progress.sub(0.9, 1.0), |k| {
+            if let Some(&ahead) = at_sample.get(k + PREFETCH_AHEAD) {
+                values.curvature.get(ahead as usize).map(prefetch);
+            }
+            match at_sample[k] {
                 NOT_ON_SAMPLE => fitted[slot[k] as usize],
                 i => values.curvature[i as usize],
-            },
-        )
+            }
+        })
     }
 
     /// The sample (input index) at each query's position, `NOT_ON_SAMPLE` where there is
@@ -530,17 +557,27 @@ impl Samples<'_> {
                     .map_or(NOT_ON_SAMPLE, |i| self.order[i as usize])
             })
         })?;
-        // Scattered to input order: a store that misses the cache does not stall the loop
-        // the way a load does.
-        let mut out = vec![NOT_ON_SAMPLE; queries.len()];
-        for (c, chunk) in order.chunks(ORDER_STEP).enumerate() {
-            for (k, &v) in chunk.iter().enumerate() {
-                out[v as usize] = found[c * ORDER_STEP + k];
-            }
-            progress.report(0.9 + 0.1 * ((c + 1) * ORDER_STEP) as f64 / queries.len() as f64)?;
-        }
-        Ok(out)
+        scatter(&order, &found, NOT_ON_SAMPLE, &mut progress.sub(0.9, 1.0))
     }
+}
+
+/// `values` (given in the order `order`, a permutation) in input order: `out[order[k]] =
+/// values[k]`, unset entries `fill`. A scatter, not a gather: a store that misses the cache
+/// does not stall the loop the way a load does.
+fn scatter<T: Copy>(
+    order: &[u32],
+    values: &[T],
+    fill: T,
+    progress: &mut Progress,
+) -> Result<Vec<T>> {
+    let mut out = vec![fill; order.len()];
+    for (c, chunk) in order.chunks(ORDER_STEP).enumerate() {
+        for (&i, &v) in chunk.iter().zip(&values[c * ORDER_STEP..]) {
+            out[i as usize] = v;
+        }
+        progress.report(((c + 1) * ORDER_STEP) as f64 / order.len() as f64)?;
+    }
+    Ok(out)
 }
 
 impl Samples<'_> {
@@ -552,6 +589,31 @@ impl Samples<'_> {
         nb.keep_facing(self, &self.positions[k], normal, setup);
         setup.local(nb, normal)
     }
+}
+
+/// How many queries ahead [`Samples::evaluate_at`]'s gathers from the samples prefetch
+/// (the samples' positions, their results): the loads are in random order when the
+/// queries are a point cloud in random order, and at 1M queries the prefetches made the
+/// gather of the results 30% faster (16 ahead gained as much as 32; 8 a little less).
+const PREFETCH_AHEAD: usize = 16;
+
+/// Asks the processor to start loading the cache lines of `value` (a hint: no effect on
+/// any result; nothing on other architectures).
+#[inline(always)]
+fn prefetch<T>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let start = (value as *const T).cast::<i8>();
+        let size = std::mem::size_of::<T>();
+        for offset in (0..size).step_by(64).chain(size.checked_sub(1)) {
+            // SAFETY: SSE is part of the x86-64 baseline, `offset` is inside `value`, and a
+            // prefetch never faults nor changes memory.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(start.add(offset)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = value;
 }
 
 /// "No sample at this query's position" in [`Samples::evaluate_at`].
