@@ -344,7 +344,17 @@ impl CellGrid {
         cell: f64,
         progress: &mut Progress,
     ) -> Result<Self> {
-        let (lo, hi) = bounding_box(points, &mut progress.sub(0.0, 0.05))?;
+        let bounds = bounding_box(points, &mut progress.sub(0.0, 0.05))?;
+        Self::with_bounds(points, cell, bounds, progress)
+    }
+
+    /// [`CellGrid::with_progress`] for points whose [`bounding_box`] is `(lo, hi)`.
+    pub(crate) fn with_bounds(
+        points: &[Point3<f64>],
+        cell: f64,
+        (lo, hi): (Point3<f64>, Point3<f64>),
+        progress: &mut Progress,
+    ) -> Result<Self> {
         let n = points.len();
         let mut grid = CellGrid {
             id: NEXT_GRID_ID.fetch_add(1, Ordering::Relaxed),
@@ -541,6 +551,69 @@ pub fn morton_order_with_progress(
     Ok(sorted.into_iter().map(|(_, i)| i).collect())
 }
 
+/// [`morton_order_with_progress`] for points whose [`bounding_box`] is `bounds`, `None` when
+/// they are in Morton order already (a surface's samples). That is checked first, in
+/// parallel and without storing the codes: at 1M points in order, computing and storing
+/// the codes (16 MB) to compare them took three times as long.
+pub(crate) fn morton_permutation(
+    points: &[Point3<f64>],
+    bounds: (Point3<f64>, Point3<f64>),
+    progress: &mut Progress,
+) -> Result<Option<Vec<u32>>> {
+    let code = morton_code(bounds, 21);
+    if in_code_order(points, &code, &mut progress.sub(0.0, 0.2))? {
+        progress.report(1.0)?;
+        return Ok(None);
+    }
+    let keyed = par_map_cheap(points.len(), &mut progress.sub(0.2, 0.35), |i| {
+        (code(&points[i]), i as u32)
+    })?;
+    let sorted = radix_sort(keyed, &mut progress.sub(0.35, 1.0))?;
+    Ok(Some(sorted.into_iter().map(|(_, i)| i).collect()))
+}
+
+/// Points whose order [`in_code_order`] checks on one thread, in one work item.
+const CHECK_CHUNK: usize = 1 << 13;
+
+/// Whether `code` never decreases along `points`, checked in parallel (chunks compared with
+/// the point before them), reporting after every [`SORT_STEP`] points.
+fn in_code_order(
+    points: &[Point3<f64>],
+    code: &(impl Fn(&Point3<f64>) -> u64 + Sync),
+    progress: &mut Progress,
+) -> Result<bool> {
+    let in_order = |range: Range<usize>| {
+        let mut last = range.start.checked_sub(1).map_or(0, |i| code(&points[i]));
+        points[range].iter().all(|p| {
+            let c = code(p);
+            let ordered = last <= c;
+            last = c;
+            ordered
+        })
+    };
+    let n = points.len();
+    if n < PARALLEL_FROM {
+        let ordered = in_order(0..n);
+        progress.report(1.0)?;
+        return Ok(ordered);
+    }
+    for start in (0..n).step_by(SORT_STEP) {
+        let end = (start + SORT_STEP).min(n);
+        let chunks = (end - start).div_ceil(CHECK_CHUNK);
+        let ordered = progress.install(|| {
+            (0..chunks).into_par_iter().all(|c| {
+                let from = start + c * CHECK_CHUNK;
+                in_order(from..(from + CHECK_CHUNK).min(end))
+            })
+        });
+        if !ordered {
+            return Ok(false);
+        }
+        progress.report(end as f64 / n as f64)?;
+    }
+    Ok(true)
+}
+
 /// [`morton_order_with_progress`] by the top [`RUN_LEVELS`] octree levels (cells of 2⁻¹⁰ of
 /// the extent, points in one cell in slice order): half the radix passes, and as local for
 /// a sequence of queries.
@@ -562,17 +635,8 @@ fn morton_sorted(
     levels: u32,
     progress: &mut Progress,
 ) -> Result<Vec<(u64, u32)>> {
-    let (lo, hi) = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
-    let extent = (hi - lo).max().max(f64::MIN_POSITIVE);
-    let cells = ((1u64 << 21) - 1) as f64;
-    let shift = 3 * (21 - levels.min(21));
-    let code = |p: &Point3<f64>| {
-        let q = |v: f64, l: f64| (((v - l) / extent * cells).clamp(0.0, cells)) as u64;
-        (spread_bits(q(p.x, lo.x))
-            | (spread_bits(q(p.y, lo.y)) << 1)
-            | (spread_bits(q(p.z, lo.z)) << 2))
-            >> shift
-    };
+    let bounds = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
+    let code = morton_code(bounds, levels);
     let keyed = par_map_cheap(points.len(), &mut progress.sub(0.1, 0.3), |i| {
         (code(&points[i]), i as u32)
     })?;
@@ -581,6 +645,24 @@ fn morton_sorted(
         return Ok(keyed);
     }
     radix_sort(keyed, &mut progress.sub(0.3, 1.0))
+}
+
+/// The Morton code of a point in the box `(lo, hi)`: the top `levels` digits (octree levels,
+/// 3 bits each, at most 21) of its 21-bit-per-axis code over the box's largest extent.
+fn morton_code(
+    (lo, hi): (Point3<f64>, Point3<f64>),
+    levels: u32,
+) -> impl Fn(&Point3<f64>) -> u64 + Sync {
+    let extent = (hi - lo).max().max(f64::MIN_POSITIVE);
+    let cells = ((1u64 << 21) - 1) as f64;
+    let shift = 3 * (21 - levels.min(21));
+    move |p: &Point3<f64>| {
+        let q = |v: f64, l: f64| (((v - l) / extent * cells).clamp(0.0, cells)) as u64;
+        (spread_bits(q(p.x, lo.x))
+            | (spread_bits(q(p.y, lo.y)) << 1)
+            | (spread_bits(q(p.z, lo.z)) << 2))
+            >> shift
+    }
 }
 
 /// Cuts `range` of the sorted Morton `codes`, whose codes share all digits (3 bits each)
@@ -664,7 +746,7 @@ where
 }
 
 /// The component-wise minimum and maximum of `points` (the origin twice when empty).
-fn bounding_box(
+pub(crate) fn bounding_box(
     points: &[Point3<f64>],
     progress: &mut Progress,
 ) -> Result<(Point3<f64>, Point3<f64>)> {

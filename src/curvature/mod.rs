@@ -69,7 +69,8 @@ use rayon::prelude::*;
 use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
 use crate::spatial::{
-    coarse_morton_order, morton_order_with_progress, par_map_cheap, CellGrid, GridRuns, PointIndex,
+    bounding_box, coarse_morton_order, morton_permutation, par_map_cheap, CellGrid, GridRuns,
+    PointIndex,
 };
 use crease::CreaseStencil;
 use fit::{Frame, Principal, QuadraticFit};
@@ -352,10 +353,15 @@ impl Samples<'_> {
             let done = par_map(wave.len(), &mut progress.sub(from, to), |b| {
                 self.first_pass(wave.start + b, setup)
             })?;
+            // Copied in parallel: the first touch of the array's pages is most of the time
+            // (at 20k samples 0.5 of 0.7 ms on one thread).
+            let samples = (wave.end * BLOCK).min(n) - wave.start * BLOCK;
+            progress.install(|| {
+                let copies = (0..samples).into_par_iter();
+                curvature.par_extend(copies.map(|k| done[k / BLOCK].curvature[k % BLOCK]));
+            });
             for block in done {
-                let len = block.stencils.len;
-                curvature.extend_from_slice(&block.curvature[..len]);
-                k1_scaled.extend_from_slice(&block.k1_scaled[..len]);
+                k1_scaled.extend_from_slice(&block.k1_scaled[..block.stencils.len]);
                 waiting.push(block.stencils);
             }
             // Blocks whose neighbours are all done: most of the wave and of those waiting.
@@ -824,20 +830,30 @@ impl<'a> Samples<'a> {
             })?;
         }
         progress.report(0.1)?;
-        let order = morton_order_with_progress(positions, &mut progress.sub(0.1, 0.4))?;
-        let positions = if order.iter().enumerate().all(|(k, &i)| i as usize == k) {
-            Cow::Borrowed(positions)
-        } else {
-            Cow::Owned(par_map_cheap(
-                order.len(),
-                &mut progress.sub(0.4, 0.45),
-                |k| positions[order[k] as usize],
-            )?)
+        let bounds = bounding_box(positions, &mut progress.sub(0.1, 0.15))?;
+        let permutation = morton_permutation(positions, bounds, &mut progress.sub(0.15, 0.4))?;
+        let (order, positions) = match permutation {
+            None => (
+                par_map_cheap(positions.len(), &mut progress.sub(0.4, 0.45), |k| k as u32)?,
+                Cow::Borrowed(positions),
+            ),
+            Some(order) => {
+                let sorted = par_map_cheap(order.len(), &mut progress.sub(0.4, 0.45), |k| {
+                    positions[order[k] as usize]
+                })?;
+                (order, Cow::Owned(sorted))
+            }
         };
         let normals = par_map_cheap(order.len(), &mut progress.sub(0.45, 0.5), |k| {
             normals[order[k] as usize].normalize()
         })?;
-        let grid = CellGrid::with_progress(&positions, setup.radius, &mut progress.sub(0.5, 1.0))?;
+        // The bounding box of the same points, in another order.
+        let grid = CellGrid::with_bounds(
+            &positions,
+            setup.radius,
+            bounds,
+            &mut progress.sub(0.5, 1.0),
+        )?;
         Ok(Samples {
             order,
             positions,
