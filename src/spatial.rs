@@ -370,46 +370,94 @@ impl CellGrid {
         };
         // Keyed by (z, y, x) cell parts packed in as many bits as the bounding box needs,
         // so the radix sort makes as few passes as the box allows (3 up to 2¹⁶ cells in
-        // all); the sort is stable, so a cell's points keep slice order.
+        // all); the sort is stable, so a cell's points keep slice order. The key and the
+        // point's index share one word when they fit (half the bytes to sort and move: at
+        // 1M points the sort was the grid's largest part).
         let bits = |v: i64| 64 - u64::from(cell_part(v)).leading_zeros();
-        let [bx, by, _] = grid.coords(&hi).map(bits);
-        let keyed = par_map_cheap(n, &mut progress.sub(0.05, 0.15), |i| {
+        let [bx, by, bz] = grid.coords(&hi).map(bits);
+        let key = |i: usize| {
             let [x, y, z] = grid.coords(&points[i]);
             let row = u64::from(cell_part(y)) | (u64::from(cell_part(z)) << by);
-            ((row << bx) | u64::from(cell_part(x)), i as u32)
+            (row << bx) | u64::from(cell_part(x))
+        };
+        let index_bits = u64::BITS - (n as u64).leading_zeros();
+        if bx + by + bz + index_bits <= u64::BITS {
+            let keyed = par_map_cheap(n, &mut progress.sub(0.05, 0.15), |i| {
+                (key(i) << index_bits) | i as u64
+            })?;
+            let sorted = radix_sort_by_key(
+                keyed,
+                |&word| word >> index_bits,
+                &mut progress.sub(0.15, 0.75),
+            )?;
+            let mask = (1 << index_bits) - 1;
+            grid.index_cells(
+                &sorted,
+                |&word| (word >> index_bits, (word & mask) as u32),
+                bx,
+                by,
+                &mut progress.sub(0.75, 0.85),
+            )?;
+        } else {
+            let keyed = par_map_cheap(n, &mut progress.sub(0.05, 0.15), |i| (key(i), i as u32))?;
+            let sorted = radix_sort(keyed, &mut progress.sub(0.15, 0.75))?;
+            grid.index_cells(&sorted, |&pair| pair, bx, by, &mut progress.sub(0.75, 0.85))?;
+        }
+        // The points' coordinates in cell order, gathered in parallel in one pass: in
+        // three, each point was read three times (from memory, at 1M points).
+        let ids = &grid.ids;
+        let ((xs, ys), zs) = par_collect_cheap(n, &mut progress.sub(0.85, 1.0), |k| {
+            if let Some(&ahead) = ids.get(k + PREFETCH_AHEAD) {
+                points.get(ahead as usize).map(prefetch);
+            }
+            let p = &points[ids[k] as usize];
+            ((p.x, p.y), p.z)
         })?;
-        let keyed = radix_sort(keyed, &mut progress.sub(0.15, 0.75))?;
+        (grid.xs, grid.ys, grid.zs) = (xs, ys, zs);
+        Ok(grid)
+    }
+
+    /// Sets the rows, cells and point indices from the points' (cell key, index) pairs
+    /// (`entry` unpacks them from `sorted`) sorted by key, the keys' x parts `bx` bits
+    /// wide and their y parts `by`.
+    fn index_cells<T: Sync>(
+        &mut self,
+        sorted: &[T],
+        entry: impl Fn(&T) -> (u64, u32) + Sync,
+        bx: u32,
+        by: u32,
+        progress: &mut Progress,
+    ) -> Result<()> {
+        let n = sorted.len();
         let row_of = |key: u64| {
             let row = key >> bx;
             (row & ((1 << by) - 1)) | ((row >> by) << 21)
         };
         let mut row_start = 0;
-        for (k, &(key, _)) in keyed.iter().enumerate() {
-            if k == 0 || keyed[k - 1].0 != key {
-                let cell = grid.cell_x.len() as u32;
-                if k > 0 && keyed[k - 1].0 >> bx != key >> bx {
-                    grid.rows.insert(row_of(keyed[k - 1].0), (row_start, cell));
+        let mut last = None;
+        for (k, item) in sorted.iter().enumerate() {
+            let (key, _) = entry(item);
+            if last != Some(key) {
+                let cell = self.cell_x.len() as u32;
+                if let Some(last) = last.filter(|&last| last >> bx != key >> bx) {
+                    self.rows.insert(row_of(last), (row_start, cell));
                     row_start = cell;
                 }
-                grid.cell_x.push((key & ((1 << bx) - 1)) as u32);
-                grid.cell_start.push(k as u32);
+                self.cell_x.push((key & ((1 << bx) - 1)) as u32);
+                self.cell_start.push(k as u32);
+                last = Some(key);
             }
             if k % SORT_STEP == SORT_STEP - 1 {
-                progress.report(0.75 + 0.05 * (k as f64 / n as f64))?;
+                progress.report(0.5 * (k as f64 / n as f64))?;
             }
         }
-        if let Some(&(key, _)) = keyed.last() {
-            grid.rows
-                .insert(row_of(key), (row_start, grid.cell_x.len() as u32));
+        if let Some(key) = last {
+            self.rows
+                .insert(row_of(key), (row_start, self.cell_x.len() as u32));
         }
-        grid.cell_start.push(n as u32);
-        // The points' coordinates in cell order, gathered in parallel.
-        let point = |k: usize| &points[keyed[k].1 as usize];
-        grid.xs = par_map_cheap(n, &mut progress.sub(0.8, 0.85), |k| point(k).x)?;
-        grid.ys = par_map_cheap(n, &mut progress.sub(0.85, 0.9), |k| point(k).y)?;
-        grid.zs = par_map_cheap(n, &mut progress.sub(0.9, 0.95), |k| point(k).z)?;
-        grid.ids = par_map_cheap(n, &mut progress.sub(0.95, 1.0), |k| keyed[k].1)?;
-        Ok(grid)
+        self.cell_start.push(n as u32);
+        self.ids = par_map_cheap(n, &mut progress.sub(0.5, 1.0), |k| entry(&sorted[k]).1)?;
+        Ok(())
     }
 
     /// Integer cell coordinates of `p` (clamped into the 21-bit range of a key).
@@ -730,12 +778,22 @@ where
     T: Send,
     F: Fn(usize) -> T + Sync,
 {
+    par_collect_cheap(n, progress, f)
+}
+
+/// [`par_map_cheap`] into any collection, e.g. a pair of vectors from pairs of values.
+pub(crate) fn par_collect_cheap<T, C, F>(n: usize, progress: &mut Progress, f: F) -> Result<C>
+where
+    T: Send,
+    C: Default + Send + Extend<T> + ParallelExtend<T>,
+    F: Fn(usize) -> T + Sync,
+{
+    let mut out = C::default();
     if n < PARALLEL_FROM {
-        let out = (0..n).map(f).collect();
+        out.extend((0..n).map(f));
         progress.report(1.0)?;
         return Ok(out);
     }
-    let mut out = Vec::with_capacity(n);
     for start in (0..n).step_by(SORT_STEP) {
         let end = (start + SORT_STEP).min(n);
         progress.install(|| out.par_extend((start..end).into_par_iter().map(&f)));
@@ -743,6 +801,30 @@ where
     }
     progress.report(1.0)?;
     Ok(out)
+}
+
+/// How many elements ahead the gathers in random order prefetch what they will read.
+/// Measured on a 1M-point cloud in random order: the gather of the curvature results for
+/// its points 30% faster (16 ahead gained as much as 32, 8 a little less).
+pub(crate) const PREFETCH_AHEAD: usize = 16;
+
+/// Asks the processor to start loading the cache lines of `value` (a hint: no effect on
+/// any result; nothing on other architectures).
+#[inline(always)]
+pub(crate) fn prefetch<T>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let start = (value as *const T).cast::<i8>();
+        let size = std::mem::size_of::<T>();
+        for offset in (0..size).step_by(64).chain(size.checked_sub(1)) {
+            // SAFETY: SSE is part of the x86-64 baseline, `offset` is inside `value`, and a
+            // prefetch never faults nor changes memory.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(start.add(offset)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = value;
 }
 
 /// The component-wise minimum and maximum of `points` (the origin twice when empty).

@@ -69,8 +69,8 @@ use rayon::prelude::*;
 use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
 use crate::spatial::{
-    bounding_box, coarse_morton_order, morton_permutation, par_map_cheap, CellGrid, GridRuns,
-    PointIndex,
+    bounding_box, coarse_morton_order, morton_permutation, par_map_cheap, prefetch, CellGrid,
+    GridRuns, PointIndex, PREFETCH_AHEAD,
 };
 use crease::CreaseStencil;
 use fit::{Frame, Principal, QuadraticFit};
@@ -595,31 +595,6 @@ impl Samples<'_> {
         nb.keep_facing(self, &self.positions[k], normal, setup);
         setup.local(nb, normal)
     }
-}
-
-/// How many queries ahead [`Samples::evaluate_at`]'s gathers from the samples prefetch
-/// (the samples' positions, their results): the loads are in random order when the
-/// queries are a point cloud in random order, and at 1M queries the prefetches made the
-/// gather of the results 30% faster (16 ahead gained as much as 32; 8 a little less).
-const PREFETCH_AHEAD: usize = 16;
-
-/// Asks the processor to start loading the cache lines of `value` (a hint: no effect on
-/// any result; nothing on other architectures).
-#[inline(always)]
-fn prefetch<T>(value: &T) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        let start = (value as *const T).cast::<i8>();
-        let size = std::mem::size_of::<T>();
-        for offset in (0..size).step_by(64).chain(size.checked_sub(1)) {
-            // SAFETY: SSE is part of the x86-64 baseline, `offset` is inside `value`, and a
-            // prefetch never faults nor changes memory.
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(start.add(offset)) };
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = value;
 }
 
 /// "No sample at this query's position" in [`Samples::evaluate_at`].
