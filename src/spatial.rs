@@ -1059,11 +1059,39 @@ mod tests {
                 for r in [0.0, 0.1, 0.3, 2.5] {
                     let mut got = vec![7];
                     grid.indices_within(&q, r, &mut runs, &mut got);
-                    got.sort_unstable();
-                    assert_eq!(got, brute_within(&points, &q, r), "cell {cell} r {r}");
+                    assert_eq!(
+                        got,
+                        in_grid_order(&grid, &points, &q, r),
+                        "cell {cell} r {r}"
+                    );
                 }
             }
         }
+        // Cells so small that a key (57 bits) and a point index (11) do not fit one word:
+        // the grid sorts (key, index) pairs instead, with the same order.
+        let grid = CellGrid::new(&points, 2.0 / f64::from(1 << 19));
+        for q in points.iter().step_by(97) {
+            for r in [0.0, 1e-5, 3e-4] {
+                let mut got = Vec::new();
+                grid.indices_within(q, r, &mut runs, &mut got);
+                assert_eq!(
+                    got,
+                    in_grid_order(&grid, &points, q, r),
+                    "tiny cells, r {r}"
+                );
+            }
+        }
+    }
+
+    /// The points within `r` of `q` by brute force, in the order the grid documents: by
+    /// cell z, y, x, then index.
+    fn in_grid_order(grid: &CellGrid, points: &[Point3<f64>], q: &Point3<f64>, r: f64) -> Vec<u32> {
+        let mut found = brute_within(points, q, r);
+        found.sort_by_key(|&i| {
+            let [x, y, z] = grid.coords(&points[i as usize]);
+            (z, y, x, i)
+        });
+        found
     }
 
     #[test]
