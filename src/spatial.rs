@@ -1109,6 +1109,35 @@ mod tests {
     }
 
     #[test]
+    fn morton_permutation_detects_points_in_order() {
+        // Over PARALLEL_FROM points: checked in parallel chunks, each from the point before.
+        let points: Vec<Point3<f64>> = (0..2 * SORT_STEP + 5)
+            .map(|i| {
+                let t = i as f64;
+                Point3::new((t * 0.37).sin(), (t * 0.61).cos(), (t * 0.13).sin())
+            })
+            .collect();
+        let none = &mut Progress::none();
+        let bounds = bounding_box(&points, none).unwrap();
+        let order = morton_order(&points);
+        let sorted: Vec<Point3<f64>> = order.iter().map(|&i| points[i as usize]).collect();
+        assert_eq!(morton_permutation(&sorted, bounds, none).unwrap(), None);
+        assert_eq!(morton_permutation(&points, bounds, none), Ok(Some(order)));
+        // Out of order only across a chunk boundary and across a report step's boundary.
+        let code = morton_code(bounds, 21);
+        for boundary in [CHECK_CHUNK, SORT_STEP] {
+            let mut swapped = sorted.clone();
+            assert!(code(&swapped[boundary - 1]) < code(&swapped[boundary]));
+            swapped.swap(boundary - 1, boundary);
+            let expected = morton_order(&swapped);
+            assert_eq!(
+                morton_permutation(&swapped, bounds, none),
+                Ok(Some(expected))
+            );
+        }
+    }
+
+    #[test]
     fn radix_sort_matches_a_stable_comparison_sort() {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
