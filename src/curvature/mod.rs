@@ -44,8 +44,9 @@
 //!   sparse, `gaussian` falls back to `k1·k2`. No output is ever NaN.
 //!
 //! Work is per point and parallel (`par_map`); points are processed in Morton order for
-//! memory locality and the results scattered back, so the output does not depend on the
-//! thread count, and inputs in random order are as fast as sorted ones. Each sample's
+//! memory locality and the results permuted back to input order where it differs, so the
+//! output does not depend on the thread count, and an input in random order costs only
+//! the permutations more than a sorted one (see `Samples::evaluate_at`). Each sample's
 //! neighbours are searched once: the first pass keeps their indices and crease-stencil
 //! coefficients (8 bytes per neighbour, about 30 per sample with the defaults) for the crease
 //! pass, which runs as soon as the first pass has reached a block's neighbours, so that few
