@@ -602,7 +602,7 @@ pub fn morton_order_with_progress(
 /// [`morton_order_with_progress`] for points whose [`bounding_box`] is `bounds`, `None` when
 /// they are in Morton order already (a surface's samples). That is checked first, in
 /// parallel and without storing the codes: at 1M points in order, computing and storing
-/// the codes (16 MB) to compare them took three times as long.
+/// the codes (16 MB) to compare them took half as long again (23 against 15 ms).
 pub(crate) fn morton_permutation(
     points: &[Point3<f64>],
     bounds: (Point3<f64>, Point3<f64>),
