@@ -344,7 +344,17 @@ impl CellGrid {
         cell: f64,
         progress: &mut Progress,
     ) -> Result<Self> {
-        let (lo, hi) = bounding_box(points, &mut progress.sub(0.0, 0.05))?;
+        let bounds = bounding_box(points, &mut progress.sub(0.0, 0.05))?;
+        Self::with_bounds(points, cell, bounds, progress)
+    }
+
+    /// [`CellGrid::with_progress`] for points whose [`bounding_box`] is `(lo, hi)`.
+    pub(crate) fn with_bounds(
+        points: &[Point3<f64>],
+        cell: f64,
+        (lo, hi): (Point3<f64>, Point3<f64>),
+        progress: &mut Progress,
+    ) -> Result<Self> {
         let n = points.len();
         let mut grid = CellGrid {
             id: NEXT_GRID_ID.fetch_add(1, Ordering::Relaxed),
@@ -360,46 +370,94 @@ impl CellGrid {
         };
         // Keyed by (z, y, x) cell parts packed in as many bits as the bounding box needs,
         // so the radix sort makes as few passes as the box allows (3 up to 2¹⁶ cells in
-        // all); the sort is stable, so a cell's points keep slice order.
+        // all); the sort is stable, so a cell's points keep slice order. The key and the
+        // point's index share one word when they fit (half the bytes to sort and move: at
+        // 1M points the sort was the grid's largest part).
         let bits = |v: i64| 64 - u64::from(cell_part(v)).leading_zeros();
-        let [bx, by, _] = grid.coords(&hi).map(bits);
-        let keyed = par_map_cheap(n, &mut progress.sub(0.05, 0.15), |i| {
+        let [bx, by, bz] = grid.coords(&hi).map(bits);
+        let key = |i: usize| {
             let [x, y, z] = grid.coords(&points[i]);
             let row = u64::from(cell_part(y)) | (u64::from(cell_part(z)) << by);
-            ((row << bx) | u64::from(cell_part(x)), i as u32)
+            (row << bx) | u64::from(cell_part(x))
+        };
+        let index_bits = u64::BITS - (n as u64).leading_zeros();
+        if bx + by + bz + index_bits <= u64::BITS {
+            let keyed = par_map_cheap(n, &mut progress.sub(0.05, 0.15), |i| {
+                (key(i) << index_bits) | i as u64
+            })?;
+            let sorted = radix_sort_by_key(
+                keyed,
+                |&word| word >> index_bits,
+                &mut progress.sub(0.15, 0.75),
+            )?;
+            let mask = (1 << index_bits) - 1;
+            grid.index_cells(
+                &sorted,
+                |&word| (word >> index_bits, (word & mask) as u32),
+                bx,
+                by,
+                &mut progress.sub(0.75, 0.85),
+            )?;
+        } else {
+            let keyed = par_map_cheap(n, &mut progress.sub(0.05, 0.15), |i| (key(i), i as u32))?;
+            let sorted = radix_sort(keyed, &mut progress.sub(0.15, 0.75))?;
+            grid.index_cells(&sorted, |&pair| pair, bx, by, &mut progress.sub(0.75, 0.85))?;
+        }
+        // The points' coordinates in cell order, gathered in parallel in one pass: in
+        // three, each point was read three times (from memory, at 1M points).
+        let ids = &grid.ids;
+        let ((xs, ys), zs) = par_collect_cheap(n, &mut progress.sub(0.85, 1.0), |k| {
+            if let Some(&ahead) = ids.get(k + PREFETCH_AHEAD) {
+                points.get(ahead as usize).map(prefetch);
+            }
+            let p = &points[ids[k] as usize];
+            ((p.x, p.y), p.z)
         })?;
-        let keyed = radix_sort(keyed, &mut progress.sub(0.15, 0.75))?;
+        (grid.xs, grid.ys, grid.zs) = (xs, ys, zs);
+        Ok(grid)
+    }
+
+    /// Sets the rows, cells and point indices from the points' (cell key, index) pairs
+    /// (`entry` unpacks them from `sorted`) sorted by key, the keys' x parts `bx` bits
+    /// wide and their y parts `by`.
+    fn index_cells<T: Sync>(
+        &mut self,
+        sorted: &[T],
+        entry: impl Fn(&T) -> (u64, u32) + Sync,
+        bx: u32,
+        by: u32,
+        progress: &mut Progress,
+    ) -> Result<()> {
+        let n = sorted.len();
         let row_of = |key: u64| {
             let row = key >> bx;
             (row & ((1 << by) - 1)) | ((row >> by) << 21)
         };
         let mut row_start = 0;
-        for (k, &(key, _)) in keyed.iter().enumerate() {
-            if k == 0 || keyed[k - 1].0 != key {
-                let cell = grid.cell_x.len() as u32;
-                if k > 0 && keyed[k - 1].0 >> bx != key >> bx {
-                    grid.rows.insert(row_of(keyed[k - 1].0), (row_start, cell));
+        let mut last = None;
+        for (k, item) in sorted.iter().enumerate() {
+            let (key, _) = entry(item);
+            if last != Some(key) {
+                let cell = self.cell_x.len() as u32;
+                if let Some(last) = last.filter(|&last| last >> bx != key >> bx) {
+                    self.rows.insert(row_of(last), (row_start, cell));
                     row_start = cell;
                 }
-                grid.cell_x.push((key & ((1 << bx) - 1)) as u32);
-                grid.cell_start.push(k as u32);
+                self.cell_x.push((key & ((1 << bx) - 1)) as u32);
+                self.cell_start.push(k as u32);
+                last = Some(key);
             }
             if k % SORT_STEP == SORT_STEP - 1 {
-                progress.report(0.75 + 0.05 * (k as f64 / n as f64))?;
+                progress.report(0.5 * (k as f64 / n as f64))?;
             }
         }
-        if let Some(&(key, _)) = keyed.last() {
-            grid.rows
-                .insert(row_of(key), (row_start, grid.cell_x.len() as u32));
+        if let Some(key) = last {
+            self.rows
+                .insert(row_of(key), (row_start, self.cell_x.len() as u32));
         }
-        grid.cell_start.push(n as u32);
-        // The points' coordinates in cell order, gathered in parallel.
-        let point = |k: usize| &points[keyed[k].1 as usize];
-        grid.xs = par_map_cheap(n, &mut progress.sub(0.8, 0.85), |k| point(k).x)?;
-        grid.ys = par_map_cheap(n, &mut progress.sub(0.85, 0.9), |k| point(k).y)?;
-        grid.zs = par_map_cheap(n, &mut progress.sub(0.9, 0.95), |k| point(k).z)?;
-        grid.ids = par_map_cheap(n, &mut progress.sub(0.95, 1.0), |k| keyed[k].1)?;
-        Ok(grid)
+        self.cell_start.push(n as u32);
+        self.ids = par_map_cheap(n, &mut progress.sub(0.5, 1.0), |k| entry(&sorted[k]).1)?;
+        Ok(())
     }
 
     /// Integer cell coordinates of `p` (clamped into the 21-bit range of a key).
@@ -541,6 +599,69 @@ pub fn morton_order_with_progress(
     Ok(sorted.into_iter().map(|(_, i)| i).collect())
 }
 
+/// [`morton_order_with_progress`] for points whose [`bounding_box`] is `bounds`, `None` when
+/// they are in Morton order already (a surface's samples). That is checked first, in
+/// parallel and without storing the codes: at 1M points in order, computing and storing
+/// the codes (16 MB) to compare them took half as long again (23 against 15 ms).
+pub(crate) fn morton_permutation(
+    points: &[Point3<f64>],
+    bounds: (Point3<f64>, Point3<f64>),
+    progress: &mut Progress,
+) -> Result<Option<Vec<u32>>> {
+    let code = morton_code(bounds, 21);
+    if in_code_order(points, &code, &mut progress.sub(0.0, 0.2))? {
+        progress.report(1.0)?;
+        return Ok(None);
+    }
+    let keyed = par_map_cheap(points.len(), &mut progress.sub(0.2, 0.35), |i| {
+        (code(&points[i]), i as u32)
+    })?;
+    let sorted = radix_sort(keyed, &mut progress.sub(0.35, 1.0))?;
+    Ok(Some(sorted.into_iter().map(|(_, i)| i).collect()))
+}
+
+/// Points whose order [`in_code_order`] checks on one thread, in one work item.
+const CHECK_CHUNK: usize = 1 << 13;
+
+/// Whether `code` never decreases along `points`, checked in parallel (chunks compared with
+/// the point before them), reporting after every [`SORT_STEP`] points.
+fn in_code_order(
+    points: &[Point3<f64>],
+    code: &(impl Fn(&Point3<f64>) -> u64 + Sync),
+    progress: &mut Progress,
+) -> Result<bool> {
+    let in_order = |range: Range<usize>| {
+        let mut last = range.start.checked_sub(1).map_or(0, |i| code(&points[i]));
+        points[range].iter().all(|p| {
+            let c = code(p);
+            let ordered = last <= c;
+            last = c;
+            ordered
+        })
+    };
+    let n = points.len();
+    if n < PARALLEL_FROM {
+        let ordered = in_order(0..n);
+        progress.report(1.0)?;
+        return Ok(ordered);
+    }
+    for start in (0..n).step_by(SORT_STEP) {
+        let end = (start + SORT_STEP).min(n);
+        let chunks = (end - start).div_ceil(CHECK_CHUNK);
+        let ordered = progress.install(|| {
+            (0..chunks).into_par_iter().all(|c| {
+                let from = start + c * CHECK_CHUNK;
+                in_order(from..(from + CHECK_CHUNK).min(end))
+            })
+        });
+        if !ordered {
+            return Ok(false);
+        }
+        progress.report(end as f64 / n as f64)?;
+    }
+    Ok(true)
+}
+
 /// [`morton_order_with_progress`] by the top [`RUN_LEVELS`] octree levels (cells of 2⁻¹⁰ of
 /// the extent, points in one cell in slice order): half the radix passes, and as local for
 /// a sequence of queries.
@@ -562,17 +683,8 @@ fn morton_sorted(
     levels: u32,
     progress: &mut Progress,
 ) -> Result<Vec<(u64, u32)>> {
-    let (lo, hi) = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
-    let extent = (hi - lo).max().max(f64::MIN_POSITIVE);
-    let cells = ((1u64 << 21) - 1) as f64;
-    let shift = 3 * (21 - levels.min(21));
-    let code = |p: &Point3<f64>| {
-        let q = |v: f64, l: f64| (((v - l) / extent * cells).clamp(0.0, cells)) as u64;
-        (spread_bits(q(p.x, lo.x))
-            | (spread_bits(q(p.y, lo.y)) << 1)
-            | (spread_bits(q(p.z, lo.z)) << 2))
-            >> shift
-    };
+    let bounds = bounding_box(points, &mut progress.sub(0.0, 0.1))?;
+    let code = morton_code(bounds, levels);
     let keyed = par_map_cheap(points.len(), &mut progress.sub(0.1, 0.3), |i| {
         (code(&points[i]), i as u32)
     })?;
@@ -581,6 +693,24 @@ fn morton_sorted(
         return Ok(keyed);
     }
     radix_sort(keyed, &mut progress.sub(0.3, 1.0))
+}
+
+/// The Morton code of a point in the box `(lo, hi)`: the top `levels` digits (octree levels,
+/// 3 bits each, at most 21) of its 21-bit-per-axis code over the box's largest extent.
+fn morton_code(
+    (lo, hi): (Point3<f64>, Point3<f64>),
+    levels: u32,
+) -> impl Fn(&Point3<f64>) -> u64 + Sync {
+    let extent = (hi - lo).max().max(f64::MIN_POSITIVE);
+    let cells = ((1u64 << 21) - 1) as f64;
+    let shift = 3 * (21 - levels.min(21));
+    move |p: &Point3<f64>| {
+        let q = |v: f64, l: f64| (((v - l) / extent * cells).clamp(0.0, cells)) as u64;
+        (spread_bits(q(p.x, lo.x))
+            | (spread_bits(q(p.y, lo.y)) << 1)
+            | (spread_bits(q(p.z, lo.z)) << 2))
+            >> shift
+    }
 }
 
 /// Cuts `range` of the sorted Morton `codes`, whose codes share all digits (3 bits each)
@@ -648,12 +778,22 @@ where
     T: Send,
     F: Fn(usize) -> T + Sync,
 {
+    par_collect_cheap(n, progress, f)
+}
+
+/// [`par_map_cheap`] into any collection, e.g. a pair of vectors from pairs of values.
+pub(crate) fn par_collect_cheap<T, C, F>(n: usize, progress: &mut Progress, f: F) -> Result<C>
+where
+    T: Send,
+    C: Default + Send + Extend<T> + ParallelExtend<T>,
+    F: Fn(usize) -> T + Sync,
+{
+    let mut out = C::default();
     if n < PARALLEL_FROM {
-        let out = (0..n).map(f).collect();
+        out.extend((0..n).map(f));
         progress.report(1.0)?;
         return Ok(out);
     }
-    let mut out = Vec::with_capacity(n);
     for start in (0..n).step_by(SORT_STEP) {
         let end = (start + SORT_STEP).min(n);
         progress.install(|| out.par_extend((start..end).into_par_iter().map(&f)));
@@ -663,8 +803,32 @@ where
     Ok(out)
 }
 
+/// How many elements ahead the gathers in random order prefetch what they will read.
+/// Measured on a 1M-point cloud in random order: the gather of the curvature results for
+/// its points 30% faster (16 ahead gained as much as 32, 8 a little less).
+pub(crate) const PREFETCH_AHEAD: usize = 16;
+
+/// Asks the processor to start loading the cache lines of `value` (a hint: no effect on
+/// any result; nothing on other architectures).
+#[inline(always)]
+pub(crate) fn prefetch<T>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let start = (value as *const T).cast::<i8>();
+        let size = std::mem::size_of::<T>();
+        for offset in (0..size).step_by(64).chain(size.checked_sub(1)) {
+            // SAFETY: SSE is part of the x86-64 baseline, `offset` is inside `value`, and a
+            // prefetch never faults nor changes memory.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(start.add(offset)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = value;
+}
+
 /// The component-wise minimum and maximum of `points` (the origin twice when empty).
-fn bounding_box(
+pub(crate) fn bounding_box(
     points: &[Point3<f64>],
     progress: &mut Progress,
 ) -> Result<(Point3<f64>, Point3<f64>)> {
@@ -895,11 +1059,39 @@ mod tests {
                 for r in [0.0, 0.1, 0.3, 2.5] {
                     let mut got = vec![7];
                     grid.indices_within(&q, r, &mut runs, &mut got);
-                    got.sort_unstable();
-                    assert_eq!(got, brute_within(&points, &q, r), "cell {cell} r {r}");
+                    assert_eq!(
+                        got,
+                        in_grid_order(&grid, &points, &q, r),
+                        "cell {cell} r {r}"
+                    );
                 }
             }
         }
+        // Cells so small that a key (57 bits) and a point index (11) do not fit one word:
+        // the grid sorts (key, index) pairs instead, with the same order.
+        let grid = CellGrid::new(&points, 2.0 / f64::from(1 << 19));
+        for q in points.iter().step_by(97) {
+            for r in [0.0, 1e-5, 3e-4] {
+                let mut got = Vec::new();
+                grid.indices_within(q, r, &mut runs, &mut got);
+                assert_eq!(
+                    got,
+                    in_grid_order(&grid, &points, q, r),
+                    "tiny cells, r {r}"
+                );
+            }
+        }
+    }
+
+    /// The points within `r` of `q` by brute force, in the order the grid documents: by
+    /// cell z, y, x, then index.
+    fn in_grid_order(grid: &CellGrid, points: &[Point3<f64>], q: &Point3<f64>, r: f64) -> Vec<u32> {
+        let mut found = brute_within(points, q, r);
+        found.sort_by_key(|&i| {
+            let [x, y, z] = grid.coords(&points[i as usize]);
+            (z, y, x, i)
+        });
+        found
     }
 
     #[test]
@@ -914,6 +1106,35 @@ mod tests {
         // The first four points of a Z-order curve on a grid form a 2x2 block.
         let first: Vec<_> = order[..4].iter().map(|&i| points[i as usize]).collect();
         assert!(first.iter().all(|p| p.x <= 1.0 && p.y <= 1.0));
+    }
+
+    #[test]
+    fn morton_permutation_detects_points_in_order() {
+        // Over PARALLEL_FROM points: checked in parallel chunks, each from the point before.
+        let points: Vec<Point3<f64>> = (0..2 * SORT_STEP + 5)
+            .map(|i| {
+                let t = i as f64;
+                Point3::new((t * 0.37).sin(), (t * 0.61).cos(), (t * 0.13).sin())
+            })
+            .collect();
+        let none = &mut Progress::none();
+        let bounds = bounding_box(&points, none).unwrap();
+        let order = morton_order(&points);
+        let sorted: Vec<Point3<f64>> = order.iter().map(|&i| points[i as usize]).collect();
+        assert_eq!(morton_permutation(&sorted, bounds, none).unwrap(), None);
+        assert_eq!(morton_permutation(&points, bounds, none), Ok(Some(order)));
+        // Out of order only across a chunk boundary and across a report step's boundary.
+        let code = morton_code(bounds, 21);
+        for boundary in [CHECK_CHUNK, SORT_STEP] {
+            let mut swapped = sorted.clone();
+            assert!(code(&swapped[boundary - 1]) < code(&swapped[boundary]));
+            swapped.swap(boundary - 1, boundary);
+            let expected = morton_order(&swapped);
+            assert_eq!(
+                morton_permutation(&swapped, bounds, none),
+                Ok(Some(expected))
+            );
+        }
     }
 
     #[test]
