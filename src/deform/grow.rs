@@ -367,6 +367,9 @@ enum State {
     Queued,
     Accepted,
     Stopped,
+    /// Open, in a pocket component found to reach the domain's border in the current round
+    /// (not searched again from its other samples; open again for the next round).
+    Leaking,
 }
 
 /// Region growing over the domain `domain` (see the module docs, steps 3 and 4). Advances
@@ -547,11 +550,13 @@ fn front(
                     }
                 }
             } else {
-                // Open again for the next round.
                 for &i in &component {
-                    state[i as usize] = State::Open;
+                    state[i as usize] = State::Leaking;
                 }
             }
+        }
+        for s in state.iter_mut().filter(|s| **s == State::Leaking) {
+            *s = State::Open;
         }
     }
 
