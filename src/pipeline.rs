@@ -304,6 +304,10 @@ impl Analysis {
         detail.extend(self.relief_samples(surface)?);
         let mut discrete = self.matches()?.clone();
         let mut out = Vec::new();
+        // Inputs that gave fewer than two instances: a failed set leaves its edges
+        // unexplained, so a later pass's matching may find it again, and the dense stage
+        // (deterministic) would fail the same way.
+        let mut failed: Vec<SymmetryInput> = Vec::new();
         for pass in 0..MAX_SYMMETRY_PASSES {
             let (lo, hi) = (pass as f64, (pass + 1) as f64);
             let mut p = progress.sub(
@@ -316,6 +320,9 @@ impl Analysis {
                 let mut sp = p.sub(0.8 * k as f64 / count, 0.8 * (k + 1) as f64 / count);
                 let mut input = symmetry_input(&graph, set);
                 input.detail.clone_from(&detail);
+                if failed.contains(&input) {
+                    continue;
+                }
                 let dense = deform::dense(
                     surface,
                     &index,
@@ -325,6 +332,7 @@ impl Analysis {
                     &mut sp,
                 )?;
                 if dense.instances.len() < 2 {
+                    failed.push(input);
                     continue;
                 }
                 for inst in &dense.instances {
