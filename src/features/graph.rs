@@ -69,7 +69,6 @@ fn band_feet(
     let crease = |i: u32| ctx.curvature[i as usize].crease;
     let radius = opts.sphere_radius * ctx.scale;
     let adjacency = graph.adjacency();
-    let mut near = Vec::new();
     for (edge, foot) in graph.edges.iter().zip(&mut feet) {
         let n = edge.polyline.len();
         if n == 0 || (adjacency.degree(edge.from) != 1 && adjacency.degree(edge.to) != 1) {
@@ -79,8 +78,7 @@ fn band_feet(
         // the crease measure at the line points there (the paths' samples).
         let (mut covered, mut beside, mut beside_count) = (0usize, 0.0, 0usize);
         for p in &edge.polyline {
-            index.within_into(p, radius, &mut near);
-            let Some(nb) = near.iter().min_by(|a, b| a.distance.total_cmp(&b.distance)) else {
+            let Some(nb) = index.nearest(p).filter(|nb| nb.distance <= radius) else {
                 continue;
             };
             covered += 1;
