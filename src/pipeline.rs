@@ -319,10 +319,10 @@ impl Analysis {
             for (k, set) in discrete.sets.iter().enumerate() {
                 let mut sp = p.sub(0.8 * k as f64 / count, 0.8 * (k + 1) as f64 / count);
                 let mut input = symmetry_input(&graph, set);
-                input.detail.clone_from(&detail);
                 if failed.contains(&input) {
                     continue;
                 }
+                input.detail.clone_from(&detail);
                 let dense = deform::dense(
                     surface,
                     &index,
@@ -332,6 +332,8 @@ impl Analysis {
                     &mut sp,
                 )?;
                 if dense.instances.len() < 2 {
+                    // The detail points are the same for every input: not kept, not compared.
+                    input.detail = Vec::new();
                     failed.push(input);
                     continue;
                 }
