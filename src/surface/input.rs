@@ -16,6 +16,7 @@
 use nalgebra::{Matrix3, Point3, Vector3};
 
 use crate::error::{ensure_arg, ensure_geometry, Result};
+use crate::progress::Progress;
 
 /// Relative tolerance of the degeneracy tests (collinear points, zero area), in units of the
 /// bounding-box diagonal.
@@ -126,15 +127,11 @@ impl SurfaceInput {
     }
 }
 
-/// Axis-aligned bounding box `(min, max)`; `points` must not be empty.
+/// Axis-aligned bounding box `(min, max)` ([`crate::spatial::bounding_box`] without
+/// progress; the origin twice when `points` is empty).
 pub(crate) fn bounding_box(points: &[Point3<f64>]) -> (Point3<f64>, Point3<f64>) {
-    let mut lo = points[0];
-    let mut hi = points[0];
-    for p in points {
-        lo = lo.inf(p);
-        hi = hi.sup(p);
-    }
-    (lo, hi)
+    crate::spatial::bounding_box(points, &mut Progress::none())
+        .expect("a sink without a callback never cancels")
 }
 
 fn validate_positions(positions: &[Point3<f64>]) -> Result<()> {
