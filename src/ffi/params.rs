@@ -289,9 +289,10 @@ pub struct gisd_params {
     /// Default 0 (the scenes' detection is tuned on those samples).
     pub mesh_vertex_samples: u32,
     /// Matching: among overlapping instances a trial prefers the larger one, its size
-    /// discounted by exp(−D/σ) (the same discount applies to `min_relative_instance_size`), D the variance of the log ratios of matched to start line
-    /// lengths (0 for a copy at any uniform scale), dimensionless, > 0. Default 0.2 (a
-    /// window turned upside down, D ≈ 0.2, loses to the right map, D ≤ 0.02).
+    /// discounted by exp(−D/σ), D the variance of the log ratios of matched to start line
+    /// lengths (0 for a copy at any uniform scale), dimensionless, > 0; the same discount
+    /// applies to `min_relative_instance_size`. Default 0.2 (a window turned upside down,
+    /// D ≈ 0.2, loses to the right map, D ≤ 0.02).
     pub sigma_dispersion: f64,
 }
 
