@@ -8,7 +8,9 @@
 //! [`gisd::deform::DeformOptions`] field for tuning, one of `lambda_reg`,
 //! `residual_threshold`, `collision_fraction`, `tight_margin`, `domain_margin`,
 //! `max_domain_growths`, `max_pair_distance`, `feature_weight`, `relief_curvature`;
-//! `--features`: `crease_threshold`, `crease_seed_factor` or `bridge_distance` of [`gisd::features::FeatureOptions`]) runs sampling → symmetries at each scene's
+//! `--features`: `crease_threshold`, `crease_seed_factor`, `bridge_distance`, `scale` (a
+//! single multiplier in `scales`), `max_relative_noise` or `max_noise_scale` of
+//! [`gisd::features::FeatureOptions`]) runs sampling → symmetries at each scene's
 //! own ε for every scene (default: all five base scenes) and sampling seed, and prints per
 //! ground-truth group the recall, precision and false groupings of
 //! [`gisd::evaluation::evaluate`], the mean IoU of the found instances, the largest instance
@@ -104,6 +106,9 @@ fn main() {
                     "features.crease_threshold" => f.crease_threshold = *v,
                     "features.bridge_distance" => f.bridge_distance = *v,
                     "features.crease_seed_factor" => f.crease_seed_factor = *v,
+                    "features.scale" => f.scales = vec![*v],
+                    "features.max_relative_noise" => f.max_relative_noise = *v,
+                    "features.max_noise_scale" => f.max_noise_scale = *v,
                     "deform.lambda_reg" => d.lambda_reg = *v,
                     "deform.residual_threshold" => d.residual_threshold = *v,
                     "deform.collision_fraction" => d.collision_fraction = *v,

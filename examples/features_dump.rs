@@ -6,16 +6,20 @@
 //!
 //! Options: `seed_factor` (crease_seed_factor), `bridge` (bridge_distance), `sphere`
 //! (sphere_radius), `shrink` (shrink_radius), `iterations`, `gap` (gap_extension), `spur`
-//! (min_spur_length), `gauss` (gaussian_threshold), `scale` (multiplier of the automatic ε), `scales` (the features' own multipliers, comma-separated), `seed` (sampling seed), `crease_angle` (sampling's
+//! (min_spur_length), `gauss` (gaussian_threshold), `scale` (multiplier of the automatic ε),
+//! `scales` (the features' own multipliers, comma-separated), `noise` (max_relative_noise),
+//! `noise_scale` (max_noise_scale), `seed` (sampling seed), `crease_angle` (sampling's
 //! `crease_angle_degrees`; 0 = flat-triangle sampling), `scene_eps` (1 = the scene's own ε,
 //! as `eval_scenes` and the scene tests use, instead of the automatic one), `smoothing`
-//! (sampling's smoothing window; 0 = off), `outliers` (sampling's outlier threshold; 0 = off).
+//! (sampling's smoothing window; 0 = off), `outliers` (sampling's outlier threshold; 0 =
+//! off).
 //!
-//! For each scene: sample count, ε, the crease measure's quantiles, line points, vertex and edge counts by kind, the
-//! vertex-degree histogram, and for every ground-truth instance and distractor the feature
-//! vertices inside it (degree multiset) and its edges' lengths (model units, sorted), for
-//! the extrinsic and the intrinsic graph; then, for the extrinsic graph, every instance's
-//! feature vertices as degree@(motif coordinates).
+//! For each scene: sample count, ε, the measured noise σ̂ (in ε; "smoothed" when the sampling
+//! smoothed the input), the crease measure's quantiles, line points, vertex and edge counts
+//! by kind, the vertex-degree histogram, and for every ground-truth instance and distractor
+//! the feature vertices inside it (degree multiset) and its edges' lengths (model units,
+//! sorted), for the extrinsic and the intrinsic graph; then, for the extrinsic graph, every
+//! instance's feature vertices as degree@(motif coordinates).
 
 use gisd::curvature::{self, CurvatureOptions};
 use gisd::features::{self, FeatureGraph, FeatureOptions, VertexKind};
@@ -50,6 +54,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("scales", v)) => {
                 opts.scales = v.split(',').map(str::parse).collect::<Result<_, _>>()?
             }
+            Some(("noise", v)) => opts.max_relative_noise = v.parse()?,
+            Some(("noise_scale", v)) => opts.max_noise_scale = v.parse()?,
             Some(("seed", v)) => seed = v.parse()?,
             Some(("crease_angle", v)) => sampling.crease_angle_degrees = v.parse()?,
             Some(("scene_eps", v)) => scene_eps = v == "1",
@@ -110,9 +116,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let int = features::intrinsic(&s, &k, &opts, &mut Progress::none())?;
         let t_int = t.elapsed();
         println!(
-            "== {name}: {} samples, eps {scale:.5}, sampling+curvature {:.2?}, extrinsic \
-             {t_ext:.2?}, intrinsic {t_int:.2?}",
+            "== {name}: {} samples, eps {scale:.5}, noise {:.3} eps{}, sampling+curvature \
+             {:.2?}, extrinsic {t_ext:.2?}, intrinsic {t_int:.2?}",
             s.len(),
+            s.noise / scale,
+            if s.smoothed { " (smoothed)" } else { "" },
             before
         );
         report("extrinsic", &scene, &ext);

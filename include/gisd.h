@@ -596,6 +596,18 @@ typedef struct gisd_params {
    * D ≈ 0.2, loses to the right map, D ≤ 0.02).
    */
   double sigma_dispersion;
+  /**
+   * Features of noisy input (the sampling measured it as noisy and smoothed it): every
+   * multiplier of `feature_scales` is raised by max(1, σ̂/(this·ε)), σ̂ the measured noise
+   * level, at most `feature_max_noise_scale`, so that σ̂ is at most this fraction of the
+   * features' scale; in (0, 100]. Default 0.25 (the noisy scenes' recall, see the README).
+   */
+  double feature_max_relative_noise;
+  /**
+   * The largest factor `feature_max_relative_noise` may raise the feature scales by, in
+   * [1, 100] (1 = never). Default 1.25.
+   */
+  double feature_max_noise_scale;
 } gisd_params;
 
 /**

@@ -1,8 +1,8 @@
 //! End to end: the whole pipeline on the scenes, scored against their ground truth with
 //! the scenes' metric (`gisd::evaluation`). relief-rigid runs through the C API in
-//! `tests/deform.rs`; these cover the other scenes, a point-cloud and a noisy variant at 100k
-//! vertices, each scene's own ε and sampling seed 0 (`eval_scenes` prints the same table
-//! for more scenes and seeds).
+//! `tests/deform.rs`; these cover the other scenes, a noisy point cloud and a noisy mesh at
+//! 100k vertices, each scene's own ε and sampling seed 0 (`eval_scenes` prints the same
+//! table for more scenes and seeds).
 
 #[path = "common/scene_input.rs"]
 mod scene_input;
@@ -93,14 +93,27 @@ fn windows_general_finds_most_windows() {
     assert_eq!(g.false_groupings, 0, "{eval}");
 }
 
-#[test]
-fn noisy_relief_finds_most_leaves() {
-    let eval = detect("relief-rigid-noisy-points", Preset::Generalized);
+/// The target for noisy and point-cloud variants: within 0.1 of the clean recall
+/// (1.0 on these scenes), so every instance with three or four of them, and no false
+/// grouping. Measured (`eval_scenes`, sampling seeds 0–2): the noisy point clouds found 50
+/// of 51 instances, the noisy meshes 45 of 51 (see `src/features/mod.rs`, "Noisy input");
+/// these are two variants found whole at seed 0 that were not before the features of noisy
+/// input moved to 1.25 ε (relief-bent-noisy-points 2 of 3 leaves, windows-folded-noisy 3 of
+/// 4 windows).
+fn assert_noisy_found(name: &str) {
+    let eval = detect(name, Preset::Generalized);
     let g = &eval.groups[0];
-    // A regression guard below the target (within 0.1 of the clean recall, 1.0):
-    // with the outlier removal, the smoothing and the noise-scaled residual limit measured
-    // 2 of 3 leaves (recall 0.67, precision 0.92); without them 0. (The noisy mesh, cleaned
-    // as it measures noisy, also gives 2 of 3.)
-    assert!(g.recall >= 0.6, "{eval}");
-    assert!(g.precision >= 0.85, "{eval}");
+    assert!(g.recall >= 0.9, "{name}: {eval}");
+    assert!(g.precision >= 0.85, "{name}: {eval}");
+    assert_eq!(g.false_groupings, 0, "{name}: {eval}");
+}
+
+#[test]
+fn noisy_bent_relief_points_find_every_leaf() {
+    assert_noisy_found("relief-bent-noisy-points");
+}
+
+#[test]
+fn noisy_folded_windows_are_found() {
+    assert_noisy_found("windows-folded-noisy");
 }

@@ -328,6 +328,8 @@ fn documented_defaults_are_the_real_ones() {
             "bridge_distance" => p.bridge_distance,
             "mesh_vertex_samples" => p.mesh_vertex_samples.into(),
             "sigma_dispersion" => p.sigma_dispersion,
+            "feature_max_relative_noise" => p.feature_max_relative_noise,
+            "feature_max_noise_scale" => p.feature_max_noise_scale,
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -357,5 +359,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 71, "every tunable field documents its default");
+    assert_eq!(checked, 73, "every tunable field documents its default");
 }

@@ -100,6 +100,25 @@
 //! (no vertex or edge joins two scales), each vertex carrying its `scale`, so matching
 //! compares features of one scale with features of the same scale.
 //!
+//! **Noisy input** (`max_relative_noise`, `max_noise_scale`): when the sampling measured
+//! the input as noisy and smoothed it ([`SampledSurface::smoothed`]), every multiplier is
+//! raised by the factor min(`max_noise_scale`, max(1, σ̂/(`max_relative_noise`·ε))), σ̂ the
+//! measured noise level ([`SampledSurface::noise`]): the features work at a scale of which
+//! the noise is at most a quarter (default 0.25), but at most 1.25× coarser (default). The
+//! crease measure is a fourth-order quantity: the smoothing removes the noise at sample
+//! scale but leaves bumps of about its window, which a fit at ε turns into spurious line
+//! pieces, bridges and lost junctions. The paper picks ε by hand per scan; here only the
+//! features of noisy input work at the coarser scale (their own lengths scale with it, as
+//! for any multiplier), the sampling, the matching's ε and the alignment stay at ε.
+//! Measured on the five noisy base scenes at 100k vertices (σ̂ 0.35–0.47 ε), the scenes'
+//! ε, sampling seeds 0–2 (`eval_scenes --features scale=M` with the factor off, 51
+//! instances per variant): meshes found 25 instances at M = 1 (the feature graphs' summed
+//! degree-histogram distance to the motifs at seed 0: 72), 38 at 1.15, 45 at 1.25 (31), 44
+//! at 1.4 (1.5: distance 47); the noisy point clouds 41 at 1 and 50 at 1.25. The factor
+//! without the cap (the windows at 1.5–1.7) found 43 on the meshes and lost 6 noisy
+//! point-cloud windows. CGAL's fandisk with 0.1% noise (σ̂ 0.17 ε, `tests/features.rs`)
+//! and clean input (not smoothed) are unaffected.
+//!
 //! Per-point work runs in parallel; the result does not depend on the thread count.
 
 mod annotate;
@@ -186,6 +205,14 @@ pub struct FeatureOptions {
     /// Multipliers of the surface's ε at which features are extracted, each in (0, 100],
     /// at least one. Default `[1.0]`.
     pub scales: Vec<f64>,
+    /// Noisy input ([`SampledSurface::smoothed`]): every multiplier of `scales` is raised by
+    /// the factor max(1, σ̂/(`max_relative_noise`·ε)), at most `max_noise_scale`, so that the
+    /// measured noise σ̂ is at most this fraction of the features' scale; in (0, 100].
+    /// Default 0.25 (see the module docs, "Noisy input").
+    pub max_relative_noise: f64,
+    /// The largest factor `max_relative_noise` may raise the multipliers by, in [1, 100]
+    /// (1 = never). Default 1.25.
+    pub max_noise_scale: f64,
 }
 
 impl Default for FeatureOptions {
@@ -206,6 +233,8 @@ impl Default for FeatureOptions {
             peak_separation: 3.0,
             peak_neighbours: 8,
             scales: vec![1.0],
+            max_relative_noise: 0.25,
+            max_noise_scale: 1.25,
         }
     }
 }
@@ -264,6 +293,14 @@ impl FeatureOptions {
                 format!("features.scales entries must be in (0, 100], got {s}")
             })?;
         }
+        let r = self.max_relative_noise;
+        ensure_arg(r.is_finite() && r > 0.0 && r <= 100.0, || {
+            format!("features.max_relative_noise must be in (0, 100], got {r}")
+        })?;
+        let m = self.max_noise_scale;
+        ensure_arg(m.is_finite() && (1.0..=100.0).contains(&m), || {
+            format!("features.max_noise_scale must be in [1, 100], got {m}")
+        })?;
         Ok(())
     }
 }
@@ -483,10 +520,12 @@ fn per_scale(
         &mut progress.sub(0.0, 0.02),
     )?;
     let curvature_opts = CurvatureOptions::default();
+    let noisy = noise_factor(surface, opts);
     let mut out = FeatureGraph::default();
     let count = opts.scales.len() as f64;
-    for (k, &multiplier) in opts.scales.iter().enumerate() {
+    for (k, &given) in opts.scales.iter().enumerate() {
         let mut p = progress.sub(k as f64 / count, (k + 1) as f64 / count);
+        let multiplier = given * noisy;
         let scale = surface.scale * multiplier;
         let rescaled;
         let curvature = if multiplier == 1.0 {
@@ -518,6 +557,16 @@ fn per_scale(
     }
     progress.report(1.0)?;
     Ok(out)
+}
+
+/// The factor on every multiplier of `scales` for `surface`'s measured noise (see
+/// [`FeatureOptions::max_relative_noise`]).
+fn noise_factor(surface: &SampledSurface, opts: &FeatureOptions) -> f64 {
+    if surface.smoothed {
+        (surface.noise / (opts.max_relative_noise * surface.scale)).clamp(1.0, opts.max_noise_scale)
+    } else {
+        1.0
+    }
 }
 
 /// Computes `f` over `0..n` in parallel, in contiguous ranges of at most `chunk` items,

@@ -294,6 +294,14 @@ pub struct gisd_params {
     /// applies to `min_relative_instance_size`. Default 0.2 (a window turned upside down,
     /// D ≈ 0.2, loses to the right map, D ≤ 0.02).
     pub sigma_dispersion: f64,
+    /// Features of noisy input (the sampling measured it as noisy and smoothed it): every
+    /// multiplier of `feature_scales` is raised by max(1, σ̂/(this·ε)), σ̂ the measured noise
+    /// level, at most `feature_max_noise_scale`, so that σ̂ is at most this fraction of the
+    /// features' scale; in (0, 100]. Default 0.25 (the noisy scenes' recall, see the README).
+    pub feature_max_relative_noise: f64,
+    /// The largest factor `feature_max_relative_noise` may raise the feature scales by, in
+    /// [1, 100] (1 = never). Default 1.25.
+    pub feature_max_noise_scale: f64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -436,6 +444,8 @@ impl gisd_params {
             bridge_distance: f.bridge_distance,
             mesh_vertex_samples: u32::from(s.mesh_vertex_samples),
             sigma_dispersion: m.sigma_dispersion,
+            feature_max_relative_noise: f.max_relative_noise,
+            feature_max_noise_scale: f.max_noise_scale,
         }
     }
 
@@ -495,6 +505,8 @@ impl gisd_params {
                 scales: self.feature_scales[..count].to_vec(),
                 crease_seed_factor: self.crease_seed_factor,
                 bridge_distance: self.bridge_distance,
+                max_relative_noise: self.feature_max_relative_noise,
+                max_noise_scale: self.feature_max_noise_scale,
             },
             matching: MatchingOptions {
                 match_lengths: flag("match_lengths", self.match_lengths)?,

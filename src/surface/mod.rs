@@ -214,6 +214,10 @@ pub struct SampledSurface {
     /// noise), model units; 0 when the test is off (and for meshes with
     /// [`MeshCleaning::Never`]).
     pub noise: f64,
+    /// True when the input measured as noisy and was MLS-smoothed before sampling (see the
+    /// module docs); the feature stage then works at a larger scale
+    /// (`FeatureOptions::noisy_scale`).
+    pub smoothed: bool,
 }
 
 impl SampledSurface {
@@ -330,6 +334,8 @@ struct Cleaned {
     kept: Vec<u32>,
     /// Their positions.
     positions: Vec<Point3<f64>>,
+    /// Whether they were MLS-smoothed (the input measured as noisy).
+    smoothed: bool,
 }
 
 /// Noise is uncorrelated from point to point, the misfit of detail a coarse mesh resolves
@@ -401,6 +407,7 @@ fn clean(
     let cleaned = Cleaned {
         kept,
         positions: points,
+        smoothed: smooth,
     };
     Ok((Some(cleaned), sigma))
 }
@@ -444,6 +451,7 @@ pub fn sample(
     };
     let start = if raw_thinned.is_some() { 0.05 } else { 0.0 };
     let (cleaned, noise) = clean(input, scale, opts, &mut progress.sub(start, 0.1))?;
+    let smoothed = cleaned.as_ref().is_some_and(|c| c.smoothed);
     let (spacing, positions, normals, origin) = if input.is_mesh() {
         let radius = opts.mesh_spacing.max(opts.min_spacing) * scale;
         let repaired = cleaned.map(|c| SurfaceInput {
@@ -463,7 +471,9 @@ pub fn sample(
         (radius, s.positions, Some(s.normals), s.triangles)
     } else {
         let (points, kept) = match &cleaned {
-            Some(Cleaned { kept, positions }) => {
+            Some(Cleaned {
+                kept, positions, ..
+            }) => {
                 let thinned = resample::thin(positions, spacing, &mut progress.sub(0.1, 0.2))?;
                 let points = thinned.iter().map(|&k| positions[k as usize]).collect();
                 (points, thinned.iter().map(|&k| kept[k as usize]).collect())
@@ -535,5 +545,6 @@ pub fn sample(
         vertex_to_sample,
         topology,
         noise,
+        smoothed,
     })
 }

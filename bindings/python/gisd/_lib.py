@@ -108,6 +108,8 @@ class Params(Structure):
         ("bridge_distance", c_double),
         ("mesh_vertex_samples", c_uint32),
         ("sigma_dispersion", c_double),
+        ("feature_max_relative_noise", c_double),
+        ("feature_max_noise_scale", c_double),
     ]
 
 
