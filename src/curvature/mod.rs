@@ -62,6 +62,7 @@ mod project;
 
 use std::borrow::Cow;
 use std::cell::RefCell;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
 
 use nalgebra::{Point3, Vector3};
@@ -193,14 +194,12 @@ pub fn evaluate_at(
             positions.len()
         )
     })?;
-    ensure_finite(queries, "query")?;
+    ensure_finite(queries, "query", progress)?;
     let samples = Samples::new(positions, normals, &setup, &mut progress.sub(0.0, SETUP))?;
     let values = SampleValues {
         curvature: sample_curvature.to_vec(),
-        k1_scaled: samples
-            .order
-            .iter()
-            .map(|&i| sample_curvature[i as usize].k1 * scale)
+        k1_scaled: (0..positions.len())
+            .map(|k| sample_curvature[samples.input_index(k)].k1 * scale)
             .collect(),
     };
     samples.evaluate_at(
@@ -230,7 +229,7 @@ pub fn estimate_with_queries(
     progress: &mut Progress,
 ) -> Result<(Vec<Curvature>, Vec<Curvature>)> {
     let setup = Setup::new(scale, opts)?;
-    ensure_finite(queries, "query")?;
+    ensure_finite(queries, "query", progress)?;
     if let Some(hints) = query_samples {
         ensure_arg(hints.len() == queries.len(), || {
             format!(
@@ -388,10 +387,10 @@ impl Samples<'_> {
             }
         }
         debug_assert!(waiting.is_empty(), "the last wave reaches every sample");
-        let curvature = match &self.positions {
-            Cow::Borrowed(_) => curvature,
-            Cow::Owned(_) => scatter(
-                &self.order,
+        let curvature = match &self.order {
+            None => curvature,
+            Some(order) => scatter(
+                order,
                 &curvature,
                 Curvature::default(),
                 &mut progress.sub(FIRST_PASS, 1.0),
@@ -561,7 +560,7 @@ impl Samples<'_> {
         let found = par_map(queries.len(), &mut progress.sub(0.4, 0.9), |k| {
             with_neighbourhood(|nb| {
                 nb.coincident(self, &sorted[k])
-                    .map_or(NOT_ON_SAMPLE, |i| self.order[i as usize])
+                    .map_or(NOT_ON_SAMPLE, |i| self.input_index(i as usize) as u32)
             })
         })?;
         scatter(&order, &found, NOT_ON_SAMPLE, &mut progress.sub(0.9, 1.0))
@@ -754,20 +753,79 @@ fn with_neighbourhood<T>(f: impl FnOnce(&mut Neighbourhood) -> T) -> T {
 }
 
 /// Returns `InvalidGeometry` naming the first non-finite point.
-fn ensure_finite(points: &[Point3<f64>], what: &str) -> Result<()> {
-    match points
-        .iter()
-        .position(|p| !p.coords.iter().all(|x| x.is_finite()))
-    {
+fn ensure_finite(points: &[Point3<f64>], what: &str, progress: &Progress) -> Result<()> {
+    match first_where(points.len(), progress, |i| {
+        !points[i].coords.iter().all(|x| x.is_finite())
+    }) {
         Some(i) => ensure_geometry(false, || format!("{what} {i} has a non-finite coordinate")),
         None => Ok(()),
     }
 }
 
+/// The component-wise minimum and maximum of `points` (the origin twice when empty; as
+/// [`bounding_box`]), or `InvalidGeometry` naming the first sample with a non-finite
+/// coordinate: one pass over them instead of a check and a box one after the other, in
+/// parallel pieces of [`ORDER_STEP`] points combined in order, so the box does not depend
+/// on the thread count. (At 1M samples the input checks, the box and the normals took
+/// 67 ms on one thread as separate serial passes, 48 ms with this and the normals checked
+/// while they are normalised: each pass reads 24 MB from memory.)
+fn finite_bounds(
+    points: &[Point3<f64>],
+    progress: &mut Progress,
+) -> Result<(Point3<f64>, Point3<f64>)> {
+    if points.len() <= ORDER_STEP {
+        ensure_finite(points, "sample", progress)?;
+        return bounding_box(points, progress);
+    }
+    let piece = |chunk: &[Point3<f64>]| {
+        let (mut lo, mut hi, mut finite) = (chunk[0], chunk[0], true);
+        for p in chunk {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+            finite &= p.coords.iter().all(|x| x.is_finite());
+        }
+        (lo, hi, finite)
+    };
+    // Reports every 16 pieces (~1M points, a few ms).
+    let mut pieces = Vec::new();
+    for (g, group) in points.chunks(16 * ORDER_STEP).enumerate() {
+        let found: Vec<_> = progress.install(|| group.par_chunks(ORDER_STEP).map(piece).collect());
+        pieces.extend(found);
+        progress.report(((g + 1) * 16 * ORDER_STEP) as f64 / points.len() as f64)?;
+    }
+    let (mut lo, mut hi, mut finite) = pieces[0];
+    for &(l, h, f) in &pieces[1..] {
+        lo = lo.inf(&l);
+        hi = hi.sup(&h);
+        finite &= f;
+    }
+    if !finite {
+        ensure_finite(points, "sample", progress)?;
+    }
+    Ok((lo, hi))
+}
+
+/// The lowest index below `n` at which `bad` holds, searched in parallel (in `progress`'s
+/// pool) in pieces of at least [`ORDER_STEP`] indices (on the calling thread up to one
+/// piece).
+fn first_where(n: usize, progress: &Progress, bad: impl Fn(usize) -> bool + Sync) -> Option<usize> {
+    if n <= ORDER_STEP {
+        return (0..n).find(|&i| bad(i));
+    }
+    progress.install(|| {
+        (0..n)
+            .into_par_iter()
+            .with_min_len(ORDER_STEP)
+            .find_first(|&i| bad(i))
+    })
+}
+
 /// The samples in Morton order (unit normals) and a cell grid over them.
 struct Samples<'a> {
-    /// `order[k]` = input index of the k-th sample in Morton order.
-    order: Vec<u32>,
+    /// `order[k]` = input index of the k-th sample in Morton order; `None` when the
+    /// caller's samples are in Morton order already (a surface's are), so that no identity
+    /// permutation is stored (4 MB at 1M samples).
+    order: Option<Vec<u32>>,
     /// The caller's positions when they are in Morton order already (a surface's samples
     /// are), else a sorted copy.
     positions: Cow<'a, [Point3<f64>]>,
@@ -795,34 +853,45 @@ impl<'a> Samples<'a> {
         ensure_arg(positions.len() <= u32::MAX as usize, || {
             format!("too many samples ({})", positions.len())
         })?;
-        ensure_finite(positions, "sample")?;
-        let bad_normal = normals.iter().position(|n| {
-            let len = n.norm();
-            !(len.is_finite() && len > 0.0)
-        });
-        if let Some(i) = bad_normal {
-            ensure_geometry(false, || {
-                format!("normal {i} is zero or not finite: {:?}", normals[i])
-            })?;
-        }
-        progress.report(0.1)?;
-        let bounds = bounding_box(positions, &mut progress.sub(0.1, 0.15))?;
+        let bounds = finite_bounds(positions, &mut progress.sub(0.0, 0.15))?;
         let permutation = morton_permutation(positions, bounds, &mut progress.sub(0.15, 0.4))?;
         let (order, positions) = match permutation {
-            None => (
-                par_map_cheap(positions.len(), &mut progress.sub(0.4, 0.45), |k| k as u32)?,
-                Cow::Borrowed(positions),
-            ),
+            None => (None, Cow::Borrowed(positions)),
             Some(order) => {
                 let sorted = par_map_cheap(order.len(), &mut progress.sub(0.4, 0.45), |k| {
                     positions[order[k] as usize]
                 })?;
-                (order, Cow::Owned(sorted))
+                (Some(order), Cow::Owned(sorted))
             }
         };
-        let normals = par_map_cheap(order.len(), &mut progress.sub(0.45, 0.5), |k| {
-            normals[order[k] as usize].normalize()
-        })?;
+        // Checked while they are normalised (one pass over them, not two; see
+        // `finite_bounds`); the first bad one is looked for only when there is one.
+        let bad = AtomicBool::new(false);
+        let unit = |n: &Vector3<f64>| {
+            let len = n.norm();
+            if !(len.is_finite() && len > 0.0) {
+                bad.store(true, Ordering::Relaxed);
+            }
+            n.normalize()
+        };
+        let unit_normals = match &order {
+            None => par_map_cheap(normals.len(), &mut progress.sub(0.45, 0.5), |k| {
+                unit(&normals[k])
+            })?,
+            Some(order) => par_map_cheap(order.len(), &mut progress.sub(0.45, 0.5), |k| {
+                unit(&normals[order[k] as usize])
+            })?,
+        };
+        if bad.into_inner() {
+            let i = first_where(normals.len(), progress, |i| {
+                let len = normals[i].norm();
+                !(len.is_finite() && len > 0.0)
+            })
+            .expect("a normal is bad");
+            ensure_geometry(false, || {
+                format!("normal {i} is zero or not finite: {:?}", normals[i])
+            })?;
+        }
         // The bounding box of the same points, in another order.
         let grid = CellGrid::with_bounds(
             &positions,
@@ -833,9 +902,16 @@ impl<'a> Samples<'a> {
         Ok(Samples {
             order,
             positions,
-            normals,
+            normals: unit_normals,
             grid,
         })
+    }
+}
+
+impl Samples<'_> {
+    /// Input index of the `k`-th sample in Morton order.
+    fn input_index(&self, k: usize) -> usize {
+        self.order.as_ref().map_or(k, |order| order[k] as usize)
     }
 }
 
@@ -960,6 +1036,46 @@ impl Setup {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn large_inputs_are_checked_and_bounded_as_in_one_pass() {
+        // More points than one piece of the parallel checks, in a spiral (not in Morton
+        // order, so the positions are sorted too).
+        let n = 3 * ORDER_STEP + 17;
+        let positions: Vec<Point3<f64>> = (0..n)
+            .map(|i| {
+                let t = i as f64 * 0.01;
+                Point3::new(t.cos() * (1.0 + t), t.sin(), -0.5 * t)
+            })
+            .collect();
+        let normals = vec![Vector3::new(0.0, 0.0, 2.0); n];
+        let bounds = finite_bounds(&positions, &mut Progress::none()).unwrap();
+        assert_eq!(
+            bounds,
+            bounding_box(&positions, &mut Progress::none()).unwrap()
+        );
+        let setup = Setup::new(0.1, &CurvatureOptions::default()).unwrap();
+        let message = |p: &[Point3<f64>], nn: &[Vector3<f64>]| match Samples::new(
+            p,
+            nn,
+            &setup,
+            &mut Progress::none(),
+        ) {
+            Err(e) => e.to_string(),
+            Ok(_) => String::new(),
+        };
+        let mut bad = positions.clone();
+        bad[2 * ORDER_STEP + 5].y = f64::NAN;
+        bad[2 * ORDER_STEP + 9].x = f64::INFINITY;
+        let expected = format!("sample {} has a non-finite coordinate", 2 * ORDER_STEP + 5);
+        assert!(message(&bad, &normals).contains(&expected));
+        let mut zero = normals.clone();
+        zero[ORDER_STEP + 3] = Vector3::zeros();
+        zero[n - 1] = Vector3::new(f64::NAN, 0.0, 1.0);
+        let expected = format!("normal {} is zero or not finite", ORDER_STEP + 3);
+        assert!(message(&positions, &zero).contains(&expected));
+        assert!(message(&positions, &normals).is_empty());
+    }
 
     #[test]
     fn weight_matches_exp() {
