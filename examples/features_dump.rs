@@ -9,7 +9,8 @@
 //! (min_spur_length), `gauss` (gaussian_threshold), `scale` (multiplier of the automatic ε),
 //! `scales` (the features' own multipliers, comma-separated), `noise` (max_relative_noise),
 //! `noise_scale` (max_noise_scale), `seed` (sampling seed), `crease_angle` (sampling's
-//! `crease_angle_degrees`; 0 = flat-triangle sampling), `scene_eps` (1 = the scene's own ε,
+//! `crease_angle_degrees`; 0 = flat-triangle sampling), `vertex_samples` (1: sampling's
+//! `mesh_vertex_samples`), `scene_eps` (1 = the scene's own ε,
 //! as `eval_scenes` and the scene tests use, instead of the automatic one), `smoothing`
 //! (sampling's smoothing window; 0 = off), `outliers` (sampling's outlier threshold; 0 =
 //! off).
@@ -58,6 +59,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("noise_scale", v)) => opts.max_noise_scale = v.parse()?,
             Some(("seed", v)) => seed = v.parse()?,
             Some(("crease_angle", v)) => sampling.crease_angle_degrees = v.parse()?,
+            Some(("vertex_samples", v)) => sampling.mesh_vertex_samples = v == "1",
             Some(("scene_eps", v)) => scene_eps = v == "1",
             Some(("smoothing", v)) => sampling.smoothing.window = v.parse()?,
             Some(("outliers", v)) => sampling.outliers.threshold = v.parse()?,
