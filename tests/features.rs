@@ -588,6 +588,45 @@ fn scales_are_combined_side_by_side() {
     }
 }
 
+#[test]
+fn noisy_input_gets_its_features_at_a_coarser_scale() {
+    // Input the sampling smoothed as noisy: the multipliers are raised so that the measured
+    // noise σ̂ is at most `max_relative_noise` (0.25) of the features' scale, by at most
+    // `max_noise_scale` (1.25); input that was not smoothed keeps them whatever σ̂ says.
+    let scale = 0.05;
+    let (mut s, k) = prepare(&rounded_box(1.0, 0.06), scale);
+    let opts = FeatureOptions::default();
+    let extract = |s: &SampledSurface, scales: Vec<f64>| {
+        let opts = FeatureOptions {
+            scales,
+            ..FeatureOptions::default()
+        };
+        features::extrinsic(s, &k, &opts, &mut Progress::none()).unwrap()
+    };
+    // The references, extracted from the surface as sampled (not smoothed).
+    let factor = 0.3 * scale / (opts.max_relative_noise * scale);
+    assert!((factor - 1.2).abs() < 1e-12);
+    let (plain, at_factor, capped) = (
+        extract(&s, vec![1.0]),
+        extract(&s, vec![factor]),
+        extract(&s, vec![1.25]),
+    );
+    assert_eq!(plain.vertices.len(), 8, "{}", summary(&plain));
+    assert!(at_factor.vertices.iter().all(|v| v.scale == factor * scale));
+    s.noise = 0.3 * scale;
+    assert!(extract(&s, vec![1.0]) == plain, "not smoothed: at ε");
+    s.smoothed = true;
+    for (noise, expected, what) in [
+        (0.3, &at_factor, "σ̂ = 0.3 ε: at 1.2 ε"),
+        (0.5, &capped, "σ̂ = 0.5 ε: at 1.25 ε, the cap"),
+        (0.2, &plain, "σ̂ = 0.2 ε: at ε"),
+    ] {
+        s.noise = noise * scale;
+        let g = extract(&s, vec![1.0]);
+        assert!(g == *expected, "{what}: {}", summary(&g));
+    }
+}
+
 /// CGAL's `fandisk.off` (issue 5): the number of feature-graph vertices changes by at most
 /// 10% under a different sampling seed and under 0.1% normal noise (vertices moved along
 /// their normals by Gaussian noise of 0.1% of the bounding-box diagonal): checked over
