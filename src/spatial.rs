@@ -832,19 +832,47 @@ pub(crate) fn bounding_box(
     points: &[Point3<f64>],
     progress: &mut Progress,
 ) -> Result<(Point3<f64>, Point3<f64>)> {
-    let Some(first) = points.first() else {
+    let (lo, hi, _) = finite_bounding_box(points, progress)?;
+    Ok((lo, hi))
+}
+
+/// [`bounding_box`] and whether every coordinate of `points` is finite, in one pass: in
+/// parallel (in `progress`'s pool) pieces of [`SORT_STEP`] points, combined in order, so
+/// the result does not depend on the thread count; a report every 16 pieces. (Each pass
+/// over 1M points reads 24 MB from memory: a finiteness check and a box one after the
+/// other cost twice that.)
+pub(crate) fn finite_bounding_box(
+    points: &[Point3<f64>],
+    progress: &mut Progress,
+) -> Result<(Point3<f64>, Point3<f64>, bool)> {
+    let Some(&first) = points.first() else {
         progress.report(1.0)?;
-        return Ok((Point3::origin(), Point3::origin()));
+        return Ok((Point3::origin(), Point3::origin(), true));
     };
-    let (mut lo, mut hi) = (*first, *first);
-    for (c, chunk) in points.chunks(SORT_STEP).enumerate() {
+    let piece = |chunk: &[Point3<f64>]| {
+        let (mut lo, mut hi, mut finite) = (first, first, true);
         for p in chunk {
             lo = lo.inf(p);
             hi = hi.sup(p);
+            finite &= p.coords.iter().all(|x| x.is_finite());
         }
-        progress.report((c + 1) as f64 * SORT_STEP as f64 / points.len() as f64)?;
+        (lo, hi, finite)
+    };
+    let (mut lo, mut hi, mut finite) = (first, first, true);
+    for (g, group) in points.chunks(16 * SORT_STEP).enumerate() {
+        let pieces: Vec<_> = if group.len() <= SORT_STEP {
+            vec![piece(group)]
+        } else {
+            progress.install(|| group.par_chunks(SORT_STEP).map(piece).collect())
+        };
+        for (l, h, f) in pieces {
+            lo = lo.inf(&l);
+            hi = hi.sup(&h);
+            finite &= f;
+        }
+        progress.report(((g + 1) * 16 * SORT_STEP) as f64 / points.len() as f64)?;
     }
-    Ok((lo, hi))
+    Ok((lo, hi, finite))
 }
 
 /// Sorts `items` by key, stably (equal keys keep their order); see [`radix_sort_by_key`].

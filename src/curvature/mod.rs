@@ -71,8 +71,8 @@ use rayon::prelude::*;
 use crate::error::{ensure_arg, ensure_geometry, Result};
 use crate::progress::{par_map, Progress};
 use crate::spatial::{
-    bounding_box, coarse_morton_order, morton_permutation, par_map_cheap, prefetch, CellGrid,
-    GridRuns, PointIndex, PREFETCH_AHEAD,
+    coarse_morton_order, finite_bounding_box, morton_permutation, par_map_cheap, prefetch,
+    CellGrid, GridRuns, PointIndex, PREFETCH_AHEAD,
 };
 use crease::CreaseStencil;
 use fit::{Frame, Principal, QuadraticFit};
@@ -762,43 +762,13 @@ fn ensure_finite(points: &[Point3<f64>], what: &str, progress: &Progress) -> Res
     }
 }
 
-/// The component-wise minimum and maximum of `points` (the origin twice when empty; as
-/// [`bounding_box`]), or `InvalidGeometry` naming the first sample with a non-finite
-/// coordinate: one pass over them instead of a check and a box one after the other, in
-/// parallel pieces of [`ORDER_STEP`] points combined in order, so the box does not depend
-/// on the thread count. (At 1M samples the input checks, the box and the normals took
-/// 67 ms on one thread as separate serial passes, 48 ms with this and the normals checked
-/// while they are normalised: each pass reads 24 MB from memory.)
+/// The bounding box of `points` ([`finite_bounding_box`], one pass), or `InvalidGeometry`
+/// naming the first sample with a non-finite coordinate.
 fn finite_bounds(
     points: &[Point3<f64>],
     progress: &mut Progress,
 ) -> Result<(Point3<f64>, Point3<f64>)> {
-    if points.len() <= ORDER_STEP {
-        ensure_finite(points, "sample", progress)?;
-        return bounding_box(points, progress);
-    }
-    let piece = |chunk: &[Point3<f64>]| {
-        let (mut lo, mut hi, mut finite) = (chunk[0], chunk[0], true);
-        for p in chunk {
-            lo = lo.inf(p);
-            hi = hi.sup(p);
-            finite &= p.coords.iter().all(|x| x.is_finite());
-        }
-        (lo, hi, finite)
-    };
-    // Reports every 16 pieces (~1M points, a few ms).
-    let mut pieces = Vec::new();
-    for (g, group) in points.chunks(16 * ORDER_STEP).enumerate() {
-        let found: Vec<_> = progress.install(|| group.par_chunks(ORDER_STEP).map(piece).collect());
-        pieces.extend(found);
-        progress.report(((g + 1) * 16 * ORDER_STEP) as f64 / points.len() as f64)?;
-    }
-    let (mut lo, mut hi, mut finite) = pieces[0];
-    for &(l, h, f) in &pieces[1..] {
-        lo = lo.inf(&l);
-        hi = hi.sup(&h);
-        finite &= f;
-    }
+    let (lo, hi, finite) = finite_bounding_box(points, progress)?;
     if !finite {
         ensure_finite(points, "sample", progress)?;
     }
@@ -866,28 +836,21 @@ impl<'a> Samples<'a> {
         };
         // Checked while they are normalised (one pass over them, not two; see
         // `finite_bounds`); the first bad one is looked for only when there is one.
-        let bad = AtomicBool::new(false);
-        let unit = |n: &Vector3<f64>| {
+        let is_bad = |n: &Vector3<f64>| {
             let len = n.norm();
-            if !(len.is_finite() && len > 0.0) {
+            !(len.is_finite() && len > 0.0)
+        };
+        let bad = AtomicBool::new(false);
+        let unit_normals = par_map_cheap(normals.len(), &mut progress.sub(0.45, 0.5), |k| {
+            let n = &normals[order.as_ref().map_or(k, |order| order[k] as usize)];
+            if is_bad(n) {
                 bad.store(true, Ordering::Relaxed);
             }
             n.normalize()
-        };
-        let unit_normals = match &order {
-            None => par_map_cheap(normals.len(), &mut progress.sub(0.45, 0.5), |k| {
-                unit(&normals[k])
-            })?,
-            Some(order) => par_map_cheap(order.len(), &mut progress.sub(0.45, 0.5), |k| {
-                unit(&normals[order[k] as usize])
-            })?,
-        };
+        })?;
         if bad.into_inner() {
-            let i = first_where(normals.len(), progress, |i| {
-                let len = normals[i].norm();
-                !(len.is_finite() && len > 0.0)
-            })
-            .expect("a normal is bad");
+            let i = first_where(normals.len(), progress, |i| is_bad(&normals[i]))
+                .expect("a normal is bad");
             ensure_geometry(false, || {
                 format!("normal {i} is zero or not finite: {:?}", normals[i])
             })?;
@@ -1050,10 +1013,12 @@ mod tests {
             .collect();
         let normals = vec![Vector3::new(0.0, 0.0, 2.0); n];
         let bounds = finite_bounds(&positions, &mut Progress::none()).unwrap();
-        assert_eq!(
-            bounds,
-            bounding_box(&positions, &mut Progress::none()).unwrap()
-        );
+        let serial = positions[1..]
+            .iter()
+            .fold((positions[0], positions[0]), |(lo, hi), p| {
+                (lo.inf(p), hi.sup(p))
+            });
+        assert_eq!(bounds, serial);
         let setup = Setup::new(0.1, &CurvatureOptions::default()).unwrap();
         let message = |p: &[Point3<f64>], nn: &[Vector3<f64>]| match Samples::new(
             p,
