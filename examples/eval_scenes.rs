@@ -1,7 +1,7 @@
 //! Recall and precision of the whole pipeline on the test scenes: a table, not a test.
 //!
 //! `cargo run --release --example eval_scenes -- [--vertices N] [--seeds A..B]
-//! [--preset generalized|isometric] [--f32] [--verbose] [--deform KEY=VALUE]...
+//! [--preset generalized|isometric] [--f32] [--verbose] [--scale E] [--deform KEY=VALUE]...
 //! [--features KEY=VALUE]... [SCENE ...]` (`--verbose`: also every detected instance's size,
 //! mirrored bit, residual and best-overlapping ground-truth instance; `--f32`:
 //! positions rounded to float32, as a scene read back from its PLY; `--deform`: a
@@ -11,7 +11,7 @@
 //! `--features`: `crease_threshold`, `crease_seed_factor`, `bridge_distance`, `scale` (a
 //! single multiplier in `scales`), `max_relative_noise` or `max_noise_scale` of
 //! [`gisd::features::FeatureOptions`]) runs sampling → symmetries at each scene's
-//! own ε for every scene (default: all five base scenes) and sampling seed, and prints per
+//! own ε (`--scale E`: ε = E in model units, 0 = automatic) for every scene (default: all five base scenes) and sampling seed, and prints per
 //! ground-truth group the recall, precision and false groupings of
 //! [`gisd::evaluation::evaluate`], the mean IoU of the found instances, the largest instance
 //! residual (RMS point-to-plane, % of the bounding-box diagonal) and the dense stage's time.
@@ -33,6 +33,7 @@ fn main() {
     let mut names = Vec::new();
     let mut f32_round_trip = false;
     let mut verbose = false;
+    let mut scale: Option<f64> = None;
     let mut overrides: Vec<(String, f64)> = Vec::new();
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -43,6 +44,7 @@ fn main() {
                 seeds = a.parse().expect("A")..b.parse().expect("B");
             }
             "--f32" => f32_round_trip = true,
+            "--scale" => scale = Some(args.next().expect("E").parse().expect("a length")),
             "--verbose" => verbose = true,
             "--deform" | "--features" => {
                 let group = if a == "--deform" {
@@ -97,7 +99,7 @@ fn main() {
             }
             .expect("surface");
             let mut params = Params::preset(preset);
-            params.scale = scene.scale;
+            params.scale = scale.unwrap_or(scene.scale);
             params.seed = seed;
             for (k, v) in &overrides {
                 let d = &mut params.deform;

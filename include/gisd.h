@@ -222,8 +222,9 @@ typedef struct gisd_params {
   gisd_preset preset;
   /**
    * ε, the feature scale, in model units; 0 = automatic: `auto_scale_factor` times the
-   * input's typical spacing (median edge length of a mesh, median nearest-neighbour
-   * distance of a point cloud). Default 0.
+   * input's typical spacing (median edge length of a mesh, density spacing 1/√(points
+   * per area) of a point cloud), raised to keep about `auto_max_samples` samples at
+   * most. Default 0.
    */
   double scale;
   /**
@@ -608,6 +609,13 @@ typedef struct gisd_params {
    * [1, 100] (1 = never). Default 1.25.
    */
   double feature_max_noise_scale;
+  /**
+   * Automatic ε (`scale` 0): raised where `auto_scale_factor` would give more samples
+   * than about this, so that a finer mesh or denser scan of the same object is analysed
+   * at the same scale (0 = never, ε from the input's spacing alone, as `gisd curvature`
+   * does); 0 or >= 4. Default 150000.
+   */
+  uint64_t auto_max_samples;
 } gisd_params;
 
 /**

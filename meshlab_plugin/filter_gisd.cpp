@@ -168,8 +168,9 @@ void FilterGisdPlugin::initParameterSet(QAction *action, MeshModel &,
                                "(Gaussian-curvature peaks)."));
   parameters.addParam(RichFloat("scale", 0.0f, "Scale \xce\xb5 (model units)",
                                 "The analysis scale \xce\xb5 in model units; 0 = automatic "
-                                "(twice the median edge length, or nearest-neighbour distance "
-                                "of a point cloud)."));
+                                "(twice the median edge length, or density spacing of a point "
+                                "cloud; for the symmetry filters raised to keep about 150000 "
+                                "samples at most)."));
   parameters.addParam(RichInt("seed", 0, "Random seed",
                               "Seed of gisd's random choices (sampling); equal seeds give "
                               "equal results. At least 0."));
@@ -282,6 +283,8 @@ bool FilterGisdPlugin::applyCurvature(MeshModel &m, const RichParameterList &par
                                       vcg::CallBackPos *cb) {
   gisd_params params;
   if (!gisdParams(parameters, params)) return false;
+  // Per-vertex curvature: the automatic scale follows the mesh resolution alone.
+  params.auto_max_samples = 0;
   GisdMeshAnalysis analysis;
   if (!analysis.run(m.cm, params, GISD_STAGE_CURVATURE, cb, errorMessage)) return false;
 

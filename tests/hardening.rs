@@ -642,7 +642,11 @@ fn automatic_scale_of_a_large_cloud_comes_from_a_subsample_that_agrees() {
         .collect();
     let mid = spacings.len() / 2;
     let whole = *spacings.select_nth_unstable_by(mid, f64::total_cmp).1;
-    let opts = SamplingOptions::default();
+    // The density spacing alone, without the sample budget.
+    let opts = SamplingOptions {
+        auto_max_samples: 0,
+        ..SamplingOptions::default()
+    };
     let input = SurfaceInput::from_points(points, None).unwrap();
     let measured = auto_scale(&input, &opts) / opts.auto_scale_factor;
     // Both are medians over 20 000 points of r₈, whose relative spread is about 1/(2√8):

@@ -330,6 +330,7 @@ fn documented_defaults_are_the_real_ones() {
             "sigma_dispersion" => p.sigma_dispersion,
             "feature_max_relative_noise" => p.feature_max_relative_noise,
             "feature_max_noise_scale" => p.feature_max_noise_scale,
+            "auto_max_samples" => p.auto_max_samples as f64,
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -359,5 +360,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 73, "every tunable field documents its default");
+    assert_eq!(checked, 74, "every tunable field documents its default");
 }

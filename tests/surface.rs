@@ -674,6 +674,45 @@ fn auto_scale_is_twice_the_typical_spacing() {
     assert!((got - 1.0).abs() < 0.1, "auto ε / (2/√ρ) = {got}");
 }
 
+/// The sample budget: on a mesh finer than `auto_max_samples` samples at twice its edge
+/// length the automatic ε gives about that many samples (within 15%: the estimate uses the
+/// Poisson-disk constant 1.78, measured 1.74–1.77, and strided triangle areas); a point
+/// cloud of the same surface gets the same ε (within 10%: its area comes from the median
+/// density spacing, within 10% on random points, see above, and enters as a square root).
+#[test]
+fn auto_scale_keeps_about_auto_max_samples_samples() {
+    let budget = 5000;
+    let opts = SamplingOptions {
+        auto_max_samples: budget,
+        ..SamplingOptions::default()
+    };
+    let unlimited = SamplingOptions {
+        auto_max_samples: 0,
+        ..opts.clone()
+    };
+    let roomy = SamplingOptions {
+        auto_max_samples: 200_000,
+        ..opts.clone()
+    };
+    let sphere = mesh_input(&icosphere(1.0, 6));
+    let cloud =
+        SurfaceInput::from_points(sphere_points(40_000, 1.0, Point3::origin(), 5), None).unwrap();
+    let mesh_scale = surface::auto_scale(&sphere, &opts);
+    let count = sample_at(&sphere, mesh_scale, 0).len() as f64 / budget as f64;
+    assert!((count - 1.0).abs() < 0.15, "samples / budget = {count}");
+    let cloud_scale = surface::auto_scale(&cloud, &opts);
+    assert!(
+        (cloud_scale / mesh_scale - 1.0).abs() < 0.1,
+        "cloud ε {cloud_scale} against the mesh's {mesh_scale}"
+    );
+    for input in [&sphere, &cloud] {
+        let resolution = surface::auto_scale(input, &unlimited);
+        assert!(surface::auto_scale(input, &opts) > 1.5 * resolution);
+        // Within the budget the resolution alone decides.
+        assert_eq!(surface::auto_scale(input, &roomy), resolution);
+    }
+}
+
 /// Timing print for a mesh of about a million vertices (not an assertion; run with
 /// `cargo test --release --test surface -- --ignored --nocapture`).
 #[test]

@@ -67,8 +67,9 @@ pub struct gisd_params {
     /// The preset the other fields' defaults come from.
     pub preset: RawPreset,
     /// ε, the feature scale, in model units; 0 = automatic: `auto_scale_factor` times the
-    /// input's typical spacing (median edge length of a mesh, median nearest-neighbour
-    /// distance of a point cloud). Default 0.
+    /// input's typical spacing (median edge length of a mesh, density spacing 1/√(points
+    /// per area) of a point cloud), raised to keep about `auto_max_samples` samples at
+    /// most. Default 0.
     pub scale: f64,
     /// Seed of every random choice (sampling, matching); equal seeds give equal results.
     /// Default 0.
@@ -302,6 +303,11 @@ pub struct gisd_params {
     /// The largest factor `feature_max_relative_noise` may raise the feature scales by, in
     /// [1, 100] (1 = never). Default 1.25.
     pub feature_max_noise_scale: f64,
+    /// Automatic ε (`scale` 0): raised where `auto_scale_factor` would give more samples
+    /// than about this, so that a finer mesh or denser scan of the same object is analysed
+    /// at the same scale (0 = never, ε from the input's spacing alone, as `gisd curvature`
+    /// does); 0 or >= 4. Default 150000.
+    pub auto_max_samples: u64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -446,6 +452,7 @@ impl gisd_params {
             sigma_dispersion: m.sigma_dispersion,
             feature_max_relative_noise: f.max_relative_noise,
             feature_max_noise_scale: f.max_noise_scale,
+            auto_max_samples: s.auto_max_samples as u64,
         }
     }
 
@@ -470,6 +477,7 @@ impl gisd_params {
                 topology_max_edge: self.topology_max_edge,
                 normal_k: self.normal_k as usize,
                 auto_scale_factor: self.auto_scale_factor,
+                auto_max_samples: usize::try_from(self.auto_max_samples).unwrap_or(usize::MAX),
                 crease_angle_degrees: self.crease_angle_degrees,
                 max_samples: self.max_samples as usize,
                 outliers: OutlierOptions {

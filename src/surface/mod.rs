@@ -48,6 +48,20 @@
 //! neighbours in their MLS support (5000 random points on a sphere: 741 fell back to zero
 //! curvature). With the defaults (factor 2, mesh spacing 0.5) a mesh is sampled at about
 //! its own vertex spacing.
+//!
+//! **Sample budget** (`auto_max_samples`, default 150 000): where a mesh's Poisson-disk
+//! sampling at that ε would give more samples, the automatic ε is raised to the one giving
+//! about that many: A/(1.78·(`mesh_spacing`·ε)²) samples of an area A (see
+//! [`poisson::SAMPLE_AREA`]) estimated from the strided triangles, or for n points of
+//! density spacing s as n·s². A point cloud gets the same ε as a mesh of the same surface
+//! and keeps up to 4× as many samples (resampled `min_spacing` = 0.25 ε apart, not 0.5 ε).
+//! A finer mesh of the same object then keeps the coarser one's ε instead of one at which
+//! its features are wider than ε and no longer found as lines: relief-rigid at 1M vertices
+//! got ε = 0.0014 (594 625 samples) and no symmetry; now 0.0031 (151 521 samples) and all
+//! three leaves; at 0.0024 (about 250 000 samples) too, but with a dense stage 3× as long.
+//! Its 1M-point cloud found them at 0.0031 in 38 s of CPU and at 0.006 (a budget on its own
+//! samples) in 92 s: the caller's vertices' curvature fits grow with ε². `gisd
+//! curvature` turns the budget off (per-vertex curvature at the input's resolution).
 
 mod geodesic;
 mod grid;
@@ -88,6 +102,11 @@ pub struct SamplingOptions {
     pub normal_k: usize,
     /// Automatic ε = this factor × the input's typical spacing. Default 2.
     pub auto_scale_factor: f64,
+    /// The automatic ε is raised where `auto_scale_factor` would give more samples than
+    /// about this (0 = never), so that a finer mesh or denser scan of the same object is
+    /// analysed at the same scale, not at one its features are too wide to be seen at (see
+    /// the module docs); 0 or >= 4. Default 150 000.
+    pub auto_max_samples: usize,
     /// Meshes: a triangle corner whose vertex normal deviates from the face normal by more
     /// than this is a crease corner and not rounded by the Phong placement, in degrees, in
     /// [0, 90). Default 30.
@@ -143,6 +162,7 @@ impl Default for SamplingOptions {
             topology_max_edge: 3.0,
             normal_k: 12,
             auto_scale_factor: 2.0,
+            auto_max_samples: 150_000,
             crease_angle_degrees: 30.0,
             max_samples: 20_000_000,
             outliers: OutlierOptions::default(),
@@ -184,6 +204,10 @@ impl SamplingOptions {
                 "sampling.max_samples must be in 4..={limit}, got {}",
                 self.max_samples
             )
+        })?;
+        let budget = self.auto_max_samples;
+        ensure_arg(budget == 0 || budget >= 4, || {
+            format!("sampling.auto_max_samples must be 0 (no budget) or >= 4, got {budget}")
         })?;
         self.outliers.validate()?;
         self.smoothing.validate()
@@ -240,27 +264,39 @@ const DENSITY_NEIGHBOURS: usize = 8;
 const AUTO_SCALE_SUBSAMPLE: usize = 20_000;
 
 /// ε chosen automatically: `opts.auto_scale_factor` × the input's typical spacing (median
-/// edge length of a mesh, density spacing of a point cloud; see the module docs). Returns 0
-/// when every measured spacing is zero.
+/// edge length of a mesh, density spacing of a point cloud; see the module docs), raised
+/// where a mesh sampling at it would give more than about `opts.auto_max_samples` samples.
+/// Returns 0 when every measured spacing is zero.
 pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
     let stride = |n: usize| n.div_ceil(AUTO_SCALE_SUBSAMPLE).max(1);
-    let mut spacings: Vec<f64> = if input.is_mesh() {
+    // Typical spacings, and for a mesh the surface area per triangle.
+    let (mut spacings, area_per_item): (Vec<f64>, f64) = if input.is_mesh() {
         let tris = &input.triangles;
-        tris.iter()
+        let corners: Vec<[Point3<f64>; 3]> = tris
+            .iter()
             .step_by(stride(tris.len()))
-            .flat_map(|t| {
-                let p = t.map(|v| input.positions[v as usize]);
+            .map(|t| t.map(|v| input.positions[v as usize]))
+            .collect();
+        let area: f64 = corners
+            .iter()
+            .map(|p| 0.5 * (p[1] - p[0]).cross(&(p[2] - p[0])).norm())
+            .sum();
+        let spacings = corners
+            .iter()
+            .flat_map(|p| {
                 [
                     (p[1] - p[0]).norm(),
                     (p[2] - p[1]).norm(),
                     (p[0] - p[2]).norm(),
                 ]
             })
-            .collect()
+            .collect();
+        (spacings, area / corners.len().max(1) as f64)
     } else {
         let (pts, thinning) = density_subsample(&input.positions);
         let index = PointIndex::new(&pts);
-        pts.iter()
+        let spacings = pts
+            .iter()
             .step_by(stride(pts.len()))
             .filter_map(|p| {
                 index
@@ -272,7 +308,8 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
                     .map(|r| r * (std::f64::consts::PI / DENSITY_NEIGHBOURS as f64).sqrt())
                     .map(|spacing| spacing * thinning)
             })
-            .collect()
+            .collect();
+        (spacings, f64::NAN)
     };
     spacings.retain(|&d| d > 0.0);
     if spacings.is_empty() {
@@ -280,7 +317,22 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
     }
     let mid = spacings.len() / 2;
     let (_, median, _) = spacings.select_nth_unstable_by(mid, f64::total_cmp);
-    opts.auto_scale_factor * *median
+    let median = *median;
+    let resolution_scale = opts.auto_scale_factor * median;
+    let budget = opts.auto_max_samples;
+    if budget == 0 {
+        return resolution_scale;
+    }
+    // A density spacing s means one point per s² of area.
+    let area = if input.is_mesh() {
+        area_per_item * input.triangles.len() as f64
+    } else {
+        median * median * input.positions.len() as f64
+    };
+    // The ε at which a Poisson-disk sampling of radius `mesh_spacing`·ε gives `budget`
+    // samples (see `expected_sample_count`).
+    let budget_scale = (area / (poisson::SAMPLE_AREA * budget as f64)).sqrt() / opts.mesh_spacing;
+    resolution_scale.max(budget_scale)
 }
 
 /// Most points [`auto_scale`] indexes for a point cloud's density spacing (one k-d tree):

@@ -110,6 +110,7 @@ class Params(Structure):
         ("sigma_dispersion", c_double),
         ("feature_max_relative_noise", c_double),
         ("feature_max_noise_scale", c_double),
+        ("auto_max_samples", c_uint64),
     ]
 
 

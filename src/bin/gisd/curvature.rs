@@ -68,7 +68,12 @@ impl Quality {
 
 pub fn run(args: &CurvatureArgs, common: &CommonArgs) -> Result<(), CliError> {
     let csv = is_csv_output(&args.output)?;
-    let mut analysis = Analysis::new(load(&args.file)?, common.params())?;
+    // Per-vertex curvature is a local measure: its automatic ε follows the input's
+    // resolution alone (as jet fitting over a fixed neighbour count), however many samples
+    // that gives; the symmetry stages' sample budget does not apply.
+    let mut params = common.params();
+    params.sampling.auto_max_samples = 0;
+    let mut analysis = Analysis::new(load(&args.file)?, params)?;
     common.run(&mut analysis, Stage::Curvature)?;
     let values = &analysis.curvature()?.vertices;
     if csv {
