@@ -14,7 +14,7 @@ use crate::curvature::{self, Curvature};
 use crate::deform::{self, DenseSymmetry, InstanceInput, SymmetryInput, RELIEF_OVER_MEDIAN};
 use crate::error::{Error, Result};
 use crate::features::{self, FeatureGraph};
-use crate::matching::{self, DiscreteSymmetries, InstanceSet};
+use crate::matching::{self, DiscreteInstance, DiscreteSymmetries, InstanceSet, MatchingOptions};
 use crate::output::{Instance, SymmetryReport, SymmetrySet};
 use crate::params::Params;
 use crate::progress::{Progress, ProgressFn, Stage};
@@ -245,9 +245,18 @@ impl Analysis {
     ///
     /// Every discrete set is aligned and grown ([`deform::dense`]); sets left with fewer
     /// than two instances are dropped. Then the feature edges the dense instances explain
-    /// (at least half of an edge's samples inside one) are removed and the matching runs
+    /// (at least half of an edge's samples inside one) are set aside and the matching runs
     /// again on what is left, until it finds nothing or explains nothing new (at most four
     /// passes), as the paper's overview repeats the whole pipeline.
+    ///
+    /// **Completion** (the paper is silent): a later pass matches what is left together
+    /// with the start instance of every set found so far. A set of it with an instance on
+    /// such a start instance maps a copy of that motif which the earlier set missed (its
+    /// discrete map there was wrong and the dense stage dropped it, and once the set's
+    /// instances are explained the copy has no partner left): the copy's map is composed
+    /// through that instance ([`matching::compose_through`]), and the earlier set is
+    /// aligned and grown again with it, replacing its first result when that gives more
+    /// instances. Its other instances on what is left form a set of their own.
     pub fn symmetries(&self) -> Result<&[Symmetry]> {
         self.symmetries
             .as_deref()
@@ -294,7 +303,7 @@ impl Analysis {
         let surface = self.samples()?;
         let normals: Vec<_> = self.curvature()?.samples.iter().map(|c| c.normal).collect();
         let index = PointIndex::with_progress(&surface.positions, &mut progress.sub(0.0, 0.0))?;
-        let mut graph = self.features()?.clone();
+        let graph = self.features()?;
         // Every feature line: instances may grow over their motif's unmatched lines.
         let mut detail: Vec<_> = graph
             .edges
@@ -302,9 +311,28 @@ impl Analysis {
             .flat_map(|e| e.polyline.iter().copied())
             .collect();
         detail.extend(self.relief_samples(surface)?);
+        let align = |set: &InstanceSet, progress: &mut Progress| {
+            let mut input = symmetry_input(graph, set);
+            input.detail.clone_from(&detail);
+            let dense = deform::dense(
+                surface,
+                &index,
+                &normals,
+                &input,
+                &self.params.deform,
+                progress,
+            )?;
+            // The detail points are the same for every input: not kept, not compared.
+            input.detail = Vec::new();
+            Ok::<_, Error>((input, dense))
+        };
+        // Edges no found instance explains yet; edge indices stay those of `graph`.
+        let mut live = vec![true; graph.edges.len()];
         let mut discrete = self.matches()?.clone();
-        let mut out = Vec::new();
-        // Inputs that gave fewer than two instances: a failed set leaves its edges
+        let mut out: Vec<Symmetry> = Vec::new();
+        // The discrete set each symmetry of `out` grew from.
+        let mut grown_from: Vec<InstanceSet> = Vec::new();
+        // Inputs that gave no (or no further) instances: a failed set leaves its edges
         // unexplained, so a later pass's matching may find it again, and the dense stage
         // (deterministic) would fail the same way.
         let mut failed: Vec<SymmetryInput> = Vec::new();
@@ -318,22 +346,26 @@ impl Analysis {
             let count = discrete.sets.len().max(1) as f64;
             for (k, set) in discrete.sets.iter().enumerate() {
                 let mut sp = p.sub(0.8 * k as f64 / count, 0.8 * (k + 1) as f64 / count);
-                let mut input = symmetry_input(&graph, set);
-                if failed.contains(&input) {
+                let (set, completes) =
+                    match addition(set, &grown_from, &live, &self.params.matching) {
+                        Addition::Nothing => continue,
+                        Addition::Set(set) => (set, None),
+                        Addition::Completion {
+                            symmetry,
+                            instances,
+                        } => {
+                            let mut augmented = grown_from[symmetry].clone();
+                            augmented.instances.extend(instances);
+                            augmented.score += set.score;
+                            (augmented, Some(symmetry))
+                        }
+                    };
+                if failed.contains(&symmetry_input(graph, &set)) {
                     continue;
                 }
-                input.detail.clone_from(&detail);
-                let dense = deform::dense(
-                    surface,
-                    &index,
-                    &normals,
-                    &input,
-                    &self.params.deform,
-                    &mut sp,
-                )?;
-                if dense.instances.len() < 2 {
-                    // The detail points are the same for every input: not kept, not compared.
-                    input.detail = Vec::new();
+                let (input, dense) = align(&set, &mut sp)?;
+                let before = completes.map_or(1, |s| out[s].dense.instances.len());
+                if dense.instances.len() <= before {
                     failed.push(input);
                     continue;
                 }
@@ -342,28 +374,53 @@ impl Analysis {
                         .iter()
                         .for_each(|&t| explained[t as usize] = true);
                 }
-                out.push(Symmetry {
+                let symmetry = Symmetry {
                     score: set.score,
                     vertices: dense.instance_vertices(surface),
                     dense,
-                });
+                };
+                match completes {
+                    Some(s) => {
+                        out[s] = symmetry;
+                        grown_from[s] = set;
+                    }
+                    None => {
+                        out.push(symmetry);
+                        grown_from.push(set);
+                    }
+                }
             }
-            let before = graph.edges.len();
-            graph.edges.retain(|e| {
+            let mut changed = false;
+            for (e, live) in graph.edges.iter().zip(&mut live) {
                 let inside = e.path.iter().filter(|&&t| explained[t as usize]).count();
-                (inside as f64) < EXPLAINED_FRACTION * e.path.len() as f64
-            });
-            if graph.edges.len() == before || pass + 1 == MAX_SYMMETRY_PASSES {
+                if *live && inside as f64 >= EXPLAINED_FRACTION * e.path.len() as f64 {
+                    *live = false;
+                    changed = true;
+                }
+            }
+            if !changed || pass + 1 == MAX_SYMMETRY_PASSES {
                 break;
             }
+            // What is left, with the start instance of every set found so far: a copy of
+            // its motif that the set missed can still be matched to it (completion).
+            let mut keep = live.clone();
+            for set in &grown_from {
+                for e in set.instance_edges(0) {
+                    keep[e as usize] = true;
+                }
+            }
+            let (rest, ids) = graph.edge_subgraph(&keep);
             let seed = self.params.seed.wrapping_add(pass as u64 + 1);
             discrete = matching::detect(
-                &graph,
+                &rest,
                 surface,
                 &self.params.matching,
                 seed,
                 &mut p.sub(0.8, 1.0),
             )?;
+            for set in &mut discrete.sets {
+                set.relabel_edges(&ids);
+            }
             if discrete.sets.is_empty() {
                 break;
             }
@@ -509,6 +566,73 @@ impl Analysis {
             vertices: &set.vertices[k],
         })
     }
+}
+
+/// What a set of a later pass adds to the symmetries found so far.
+enum Addition {
+    /// Maps from the start instance of `grown_from[symmetry]` onto copies it missed.
+    Completion {
+        symmetry: usize,
+        instances: Vec<DiscreteInstance>,
+    },
+    /// A set of its own, of instances on unexplained edges only.
+    Set(InstanceSet),
+    /// Nothing new.
+    Nothing,
+}
+
+/// Sorts `set` (edge indices into the full graph) out against the sets `grown_from` found
+/// before, `live` marking the edges they do not explain. An instance lying on a found set's
+/// start instance (most of its edges there) makes `set` a completion of that set: its
+/// instances on unexplained edges are composed through it ([`matching::compose_through`]).
+/// Otherwise its instances on unexplained edges form a set of their own, if its start
+/// instance is one of them and at least `min_instances` are.
+fn addition(
+    set: &InstanceSet,
+    grown_from: &[InstanceSet],
+    live: &[bool],
+    opts: &MatchingOptions,
+) -> Addition {
+    let n = set.instances.len();
+    let new: Vec<usize> = (0..n)
+        .filter(|&k| set.instance_edges(k).all(|e| live[e as usize]))
+        .collect();
+    let via = (0..n).find_map(|k| {
+        let edges: Vec<u32> = set.instance_edges(k).collect();
+        grown_from
+            .iter()
+            .position(|found| {
+                let on = edges
+                    .iter()
+                    .filter(|&&e| found.instance_edges(0).any(|f| f == e))
+                    .count();
+                2 * on > edges.len()
+            })
+            .map(|symmetry| (k, symmetry))
+    });
+    if let Some((via, symmetry)) = via {
+        let targets: Vec<usize> = new.into_iter().filter(|&k| k != via).collect();
+        let instances =
+            matching::compose_through(&grown_from[symmetry], set, via, &targets, opts.k_min);
+        return if instances.is_empty() {
+            Addition::Nothing
+        } else {
+            Addition::Completion {
+                symmetry,
+                instances,
+            }
+        };
+    }
+    if new.len() == n {
+        return Addition::Set(set.clone());
+    }
+    if new.first() != Some(&0) || new.len() < opts.min_instances {
+        return Addition::Nothing;
+    }
+    Addition::Set(InstanceSet {
+        score: set.score,
+        instances: new.iter().map(|&k| set.instances[k].clone()).collect(),
+    })
 }
 
 /// The dense-stage input of a discrete set over `graph`: its correspondences as constraints,

@@ -405,6 +405,25 @@ pub struct FeatureGraph {
 }
 
 impl FeatureGraph {
+    /// The same vertices with only the edges where `keep` is true, in their order, and
+    /// those edges' indices in `self` (ascending). The line points are left out: the
+    /// subgraph is for matching, which does not read them.
+    pub fn edge_subgraph(&self, keep: &[bool]) -> (FeatureGraph, Vec<u32>) {
+        let ids: Vec<u32> = (0..self.edges.len() as u32)
+            .filter(|&e| keep[e as usize])
+            .collect();
+        let graph = FeatureGraph {
+            vertices: self.vertices.clone(),
+            edges: ids
+                .iter()
+                .map(|&e| self.edges[e as usize].clone())
+                .collect(),
+            line_points: Vec::new(),
+            line_positions: Vec::new(),
+        };
+        (graph, ids)
+    }
+
     /// The out-edges of every vertex (computed on each call: keep it while using it).
     pub fn adjacency(&self) -> Adjacency {
         let n = self.vertices.len();

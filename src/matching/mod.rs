@@ -78,6 +78,7 @@
 //! Only features of the same scale (`FeatureVertex::scale`) are compared.
 
 mod chain;
+mod compose;
 mod geodesic;
 mod grow;
 mod score;
@@ -92,6 +93,7 @@ use crate::progress::Progress;
 use crate::surface::SampledSurface;
 
 use chain::Context;
+pub use compose::compose_through;
 use geodesic::Geodesics;
 
 /// How the curvature criterion compares two edges' mean geodesic curvatures.
