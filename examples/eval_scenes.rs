@@ -1,13 +1,15 @@
 //! Recall and precision of the whole pipeline on the test scenes: a table, not a test.
 //!
 //! `cargo run --release --example eval_scenes -- [--vertices N] [--seeds A..B]
-//! [--preset generalized|isometric] [--f32] [--verbose] [--scale E] [--deform KEY=VALUE]...
+//! [--preset generalized|isometric] [--f32] [--verbose] [--scale E] [--json DIR] [--deform KEY=VALUE]...
 //! [--features KEY=VALUE]... [SCENE ...]` (`--verbose`: also every detected instance's size,
 //! mirrored bit, residual and best-overlapping ground-truth instance; `--f32`:
-//! positions rounded to float32, as a scene read back from its PLY; `--deform`: a
+//! positions rounded to float32, as a scene read back from its PLY; `--json`: each run's
+//! `gisd-symmetries/1` document written to `DIR/SCENE-SEED.json`; `--deform`: a
 //! [`gisd::deform::DeformOptions`] field for tuning, one of `lambda_reg`,
 //! `residual_threshold`, `collision_fraction`, `tight_margin`, `domain_margin`,
-//! `max_domain_growths`, `max_pair_distance`, `feature_weight`, `relief_curvature`;
+//! `max_domain_growths`, `max_pair_distance`, `feature_weight`, `relief_curvature`,
+//! `min_feature_agreement`;
 //! `--features`: `crease_threshold`, `crease_seed_factor`, `bridge_distance`, `scale` (a
 //! single multiplier in `scales`), `max_relative_noise` or `max_noise_scale` of
 //! [`gisd::features::FeatureOptions`]) runs sampling → symmetries at each scene's
@@ -34,6 +36,7 @@ fn main() {
     let mut f32_round_trip = false;
     let mut verbose = false;
     let mut scale: Option<f64> = None;
+    let mut json_dir: Option<std::path::PathBuf> = None;
     let mut overrides: Vec<(String, f64)> = Vec::new();
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -44,6 +47,7 @@ fn main() {
                 seeds = a.parse().expect("A")..b.parse().expect("B");
             }
             "--f32" => f32_round_trip = true,
+            "--json" => json_dir = Some(args.next().expect("DIR").into()),
             "--scale" => scale = Some(args.next().expect("E").parse().expect("a length")),
             "--verbose" => verbose = true,
             "--deform" | "--features" => {
@@ -120,12 +124,17 @@ fn main() {
                     "deform.max_pair_distance" => d.max_pair_distance = *v,
                     "deform.feature_weight" => d.feature_weight = *v,
                     "deform.relief_curvature" => d.relief_curvature = *v,
+                    "deform.min_feature_agreement" => d.min_feature_agreement = *v,
                     _ => panic!("unknown option {k}"),
                 }
             }
             let mut analysis = Analysis::new(Arc::new(surface), params).expect("analysis");
             analysis.run(Stage::Symmetries, None).expect("run");
             let report = analysis.symmetry_report().expect("report");
+            if let Some(dir) = &json_dir {
+                let text = serde_json::to_vec_pretty(&report).expect("JSON");
+                std::fs::write(dir.join(format!("{name}-{seed}.json")), text).expect("write");
+            }
             let dense = analysis.timings()[&Stage::Symmetries].as_secs_f64();
             let eval = evaluate(&scene.ground_truth, &report);
             let (lo, hi) = scene.positions.iter().fold(

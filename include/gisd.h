@@ -616,6 +616,13 @@ typedef struct gisd_params {
    * does); 0 or >= 4. Default 150000.
    */
   uint64_t auto_max_samples;
+  /**
+   * Dense symmetries: an instance is dropped when its agreement (the fraction of the
+   * feature-line and relief points around the start instance that land, deformed by its
+   * first alignment, within 1.5 ε of such a point) is below this times the best of the
+   * set's other instances; in [0, 1], 0 = never. Default 0.65.
+   */
+  double min_feature_agreement;
 } gisd_params;
 
 /**

@@ -426,7 +426,7 @@ fn params_defaults_and_versioning() {
     }
     // Every field reaches its option: an invalid value in each is rejected by name.
     type Spoil = fn(&mut gisd_params);
-    let fields: [(Spoil, &str); 42] = [
+    let fields: [(Spoil, &str); 43] = [
         (|p| p.threads = 5000, "threads"),
         (|p| p.sample_spacing = 0.0, "mesh_spacing"),
         (|p| p.min_spacing = -1.0, "min_spacing"),
@@ -472,6 +472,7 @@ fn params_defaults_and_versioning() {
         (|p| p.feature_max_relative_noise = 0.0, "max_relative_noise"),
         (|p| p.feature_max_noise_scale = 0.5, "max_noise_scale"),
         (|p| p.auto_max_samples = 2, "auto_max_samples"),
+        (|p| p.min_feature_agreement = 1.5, "min_feature_agreement"),
     ];
     for (spoil, name) in fields {
         let mut p = defaults(gisd_preset::Generalized);

@@ -331,6 +331,7 @@ fn documented_defaults_are_the_real_ones() {
             "feature_max_relative_noise" => p.feature_max_relative_noise,
             "feature_max_noise_scale" => p.feature_max_noise_scale,
             "auto_max_samples" => p.auto_max_samples as f64,
+            "min_feature_agreement" => p.min_feature_agreement,
             other => panic!("field {other} has a documented default but no check here"),
         }
     };
@@ -360,5 +361,5 @@ fn documented_defaults_are_the_real_ones() {
             }
         }
     }
-    assert_eq!(checked, 74, "every tunable field documents its default");
+    assert_eq!(checked, 75, "every tunable field documents its default");
 }

@@ -258,6 +258,7 @@ pub fn dense(
     };
     let rounds = opts.max_domain_growths + 1;
     let mut previous: Vec<Option<Deformation>> = vec![None; input.instances.len()];
+    let mut disagreeing = vec![false; input.instances.len()];
     let mut round = 0;
     loop {
         let mut p = progress.sub(
@@ -294,6 +295,17 @@ pub fn dense(
         let aligned: Vec<Alignment> = aligned.into_iter().collect::<Result<_>>()?;
         let mut deformations = vec![Deformation::identity()];
         deformations.extend(aligned.into_iter().map(|a| a.deformation));
+        if round == 0 {
+            disagreeing = disagreeing_instances(
+                &input.detail,
+                lo,
+                hi,
+                &deformations,
+                &feature_index,
+                scale,
+                opts,
+            );
+        }
         let grown = p.sub(0.8, 1.0).polled(|ticker| {
             grow(
                 surface,
@@ -302,6 +314,7 @@ pub fn dense(
                 &feature_index,
                 &seeds,
                 &deformations,
+                &disagreeing,
                 opts,
                 ticker,
             )
@@ -315,6 +328,54 @@ pub fn dense(
         round += 1;
     }
 }
+
+/// Per instance: true when its alignment disagrees with the feature lines (see
+/// [`DeformOptions::min_feature_agreement`]). An instance's *agreement* is the fraction of
+/// the detail points inside the box `[lo, hi]` (the first urshape's) that land, deformed,
+/// within [`AGREEMENT_RADIUS`]·ε of a detail point or matched feature (`features`); it
+/// disagrees when that is below `min_feature_agreement` times the best agreement of the
+/// set's other instances. Never the start instance, never without detail points.
+fn disagreeing_instances(
+    detail: &[Point3<f64>],
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
+    deformations: &[Deformation],
+    features: &PointIndex,
+    scale: f64,
+    opts: &DeformOptions,
+) -> Vec<bool> {
+    let inside = |q: &&Point3<f64>| (0..3).all(|a| q[a] >= lo[a] && q[a] <= hi[a]);
+    let points: Vec<&Point3<f64>> = detail.iter().filter(inside).collect();
+    let radius = AGREEMENT_RADIUS * scale;
+    let agreement: Vec<f64> = deformations
+        .iter()
+        .skip(1)
+        .map(|d| {
+            let agree = points
+                .par_iter()
+                .filter(|q| {
+                    features
+                        .nearest(&d.evaluate(q))
+                        .is_some_and(|nb| nb.distance <= radius)
+                })
+                .count();
+            agree as f64 / points.len().max(1) as f64
+        })
+        .collect();
+    let best = agreement.iter().copied().fold(0.0, f64::max);
+    let mut out = vec![false; deformations.len()];
+    if !points.is_empty() {
+        for (k, a) in agreement.iter().enumerate() {
+            out[k + 1] = *a < opts.min_feature_agreement * best;
+        }
+    }
+    out
+}
+
+/// How close a deformed detail point must come to a detail point to agree, in ε (see
+/// [`disagreeing_instances`]): the feature lines' positions are accurate to about ε/2 on
+/// either side.
+const AGREEMENT_RADIUS: f64 = 1.5;
 
 /// The nearest sample to `p`.
 fn nearest(index: &PointIndex, p: &Point3<f64>) -> u32 {
@@ -382,6 +443,7 @@ fn grow(
     features: &PointIndex,
     seeds: &[u32],
     deformations: &[Deformation],
+    disagreeing: &[bool],
     opts: &DeformOptions,
     ticker: &Ticker,
 ) -> Result<Grown> {
@@ -404,6 +466,11 @@ fn grow(
         .collect();
     ticker.check()?;
     ticker.advance(0.1);
+    for k in (1..k_count).filter(|&k| disagreeing[k]) {
+        for i in 0..domain.len() {
+            images[i * k_count + k] = Some((DROPPED, 0.0));
+        }
+    }
     let active = drop_duplicates(&mut images, &core, domain, k_count);
     let mut active = active - drop_failed(&mut images, &core, domain.len(), k_count);
     // The front; an instance that claims too little to be kept (`min_instance_fraction`)

@@ -36,6 +36,21 @@
 //! relief-general 0.40 (2 of 3 found) → 0.66 / 0.67 / 0.68 (3 of 3) / 0.44, windows-folded
 //! 0.83 → 0.95 (0.4). Below 0.4 instances spill over the flat plate around the motif;
 //! above it only the crests count and the flanks are lost again.
+//!
+//! **Feature agreement** (the paper is silent): on noisy input the residual limit follows
+//! the noise (3σ̂, see `residual_threshold`), and a wrong discrete map can then align with
+//! a small residual: on relief-rigid-noisy (100k vertices, sampling seed 0) a leaf matched
+//! mirrored and tip to stem aligned at 1.7e-3 of the diagonal against 0.8e-3 for the right
+//! maps, and its instance covered only 0.38 of the leaf (IoU), so the leaf counted as
+//! explained and was never found. After its first alignment every instance's *agreement*
+//! is measured: the fraction of the feature-line and relief points (`detail`) in the first
+//! urshape's box that land, deformed, within 1.5 ε of such a point. An instance below
+//! `min_feature_agreement` times the best of its set's other instances is dropped before
+//! the region growing. Measured (`eval_scenes --seeds 0..3`): the instances found on the
+//! clean and noisy base scenes reach 0.72–1.00 of their set's best, the wrong maps
+//! 0.53–0.62 (relief-rigid-noisy, relief-bent-noisy); default 0.65. The leaf a wrong map
+//! had covered is then left to a later pass (completion, see
+//! [`crate::Analysis::symmetries`]).
 
 mod grid;
 mod grow;
@@ -108,6 +123,14 @@ pub struct DeformOptions {
     /// threshold is raised to [`RELIEF_OVER_MEDIAN`] times the surface's median `|κ1|·ε`
     /// when that is larger (noisy input). 0 = off. Default 0.4 (see the module docs).
     pub relief_curvature: f64,
+    /// An instance is dropped when its *agreement* (the fraction of the feature-line and
+    /// relief points around the start instance that land, deformed by its first alignment,
+    /// within 1.5 ε of such a point) is below this times the best agreement of the set's
+    /// other instances, in [0, 1] (0 = never): a wrong discrete map (a leaf matched tip to
+    /// stem) can align with a small residual on noisy input, where the residual limit
+    /// follows the noise, but its lines land beside the instance's. Default 0.65 (see the
+    /// module docs).
+    pub min_feature_agreement: f64,
 }
 
 /// The relief threshold is at least this multiple of the surface's median `|κ1|·ε`.
@@ -132,6 +155,7 @@ impl Default for DeformOptions {
             max_domain_growths: 3,
             min_instance_fraction: 0.25,
             relief_curvature: 0.4,
+            min_feature_agreement: 0.65,
         }
     }
 }
@@ -172,6 +196,7 @@ impl DeformOptions {
         closed("feature_weight", self.feature_weight, 1e6)?;
         closed("min_instance_fraction", self.min_instance_fraction, 1.0)?;
         closed("relief_curvature", self.relief_curvature, 1e6)?;
+        closed("min_feature_agreement", self.min_feature_agreement, 1.0)?;
         let count = |name: &str, v: usize, lo: usize, hi: usize| {
             ensure_arg((lo..=hi).contains(&v), || {
                 format!("deform.{name} must be in {lo}..={hi}, got {v}")

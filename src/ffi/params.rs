@@ -308,6 +308,11 @@ pub struct gisd_params {
     /// at the same scale (0 = never, ε from the input's spacing alone, as `gisd curvature`
     /// does); 0 or >= 4. Default 150000.
     pub auto_max_samples: u64,
+    /// Dense symmetries: an instance is dropped when its agreement (the fraction of the
+    /// feature-line and relief points around the start instance that land, deformed by its
+    /// first alignment, within 1.5 ε of such a point) is below this times the best of the
+    /// set's other instances; in [0, 1], 0 = never. Default 0.65.
+    pub min_feature_agreement: f64,
 }
 
 /// How the matching compares mean geodesic curvatures (`gisd_params.curvature_criterion`).
@@ -453,6 +458,7 @@ impl gisd_params {
             feature_max_relative_noise: f.max_relative_noise,
             feature_max_noise_scale: f.max_noise_scale,
             auto_max_samples: s.auto_max_samples as u64,
+            min_feature_agreement: d.min_feature_agreement,
         }
     }
 
@@ -556,6 +562,7 @@ impl gisd_params {
                 max_domain_growths: self.max_domain_growths as usize,
                 min_instance_fraction: self.min_instance_fraction,
                 relief_curvature: self.relief_curvature,
+                min_feature_agreement: self.min_feature_agreement,
             },
         })
     }

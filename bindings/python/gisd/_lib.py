@@ -111,6 +111,7 @@ class Params(Structure):
         ("feature_max_relative_noise", c_double),
         ("feature_max_noise_scale", c_double),
         ("auto_max_samples", c_uint64),
+        ("min_feature_agreement", c_double),
     ]
 
 
