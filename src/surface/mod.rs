@@ -6,8 +6,8 @@
 //!
 //! - **Cleaning** (before anything else): the outlier test ([`outliers`]) measures every
 //!   input vertex's distance from a robust quadric fit of its neighbours and the input's
-//!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved onto the
-//!   surface. When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the
+//!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved into
+//!   their rings (the centroid of their inlier neighbours). When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the
 //!   mesh resolves coarsely (`NOISE_CORRELATION`), the remaining vertices are projected
 //!   onto their MLS surface ([`smoothing`]); meshes are repaired and smoothed only then
 //!   (`clean_meshes`, [`MeshCleaning`]). Clean input (no outlier, no noise) is used exactly
@@ -101,7 +101,7 @@ pub struct SamplingOptions {
     /// Default 20 000 000.
     pub max_samples: usize,
     /// Outlier test before sampling (see [`outliers`]): point-cloud outliers are dropped,
-    /// mesh outlier vertices moved onto their neighbours' fit.
+    /// mesh outlier vertices moved into their rings ([`outliers::Outliers::moved_into_rings`]).
     pub outliers: OutlierOptions,
     /// MLS smoothing of noisy input before sampling (see [`smoothing`]), decided by the
     /// outlier test's noise estimate.
@@ -123,7 +123,7 @@ pub struct SamplingOptions {
 pub enum MeshCleaning {
     /// Meshes are used as given (the outlier test is not run; their noise level is 0).
     Never,
-    /// Meshes are cleaned like point clouds: outlier vertices moved onto their fit, noisy
+    /// Meshes are cleaned like point clouds: outlier vertices moved into their rings, noisy
     /// ones smoothed.
     Always,
     /// Meshes are cleaned only when their measured σ̂ exceeds `smoothing.noise_level`·ε and
@@ -329,8 +329,8 @@ pub(crate) fn check_sample_limit(count: f64, max_samples: usize) -> Result<()> {
 
 /// The input after the outlier test and the smoothing.
 struct Cleaned {
-    /// Indices of the vertices kept: all of a mesh's (its outliers moved onto their fit), a
-    /// point cloud's inliers.
+    /// Indices of the vertices kept: all of a mesh's (its outliers moved into their rings),
+    /// a point cloud's inliers.
     kept: Vec<u32>,
     /// Their positions.
     positions: Vec<Point3<f64>>,
@@ -391,8 +391,12 @@ fn clean(
         return Ok((None, sigma));
     }
     let (kept, mut points): (Vec<u32>, Vec<Point3<f64>>) = if mesh {
-        let moved =
-            noise.moved_onto_surface(&input.positions, scale, &mut progress.sub(0.4, 0.5))?;
+        let moved = noise.moved_into_rings(
+            &input.positions,
+            &input.triangles,
+            scale,
+            &mut progress.sub(0.4, 0.5),
+        )?;
         ((0..moved.len() as u32).collect(), moved)
     } else {
         (input.positions.iter().enumerate())

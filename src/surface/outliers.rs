@@ -26,8 +26,9 @@
 //! scale to tell them from the surface, and the test abstains (nothing is an outlier).
 //!
 //! What the caller does with the result ([`super::sample`]): point-cloud outliers are
-//! dropped; mesh outlier vertices are moved onto the surface
-//! ([`Outliers::moved_onto_surface`]: onto their fit, `position − residual·normal`, or,
+//! dropped; mesh outlier vertices are moved to the centroid of their inlier neighbours
+//! ([`Outliers::moved_into_rings`]; with none, onto the surface as
+//! [`Outliers::moved_onto_surface`] does: onto their fit, `position − residual·normal`, or,
 //! where that lands more than ε from their nearest inlier's fitted tangent plane, onto that
 //! plane), so the mesh keeps its connectivity and no hole opens.
 //!
@@ -203,6 +204,85 @@ impl Outliers {
                 _ => own,
             }
         })
+    }
+
+    /// A mesh's vertices `positions` (the points this test ran on) with its outliers
+    /// repaired, and the vertices that left their ring: each moved to the centroid of its
+    /// inlier neighbours over `triangles` (each neighbour counted once per triangle it shares
+    /// with the vertex); an outlier with no inlier neighbour as in
+    /// [`Outliers::moved_onto_surface`]. A spike displaced along a tilted normal (a ridge's
+    /// flank) lands several spacings aside: its own fit drops it onto the surface there, far
+    /// from its ring, and its triangles stay folded over their neighbours (relief-rigid-noisy
+    /// at 100k vertices: 708 of 90k samples had normals pointing into the plate after the
+    /// smoothing); when it lands near the surface its residual is small and it is no outlier
+    /// at all (18 of its 952 spikes, 3–6 ε aside). So a vertex farther from its ring's
+    /// centroid than the outlier cutoff and than the ring's longest edge (the edges opposite
+    /// the vertex: a vertex inside its ring is closer) has left it and is moved back too. The
+    /// ring's centroid is where the vertex belongs; it lies near the surface, which the
+    /// smoothing that follows on noisy input puts it onto. Reports `progress`; fails with
+    /// `Cancelled` when it asks to stop.
+    pub fn moved_into_rings(
+        &self,
+        positions: &[Point3<f64>],
+        triangles: &[[u32; 3]],
+        scale: f64,
+        progress: &mut Progress,
+    ) -> Result<Vec<Point3<f64>>> {
+        let mut moved = self.moved_onto_surface(positions, scale, &mut progress.sub(0.0, 0.6))?;
+        let n = positions.len();
+        // Every vertex's ring: the sum of its neighbours and the longest opposite edge.
+        let mut rings = vec![(Vector3::zeros(), 0u32, 0.0f64); n];
+        let mut step = progress.sub(0.6, 0.8);
+        for (t, tri) in triangles.iter().enumerate() {
+            let p = tri.map(|v| positions[v as usize]);
+            for k in 0..3 {
+                let (b, c) = ((k + 1) % 3, (k + 2) % 3);
+                let ring = &mut rings[tri[k] as usize];
+                ring.0 += p[b].coords + p[c].coords;
+                ring.1 += 2;
+                ring.2 = ring.2.max((p[b] - p[c]).norm());
+            }
+            if t % SCAN_STEP == SCAN_STEP - 1 {
+                step.report(t as f64 / triangles.len() as f64)?;
+            }
+        }
+        let repaired: Vec<bool> = (0..n)
+            .map(|v| {
+                let (sum, count, longest) = rings[v];
+                self.is_outlier(v)
+                    || (count > 0
+                        && (positions[v].coords - sum / count as f64).norm()
+                            > self.cutoff.max(longest))
+            })
+            .collect();
+        let mut step = progress.sub(0.8, 1.0);
+        for ring in rings.iter_mut() {
+            *ring = (Vector3::zeros(), 0, 0.0);
+        }
+        for (t, tri) in triangles.iter().enumerate() {
+            for (k, &a) in tri.iter().enumerate() {
+                if !repaired[a as usize] {
+                    continue;
+                }
+                for b in [tri[(k + 1) % 3], tri[(k + 2) % 3]] {
+                    if !repaired[b as usize] {
+                        let ring = &mut rings[a as usize];
+                        ring.0 += positions[b as usize].coords;
+                        ring.1 += 1;
+                    }
+                }
+            }
+            if t % SCAN_STEP == SCAN_STEP - 1 {
+                step.report(t as f64 / triangles.len() as f64)?;
+            }
+        }
+        for (v, &(sum, count, _)) in rings.iter().enumerate() {
+            if repaired[v] && count > 0 {
+                moved[v] = Point3::from(sum / count as f64);
+            }
+        }
+        step.report(1.0)?;
+        Ok(moved)
     }
 
     /// Correlation of the residual displacements (residual × fit normal) of neighbouring
@@ -582,6 +662,57 @@ mod tests {
                 "seed {seed}: {off} of {} projected off",
                 moved.len()
             );
+        }
+    }
+
+    #[test]
+    fn mesh_outliers_go_back_into_their_rings() {
+        // The noisy plane as a grid mesh, its outliers also pushed 3 spacings along x (a
+        // spike along a tilted normal): their own fits drop them onto the plane there, the
+        // ring repair puts them back near their grid node.
+        let (h, eps) = (0.01, 0.02);
+        let sigma = 0.2 * eps;
+        let (mut points, truth) = noisy_plane(h, sigma, 1);
+        let nodes: Vec<Point3<f64>> = points.clone();
+        for (p, &t) in points.iter_mut().zip(&truth) {
+            if t {
+                p.x += 3.0 * h;
+            }
+        }
+        let n = 120u32;
+        let triangles: Vec<[u32; 3]> = (0..n - 1)
+            .flat_map(|i| (0..n - 1).map(move |j| (i, j)))
+            .flat_map(|(i, j)| {
+                let a = i * n + j;
+                [[a, a + n, a + n + 1], [a, a + n + 1, a + 1]]
+            })
+            .collect();
+        let found = detect_default(&points, eps);
+        let own = found
+            .moved_onto_surface(&points, eps, &mut Progress::none())
+            .unwrap();
+        let rings = found
+            .moved_into_rings(&points, &triangles, eps, &mut Progress::none())
+            .unwrap();
+        let repaired: Vec<usize> = (0..points.len())
+            .filter(|&i| truth[i] && found.is_outlier(i))
+            .collect();
+        assert!(repaired.len() > 100, "{} outliers found", repaired.len());
+        let aside = |moved: &[Point3<f64>], i: usize| (moved[i] - nodes[i]).xy().norm();
+        // Within a spacing of the node (the nodes are jittered by up to 0.3 h, a border
+        // vertex's ring lies to one side of it), and within 2σ of the plane (the mean of
+        // six noisy neighbours: σ/√6; measured at most 1.03σ).
+        for &i in &repaired {
+            assert!(aside(&own, i) > 2.0 * h, "vertex {i} was not pushed aside");
+            assert!(aside(&rings, i) < h, "vertex {i}: {}", aside(&rings, i));
+            assert!(
+                rings[i].z.abs() < 2.0 * sigma,
+                "vertex {i}: z {}",
+                rings[i].z
+            );
+        }
+        for i in (0..points.len()).filter(|&i| !found.is_outlier(i)) {
+            assert_eq!(rings[i], points[i]);
         }
     }
 
