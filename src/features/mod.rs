@@ -117,7 +117,10 @@
 //! at 1.4 (1.5: distance 47); the noisy point clouds 41 at 1 and 50 at 1.25. The factor
 //! without the cap (the windows at 1.5–1.7) found 43 on the meshes and lost 6 noisy
 //! point-cloud windows. CGAL's fandisk with 0.1% noise (σ̂ 0.17 ε, `tests/features.rs`)
-//! and clean input (not smoothed) are unaffected.
+//! and clean input (not smoothed) are unaffected. Most of the meshes' gap to the point
+//! clouds was their spikes' folded triangle fans, not the scale: with mesh outliers moved
+//! back into their rings and smoothed meshes sampled at their vertices first (see
+//! [`crate::surface`]) the meshes found 48 of 51 at 1.25 (distance 21 at seed 0).
 //!
 //! Per-point work runs in parallel; the result does not depend on the thread count.
 

@@ -14,8 +14,9 @@
 //!   as given.
 //! - **Meshes** are sampled by uniform Poisson-disk sampling (see [`poisson`]) at radius
 //!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. With
-//!   `mesh_vertex_samples` the vertices are the first candidates (not those at a crease
-//!   corner). Samples lie on the Phong-tessellated triangles, not the flat ones (which sag
+//!   `mesh_vertex_samples`, and always for a mesh the cleaning smoothed, the vertices are
+//!   the first candidates (not those at a crease corner): smoothed vertices lie on the MLS
+//!   surface, the triangles between them only near it (see `mesh_vertex_samples`). Samples lie on the Phong-tessellated triangles, not the flat ones (which sag
 //!   inside the surface the mesh approximates), and take the interpolated vertex normals
 //!   (counter-clockwise = outward); corners across a crease sharper than
 //!   `crease_angle_degrees` keep the face normal and are not displaced, so sharp edges,
@@ -114,7 +115,14 @@ pub struct SamplingOptions {
     /// caller's vertex (about half the curvature stage's time on meshes whose vertices are
     /// farther apart than the Poisson radius); false: area-weighted candidates only.
     /// Default false: it changes every mesh scene's samples, and two scene tests, tuned on
-    /// the area-weighted samples, fail with it (see [`poisson`]).
+    /// the area-weighted samples, fail with it (see [`poisson`]). A mesh the cleaning
+    /// smoothed (noisy) is always sampled at its vertices first: they were projected onto
+    /// their MLS surface, while the Phong triangles between them carry what noise is left
+    /// in their normals. Measured on the five noisy base meshes at 100k vertices, sampling
+    /// seeds 0–2 (`eval_scenes`): 48 of 51 instances either way, windows-folded-noisy 12
+    /// of 12 windows against 11 (its seed 0 is `tests/detection.rs`'s noisy mesh case),
+    /// windows-general-noisy 11 against 12, relief-rigid and -bent all, relief-general 7
+    /// of 9 either way.
     pub mesh_vertex_samples: bool,
 }
 
@@ -467,7 +475,7 @@ pub fn sample(
             repaired.as_ref().unwrap_or(input),
             radius,
             opts.crease_angle_degrees,
-            opts.mesh_vertex_samples,
+            opts.mesh_vertex_samples || smoothed,
             opts.max_samples,
             seed,
             &mut progress.sub(0.1, 0.6),

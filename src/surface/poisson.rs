@@ -30,7 +30,8 @@
 //! the others equal), but two scene tests tuned on the area-weighted samples fail with
 //! it: a distractor joins the motif set of relief-rigid at seed 1
 //! (`tests/matching_scenes.rs`), and one of 32 windows loses a junction of its feature
-//! graph at windows-general seed 2 (`tests/features.rs`).
+//! graph at windows-general seed 2 (`tests/features.rs`). A mesh the sampling smoothed
+//! (noisy input, [`super::sample`]) always takes its vertices first.
 //!
 //! Within a round the candidates are tested in the phase order of Wei's parallel
 //! Poisson-disk sampling (SIGGRAPH 2008), applied on two levels: grid cells of edge `r` are
