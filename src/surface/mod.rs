@@ -6,16 +6,17 @@
 //!
 //! - **Cleaning** (before anything else): the outlier test ([`outliers`]) measures every
 //!   input vertex's distance from a robust quadric fit of its neighbours and the input's
-//!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved onto the
-//!   surface. When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the
+//!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved into
+//!   their rings (the centroid of their inlier neighbours). When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the
 //!   mesh resolves coarsely (`NOISE_CORRELATION`), the remaining vertices are projected
 //!   onto their MLS surface ([`smoothing`]); meshes are repaired and smoothed only then
 //!   (`clean_meshes`, [`MeshCleaning`]). Clean input (no outlier, no noise) is used exactly
 //!   as given.
 //! - **Meshes** are sampled by uniform Poisson-disk sampling (see [`poisson`]) at radius
 //!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. With
-//!   `mesh_vertex_samples` the vertices are the first candidates (not those at a crease
-//!   corner). Samples lie on the Phong-tessellated triangles, not the flat ones (which sag
+//!   `mesh_vertex_samples`, and always for a mesh the cleaning smoothed, the vertices are
+//!   the first candidates (not those at a crease corner): smoothed vertices lie on the MLS
+//!   surface, the triangles between them only near it (see `mesh_vertex_samples`). Samples lie on the Phong-tessellated triangles, not the flat ones (which sag
 //!   inside the surface the mesh approximates), and take the interpolated vertex normals
 //!   (counter-clockwise = outward); corners across a crease sharper than
 //!   `crease_angle_degrees` keep the face normal and are not displaced, so sharp edges,
@@ -120,7 +121,7 @@ pub struct SamplingOptions {
     /// Default 20 000 000.
     pub max_samples: usize,
     /// Outlier test before sampling (see [`outliers`]): point-cloud outliers are dropped,
-    /// mesh outlier vertices moved onto their neighbours' fit.
+    /// mesh outlier vertices moved into their rings ([`outliers::Outliers::moved_into_rings`]).
     pub outliers: OutlierOptions,
     /// MLS smoothing of noisy input before sampling (see [`smoothing`]), decided by the
     /// outlier test's noise estimate.
@@ -133,7 +134,14 @@ pub struct SamplingOptions {
     /// caller's vertex (about half the curvature stage's time on meshes whose vertices are
     /// farther apart than the Poisson radius); false: area-weighted candidates only.
     /// Default false: it changes every mesh scene's samples, and two scene tests, tuned on
-    /// the area-weighted samples, fail with it (see [`poisson`]).
+    /// the area-weighted samples, fail with it (see [`poisson`]). A mesh the cleaning
+    /// smoothed (noisy) is always sampled at its vertices first: they were projected onto
+    /// their MLS surface, while the Phong triangles between them carry what noise is left
+    /// in their normals. Measured on the five noisy base meshes at 100k vertices, sampling
+    /// seeds 0–2 (`eval_scenes`): 48 of 51 instances either way, windows-folded-noisy 12
+    /// of 12 windows against 11 (its seed 0 is `tests/detection.rs`'s noisy mesh case),
+    /// windows-general-noisy 11 against 12, relief-rigid and -bent all, relief-general 7
+    /// of 9 either way.
     pub mesh_vertex_samples: bool,
 }
 
@@ -142,7 +150,7 @@ pub struct SamplingOptions {
 pub enum MeshCleaning {
     /// Meshes are used as given (the outlier test is not run; their noise level is 0).
     Never,
-    /// Meshes are cleaned like point clouds: outlier vertices moved onto their fit, noisy
+    /// Meshes are cleaned like point clouds: outlier vertices moved into their rings, noisy
     /// ones smoothed.
     Always,
     /// Meshes are cleaned only when their measured σ̂ exceeds `smoothing.noise_level`·ε and
@@ -381,8 +389,8 @@ pub(crate) fn check_sample_limit(count: f64, max_samples: usize) -> Result<()> {
 
 /// The input after the outlier test and the smoothing.
 struct Cleaned {
-    /// Indices of the vertices kept: all of a mesh's (its outliers moved onto their fit), a
-    /// point cloud's inliers.
+    /// Indices of the vertices kept: all of a mesh's (its outliers moved into their rings),
+    /// a point cloud's inliers.
     kept: Vec<u32>,
     /// Their positions.
     positions: Vec<Point3<f64>>,
@@ -443,8 +451,12 @@ fn clean(
         return Ok((None, sigma));
     }
     let (kept, mut points): (Vec<u32>, Vec<Point3<f64>>) = if mesh {
-        let moved =
-            noise.moved_onto_surface(&input.positions, scale, &mut progress.sub(0.4, 0.5))?;
+        let moved = noise.moved_into_rings(
+            &input.positions,
+            &input.triangles,
+            scale,
+            &mut progress.sub(0.4, 0.5),
+        )?;
         ((0..moved.len() as u32).collect(), moved)
     } else {
         (input.positions.iter().enumerate())
@@ -515,7 +527,7 @@ pub fn sample(
             repaired.as_ref().unwrap_or(input),
             radius,
             opts.crease_angle_degrees,
-            opts.mesh_vertex_samples,
+            opts.mesh_vertex_samples || smoothed,
             opts.max_samples,
             seed,
             &mut progress.sub(0.1, 0.6),
