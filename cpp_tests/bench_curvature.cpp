@@ -9,10 +9,24 @@
 // all get fits of their own).
 // Inputs under 100k vertices are timed best of 3 (both estimators), larger ones once.
 //
+// The last lines compare the two clouds per point on one thread like with like, each run in
+// a fresh process (this binary with --cloud-runs): glibc serves the 20k cloud's ~2 MB
+// buffers from its heap, already mapped after a first run, while it maps every buffer over
+// 32 MB anew and unmaps it when freed, so in the table the 1M cloud's single run pays for
+// fresh pages its 20k counterpart's best of 3 does not. "cold" times each process's first
+// run (fresh pages at both sizes); "warm" the best of its next runs with glibc told to keep
+// freed memory (GLIBC_TUNABLES below: one arena, no mmap, no trim), so that both sizes
+// reuse the pages of the run before. Both as the stage time and as the process's CPU time
+// during the stage (on a shared machine the stage time includes waiting for a core).
+//
 //   gisd_bench_curvature CGAL_DATA_DIR [FILTER]   (see scripts/bench-curvature.sh)
+//   gisd_bench_curvature --cloud-runs FILE SCALE RUNS   (a child, on a cloud the parent wrote)
 //
 // With FILTER only the inputs whose name contains it run (e.g. "cloud", "elephant").
 #include "curvature_support.hpp"
+
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -20,12 +34,15 @@
 #include <numeric>
 #include <optional>
 #include <random>
+#include <sstream>
+#include <stdexcept>
 
 using namespace gisd_test;
 
 namespace {
 
 constexpr unsigned kCgalNeighbours = 24;
+const char *const kCloudName = "sphere cloud, random order";
 
 // One input: a mesh (gisd through gisd_surface_from_mesh) or a point cloud with normals.
 struct Input {
@@ -53,7 +70,7 @@ Input sphere_cloud(int n) {
   std::iota(order.begin(), order.end(), 0);
   std::shuffle(order.begin(), order.end(), std::mt19937_64(1));
   Input in;
-  in.name = "sphere cloud, random order";
+  in.name = kCloudName;
   in.cloud = true;
   AnalyticShape shuffled;
   shuffled.name = shape.name;
@@ -98,8 +115,10 @@ constexpr int kRepeats = 3;
 // Only inputs whose name contains this run (all when empty).
 std::string g_filter;
 
-void run(const Input &in) {
-  if (in.name.find(g_filter) == std::string::npos) return;
+// Runs both estimators on `in` (if it passes the filter) and prints its row; returns the ε
+// used (0 when filtered out).
+double run(const Input &in) {
+  if (in.name.find(g_filter) == std::string::npos) return 0.0;
   const int repeats = in.arrays.vertex_count() < kRepeatBelow ? kRepeats : 1;
   CgalResult cgal = cgal_jet_fitting(in.arrays.xyz, in.normals, kCgalNeighbours);
   const double scale = cgal.mean_radius / 2.0;
@@ -125,11 +144,146 @@ void run(const Input &in) {
   }
   std::printf("\n");
   std::fflush(stdout);
+  return scale;
+}
+
+// The cube sphere's n for the clouds of the table (6n² + 2 points).
+constexpr int kSmallCloud = 58;
+constexpr int kLargeCloud = 408;
+// Fresh processes per cloud and condition (alternated), and runs in a warm one.
+constexpr int kProcesses = 3;
+constexpr int kWarmRuns = 3;
+// glibc told to keep freed memory for the next run: one arena (the workers' allocations too),
+// no mmap (buffers come from the heap) and no trimming of the heap's top.
+const char *const kWarmTunables =
+    "glibc.malloc.arena_max=1:glibc.malloc.mmap_max=0:glibc.malloc.trim_threshold=1099511627776";
+
+// CPU time of this process so far (user + system, all threads), milliseconds.
+double cpu_milliseconds() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  const auto ms = [](const timeval &t) { return t.tv_sec * 1e3 + t.tv_usec * 1e-3; };
+  return ms(usage.ru_utime) + ms(usage.ru_stime);
+}
+
+// Child mode: gisd's curvature stage on one thread `runs` times at ε = `scale` on the cloud
+// in `path` (`write_cloud`); prints each run's stage time and the process's CPU time during
+// the stage (which, unlike the wall time, leaves out waiting for a core), milliseconds.
+int cloud_runs(const char *path, double scale, int runs) {
+  FILE *file = std::fopen(path, "rb");
+  std::uint64_t n = 0;
+  if (!file || std::fread(&n, sizeof n, 1, file) != 1) return 1;
+  std::vector<double> xyz(3 * n);
+  std::vector<double> normals(3 * n);
+  const bool read = std::fread(xyz.data(), sizeof(double), 3 * n, file) == 3 * n &&
+                    std::fread(normals.data(), sizeof(double), 3 * n, file) == 3 * n;
+  std::fclose(file);
+  if (!read) return 1;
+  gisd::Params params = gisd::default_params();
+  params.scale = scale;
+  params.threads = 1;
+  for (int r = 0; r < runs; ++r) {
+    gisd::Analysis analysis(gisd::Surface::from_points(xyz, normals), params);
+    analysis.run(GISD_STAGE_SAMPLES);
+    const double cpu = cpu_milliseconds();
+    analysis.run(GISD_STAGE_CURVATURE);
+    std::printf("%.6f %.6f ", analysis.stage_time(GISD_STAGE_CURVATURE),
+                cpu_milliseconds() - cpu);
+  }
+  std::printf("\n");
+  return 0;
+}
+
+// Writes the positions and normals of `in` for `cloud_runs`.
+void write_cloud(const Input &in, const std::string &path) {
+  FILE *file = std::fopen(path.c_str(), "wb");
+  const std::uint64_t n = in.normals.size();
+  const bool written = file && std::fwrite(&n, sizeof n, 1, file) == 1 &&
+                       std::fwrite(in.arrays.xyz.data(), sizeof(double), 3 * n, file) == 3 * n &&
+                       std::fwrite(in.normals.data(), sizeof in.normals[0], n, file) == n;
+  if (file) std::fclose(file);
+  if (!written) throw std::runtime_error("cannot write " + path);
+}
+
+// A run's stage time and CPU time, milliseconds.
+struct Times {
+  double wall = 0.0;
+  double cpu = 0.0;
+};
+
+// The times of each run of a child (`cloud_runs`) on the cloud in `path`, with
+// GLIBC_TUNABLES set to `tunables` (unset when null).
+std::vector<Times> child_runs(const std::string &path, double scale, int runs,
+                               const char *tunables) {
+  char self[4096];
+  const ssize_t len = readlink("/proc/self/exe", self, sizeof self - 1);
+  if (len <= 0) throw std::runtime_error("cannot find /proc/self/exe");
+  self[len] = '\0';
+  std::ostringstream cmd;
+  cmd.precision(17);
+  cmd << "env " << (tunables ? std::string("GLIBC_TUNABLES=") + tunables : "-u GLIBC_TUNABLES")
+      << " '" << self << "' --cloud-runs '" << path << "' " << scale << ' ' << runs;
+  FILE *pipe = popen(cmd.str().c_str(), "r");
+  if (!pipe) throw std::runtime_error("cannot start " + cmd.str());
+  std::vector<Times> times;
+  Times t;
+  while (std::fscanf(pipe, "%lf %lf", &t.wall, &t.cpu) == 2) times.push_back(t);
+  if (pclose(pipe) != 0 || times.size() != static_cast<std::size_t>(runs))
+    throw std::runtime_error("failed: " + cmd.str());
+  return times;
+}
+
+// The 1M cloud's time per point over the 20k one's on one thread, cold and warm (see the top
+// of the file), best of kProcesses fresh processes each, the sizes alternated.
+void compare_clouds(const Input &small, double small_scale, const Input &large,
+                    double large_scale) {
+  const std::string dir = std::getenv("TMPDIR") ? std::getenv("TMPDIR") : "/tmp";
+  const std::string stem = dir + "/gisd_bench_cloud_" + std::to_string(getpid());
+  const std::string paths[2] = {stem + "_small", stem + "_large"};
+  write_cloud(small, paths[0]);
+  write_cloud(large, paths[1]);
+  const double scales[2] = {small_scale, large_scale};
+  const double points[2] = {static_cast<double>(small.normals.size()),
+                            static_cast<double>(large.normals.size())};
+  // Per size, µs per point: the best cold and warm wall and CPU times.
+  Times cold[2] = {{1e300, 1e300}, {1e300, 1e300}};
+  Times warm[2] = {cold[0], cold[1]};
+  const auto keep_best = [](Times &best, const Times &t, double n) {
+    best.wall = std::min(best.wall, t.wall * 1e3 / n);
+    best.cpu = std::min(best.cpu, t.cpu * 1e3 / n);
+  };
+  try {
+    for (int p = 0; p < kProcesses; ++p) {
+      for (int s = 0; s < 2; ++s) {
+        keep_best(cold[s], child_runs(paths[s], scales[s], 1, nullptr)[0], points[s]);
+        const std::vector<Times> runs = child_runs(paths[s], scales[s], kWarmRuns, kWarmTunables);
+        for (int r = 1; r < kWarmRuns; ++r) keep_best(warm[s], runs[r], points[s]);
+      }
+    }
+  } catch (...) {
+    for (const std::string &path : paths) std::remove(path.c_str());
+    throw;
+  }
+  for (const std::string &path : paths) std::remove(path.c_str());
+  std::printf("1M / 20k cloud per point, 1 thread, fresh processes (best of %d each, alternated),\n"
+              "wall (stage time) and CPU time (us per point 1M / 20k):\n",
+              kProcesses);
+  const auto line = [](const char *what, const Times *t) {
+    std::printf("  %-38s wall %5.2f (%.2f / %.2f)  CPU %5.2f (%.2f / %.2f)\n", what,
+                t[1].wall / t[0].wall, t[1].wall, t[0].wall, t[1].cpu / t[0].cpu, t[1].cpu,
+                t[0].cpu);
+  };
+  line("cold (first run)", cold);
+  line(("warm (runs 2-" + std::to_string(kWarmRuns) + ", freed memory reused)").c_str(), warm);
+  std::fflush(stdout);
 }
 
 }  // namespace
 
 int main(int argc, char **argv) {
+  if (argc == 5 && std::string(argv[1]) == "--cloud-runs") {
+    return cloud_runs(argv[2], std::atof(argv[3]), std::atoi(argv[4]));
+  }
   if (argc != 2 && argc != 3) {
     std::fprintf(stderr,
                  "usage: %s CGAL_DATA_DIR [FILTER] (the folder of scripts/fetch-cgal-data.sh; "
@@ -152,8 +306,11 @@ int main(int argc, char **argv) {
     run(from_shape(torus_1_03(260, 78)));
     for (const char *name : {"fandisk", "armadillo", "elephant"}) run(from_file(data, name));
     run(from_shape(cube_sphere(408)));
-    run(sphere_cloud(58));
-    run(sphere_cloud(408));
+    if (std::string(kCloudName).find(g_filter) != std::string::npos) {
+      const Input small = sphere_cloud(kSmallCloud), large = sphere_cloud(kLargeCloud);
+      const double small_scale = run(small), large_scale = run(large);
+      compare_clouds(small, small_scale, large, large_scale);
+    }
   } catch (const std::exception &e) {
     std::fprintf(stderr, "gisd_bench_curvature: %s\n", e.what());
     return 1;
