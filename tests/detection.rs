@@ -96,10 +96,14 @@ fn windows_general_finds_most_windows() {
 /// The target for noisy and point-cloud variants: within 0.1 of the clean recall
 /// (1.0 on these scenes), so every instance with three or four of them, and no false
 /// grouping. Measured (`eval_scenes`, sampling seeds 0–2): the noisy point clouds found 50
-/// of 51 instances, the noisy meshes 45 of 51 (see `src/features/mod.rs`, "Noisy input");
-/// these are two variants found whole at seed 0 that were not before the features of noisy
-/// input moved to 1.25 ε (relief-bent-noisy-points 2 of 3 leaves, windows-folded-noisy 3 of
-/// 4 windows).
+/// of 51 instances, the noisy meshes 48 of 51 (45 before mesh outliers went back into
+/// their rings, wrong maps were dropped by their feature agreement and later passes could
+/// complete earlier sets; see `src/features/mod.rs` "Noisy input", `src/deform/mod.rs`
+/// "Feature agreement", `Analysis::symmetries`). Each case here failed before one of
+/// those: relief-bent-noisy-points (2 of 3 leaves before the features of noisy input moved
+/// to 1.25 ε), windows-folded-noisy (3 of 4 windows then), relief-rigid-noisy (2 of 3
+/// leaves before the ring repair and the feature agreement, one leaf matched tip to stem at
+/// IoU 0.38; either alone finds all three).
 fn assert_noisy_found(name: &str) {
     let eval = detect(name, Preset::Generalized);
     let g = &eval.groups[0];
@@ -116,4 +120,9 @@ fn noisy_bent_relief_points_find_every_leaf() {
 #[test]
 fn noisy_folded_windows_are_found() {
     assert_noisy_found("windows-folded-noisy");
+}
+
+#[test]
+fn noisy_rigid_relief_finds_every_leaf() {
+    assert_noisy_found("relief-rigid-noisy");
 }
