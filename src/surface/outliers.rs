@@ -48,6 +48,12 @@ use crate::spatial::{Neighbour, PointIndex};
 const MIN_NEIGHBOURS: usize = 3;
 /// A trim that would leave fewer points than the quadric's unknowns is not made.
 const QUADRIC_POINTS: usize = 6;
+/// Most neighbours a point's fits use: of more within the radius, an even stride over
+/// them (by index) keeps this many. The fits' cost grows with the input's density over ε:
+/// the 2M-vertex relief at ε = 0.004 has about 660 vertices within 2 ε of each, and the
+/// test took 90 s of its 2M-vertex sampling at that ε; the scenes at 100k vertices have
+/// about 33, CGAL's meshes at their automatic ε about 50, and are unaffected.
+const MAX_FIT_POINTS: usize = 128;
 /// Neighbours deviating from the first fit by more than this many robust standard
 /// deviations (of all neighbours' deviations) are left out of the second.
 const TRIM: f64 = 3.0;
@@ -347,7 +353,11 @@ pub fn detect(
                 index.within_into(&p, far + radius, near);
             }
             near.retain(|nb| nb.index as usize != i);
-            let others = near.iter().map(|nb| positions[nb.index as usize]);
+            let stride = near.len().div_ceil(MAX_FIT_POINTS).max(1);
+            let others = near
+                .iter()
+                .step_by(stride)
+                .map(|nb| positions[nb.index as usize]);
             // A plane cannot bend towards a clump of outliers the way a quadric can: it
             // decides the first trim, the quadric the second.
             let mut fit = HeightFit::plane(others.clone(), scale);
