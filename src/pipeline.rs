@@ -311,8 +311,7 @@ impl Analysis {
             .flat_map(|e| e.polyline.iter().copied())
             .collect();
         detail.extend(self.relief_samples(surface)?);
-        let align = |set: &InstanceSet, progress: &mut Progress| {
-            let mut input = symmetry_input(graph, set);
+        let align = |mut input: SymmetryInput, progress: &mut Progress| {
             input.detail.clone_from(&detail);
             let dense = deform::dense(
                 surface,
@@ -360,10 +359,11 @@ impl Analysis {
                             (augmented, Some(symmetry))
                         }
                     };
-                if failed.contains(&symmetry_input(graph, &set)) {
+                let input = symmetry_input(graph, &set);
+                if failed.contains(&input) {
                     continue;
                 }
-                let (input, dense) = align(&set, &mut sp)?;
+                let (input, dense) = align(input, &mut sp)?;
                 let before = completes.map_or(1, |s| out[s].dense.instances.len());
                 if dense.instances.len() <= before {
                     failed.push(input);

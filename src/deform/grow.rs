@@ -466,12 +466,12 @@ fn grow(
         .collect();
     ticker.check()?;
     ticker.advance(0.1);
-    for k in (1..k_count).filter(|&k| disagreeing[k]) {
-        for i in 0..domain.len() {
-            images[i * k_count + k] = Some((DROPPED, 0.0));
-        }
+    let disagreeing: Vec<usize> = (1..k_count).filter(|&k| disagreeing[k]).collect();
+    for &k in &disagreeing {
+        drop_instance(&mut images, domain.len(), k_count, k);
     }
-    let active = drop_duplicates(&mut images, &core, domain, k_count);
+    // `drop_duplicates` counts an instance dropped before it as left.
+    let active = drop_duplicates(&mut images, &core, domain, k_count) - disagreeing.len();
     let mut active = active - drop_failed(&mut images, &core, domain.len(), k_count);
     // The front; an instance that claims too little to be kept (`min_instance_fraction`)
     // would still have stopped the others' fronts at its mismatches: it is dropped and the
@@ -487,9 +487,7 @@ fn grow(
             break grown;
         }
         for &k in &small {
-            for i in 0..domain.len() {
-                images[i * k_count + k] = Some((DROPPED, 0.0));
-            }
+            drop_instance(&mut images, domain.len(), k_count, k);
         }
         active -= small.len();
         ticker.check()?;
@@ -638,6 +636,14 @@ fn front(
 /// affected.
 const DROPPED: u32 = NONE - 1;
 
+/// Marks instance `k` dropped in the image table of `len` domain samples: every entry
+/// becomes [`DROPPED`].
+fn drop_instance(images: &mut [Option<(u32, f64)>], len: usize, k_count: usize, k: usize) {
+    for i in 0..len {
+        images[i * k_count + k] = Some((DROPPED, 0.0));
+    }
+}
+
 /// Duplicate hypotheses (two instances of the discrete match on one motif, or one on the
 /// start instance itself) make every front collide at once. An instance whose images of the
 /// core samples land, for more than half of them, on the images of an earlier instance
@@ -670,9 +676,7 @@ fn drop_duplicates(
             2 * shared > mine.len()
         });
         if duplicate {
-            for i in 0..domain.len() {
-                images[i * k_count + k] = Some((DROPPED, 0.0));
-            }
+            drop_instance(images, domain.len(), k_count, k);
         } else {
             kept.push(mine);
         }
@@ -730,9 +734,7 @@ fn drop_failed(
         others.sort_by(f64::total_cmp);
         let median = others[others.len() / 2];
         if f > FAILED_MISMATCH && f > FAILED_OVER_MEDIAN * median {
-            for i in 0..len {
-                images[i * k_count + j + 1] = Some((DROPPED, 0.0));
-            }
+            drop_instance(images, len, k_count, j + 1);
             dropped += 1;
         }
     }

@@ -7,17 +7,19 @@
 //! - **Cleaning** (before anything else): the outlier test ([`outliers`]) measures every
 //!   input vertex's distance from a robust quadric fit of its neighbours and the input's
 //!   noise level σ̂; point-cloud outliers are dropped, mesh outlier vertices moved into
-//!   their rings (the centroid of their inlier neighbours). When σ̂ exceeds `smoothing.noise_level`·ε and is noise rather than detail the
-//!   mesh resolves coarsely (`NOISE_CORRELATION`), the remaining vertices are projected
-//!   onto their MLS surface ([`smoothing`]); meshes are repaired and smoothed only then
+//!   their rings (the centroid of their inlier neighbours). When σ̂ exceeds
+//!   `smoothing.noise_level`·ε and is noise rather than detail the mesh resolves coarsely
+//!   (`NOISE_CORRELATION`), the remaining vertices are projected onto their MLS surface
+//!   ([`smoothing`]); meshes are repaired and smoothed only then
 //!   (`clean_meshes`, [`MeshCleaning`]). Clean input (no outlier, no noise) is used exactly
 //!   as given.
 //! - **Meshes** are sampled by uniform Poisson-disk sampling (see [`poisson`]) at radius
 //!   `r = max(mesh_spacing, min_spacing)·ε`, so no resampling is needed. With
 //!   `mesh_vertex_samples`, and always for a mesh the cleaning smoothed, the vertices are
 //!   the first candidates (not those at a crease corner): smoothed vertices lie on the MLS
-//!   surface, the triangles between them only near it (see `mesh_vertex_samples`). Samples lie on the Phong-tessellated triangles, not the flat ones (which sag
-//!   inside the surface the mesh approximates), and take the interpolated vertex normals
+//!   surface, the triangles between them only near it (see `mesh_vertex_samples`).
+//!   Samples lie on the Phong-tessellated triangles, not the flat ones (which sag inside
+//!   the surface the mesh approximates), and take the interpolated vertex normals
 //!   (counter-clockwise = outward); corners across a crease sharper than
 //!   `crease_angle_degrees` keep the face normal and are not displaced, so sharp edges,
 //!   which the crease detector must see, stay sharp. About [`expected_sample_count`]`(area,
@@ -248,7 +250,7 @@ pub struct SampledSurface {
     pub noise: f64,
     /// True when the input measured as noisy and was MLS-smoothed before sampling (see the
     /// module docs); the feature stage then works at a larger scale
-    /// (`FeatureOptions::noisy_scale`).
+    /// ([`crate::features::FeatureOptions::max_relative_noise`]).
     pub smoothed: bool,
 }
 
@@ -277,8 +279,9 @@ const AUTO_SCALE_SUBSAMPLE: usize = 20_000;
 /// Returns 0 when every measured spacing is zero.
 pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
     let stride = |n: usize| n.div_ceil(AUTO_SCALE_SUBSAMPLE).max(1);
-    // Typical spacings, and for a mesh the surface area per triangle.
-    let (mut spacings, area_per_item): (Vec<f64>, f64) = if input.is_mesh() {
+    // Typical spacings, and a mesh's surface area (a point cloud's follows from its
+    // spacing below).
+    let (mut spacings, mesh_area): (Vec<f64>, Option<f64>) = if input.is_mesh() {
         let tris = &input.triangles;
         let corners: Vec<[Point3<f64>; 3]> = tris
             .iter()
@@ -299,7 +302,10 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
                 ]
             })
             .collect();
-        (spacings, area / corners.len().max(1) as f64)
+        (
+            spacings,
+            Some(area / corners.len().max(1) as f64 * tris.len() as f64),
+        )
     } else {
         let (pts, thinning) = density_subsample(&input.positions);
         let index = PointIndex::new(&pts);
@@ -317,7 +323,7 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
                     .map(|spacing| spacing * thinning)
             })
             .collect();
-        (spacings, f64::NAN)
+        (spacings, None)
     };
     spacings.retain(|&d| d > 0.0);
     if spacings.is_empty() {
@@ -332,11 +338,7 @@ pub fn auto_scale(input: &SurfaceInput, opts: &SamplingOptions) -> f64 {
         return resolution_scale;
     }
     // A density spacing s means one point per s² of area.
-    let area = if input.is_mesh() {
-        area_per_item * input.triangles.len() as f64
-    } else {
-        median * median * input.positions.len() as f64
-    };
+    let area = mesh_area.unwrap_or(median * median * input.positions.len() as f64);
     // The ε at which a Poisson-disk sampling of radius `mesh_spacing`·ε gives `budget`
     // samples (see `expected_sample_count`).
     let budget_scale = (area / (poisson::SAMPLE_AREA * budget as f64)).sqrt() / opts.mesh_spacing;
