@@ -2,7 +2,7 @@
 //!
 //! `cargo run --release --example eval_scenes -- [--vertices N] [--seeds A..B]
 //! [--preset generalized|isometric] [--f32] [--verbose] [--scale E] [--json DIR] [--deform KEY=VALUE]...
-//! [--features KEY=VALUE]... [SCENE ...]` (`--verbose`: also every detected instance's size,
+//! [--features KEY=VALUE]... [--matching KEY=VALUE]... [SCENE ...]` (`--verbose`: also every detected instance's size,
 //! mirrored bit, residual and best-overlapping ground-truth instance; `--f32`:
 //! positions rounded to float32, as a scene read back from its PLY; `--json`: each run's
 //! `gisd-symmetries/1` document written to `DIR/SCENE-SEED.json`; `--deform`: a
@@ -10,6 +10,7 @@
 //! `residual_threshold`, `collision_fraction`, `tight_margin`, `domain_margin`,
 //! `max_domain_growths`, `max_pair_distance`, `feature_weight`, `relief_curvature`,
 //! `min_feature_agreement`;
+//! `--matching`: `trials` or `min_relative_size` of [`gisd::matching::MatchingOptions`];
 //! `--features`: `crease_threshold`, `crease_seed_factor`, `bridge_distance`, `scale` (a
 //! single multiplier in `scales`), `max_relative_noise` or `max_noise_scale` of
 //! [`gisd::features::FeatureOptions`]) runs sampling → symmetries at each scene's
@@ -50,12 +51,8 @@ fn main() {
             "--json" => json_dir = Some(args.next().expect("DIR").into()),
             "--scale" => scale = Some(args.next().expect("E").parse().expect("a length")),
             "--verbose" => verbose = true,
-            "--deform" | "--features" => {
-                let group = if a == "--deform" {
-                    "deform"
-                } else {
-                    "features"
-                };
+            "--deform" | "--features" | "--matching" => {
+                let group = a.trim_start_matches("--");
                 let kv = args.next().expect("KEY=VALUE");
                 let (k, v) = kv.split_once('=').expect("KEY=VALUE");
                 overrides.push((format!("{group}.{k}"), v.parse().expect("a number")));
@@ -125,6 +122,8 @@ fn main() {
                     "deform.feature_weight" => d.feature_weight = *v,
                     "deform.relief_curvature" => d.relief_curvature = *v,
                     "deform.min_feature_agreement" => d.min_feature_agreement = *v,
+                    "matching.trials" => params.matching.trials = *v as usize,
+                    "matching.min_relative_size" => params.matching.min_relative_size = *v,
                     _ => panic!("unknown option {k}"),
                 }
             }

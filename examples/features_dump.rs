@@ -8,7 +8,7 @@
 //! (sphere_radius), `shrink` (shrink_radius), `iterations`, `gap` (gap_extension), `spur`
 //! (min_spur_length), `gauss` (gaussian_threshold), `scale` (multiplier of the automatic ε),
 //! `scales` (the features' own multipliers, comma-separated), `noise` (max_relative_noise),
-//! `noise_scale` (max_noise_scale), `seed` (sampling seed), `crease_angle` (sampling's
+//! `noise_scale` (max_noise_scale), `seed` (sampling seed), `scene_seed` (the scene's noise; `eval_scenes --seeds S` sets both to S), `crease_angle` (sampling's
 //! `crease_angle_degrees`; 0 = flat-triangle sampling), `vertex_samples` (1: sampling's
 //! `mesh_vertex_samples`), `scene_eps` (1 = the scene's own ε,
 //! as `eval_scenes` and the scene tests use, instead of the automatic one), `smoothing`
@@ -38,6 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let mut scale_factor = 1.0;
     let mut seed = 0;
+    let mut scene_seed = 0;
     let mut scene_eps = false;
     let mut sampling = SamplingOptions::default();
     let mut names: Vec<&str> = Vec::new();
@@ -58,6 +59,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("noise", v)) => opts.max_relative_noise = v.parse()?,
             Some(("noise_scale", v)) => opts.max_noise_scale = v.parse()?,
             Some(("seed", v)) => seed = v.parse()?,
+            Some(("scene_seed", v)) => scene_seed = v.parse()?,
             Some(("crease_angle", v)) => sampling.crease_angle_degrees = v.parse()?,
             Some(("vertex_samples", v)) => sampling.mesh_vertex_samples = v == "1",
             Some(("scene_eps", v)) => scene_eps = v == "1",
@@ -78,8 +80,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "windows-general",
         ]
     };
+    let scene_opts = SceneOptions {
+        vertices,
+        seed: scene_seed,
+    };
     for name in names {
-        let scene = scenes::generate(name, &SceneOptions { vertices, seed: 0 })?;
+        let scene = scenes::generate(name, &scene_opts)?;
         let input = if scene.is_point_cloud() {
             SurfaceInput::from_points(scene.positions.clone(), Some(scene.normals.clone()))?
         } else {

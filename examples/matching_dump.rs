@@ -8,9 +8,9 @@
 //! `PRESET` is `generalized`, `isometric` or `intrinsic` ([`Params::preset`]). Options:
 //! `length`, `geodesic`, `angle` (σ values: ε, ε, degrees), `curvature` (σ, 1/ε), `mode`
 //! (`ignore`, `value`, `sign`), `trials`, `kmin`, `skip`, `score` (`sum`, `product`),
-//! `crease`, `seed_factor`, `bridge` (the features' crease_threshold, crease_seed_factor,
-//! bridge_distance), `dispersion` (sigma_dispersion), `pairs` (1: also every graph vertex and
-//! every instance's vertex pairs in the coordinates of the motif instance they lie in), `seed` (matching seed), `sampling_seed`, `structure` (0/1), `penalty` (structure
+//! `crease`, `seed_factor`, `bridge`, `noise_scale` (the features' crease_threshold, crease_seed_factor,
+//! bridge_distance, max_noise_scale), `dispersion` (sigma_dispersion), `pairs` (1: also every graph vertex and
+//! every instance's vertex pairs in the coordinates of the motif instance they lie in), `seed` (matching seed), `sampling_seed`, `scene_seed` (the scene's noise; `eval_scenes` --seeds S sets it and `sampling_seed` to S), `structure` (0/1), `penalty` (structure
 //! penalty), `relative` (min_relative_size), `product` (geodesic_product, 0/1), `f32`
 //! (1: positions rounded to float32, as a scene read back from its PLY), `scene_scale` (1:
 //! ε = the scene's own, as `eval_scenes`; default automatic).
@@ -39,7 +39,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => Preset::Generalized,
     };
     let mut params = Params::preset(preset);
-    let (mut seed, mut sampling_seed) = (0u64, 0u64);
+    let (mut seed, mut sampling_seed, mut scene_seed) = (0u64, 0u64, 0u64);
     let (mut f32_round_trip, mut scene_scale, mut pairs) = (false, false, false);
     let mut names: Vec<&str> = Vec::new();
     let (m, f) = (&mut params.matching, &mut params.features);
@@ -48,6 +48,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("crease", v)) => f.crease_threshold = v.parse()?,
             Some(("seed_factor", v)) => f.crease_seed_factor = v.parse()?,
             Some(("bridge", v)) => f.bridge_distance = v.parse()?,
+            Some(("noise_scale", v)) => f.max_noise_scale = v.parse()?,
             Some(("dispersion", v)) => m.sigma_dispersion = v.parse()?,
             Some(("length", v)) => m.sigma_length = v.parse()?,
             Some(("geodesic", v)) => m.sigma_geodesic = v.parse()?,
@@ -76,6 +77,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             Some(("seed", v)) => seed = v.parse()?,
             Some(("sampling_seed", v)) => sampling_seed = v.parse()?,
+            Some(("scene_seed", v)) => scene_seed = v.parse()?,
             Some(("f32", v)) => f32_round_trip = v == "1",
             Some(("scene_scale", v)) => scene_scale = v == "1",
             Some(("pairs", v)) => pairs = v == "1",
@@ -92,8 +94,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ];
     }
     params.seed = sampling_seed;
+    let scene_opts = SceneOptions {
+        vertices,
+        seed: scene_seed,
+    };
     for name in names {
-        let scene = scenes::generate(name, &SceneOptions { vertices, seed: 0 })?;
+        let scene = scenes::generate(name, &scene_opts)?;
         let mut positions = scene.positions.clone();
         if f32_round_trip {
             for p in &mut positions {

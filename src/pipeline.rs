@@ -250,13 +250,19 @@ impl Analysis {
     /// passes), as the paper's overview repeats the whole pipeline.
     ///
     /// **Completion** (the paper is silent): a later pass matches what is left together
-    /// with the start instance of every set found so far. A set of it with an instance on
-    /// such a start instance maps a copy of that motif which the earlier set missed (its
-    /// discrete map there was wrong and the dense stage dropped it, and once the set's
-    /// instances are explained the copy has no partner left): the copy's map is composed
-    /// through that instance ([`matching::compose_through`]), and the earlier set is
-    /// aligned and grown again with it, replacing its first result when that gives more
-    /// instances. Its other instances on what is left form a set of their own.
+    /// with the start instance of every set found so far, as *anchors*
+    /// ([`matching::detect_anchored`]: only a start instance may take their edges, so the
+    /// motif is matched onto what is left, not onto itself again; a mirror self-map of it
+    /// otherwise took its edges first, and the copy it missed never got its chance). A set
+    /// of it with an instance on such a start instance maps a copy of that motif which the
+    /// earlier set missed (its discrete map there was wrong and the dense stage dropped it,
+    /// or the matching's relative-size filter did, and once the set's instances are
+    /// explained the copy has no partner left): the copy's map is composed through that
+    /// instance ([`matching::compose_through`]) and kept when it covers at least
+    /// `min_relative_size` of the start instance's vertices and edges (a fragment of the
+    /// motif is not a copy of it), and the earlier set is aligned and grown again with it,
+    /// replacing its first result when that gives more instances. Its other instances on
+    /// what is left form a set of their own.
     pub fn symmetries(&self) -> Result<&[Symmetry]> {
         self.symmetries
             .as_deref()
@@ -401,19 +407,23 @@ impl Analysis {
             if !changed || pass + 1 == MAX_SYMMETRY_PASSES {
                 break;
             }
-            // What is left, with the start instance of every set found so far: a copy of
-            // its motif that the set missed can still be matched to it (completion).
-            let mut keep = live.clone();
+            // What is left, with the start instance of every set found so far as anchors: a
+            // copy of its motif that the set missed can still be matched to it
+            // (completion), but the motif not to itself again.
+            let mut anchor = vec![false; graph.edges.len()];
             for set in &grown_from {
                 for e in set.instance_edges(0) {
-                    keep[e as usize] = true;
+                    anchor[e as usize] = true;
                 }
             }
+            let keep: Vec<bool> = live.iter().zip(&anchor).map(|(&l, &a)| l || a).collect();
             let (rest, ids) = graph.edge_subgraph(&keep);
+            let anchors: Vec<bool> = ids.iter().map(|&e| anchor[e as usize]).collect();
             let seed = self.params.seed.wrapping_add(pass as u64 + 1);
-            discrete = matching::detect(
+            discrete = matching::detect_anchored(
                 &rest,
                 surface,
+                &anchors,
                 &self.params.matching,
                 seed,
                 &mut p.sub(0.8, 1.0),
@@ -585,8 +595,9 @@ enum Addition {
 /// before, `live` marking the edges they do not explain. An instance lying on a found set's
 /// start instance (most of its edges there) makes `set` a completion of that set: its
 /// instances on unexplained edges are composed through it ([`matching::compose_through`]).
-/// Otherwise its instances on unexplained edges form a set of their own, if its start
-/// instance is one of them and at least `min_instances` are.
+/// Composed maps covering less than `min_relative_size` of that start instance's vertices
+/// and edges are left out. Otherwise its instances on unexplained edges form a set of their
+/// own, if its start instance is one of them and at least `min_instances` are.
 fn addition(
     set: &InstanceSet,
     grown_from: &[InstanceSet],
@@ -612,8 +623,13 @@ fn addition(
     });
     if let Some((via, symmetry)) = via {
         let targets: Vec<usize> = new.into_iter().filter(|&k| k != via).collect();
-        let instances =
-            matching::compose_through(&grown_from[symmetry], set, via, &targets, opts.k_min);
+        let earlier = &grown_from[symmetry];
+        let mut instances = matching::compose_through(earlier, set, via, &targets, opts.k_min);
+        // A fragment of the earlier motif is not a copy of it: as `min_relative_size` in
+        // the matching, counted against the earlier start instance's elements.
+        let elements = |i: &DiscreteInstance| (i.vertices.len() + i.edges.len()) as f64;
+        let whole = elements(&earlier.instances[0]);
+        instances.retain(|i| elements(i) >= opts.min_relative_size * whole);
         return if instances.is_empty() {
             Addition::Nothing
         } else {

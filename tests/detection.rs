@@ -95,13 +95,13 @@ fn windows_general_finds_most_windows() {
 
 /// The issue's target for noisy and point-cloud variants: within 0.1 of the clean recall
 /// (1.0 on these scenes), so every instance with three or four of them, and no false
-/// grouping. Measured (`eval_scenes`, sampling seeds 0–2): the noisy point clouds found 50
-/// of 51 instances, the noisy meshes 48 of 51 (45 before mesh outliers went back into
-/// their rings, wrong maps were dropped by their feature agreement and later passes could
-/// complete earlier sets; see `src/features/mod.rs` "Noisy input", `src/deform/mod.rs`
-/// "Feature agreement", `Analysis::symmetries`). Each case here failed before one of
-/// those: relief-bent-noisy-points (2 of 3 leaves before the features of noisy input moved
-/// to 1.25 ε), windows-folded-noisy (3 of 4 windows then), relief-rigid-noisy (2 of 3
+/// grouping. Measured (`eval_scenes`, sampling seeds 0–5): the noisy point clouds found
+/// 101 of 102 instances, the noisy meshes 100 of 102 (at seeds 0–2: 45 of 51 before mesh
+/// outliers went back into their rings, wrong maps were dropped by their feature agreement
+/// and later passes could complete earlier sets, anchored; see `src/features/mod.rs` "Noisy
+/// input", `src/deform/mod.rs` "Feature agreement", `Analysis::symmetries`). Each case here
+/// failed before one of those: relief-bent-noisy-points (2 of 3 leaves before the features
+/// of noisy input moved to 1.25 ε), windows-folded-noisy (3 of 4 windows then), relief-rigid-noisy (2 of 3
 /// leaves before the ring repair and the feature agreement, one leaf matched tip to stem at
 /// IoU 0.38; either alone finds all three).
 fn assert_noisy_found(name: &str) {
@@ -125,4 +125,13 @@ fn noisy_folded_windows_are_found() {
 #[test]
 fn noisy_rigid_relief_finds_every_leaf() {
     assert_noisy_found("relief-rigid-noisy");
+}
+
+/// Its distorted leaf's graph has 7 vertices against 8–9: pass 0 pairs the other two (and
+/// the leaf only with itself, a set the dense stage drops); the completion pass found it
+/// only once the first leaf's own mirror self-map could no longer take that leaf's edges
+/// (anchors, `matching::detect_anchored`); 2 of 3 before.
+#[test]
+fn noisy_general_relief_finds_every_leaf() {
+    assert_noisy_found("relief-general-noisy");
 }

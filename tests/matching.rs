@@ -406,6 +406,49 @@ fn results_do_not_depend_on_the_thread_count() {
 }
 
 #[test]
+fn anchored_copy_is_matched_onto_the_others_never_onto_itself() {
+    let surface = plate();
+    let b = scene(&surface, false, 1);
+    let in_copy_0 = |v: u32| matches!(b.label[v as usize], Some((0, _)));
+    let anchors: Vec<bool> = (b.graph.edges.iter())
+        .map(|e| in_copy_0(e.from) && in_copy_0(e.to))
+        .collect();
+    assert!(anchors.iter().filter(|&&a| a).count() >= 10);
+    let found = matching::detect_anchored(
+        &b.graph,
+        &surface,
+        &anchors,
+        &strict(),
+        3,
+        &mut Progress::none(),
+    )
+    .unwrap();
+    // Only start instances take anchor edges: copy 0's self-symmetries are not matched.
+    for set in &found.sets {
+        for inst in &set.instances[1..] {
+            assert!(
+                inst.edges.iter().all(|e| !anchors[e.edge as usize]),
+                "an instance maps onto anchor edges"
+            );
+        }
+    }
+    // The anchored copy is still the start of the motif's set, matched onto both others.
+    let set = motif_set(&b, &found);
+    assert_eq!(copy_of(&b, &set.instances[0].vertices), Some(0));
+    check_set(&b, set, &[0, 1, 2], true);
+    let short = &anchors[1..];
+    let err = matching::detect_anchored(
+        &b.graph,
+        &surface,
+        short,
+        &strict(),
+        3,
+        &mut Progress::none(),
+    );
+    assert!(matches!(err, Err(gisd::Error::InvalidArgument(_))));
+}
+
+#[test]
 fn bad_input_is_rejected_and_cancellation_honoured() {
     let surface = plate();
     let b = scene(&surface, false, 6);

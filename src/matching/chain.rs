@@ -18,6 +18,9 @@ pub(super) struct Context<'a> {
     pub removed_edge: &'a [bool],
     /// Vertices of sets extracted in earlier rounds.
     pub removed_vertex: &'a [bool],
+    /// Per edge: an anchor (see [`super::detect_anchored`]), which only start instances
+    /// may take; empty when there are none.
+    pub anchors: &'a [bool],
     pub opts: &'a MatchingOptions,
 }
 
@@ -38,6 +41,12 @@ impl Context<'_> {
     /// True when edge `e` was not removed by an earlier round.
     pub fn edge_usable(&self, e: u32) -> bool {
         !self.removed_edge[e as usize]
+    }
+
+    /// True when an instance other than the start instance may take edge `e`: usable and
+    /// not an anchor.
+    pub fn edge_matchable(&self, e: u32) -> bool {
+        self.edge_usable(e) && !self.anchors.get(e as usize).copied().unwrap_or(false)
     }
 
     /// Number of edge ends at `v` in the whole graph.

@@ -125,10 +125,16 @@ pub(super) struct Found {
     pub vertices: Vec<u32>,
 }
 
-/// One inner-loop trial from a random start edge among `starts`; `None` when it finds no
-/// set with `min_instances` instances of `k_min` vertex correspondences.
-pub(super) fn trial(ctx: &Context, starts: &[u32], rng: &mut ChaCha8Rng) -> Option<Found> {
-    let e = starts[rng.random_range(0..starts.len())];
+/// One inner-loop trial from a random start edge among `origins`, compared with the edges
+/// of `starts`; `None` when it finds no set with `min_instances` instances of `k_min` vertex
+/// correspondences.
+pub(super) fn trial(
+    ctx: &Context,
+    origins: &[u32],
+    starts: &[u32],
+    rng: &mut ChaCha8Rng,
+) -> Option<Found> {
+    let e = origins[rng.random_range(0..origins.len())];
     let forward: bool = rng.random();
     let first_end = usize::from(rng.random::<bool>());
     let edge = &ctx.graph.edges[e as usize];
@@ -155,13 +161,13 @@ pub(super) fn trial(ctx: &Context, starts: &[u32], rng: &mut ChaCha8Rng) -> Opti
 }
 
 /// The instances started by comparing the start edge `c` (edge `e`, walked `forward`) with
-/// every other usable directed edge of its scale, unmirrored and mirrored.
+/// every other matchable directed edge of its scale, unmirrored and mirrored.
 fn initial(ctx: &Context, starts: &[u32], c: &Chain, e: u32, forward: bool) -> Vec<Hypothesis> {
     let scale = ctx.scale(c.start());
     let mut hyps = Vec::new();
     for &e2 in starts {
         let edge = &ctx.graph.edges[e2 as usize];
-        if ctx.scale(edge.from) != scale {
+        if ctx.scale(edge.from) != scale || !ctx.edge_matchable(e2) {
             continue;
         }
         for forward2 in [true, false] {
@@ -375,12 +381,12 @@ fn catch_up(ctx: &Context, start: &StartInstance, hyp: &mut Hypothesis, buf: &mu
 fn match_lines(ctx: &Context, hyp: &Hypothesis, v2: u32, out: &mut Vec<Chain>) {
     out.clear();
     for h in ctx.adjacency.out_edges(v2) {
-        if ctx.edge_usable(h.edge) && !hyp.edges.contains(&h.edge) {
+        if ctx.edge_matchable(h.edge) && !hyp.edges.contains(&h.edge) {
             chains(
                 ctx,
                 v2,
                 *h,
-                |e| !hyp.edges.contains(&e),
+                |e| ctx.edge_matchable(e) && !hyp.edges.contains(&e),
                 |w| !hyp.images.contains(&w),
                 out,
             );

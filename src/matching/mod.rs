@@ -321,8 +321,40 @@ pub fn detect(
     seed: u64,
     progress: &mut Progress,
 ) -> Result<DiscreteSymmetries> {
+    detect_anchored(graph, surface, &[], opts, seed, progress)
+}
+
+/// [`detect`] with *anchor* edges (`anchors[e]` true; empty: none): only a start instance
+/// may take them, no other instance, so that a motif already explained (the completion
+/// passes of [`crate::Analysis::symmetries`] anchor the start instances of the sets found)
+/// is matched onto the rest of the graph only, never onto itself (a self-symmetry of it
+/// would otherwise take its edges before a leftover copy could be matched to it). The
+/// rounds' trials start from anchor edges as long as that finds a set, then from any edge
+/// (drawn from all edges, a third of the trials or fewer started on a motif's anchors
+/// on the noisy scenes, and its leftover copy was missed at 64 trials).
+///
+/// Errors: as [`detect`], and `InvalidArgument` when `anchors` is neither empty nor one
+/// flag per edge.
+pub fn detect_anchored(
+    graph: &FeatureGraph,
+    surface: &SampledSurface,
+    anchors: &[bool],
+    opts: &MatchingOptions,
+    seed: u64,
+    progress: &mut Progress,
+) -> Result<DiscreteSymmetries> {
     opts.validate()?;
     validate_graph(graph, surface)?;
+    ensure_arg(
+        anchors.is_empty() || anchors.len() == graph.edges.len(),
+        || {
+            format!(
+                "{} anchor flags for a graph of {} edges",
+                anchors.len(),
+                graph.edges.len()
+            )
+        },
+    )?;
     progress.report(0.0)?;
     let geodesics = if opts.match_geodesics {
         Geodesics::new(
@@ -339,6 +371,8 @@ pub fn detect(
     let mut removed_vertex = vec![false; graph.vertices.len()];
     let mut sets = Vec::new();
     let total = graph.edges.len().max(1) as f64;
+    // Rounds start from anchor edges while that finds sets (completions), then anywhere.
+    let mut from_anchors = anchors.contains(&true);
     for round in 0u64.. {
         let ctx = Context {
             graph,
@@ -346,11 +380,25 @@ pub fn detect(
             geodesics: &geodesics,
             removed_edge: &removed_edge,
             removed_vertex: &removed_vertex,
+            anchors,
             opts,
         };
         let starts = ctx.start_edges();
         if starts.is_empty() {
             break;
+        }
+        let origins: Vec<u32> = if from_anchors {
+            starts
+                .iter()
+                .copied()
+                .filter(|&e| anchors[e as usize])
+                .collect()
+        } else {
+            starts.clone()
+        };
+        if origins.is_empty() {
+            from_anchors = false;
+            continue;
         }
         let done = removed_edge.iter().filter(|&&r| r).count() as f64 / total;
         let mut best: Option<grow::Found> = None;
@@ -361,7 +409,7 @@ pub fn detect(
                     .into_par_iter()
                     .map(|t| {
                         let mut rng = ChaCha8Rng::seed_from_u64(trial_seed(seed, round, t as u64));
-                        grow::trial(&ctx, &starts, &mut rng)
+                        grow::trial(&ctx, &origins, &starts, &mut rng)
                     })
                     .collect()
             });
@@ -375,7 +423,13 @@ pub fn detect(
             let within = end as f64 / opts.trials as f64;
             progress.report(0.2 + 0.8 * (done + (1.0 - done) * within * 0.5))?;
         }
-        let Some(found) = best else { break };
+        let Some(found) = best else {
+            if from_anchors {
+                from_anchors = false;
+                continue;
+            }
+            break;
+        };
         for &e in &found.edges {
             removed_edge[e as usize] = true;
         }
