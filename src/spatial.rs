@@ -315,8 +315,8 @@ pub struct CellGrid {
     id: u64,
     cell: f64,
     origin: Point3<f64>,
-    /// Row key (y, z cell coordinates) → range of the row's cells in `cell_x`.
-    rows: HashMap<u64, (u32, u32), BuildHasherDefault<CellKeyHasher>>,
+    /// Row (y, z cell coordinates) → range of the row's cells in `cell_x`.
+    rows: RowIndex,
     /// x cell coordinate of every non-empty cell, rows one after the other, by x in a row.
     cell_x: Vec<u32>,
     /// Start of every cell's points, in the order of `cell_x`, and the point count last.
@@ -360,7 +360,7 @@ impl CellGrid {
             id: NEXT_GRID_ID.fetch_add(1, Ordering::Relaxed),
             cell,
             origin: lo,
-            rows: HashMap::default(),
+            rows: RowIndex::Sparse(HashMap::default()),
             cell_x: Vec::new(),
             cell_start: Vec::new(),
             xs: Vec::new(),
@@ -375,6 +375,8 @@ impl CellGrid {
         // 1M points the sort was the grid's largest part).
         let bits = |v: i64| 64 - u64::from(cell_part(v)).leading_zeros();
         let [bx, by, bz] = grid.coords(&hi).map(bits);
+        // Every point's y and z parts are below these.
+        let [_, ny, nz] = grid.coords(&hi).map(|c| cell_part(c) + 1);
         let key = |i: usize| {
             let [x, y, z] = grid.coords(&points[i]);
             let row = u64::from(cell_part(y)) | (u64::from(cell_part(z)) << by);
@@ -394,14 +396,20 @@ impl CellGrid {
             grid.index_cells(
                 &sorted,
                 |&word| (word >> index_bits, (word & mask) as u32),
-                bx,
-                by,
+                (bx, by),
+                (ny, nz),
                 &mut progress.sub(0.75, 0.85),
             )?;
         } else {
             let keyed = par_map_cheap(n, &mut progress.sub(0.05, 0.15), |i| (key(i), i as u32))?;
             let sorted = radix_sort(keyed, &mut progress.sub(0.15, 0.75))?;
-            grid.index_cells(&sorted, |&pair| pair, bx, by, &mut progress.sub(0.75, 0.85))?;
+            grid.index_cells(
+                &sorted,
+                |&pair| pair,
+                (bx, by),
+                (ny, nz),
+                &mut progress.sub(0.75, 0.85),
+            )?;
         }
         // The points' coordinates in cell order, gathered in parallel in one pass: in
         // three, each point was read three times (from memory, at 1M points).
@@ -419,20 +427,21 @@ impl CellGrid {
 
     /// Sets the rows, cells and point indices from the points' (cell key, index) pairs
     /// (`entry` unpacks them from `sorted`) sorted by key, the keys' x parts `bx` bits
-    /// wide and their y parts `by`.
+    /// wide and their y parts `by`, every y part below `ny` and every z part below `nz`.
     fn index_cells<T: Sync>(
         &mut self,
         sorted: &[T],
         entry: impl Fn(&T) -> (u64, u32) + Sync,
-        bx: u32,
-        by: u32,
+        (bx, by): (u32, u32),
+        (ny, nz): (u32, u32),
         progress: &mut Progress,
     ) -> Result<()> {
         let n = sorted.len();
         let row_of = |key: u64| {
             let row = key >> bx;
-            (row & ((1 << by) - 1)) | ((row >> by) << 21)
+            ((row & ((1 << by) - 1)) as u32, (row >> by) as u32)
         };
+        self.rows = RowIndex::new(ny, nz, n);
         let mut row_start = 0;
         let mut last = None;
         for (k, item) in sorted.iter().enumerate() {
@@ -452,8 +461,8 @@ impl CellGrid {
             }
         }
         if let Some(key) = last {
-            self.rows
-                .insert(row_of(key), (row_start, self.cell_x.len() as u32));
+            let end = self.cell_x.len() as u32;
+            self.rows.insert(row_of(key), (row_start, end));
         }
         self.cell_start.push(n as u32);
         self.ids = par_map_cheap(n, &mut progress.sub(0.5, 1.0), |k| entry(&sorted[k]).1)?;
@@ -530,9 +539,7 @@ impl CellGrid {
         let (x_lo, x_hi) = (cell_part(lo[0]), cell_part(hi[0]));
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
-                let Some(&(first, last)) = self.rows.get(&row_key(y, z)) else {
-                    continue;
-                };
+                let (first, last) = self.rows.get(cell_part(y), cell_part(z));
                 let row = &self.cell_x[first as usize..last as usize];
                 let from = first as usize + row.partition_point(|&x| x < x_lo);
                 let to = first as usize + row.partition_point(|&x| x <= x_hi);
@@ -565,9 +572,63 @@ fn cell_part(v: i64) -> u32 {
     ((v + 1) as u32) & 0x1f_ffff
 }
 
-/// Packs the y and z cell coordinates of a row of cells into one key.
-fn row_key(y: i64, z: i64) -> u64 {
-    u64::from(cell_part(y)) | (u64::from(cell_part(z)) << 21)
+/// The rows of a [`CellGrid`] by the (y, z) parts ([`cell_part`]) of their cells: a table
+/// over the grid's box when it has at most as many rows as points (one load per lookup; a
+/// hash lookup missed the cache at 1M points), else a hash map of the non-empty rows.
+enum RowIndex {
+    /// Row (y, z) at `y + ny·z`, (0, 0) for an empty row.
+    Dense {
+        ny: u32,
+        nz: u32,
+        ranges: Vec<(u32, u32)>,
+    },
+    /// Row `y | z << 21`.
+    Sparse(HashMap<u64, (u32, u32), BuildHasherDefault<CellKeyHasher>>),
+}
+
+impl RowIndex {
+    /// An empty index for rows whose y parts are below `ny` and z parts below `nz`, of a grid
+    /// of `points` points.
+    fn new(ny: u32, nz: u32, points: usize) -> RowIndex {
+        let cells = u64::from(ny) * u64::from(nz);
+        if cells <= points.max(1 << 12) as u64 {
+            RowIndex::Dense {
+                ny,
+                nz,
+                ranges: vec![(0, 0); cells as usize],
+            }
+        } else {
+            RowIndex::Sparse(HashMap::default())
+        }
+    }
+
+    /// Sets the range of the cells of row (y, z) (parts within the bounds given to `new`).
+    fn insert(&mut self, (y, z): (u32, u32), range: (u32, u32)) {
+        match self {
+            RowIndex::Dense { ny, ranges, .. } => ranges[(y + *ny * z) as usize] = range,
+            RowIndex::Sparse(map) => {
+                map.insert(u64::from(y) | (u64::from(z) << 21), range);
+            }
+        }
+    }
+
+    /// The range of the cells of row (y, z), empty when it has none.
+    #[inline(always)]
+    fn get(&self, y: u32, z: u32) -> (u32, u32) {
+        match self {
+            RowIndex::Dense { ny, nz, ranges } => {
+                if y < *ny && z < *nz {
+                    ranges[(y + *ny * z) as usize]
+                } else {
+                    (0, 0)
+                }
+            }
+            RowIndex::Sparse(map) => map
+                .get(&(u64::from(y) | (u64::from(z) << 21)))
+                .copied()
+                .unwrap_or((0, 0)),
+        }
+    }
 }
 
 /// Spreads the lower 21 bits of `v` so that there are two zero bits between each.
@@ -1105,6 +1166,8 @@ mod tests {
         let mut runs = GridRuns::default();
         for cell in [0.05, 0.2, 1.0] {
             let grid = CellGrid::new(&points, cell);
+            // At most 41 × 21 rows: a table of them.
+            assert!(matches!(grid.rows, RowIndex::Dense { .. }));
             for q in [Point3::new(0.1, 0.2, 0.0), Point3::new(-1.0, 1.0, 0.4)] {
                 for r in [0.0, 0.1, 0.3, 2.5] {
                     let mut got = vec![7];
@@ -1118,8 +1181,10 @@ mod tests {
             }
         }
         // Cells so small that a key (57 bits) and a point index (11) do not fit one word:
-        // the grid sorts (key, index) pairs instead, with the same order.
+        // the grid sorts (key, index) pairs instead, with the same order; its rows, far more
+        // than the points, are hashed.
         let grid = CellGrid::new(&points, 2.0 / f64::from(1 << 19));
+        assert!(matches!(grid.rows, RowIndex::Sparse(_)));
         for q in points.iter().step_by(97) {
             for r in [0.0, 1e-5, 3e-4] {
                 let mut got = Vec::new();
