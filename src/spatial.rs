@@ -920,10 +920,11 @@ pub(crate) fn bounding_box(
 }
 
 /// [`bounding_box`] and whether every coordinate of `points` is finite, in one pass: in
-/// parallel (in `progress`'s pool) pieces of [`SORT_STEP`] points, combined in order, so
-/// the result does not depend on the thread count; a report every 16 pieces. (Each pass
-/// over 1M points reads 24 MB from memory: a finiteness check and a box one after the
-/// other cost twice that.)
+/// parallel (in `progress`'s pool) from [`PARALLEL_FROM`] points, in pieces of
+/// [`CHECK_CHUNK`] (with pieces of [`SORT_STEP`], 20k points were one serial piece),
+/// combined in order, so the result does not depend on the thread count; a report every
+/// 16·[`SORT_STEP`] points. (Each pass over 1M points reads 24 MB from memory: a
+/// finiteness check and a box one after the other cost twice that.)
 pub(crate) fn finite_bounding_box(
     points: &[Point3<f64>],
     progress: &mut Progress,
@@ -943,10 +944,10 @@ pub(crate) fn finite_bounding_box(
     };
     let (mut lo, mut hi, mut finite) = (first, first, true);
     for (g, group) in points.chunks(16 * SORT_STEP).enumerate() {
-        let pieces: Vec<_> = if group.len() <= SORT_STEP {
+        let pieces: Vec<_> = if group.len() < PARALLEL_FROM {
             vec![piece(group)]
         } else {
-            progress.install(|| group.par_chunks(SORT_STEP).map(piece).collect())
+            progress.install(|| group.par_chunks(CHECK_CHUNK).map(piece).collect())
         };
         for (l, h, f) in pieces {
             lo = lo.inf(&l);
