@@ -271,14 +271,14 @@ const FIRST_PASS: f64 = 0.97;
 const ORDER_STEP: usize = 1 << 16;
 
 /// Samples per work item of the first pass, whose neighbour lists are kept for the second.
-/// Small, because `par_map` reports after at least 256 work items (16 × 256 samples are
-/// ~15 ms on one thread; 256 × 256 were ~0.1 s per report on 100k samples).
+/// Small, so that a wave's blocks share out evenly over the threads and a block whose
+/// last neighbour lies far ahead on the Morton curve holds few lists.
 const BLOCK: usize = 16;
 
-/// Blocks of one wave of the first pass (8k samples, ~10 ms of one core). The neighbour
-/// lists of a wave (~2 MB) stay in a core's cache until the crease pass reads them: with
-/// waves of 64k samples (16 MB of lists) that pass took 50% longer per sample at 1M
-/// samples than at 20k.
+/// Blocks of one wave of the first pass (8k samples, ~10 ms of one core; a progress report
+/// after each). The neighbour lists of a wave (~2 MB) stay in a core's cache until the
+/// crease pass reads them: with waves of 64k samples (16 MB of lists) that pass took 50%
+/// longer per sample at 1M samples than at 20k.
 const WAVE: usize = 512;
 
 /// First pass at a block of samples: their fits and the crease stencil of each.
@@ -335,56 +335,52 @@ impl Samples<'_> {
     /// appended to the Morton-ordered arrays, and a block's crease pass as soon as the first
     /// pass has reached its last neighbour, which frees its neighbour lists: at most a wave
     /// and the blocks waiting across a cell boundary of the Morton curve hold lists (at 1M
-    /// samples, all of them were ~400 MB, whose first touch cost the kernel 0.3 s). The
-    /// results are permuted to input order at the end unless the samples are in Morton
-    /// order already.
+    /// samples, all of them were ~400 MB, whose first touch cost the kernel 0.3 s). Each
+    /// wave's crease pass and its copy to the sample array run beside the next wave's first
+    /// pass, in one hand-over to the pool per wave: with a hand-over per step (four a wave),
+    /// the waits for the workers to wake up and for the slowest to finish were a large part
+    /// of two threads' time on 20k samples. The results are permuted to input order at the
+    /// end unless the samples are in Morton order already.
     fn estimate(&self, setup: &Setup, progress: &mut Progress) -> Result<SampleValues> {
         let n = self.positions.len();
         let blocks = n.div_ceil(BLOCK);
+        let waves = blocks.div_ceil(WAVE);
         let mut curvature: Vec<Curvature> = Vec::with_capacity(n);
         let mut k1_scaled: Vec<f64> = Vec::with_capacity(n);
+        // The last wave's blocks (their κ1 in `k1_scaled`, the rest not yet copied), and
+        // the copied blocks whose crease pass waits for the first pass to reach a neighbour.
+        let mut last: Vec<Block> = Vec::new();
         let mut waiting: Vec<Stencils> = Vec::new();
-        for first in (0..blocks).step_by(WAVE) {
-            let wave = first..(first + WAVE).min(blocks);
-            let (from, to) = (
-                FIRST_PASS * wave.start as f64 / blocks as f64,
-                FIRST_PASS * wave.end as f64 / blocks as f64,
-            );
-            let done = par_map(wave.len(), &mut progress.sub(from, to), |b| {
-                self.first_pass(wave.start + b, setup)
-            })?;
-            // Copied in parallel: the first touch of the array's pages is most of the time
-            // (at 20k samples 0.5 of 0.7 ms on one thread).
-            let samples = (wave.end * BLOCK).min(n) - wave.start * BLOCK;
-            progress.install(|| {
-                let copies = (0..samples).into_par_iter();
-                curvature.par_extend(copies.map(|k| done[k / BLOCK].curvature[k % BLOCK]));
-            });
-            for block in done {
-                k1_scaled.extend_from_slice(&block.k1_scaled[..block.stencils.len]);
-                waiting.push(block.stencils);
-            }
-            // Blocks whose neighbours are all done: most of the wave and of those waiting.
+        progress.report(0.0)?;
+        for w in 0..=waves {
+            let wave = (w * WAVE).min(blocks)..((w + 1) * WAVE).min(blocks);
             let reached = k1_scaled.len() as u32;
             let (ready, wait): (Vec<Stencils>, Vec<Stencils>) = waiting
                 .into_iter()
                 .partition(|s| s.last_neighbour < reached);
             waiting = wait;
-            // Under a millisecond a wave, without progress reports; the neighbour lists are
-            // freed in parallel (one thread took 0.4 µs a block, 0.5 ms at 20k samples).
-            let creases: Vec<(usize, [f64; BLOCK])> = progress.install(|| {
-                ready
-                    .into_par_iter()
-                    .map(|s| (s.index, s.creases(&k1_scaled)))
-                    .collect()
+            let (done, ()) = progress.install(|| {
+                rayon::join(
+                    || {
+                        wave.into_par_iter()
+                            .map(|b| self.first_pass(b, setup))
+                            .collect::<Vec<Block>>()
+                    },
+                    || {
+                        Self::finish(&mut last, ready, reached, &k1_scaled, &mut curvature);
+                    },
+                )
             });
-            for (index, values) in creases {
-                let start = index * BLOCK;
-                let end = (start + BLOCK).min(n);
-                for (c, &value) in curvature[start..end].iter_mut().zip(&values) {
-                    c.crease = value;
-                }
+            waiting.extend(
+                last.drain(..)
+                    .filter(|b| b.stencils.last_neighbour >= reached)
+                    .map(|b| b.stencils),
+            );
+            for block in &done {
+                k1_scaled.extend_from_slice(&block.k1_scaled[..block.stencils.len]);
             }
+            last = done;
+            progress.report(FIRST_PASS * (w + 1) as f64 / (waves + 1) as f64)?;
         }
         debug_assert!(waiting.is_empty(), "the last wave reaches every sample");
         let curvature = match &self.order {
@@ -400,6 +396,45 @@ impl Samples<'_> {
             curvature,
             k1_scaled,
         })
+    }
+
+    /// The crease pass of the blocks of `last` whose neighbours the first pass has reached
+    /// (`reached`: the length of `k1_scaled`), in place, then the copy of all of them to
+    /// `curvature`; and the crease pass of the `ready` blocks copied before. The neighbour
+    /// lists of the blocks done are freed here, in parallel (one thread took 0.4 µs a block,
+    /// 0.5 ms at 20k samples).
+    fn finish(
+        last: &mut [Block],
+        ready: Vec<Stencils>,
+        reached: u32,
+        k1_scaled: &[f64],
+        curvature: &mut Vec<Curvature>,
+    ) {
+        last.par_iter_mut()
+            .filter(|b| b.stencils.last_neighbour < reached)
+            .for_each(|b| {
+                let creases = b.stencils.creases(k1_scaled);
+                for (c, &value) in b.curvature.iter_mut().zip(&creases) {
+                    c.crease = value;
+                }
+                b.stencils.terms = Vec::new();
+            });
+        // Copied in parallel: the first touch of the array's pages is most of the time
+        // (at 20k samples 0.5 of 0.7 ms on one thread).
+        let samples: usize = last.iter().map(|b| b.stencils.len).sum();
+        let copies = (0..samples).into_par_iter();
+        curvature.par_extend(copies.map(|k| last[k / BLOCK].curvature[k % BLOCK]));
+        let creases: Vec<(usize, [f64; BLOCK])> = ready
+            .into_par_iter()
+            .map(|s| (s.index, s.creases(k1_scaled)))
+            .collect();
+        for (index, values) in creases {
+            let start = index * BLOCK;
+            let end = (start + BLOCK).min(curvature.len());
+            for (c, &value) in curvature[start..end].iter_mut().zip(&values) {
+                c.crease = value;
+            }
+        }
     }
 
     /// The first pass at the samples of block `b`.
