@@ -491,7 +491,7 @@ fn c_api_detects_and_deforms_the_relief_leaves() {
     use gisd::ffi::surface::{gisd_surface, gisd_surface_free, gisd_surface_from_mesh};
     use std::ptr::{null, null_mut};
 
-    let scene = scene_input::scene_100k("relief-rigid");
+    let scene = scene_input::scene_100k("relief-rigid", 0);
     let (xyz, tri) = scene_input::flat_mesh(&scene);
     let mut s: *mut gisd_surface = null_mut();
     let mut a: *mut gisd_analysis = null_mut();

@@ -1,8 +1,8 @@
 //! End to end: the whole pipeline on the scenes, scored against their ground truth with
 //! the scenes' metric (`gisd::evaluation`). relief-rigid runs through the C API in
 //! `tests/deform.rs`; these cover the other scenes, a noisy point cloud and a noisy mesh at
-//! 100k vertices, each scene's own ε and sampling seed 0 (`eval_scenes` prints the same
-//! table for more scenes and seeds).
+//! 100k vertices, each scene's own ε and sampling seed 0, and every noisy variant over
+//! seeds 0–5 (`eval_scenes` prints the same table for more scenes and seeds).
 
 #[path = "common/scene_input.rs"]
 mod scene_input;
@@ -16,7 +16,13 @@ use gisd::{Analysis, Stage};
 
 /// Runs `preset` on scene `name` and scores the result.
 fn detect(name: &str, preset: Preset) -> EvaluationReport {
-    let scene = scene_input::scene_100k(name);
+    detect_seed(name, preset, 0)
+}
+
+/// [`detect`] on the scene generated with seed `seed`, sampled and matched with that seed
+/// too (as `eval_scenes --seeds`).
+fn detect_seed(name: &str, preset: Preset, seed: u64) -> EvaluationReport {
+    let scene = scene_input::scene_100k(name, seed);
     let surface = if scene.is_point_cloud() {
         SurfaceInput::from_points(scene.positions.clone(), Some(scene.normals.clone()))
     } else {
@@ -25,6 +31,7 @@ fn detect(name: &str, preset: Preset) -> EvaluationReport {
     .unwrap();
     let params = Params {
         scale: scene.scale,
+        seed,
         ..Params::preset(preset)
     };
     let mut analysis = Analysis::new(Arc::new(surface), params).unwrap();
@@ -134,4 +141,35 @@ fn noisy_rigid_relief_finds_every_leaf() {
 #[test]
 fn noisy_general_relief_finds_every_leaf() {
     assert_noisy_found("relief-general-noisy");
+}
+
+/// The target for the noisy variants, over sampling seeds 0–5: mean recall within
+/// 0.1 of the clean one (1.0 on every base scene at these seeds, `eval_scenes --seeds 0..6`),
+/// no false grouping in any run. Single seeds may still miss an instance whose feature graph
+/// the noise broke (relief-general-noisy seed 1: 2 of 3; windows-general-noisy and -points
+/// seed 0: 3 of 4). Measured: 201 of 204 instances; 197 before completion passes anchored
+/// the found motifs (relief-general-noisy 14 of 18 then, below the target).
+#[test]
+fn noisy_variants_stay_within_a_tenth_of_the_clean_recall() {
+    for base in [
+        "relief-rigid",
+        "relief-bent",
+        "relief-general",
+        "windows-folded",
+        "windows-general",
+    ] {
+        for name in [format!("{base}-noisy"), format!("{base}-noisy-points")] {
+            let runs: Vec<EvaluationReport> = (0..6)
+                .map(|seed| detect_seed(&name, Preset::Generalized, seed))
+                .collect();
+            let recall = runs.iter().map(|e| e.groups[0].recall).sum::<f64>() / 6.0;
+            assert!(recall >= 0.9, "{name}: mean recall {recall:.3}");
+            for (seed, eval) in runs.iter().enumerate() {
+                assert_eq!(
+                    eval.groups[0].false_groupings, 0,
+                    "{name} seed {seed}: {eval}"
+                );
+            }
+        }
+    }
 }

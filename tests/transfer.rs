@@ -38,7 +38,7 @@ impl Drop for Detected {
 /// `name` at 100 000 vertices with the automatic ε, the size at which the matching finds
 /// the three leaves (see tests/deform.rs), run up to `until`.
 fn analyse(name: &str, until: gisd_stage) -> Detected {
-    let scene = scene_input::scene_100k(name);
+    let scene = scene_input::scene_100k(name, 0);
     let (xyz, tri) = scene_input::flat_mesh(&scene);
     let mut d = Detected {
         scene,

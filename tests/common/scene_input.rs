@@ -2,14 +2,14 @@
 
 use gisd::scenes::{self, Scene, SceneOptions};
 
-/// Scene `name` at 100 000 vertices, sampling seed 0: fine enough to resolve the creases
-/// at the scene's ε (see `Scene::scale`).
-pub fn scene_100k(name: &str) -> Scene {
+/// Scene `name` at 100 000 vertices generated with seed `seed` (its noise and spikes):
+/// fine enough to resolve the creases at the scene's ε (see `Scene::scale`).
+pub fn scene_100k(name: &str, seed: u64) -> Scene {
     scenes::generate(
         name,
         &SceneOptions {
             vertices: 100_000,
-            seed: 0,
+            seed,
         },
     )
     .unwrap()
