@@ -10,7 +10,7 @@
 #      -DGISD_SANITIZE=address,undefined in target/cmake-sanitize and run: any
 #      AddressSanitizer, LeakSanitizer or UndefinedBehaviorSanitizer report fails;
 #   4. the same tests of the regular build under valgrind memcheck: any error or leak
-#      (definite, indirect or possible) fails; scripts/valgrind.supp holds the two
+#      (definite, indirect or possible) fails; scripts/valgrind.supp holds the three
 #      suppressions, each with its reason.
 #
 # curvature_cgal_tests is left out of 3 and 4: it calls the same C API entry points as
