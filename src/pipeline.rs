@@ -595,9 +595,8 @@ enum Addition {
 /// before, `live` marking the edges they do not explain. An instance lying on a found set's
 /// start instance (most of its edges there) makes `set` a completion of that set: its
 /// instances on unexplained edges are composed through it ([`matching::compose_through`]).
-/// Composed maps covering less than `min_relative_size` of that start instance's vertices
-/// and edges are left out. Otherwise its instances on unexplained edges form a set of their
-/// own, if its start instance is one of them and at least `min_instances` are.
+/// Otherwise its instances on unexplained edges form a set of their own, if its start
+/// instance is one of them and at least `min_instances` are.
 fn addition(
     set: &InstanceSet,
     grown_from: &[InstanceSet],
@@ -623,13 +622,7 @@ fn addition(
     });
     if let Some((via, symmetry)) = via {
         let targets: Vec<usize> = new.into_iter().filter(|&k| k != via).collect();
-        let earlier = &grown_from[symmetry];
-        let mut instances = matching::compose_through(earlier, set, via, &targets, opts.k_min);
-        // A fragment of the earlier motif is not a copy of it: as `min_relative_size` in
-        // the matching, counted against the earlier start instance's elements.
-        let elements = |i: &DiscreteInstance| (i.vertices.len() + i.edges.len()) as f64;
-        let whole = elements(&earlier.instances[0]);
-        instances.retain(|i| elements(i) >= opts.min_relative_size * whole);
+        let instances = matching::compose_through(&grown_from[symmetry], set, via, &targets, opts);
         return if instances.is_empty() {
             Addition::Nothing
         } else {

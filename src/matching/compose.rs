@@ -11,19 +11,22 @@
 
 use std::collections::HashMap;
 
-use super::{DiscreteInstance, EdgeCorrespondence, InstanceSet};
+use super::{DiscreteInstance, EdgeCorrespondence, InstanceSet, MatchingOptions};
 
 /// The maps from `earlier`'s start instance onto `later`'s instances `targets`, composed
 /// through `later.instances[via]`, which lies on `earlier`'s start instance. Maps with fewer
-/// than `k_min` vertex correspondences are left out.
+/// than `opts.k_min` vertex correspondences are left out, and so are fragments: maps of
+/// fewer vertices and edges than `opts.min_relative_size` of the start instance's (as the
+/// matching's own filter; a 5-vertex piece of a leaf otherwise joined its set).
 pub fn compose_through(
     earlier: &InstanceSet,
     later: &InstanceSet,
     via: usize,
     targets: &[usize],
-    k_min: usize,
+    opts: &MatchingOptions,
 ) -> Vec<DiscreteInstance> {
     let start = &earlier.instances[0];
+    let whole = (start.vertices.len() + start.edges.len()) as f64;
     let via = &later.instances[via];
     targets
         .iter()
@@ -37,7 +40,7 @@ pub fn compose_through(
                 .filter_map(|&(y, x)| image.get(&y).map(|&w| (x, w)))
                 .collect();
             vertices.sort_unstable();
-            if vertices.len() < k_min {
+            if vertices.len() < opts.k_min {
                 return None;
             }
             let mut edges: Vec<EdgeCorrespondence> = via
@@ -58,6 +61,9 @@ pub fn compose_through(
                 .collect();
             edges.sort_unstable();
             edges.dedup();
+            if ((vertices.len() + edges.len()) as f64) < opts.min_relative_size * whole {
+                return None;
+            }
             Some(DiscreteInstance {
                 mirrored: via.mirrored != target.mirrored,
                 vertices,
@@ -108,6 +114,15 @@ mod tests {
         }
     }
 
+    /// Options with these two filters.
+    fn filter(k_min: usize, min_relative_size: f64) -> MatchingOptions {
+        MatchingOptions {
+            k_min,
+            min_relative_size,
+            ..MatchingOptions::default()
+        }
+    }
+
     fn set(instances: Vec<DiscreteInstance>) -> InstanceSet {
         InstanceSet {
             score: 1.0,
@@ -145,7 +160,7 @@ mod tests {
             &[(20, 10, false), (21, 11, true)],
         );
         let later = set(vec![leftover, via]);
-        let got = compose_through(&earlier(), &later, 1, &[0], 2);
+        let got = compose_through(&earlier(), &later, 1, &[0], &filter(2, 0.0));
         let want = instance(
             true,
             &[(0, 5), (1, 6), (2, 7)],
@@ -161,11 +176,17 @@ mod tests {
         let start = instance(false, &[(0, 0), (1, 1)], &[(10, 10, false)]);
         let copy = instance(false, &[(0, 8), (1, 9)], &[(10, 30, true)]);
         let later = set(vec![start, copy]);
-        let got = compose_through(&earlier(), &later, 0, &[1], 2);
+        let got = compose_through(&earlier(), &later, 0, &[1], &filter(2, 0.0));
         assert_eq!(
             got,
             vec![instance(false, &[(0, 8), (1, 9)], &[(10, 30, true)])]
         );
-        assert!(compose_through(&earlier(), &later, 0, &[1], 3).is_empty());
+        assert!(compose_through(&earlier(), &later, 0, &[1], &filter(3, 0.0)).is_empty());
+        // 2 vertices and 1 edge of the start instance's 3 and 2: a fragment below 0.7.
+        assert_eq!(
+            compose_through(&earlier(), &later, 0, &[1], &filter(2, 0.6)),
+            got
+        );
+        assert!(compose_through(&earlier(), &later, 0, &[1], &filter(2, 0.7)).is_empty());
     }
 }

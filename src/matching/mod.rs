@@ -387,14 +387,14 @@ pub fn detect_anchored(
         if starts.is_empty() {
             break;
         }
-        let origins: Vec<u32> = if from_anchors {
-            starts
-                .iter()
-                .copied()
+        let anchored: Vec<u32>;
+        let origins: &[u32] = if from_anchors {
+            anchored = (starts.iter().copied())
                 .filter(|&e| anchors[e as usize])
-                .collect()
+                .collect();
+            &anchored
         } else {
-            starts.clone()
+            &starts
         };
         if origins.is_empty() {
             from_anchors = false;
@@ -409,7 +409,7 @@ pub fn detect_anchored(
                     .into_par_iter()
                     .map(|t| {
                         let mut rng = ChaCha8Rng::seed_from_u64(trial_seed(seed, round, t as u64));
-                        grow::trial(&ctx, &origins, &starts, &mut rng)
+                        grow::trial(&ctx, origins, &starts, &mut rng)
                     })
                     .collect()
             });
