@@ -6,7 +6,9 @@
 // Poisson-disk candidates, so a vertex that becomes a sample shares its fit) and
 // clean_meshes = 0 (the raw vertices, as CGAL sees them: by default a mesh that measures
 // noisy, as the armadillo does at this ε, is smoothed before sampling, and its vertices then
-// all get fits of their own).
+// all get fits of their own). The "dflt 1t" column times the meshes once more on one thread
+// with the library's default sampling (area-weighted samples, cleaned when noisy), which
+// fits every sample and then every vertex at its own position: about two fits per vertex.
 // Inputs under 100k vertices are timed best of 3 (both estimators), larger ones once.
 //
 // The last lines compare the two clouds per point on one thread like with like, each run in
@@ -100,6 +102,12 @@ GisdResult run_gisd(const Input &in, double scale, std::uint32_t threads) {
                                         /*raw=*/true);
 }
 
+// gisd on a mesh with the library's default sampling (area-weighted samples, the mesh
+// cleaned when it measures noisy) on one thread.
+GisdResult run_gisd_default(const Input &in, double scale) {
+  return gisd_mesh_curvature(in.arrays, scale, 1, /*vertex_samples=*/false, /*raw=*/false);
+}
+
 bool same_values(const GisdResult &a, const GisdResult &b) {
   return std::equal(a.values.begin(), a.values.end(), b.values.begin(), b.values.end(),
                     [](const Principal &x, const Principal &y) {
@@ -124,19 +132,24 @@ double run(const Input &in) {
   const double scale = cgal.mean_radius / 2.0;
   GisdResult one = run_gisd(in, scale, 1);
   GisdResult all = run_gisd(in, scale, 0);
+  double defaults = in.cloud ? 0.0 : run_gisd_default(in, scale).milliseconds;
   for (int r = 1; r < repeats; ++r) {
     cgal.milliseconds = std::min(
         cgal.milliseconds,
         cgal_jet_fitting(in.arrays.xyz, in.normals, kCgalNeighbours).milliseconds);
     one.milliseconds = std::min(one.milliseconds, run_gisd(in, scale, 1).milliseconds);
     all.milliseconds = std::min(all.milliseconds, run_gisd(in, scale, 0).milliseconds);
+    if (!in.cloud) defaults = std::min(defaults, run_gisd_default(in, scale).milliseconds);
   }
+  // A cloud has one sampling, the one timed as "gisd 1t".
+  if (in.cloud) defaults = one.milliseconds;
   const double n = static_cast<double>(in.arrays.vertex_count());
-  std::printf("%-28s %8zu %9.0f %9.1f %9.1f %7.2f %7.2f %7.2f %6.2f %6.2f %5s", in.name.c_str(),
-              in.arrays.vertex_count(), cgal.milliseconds, one.milliseconds, all.milliseconds,
-              cgal.milliseconds / one.milliseconds, cgal.milliseconds / all.milliseconds,
-              one.milliseconds / all.milliseconds, 1e3 * cgal.milliseconds / n,
-              1e3 * one.milliseconds / n, same_values(one, all) ? "yes" : "NO");
+  std::printf("%-28s %8zu %9.0f %9.1f %9.1f %7.2f %7.2f %7.2f %6.2f %6.2f %5s %9.1f %6.2f",
+              in.name.c_str(), in.arrays.vertex_count(), cgal.milliseconds, one.milliseconds,
+              all.milliseconds, cgal.milliseconds / one.milliseconds,
+              cgal.milliseconds / all.milliseconds, one.milliseconds / all.milliseconds,
+              1e3 * cgal.milliseconds / n, 1e3 * one.milliseconds / n,
+              same_values(one, all) ? "yes" : "NO", defaults, cgal.milliseconds / defaults);
   if (in.shape) {
     const MeanError c = mean_error(*in.shape, cgal.values);
     const MeanError g = mean_error(*in.shape, one.values);
@@ -296,10 +309,12 @@ int main(int argc, char **argv) {
   std::printf("CGAL: Monge_via_jet_fitting degree 2/2, k = %u, 1 thread (k-d tree + k-NN incl.)\n",
               kCgalNeighbours);
   std::printf("gisd: curvature stage (gisd_analysis_stage_time), eps = r24/2, 1 thread / all,\n"
-              "      meshes with mesh_vertex_samples = 1, clean_meshes = 0\n");
-  std::printf("%-28s %8s %9s %9s %9s %7s %7s %7s %6s %6s %5s  %17s | %17s\n", "input", "vertices",
-              "CGAL ms", "gisd 1t", "gisd all", "C/g1", "C/gall", "g1/gall", "C us", "g1 us",
-              "same", "CGAL err max,min", "gisd err max,min");
+              "      meshes with mesh_vertex_samples = 1, clean_meshes = 0 (one fit per vertex);\n"
+              "      dflt 1t: meshes with the default sampling (area-weighted samples, cleaned\n"
+              "      when noisy: about two fits per vertex), 1 thread\n");
+  std::printf("%-28s %8s %9s %9s %9s %7s %7s %7s %6s %6s %5s %9s %6s  %17s | %17s\n", "input",
+              "vertices", "CGAL ms", "gisd 1t", "gisd all", "C/g1", "C/gall", "g1/gall", "C us",
+              "g1 us", "same", "dflt 1t", "C/dflt", "CGAL err max,min", "gisd err max,min");
   try {
     run(from_shape(cube_sphere(58)));
     run(from_shape(cylinder(180, 112)));

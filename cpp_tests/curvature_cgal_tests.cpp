@@ -172,7 +172,10 @@ class CgalMeshCurvature : public ::testing::TestWithParam<const char *> {};
 //    much when its own neighbourhood grows by a third cannot be matched more closely by a
 //    different estimator. Only the elephant's k_max is affected: its 2.8k vertices are so
 //    coarse that 24 neighbours span legs and trunk end to end, and CGAL k = 32 vs k = 24
-//    gives 0.73 (k = 16: 0.78, k = 28: 0.80).
+//    gives 0.73 (k = 16: 0.78, k = 28: 0.80). No other support gets gisd there either: at
+//    any fixed ε from 0.15 to 1.2 × r24 its k_max reaches at most 0.80 (at 0.35 × r24, where
+//    fandisk's direction angle exceeds 10°), and a support following each vertex's own r24,
+//    as CGAL's k-NN does, at most 0.83 (docs/measurements.md).
 // Measured on single-sheet vertices (k_max, k_min): fandisk 0.968, 0.972; armadillo 0.914,
 // 0.904; elephant 0.749, 0.911 (CGAL k = 32 vs 24: 0.95, 0.92; 0.93, 0.92; 0.73, 0.89); with
 // mesh_vertex_samples = 1: 0.959, 0.968; 0.917, 0.906; 0.782, 0.924.

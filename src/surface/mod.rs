@@ -135,8 +135,12 @@ pub struct SamplingOptions {
     /// [`poisson`]), so a vertex that becomes a sample shares its curvature fit with the
     /// caller's vertex (about half the curvature stage's time on meshes whose vertices are
     /// farther apart than the Poisson radius); false: area-weighted candidates only.
-    /// Default false: it changes every mesh scene's samples, and two scene tests, tuned on
-    /// the area-weighted samples, fail with it (see [`poisson`]). A mesh the cleaning
+    /// Default false: the feature graph is less stable on vertex-first samples. Over
+    /// sampling seeds 0–11 of the five clean base scenes (100k vertices), the leaves and
+    /// windows whose feature subgraph has exactly the motif's junction degrees (the test of
+    /// `tests/features.rs`): 202 of 204 with area-weighted samples, 189 with vertex-first
+    /// ones (relief-general 29 of 36 against 35, windows-general 44 of 48 against 48; see
+    /// [`poisson`]). The benchmark and the CGAL tests measure both. A mesh the cleaning
     /// smoothed (noisy) is always sampled at its vertices first: they were projected onto
     /// their MLS surface, while the Phong triangles between them carry what noise is left
     /// in their normals. Measured on the five noisy base meshes at 100k vertices, sampling

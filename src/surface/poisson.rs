@@ -24,13 +24,17 @@
 //! samples and still get fits of their own (3.93 → 3.86 µs). The mean curvature errors
 //! against the analytic values went down (`cpp_tests/curvature_cgal_tests.cpp`).
 //!
-//! It is off by default (`SamplingOptions::mesh_vertex_samples`): on the scenes (ε twice
-//! the median edge, so vertices about `r` apart and thinned) `eval_scenes` found as many
-//! or more instances with it (seeds 0–2: windows-general 9 of 12 windows against 8,
-//! the others equal), but two scene tests tuned on the area-weighted samples fail with
-//! it: a distractor joins the motif set of relief-rigid at seed 1
-//! (`tests/matching_scenes.rs`), and one of 32 windows loses a junction of its feature
-//! graph at windows-general seed 2 (`tests/features.rs`). A mesh the sampling smoothed
+//! It is off by default (`SamplingOptions::mesh_vertex_samples`) because the feature
+//! graph is less stable on these samples. On the scenes (ε twice the median edge, so
+//! vertices about `r` apart and thinned) `eval_scenes` found as many or more instances
+//! with it (seeds 0–2: windows-general 9 of 12 windows against 8, the others equal), and
+//! the detection and matching scene tests pass with it; but over sampling seeds 0–11 of
+//! the five clean base scenes, 189 of 204 leaves and windows have exactly their motif's
+//! junction degrees against 202 with area-weighted samples (relief-general 29 of 36
+//! against 35, windows-general 44 of 48 against 48, relief-bent 34 against 36). A likely
+//! cause, not isolated: where a motif is stretched its vertices are farther apart than `r`
+//! and the holes between them get random area samples, a mix of lattice and random points
+//! instead of one uniform sampling. A mesh the sampling smoothed
 //! (noisy input, [`super::sample`]) always takes its vertices first.
 //!
 //! Within a round the candidates are tested in the phase order of Wei's parallel
