@@ -72,7 +72,7 @@ enum Command {
 /// Options shared by every subcommand.
 #[derive(Debug, Args)]
 struct CommonArgs {
-    /// Analysis scale ε in model units [default: automatic, from the sample spacing]
+    /// Analysis scale ε in model units [default: automatic, twice the input's typical spacing]
     #[arg(long, global = true, value_name = "ε", allow_negative_numbers = true)]
     scale: Option<f64>,
     /// Worker threads (0 = all cores); results do not depend on it

@@ -260,7 +260,8 @@ pub struct gisd_params {
     /// Sampling, outlier test: an input point farther than this many robust standard
     /// deviations of all points' distances from the quadric fitted to its neighbours (and
     /// farther than `outlier_min_distance`) is an outlier: dropped from a point cloud, moved
-    /// onto its fit in a mesh; in [0, 1000], 0 = off. Default 5.
+    /// to the centroid of its inlier neighbours in a mesh (onto its fit when it has none);
+    /// in [0, 1000], 0 = off (and no smoothing either). Default 5.
     pub outlier_threshold: f64,
     /// Sampling, outlier test: distances below this are never outliers, in ε, in [0, 1000].
     /// Default 1.
