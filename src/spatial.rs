@@ -263,24 +263,41 @@ impl PointIndex {
     /// same floating-point result whatever the tree's traversal order.
     pub fn within_into(&self, q: &Point3<f64>, radius: f64, out: &mut Vec<Neighbour>) {
         out.clear();
+        self.visit_within(q, radius, |index, distance_sq| {
+            out.push(Neighbour {
+                index,
+                distance: distance_sq.sqrt(),
+            })
+        });
+        out.sort_unstable_by_key(|n| n.index);
+    }
+
+    /// The indices of [`PointIndex::within_into`]'s points, ascending, in `out` (cleared
+    /// first): no distances, and a sort of plain integers (on the outlier test's ~230
+    /// neighbours per point, the sort of whole neighbours was a sixth of its time).
+    pub fn indices_within_into(&self, q: &Point3<f64>, radius: f64, out: &mut Vec<u32>) {
+        out.clear();
+        self.visit_within(q, radius, |index, _| out.push(index));
+        out.sort_unstable();
+    }
+
+    /// Calls `found(index, squared distance)` for every indexed point within `radius`
+    /// (inclusive) of `q`, in the trees' traversal order; none for a NaN or negative radius.
+    fn visit_within(&self, q: &Point3<f64>, radius: f64, mut found: impl FnMut(u32, f64)) {
         if self.len == 0 || radius.is_nan() || radius < 0.0 {
             return;
         }
         let r2 = radius * radius;
         self.visit(q, |tree, _| {
-            let found = tree
-                .kd
+            // Visited straight into the caller's buffer: collecting each tree's results
+            // into a fresh vector first cost an allocation per query.
+            tree.kd
                 .query(&[q.x, q.y, q.z])
                 .within::<SquaredEuclidean<f64>>(r2)
                 .unsorted()
-                .execute();
-            out.extend(found.into_iter().map(|r| Neighbour {
-                index: r.item,
-                distance: r.distance.sqrt(),
-            }));
+                .visit(|r| found(r.item, r.distance));
             r2
         });
-        out.sort_unstable_by_key(|n| n.index);
     }
 }
 

@@ -42,7 +42,7 @@ use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 
 use crate::error::{ensure_arg, Result};
 use crate::progress::{par_map, Progress};
-use crate::spatial::{Neighbour, PointIndex};
+use crate::spatial::PointIndex;
 
 /// A point with at most this many other points within the test's radius is isolated.
 const MIN_NEIGHBOURS: usize = 3;
@@ -309,6 +309,21 @@ impl Outliers {
     }
 }
 
+/// One thread's buffers for the fits of [`detect`], reused from point to point.
+#[derive(Default)]
+struct FitBuffers {
+    /// The indices of the points within the radius, ascending.
+    near: Vec<u32>,
+    /// The fits' points: at most [`MAX_FIT_POINTS`] of `near`, in index order.
+    others: Vec<Point3<f64>>,
+    /// Height of each of `others` above the current fit.
+    heights: Vec<f64>,
+    /// A copy of `heights` for the median, which reorders it.
+    deviations: Vec<f64>,
+    /// The `others` kept by a trim, in order.
+    kept: Vec<Point3<f64>>,
+}
+
 /// Runs the test of the module docs on `positions` (model units, finite, at least
 /// 4) at scale `scale` (ε, model units, > 0). With `opts.threshold` = 0 nothing is an
 /// outlier (the cutoff is infinite) and no fit is made. Reports `progress` (ending with
@@ -334,42 +349,50 @@ pub fn detect(
         });
     }
     thread_local! {
-        static BUFFERS: RefCell<(Vec<Neighbour>, Vec<f64>)> =
-            const { RefCell::new((Vec::new(), Vec::new())) };
+        static BUFFERS: RefCell<FitBuffers> = RefCell::default();
     }
     let index = PointIndex::with_progress(positions, &mut progress.sub(0.0, 0.05))?;
     let radius = opts.radius * scale;
     let floor = opts.min_distance * scale;
     let fits = par_map(positions.len(), &mut progress.sub(0.05, 0.95), |i| {
         let p = positions[i];
-        BUFFERS.with_borrow_mut(|(near, deviations)| {
-            index.within_into(&p, radius, near);
-            let isolated = near.len() <= MIN_NEIGHBOURS;
+        BUFFERS.with_borrow_mut(|b| {
+            index.indices_within_into(&p, radius, &mut b.near);
+            let isolated = b.near.len() <= MIN_NEIGHBOURS;
             if isolated {
                 // Only for the fit an isolated point is moved onto: the points within the
                 // radius beyond its 4th nearest, a wide cap of the surface below it.
                 let reach = index.nearest_k(&p, MIN_NEIGHBOURS + 1);
                 let far = reach.last().map_or(0.0, |nb| nb.distance);
-                index.within_into(&p, far + radius, near);
+                index.indices_within_into(&p, far + radius, &mut b.near);
             }
-            near.retain(|nb| nb.index as usize != i);
-            let stride = near.len().div_ceil(MAX_FIT_POINTS).max(1);
-            let others = near
-                .iter()
-                .step_by(stride)
-                .map(|nb| positions[nb.index as usize]);
+            b.near.retain(|&j| j as usize != i);
+            // Gathered once: every fit and trim below reads them again (from the input
+            // array, scattered, they were most of the test's memory traffic).
+            let stride = b.near.len().div_ceil(MAX_FIT_POINTS).max(1);
+            b.others.clear();
+            b.others.extend(
+                b.near
+                    .iter()
+                    .step_by(stride)
+                    .map(|&j| positions[j as usize]),
+            );
             // A plane cannot bend towards a clump of outliers the way a quadric can: it
             // decides the first trim, the quadric the second.
-            let mut fit = HeightFit::plane(others.clone(), scale);
+            let mut fit = HeightFit::plane(b.others.iter().copied(), scale);
             for _ in 0..2 {
-                deviations.clear();
-                deviations.extend(others.clone().map(|q| fit.height(&q)));
-                let spread = (TRIM * MAD_TO_SIGMA * median_abs(deviations)).max(floor);
-                let kept = others.clone().filter(|q| fit.height(q).abs() <= spread);
-                if kept.clone().count() < QUADRIC_POINTS {
+                b.heights.clear();
+                b.heights.extend(b.others.iter().map(|q| fit.height(q)));
+                b.deviations.clone_from(&b.heights);
+                let spread = (TRIM * MAD_TO_SIGMA * median_abs(&mut b.deviations)).max(floor);
+                b.kept.clear();
+                let inside = b.others.iter().zip(&b.heights);
+                b.kept
+                    .extend(inside.filter(|(_, h)| h.abs() <= spread).map(|(q, _)| *q));
+                if b.kept.len() < QUADRIC_POINTS {
                     break;
                 }
-                fit = HeightFit::new(kept, scale);
+                fit = HeightFit::new(b.kept.iter().copied(), scale);
             }
             (fit.height(&p), fit.normal(), isolated)
         })
