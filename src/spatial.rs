@@ -1051,6 +1051,13 @@ mod tests {
         let q = Point3::new(0.1, 0.2, 0.0);
         let got: Vec<u32> = index.within(&q, 0.4).iter().map(|n| n.index).collect();
         assert_eq!(got, brute_within(&points, &q, 0.4));
+        let mut indices = vec![7];
+        index.indices_within_into(&q, 0.4, &mut indices);
+        assert_eq!(indices, got);
+        for bad in [f64::NAN, -1.0] {
+            index.indices_within_into(&q, bad, &mut indices);
+            assert!(indices.is_empty() && index.within(&q, bad).is_empty());
+        }
         let knn = index.nearest_k(&q, 5);
         let mut by_dist: Vec<(f64, u32)> = points
             .iter()
@@ -1112,8 +1119,15 @@ mod tests {
                 }
             });
             for q in queries {
+                let mut indices = Vec::new();
                 for r in [0.0, 1.0, 3.5, 200.0] {
-                    assert_eq!(split.within(&q, r), one.within(&q, r), "{q} {r}");
+                    let within = one.within(&q, r);
+                    assert_eq!(split.within(&q, r), within, "{q} {r}");
+                    split.indices_within_into(&q, r, &mut indices);
+                    assert!(
+                        indices.iter().eq(within.iter().map(|n| &n.index)),
+                        "{q} {r}"
+                    );
                 }
                 let (a, b) = (one.nearest(&q).unwrap(), split.nearest(&q).unwrap());
                 assert_eq!(a.distance, b.distance);
