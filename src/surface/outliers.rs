@@ -367,8 +367,9 @@ pub fn detect(
                 index.indices_within_into(&p, far + radius, &mut b.near);
             }
             b.near.retain(|&j| j as usize != i);
-            // Gathered once: every fit and trim below reads them again (from the input
-            // array, scattered, they were most of the test's memory traffic).
+            // Gathered once, as every fit and trim below reads them again: read from the
+            // input array (scattered) in each pass, and their heights evaluated anew, they
+            // cost a fifth of a 1M-vertex mesh's sampling CPU time.
             let stride = b.near.len().div_ceil(MAX_FIT_POINTS).max(1);
             b.others.clear();
             b.others.extend(
